@@ -1,0 +1,1 @@
+"""Pure control laws (no Drake contexts): joint PD with gravity compensation."""

@@ -1,0 +1,256 @@
+"""The `Scenario`: everything that defines one simulated setup, loaded from YAML.
+
+One dataclass tree with defaults; `load_scenario()` reads YAML with drake's
+``yaml_load_typed`` (unknown keys are errors) and validates every value, so a bad
+file fails at once with a message naming the field. The package ships
+``scenarios/default.yaml``. Frames: world W has z up; the robot's ``base_link``
+sits at ``robot.base_xyz``; the table frame T is the centre of the table's top
+surface; object positions in ``objects`` are in T.
+"""
+
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
+
+from handover_drake.models.catalog import CatalogError, load_catalog
+
+SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
+DEFAULT_SCENARIO = SCENARIOS_DIR / "default.yaml"
+
+# The observation pose: the wrist camera looks down at the table from about
+# 0.72 m and sees all of it (found by inverse kinematics; see `observation.py`).
+OBSERVATION_Q = [-0.2675, -1.3175, 0.4992, -0.7574, -1.5795, -0.2632]
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value that cannot be used, with the reason."""
+
+
+def _vec(*values: float):
+    return field(default_factory=lambda: list(values))
+
+
+@dataclass
+class RobotConfig:
+    """The UR5e: where its base is and the pose it starts and observes from."""
+
+    base_xyz: list[float] = _vec(0.0, 0.0, 0.0)
+    base_yaw_deg: float = 0.0
+    observation_q: list[float] = field(default_factory=lambda: list(OBSERVATION_Q))
+    # Joint PD of the holding controller (until the RMP controller replaces it).
+    hold_kp: list[float] = _vec(400.0, 400.0, 300.0, 60.0, 60.0, 30.0)
+    hold_kd: list[float] = _vec(40.0, 40.0, 30.0, 6.0, 6.0, 3.0)
+
+
+@dataclass
+class GripperConfig:
+    """The parallel gripper's command limits."""
+
+    force_limit_n: float = 60.0        # squeeze force of each finger at most
+    initial_width_m: float = 0.085     # fully open
+    kp_n_per_m: float = 3000.0          # finger position gain (implicit PD)
+    kd_ns_per_m: float = 60.0
+
+
+@dataclass
+class TableConfig:
+    """The table: centre of its top surface in W, its yaw and size."""
+
+    center_xyz: list[float] = _vec(0.45, 0.0, 0.0)
+    yaw_deg: float = 0.0
+    size_m: list[float] = _vec(0.5, 0.5)
+
+
+@dataclass
+class CameraConfig:
+    """The wrist RGB-D camera (RealSense D435-like intrinsics)."""
+
+    width: int = 640
+    height: int = 480
+    fx: float = 615.0
+    fy: float = 615.0
+    depth_min_m: float = 0.1
+    depth_max_m: float = 3.0
+    renderer_backend: str = "EGL"      # RenderEngineVtk backend: EGL (headless) or GLX
+
+
+@dataclass
+class ObjectPlacement:
+    """One object on the table: class, colour, scale and pose in the table frame."""
+
+    class_name: str = ""
+    colour: str = ""                   # empty: the class's first colour
+    scale: float = 1.0
+    xy: list[float] = _vec(0.0, 0.0)   # metres from the table centre
+    yaw_deg: float = 0.0
+
+
+@dataclass
+class SceneRandomizerConfig:
+    """The seeded scene randomizer, used when `objects` is empty."""
+
+    seed: int = 0
+    count: int = 9                     # 8-10 in the paper
+    classes: list[str] = field(default_factory=list)   # empty: the whole catalog
+    copies: int = 0                    # extra copies of one class in other colours
+    gap_m: float = 0.01                # free space between neighbouring objects
+    edge_margin_m: float = 0.01        # free space to the table's edge
+    max_attempts: int = 4000
+
+
+@dataclass
+class MonitorConfig:
+    """The user's monitor in the user frame (metres; ARCHITECTURE.md convention)."""
+
+    bottom_left: list[float] = _vec(-0.2, 0.0, 0.0)
+    width_vector: list[float] = _vec(0.4, 0.0, 0.0)
+    height_vector: list[float] = _vec(0.0, 0.0, 0.3)
+
+
+@dataclass
+class UserConfig:
+    """The person: head position in the user frame (calibrated), where they stand in W."""
+
+    head_position: list[float] = _vec(0.0, -0.6, 0.2)
+    handover_xyz: list[float] = _vec(0.35, 0.45, 0.25)   # where the object is presented, in W
+
+
+@dataclass
+class PlantConfig:
+    """Physics: time step and contact model."""
+
+    time_step_s: float = 0.001
+    discrete_contact_approximation: str = "lagged"
+    contact_model: str = "hydroelastic_with_fallback"
+
+
+@dataclass
+class Scenario:
+    """Everything one simulated setup needs."""
+
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    gripper: GripperConfig = field(default_factory=GripperConfig)
+    table: TableConfig = field(default_factory=TableConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    objects: list[ObjectPlacement] = field(default_factory=list)
+    scene: SceneRandomizerConfig = field(default_factory=SceneRandomizerConfig)
+    monitor: MonitorConfig = field(default_factory=MonitorConfig)
+    user: UserConfig = field(default_factory=UserConfig)
+    plant: PlantConfig = field(default_factory=PlantConfig)
+
+    def validate(self) -> "Scenario":
+        """Raise ScenarioError naming the first bad value; return self when all hold."""
+        _validate(self)
+        return self
+
+
+def _need(condition: bool, message: str) -> None:
+    if not condition:
+        raise ScenarioError(message)
+
+
+def _finite_list(name: str, values: list[float], length: int) -> None:
+    _need(len(values) == length, f"{name} needs {length} numbers, got {len(values)}")
+    _need(all(math.isfinite(v) for v in values), f"{name} must be finite numbers, got {values}")
+
+
+def _validate(s: Scenario) -> None:
+    _finite_list("robot.base_xyz", s.robot.base_xyz, 3)
+    _finite_list("robot.observation_q", s.robot.observation_q, 6)
+    _finite_list("robot.hold_kp", s.robot.hold_kp, 6)
+    _finite_list("robot.hold_kd", s.robot.hold_kd, 6)
+    limits = [2 * math.pi, 2 * math.pi, math.pi, 2 * math.pi, 2 * math.pi, 2 * math.pi]
+    for i, (q, limit) in enumerate(zip(s.robot.observation_q, limits)):
+        _need(abs(q) <= limit, f"robot.observation_q[{i}] = {q} is outside the joint limit +-{limit:.4f}")
+    _need(all(k >= 0 for k in s.robot.hold_kp + s.robot.hold_kd), "robot.hold_kp/hold_kd must be >= 0")
+    _need(0 < s.gripper.force_limit_n <= 235, f"gripper.force_limit_n = {s.gripper.force_limit_n} "
+          "is outside (0, 235] N (the 2F-85's range)")
+    _need(0 <= s.gripper.initial_width_m <= 0.085,
+          f"gripper.initial_width_m = {s.gripper.initial_width_m} is outside [0, 0.085] m")
+    _need(s.gripper.kp_n_per_m > 0 and s.gripper.kd_ns_per_m >= 0, "gripper gains must be positive")
+    _finite_list("table.center_xyz", s.table.center_xyz, 3)
+    _finite_list("table.size_m", s.table.size_m, 2)
+    _need(all(0.1 <= v <= 3.0 for v in s.table.size_m), f"table.size_m = {s.table.size_m} must be within 0.1-3 m")
+    c = s.camera
+    _need(16 <= c.width <= 4096 and 16 <= c.height <= 4096, f"camera size {c.width}x{c.height} out of range")
+    _need(c.fx > 0 and c.fy > 0, f"camera focal lengths must be positive, got fx={c.fx} fy={c.fy}")
+    _need(0 < c.depth_min_m < c.depth_max_m, f"camera depth range [{c.depth_min_m}, {c.depth_max_m}] is empty")
+    _need(c.renderer_backend in ("EGL", "GLX", ""), f"camera.renderer_backend {c.renderer_backend!r}: use EGL or GLX")
+    catalog = load_catalog()
+    half = [v / 2 for v in s.table.size_m]
+    for i, o in enumerate(s.objects):
+        where = f"objects[{i}] ({o.class_name or 'no class'})"
+        try:
+            cls = catalog.get(o.class_name)
+            cls.check_colour(o.colour or next(iter(cls.colours)))
+            cls.check_scale(o.scale)
+        except CatalogError as error:
+            raise ScenarioError(f"{where}: {error}") from None
+        _finite_list(f"{where}.xy", o.xy, 2)
+        _need(abs(o.xy[0]) <= half[0] and abs(o.xy[1]) <= half[1],
+              f"{where} at {o.xy} is off the table (half size {half})")
+    r = s.scene
+    _need(1 <= r.count <= 30, f"scene.count = {r.count} must be within 1-30")
+    _need(0 <= r.copies < r.count, f"scene.copies = {r.copies} must be within 0..count-1")
+    _need(r.gap_m >= 0 and r.edge_margin_m >= 0, "scene.gap_m and scene.edge_margin_m must be >= 0")
+    _need(r.max_attempts >= 1, "scene.max_attempts must be >= 1")
+    for name in r.classes:
+        try:
+            catalog.get(name)
+        except CatalogError as error:
+            raise ScenarioError(f"scene.classes: {error}") from None
+    for name in ("bottom_left", "width_vector", "height_vector"):
+        _finite_list(f"monitor.{name}", getattr(s.monitor, name), 3)
+    _finite_list("user.head_position", s.user.head_position, 3)
+    _finite_list("user.handover_xyz", s.user.handover_xyz, 3)
+    _need(1e-4 <= s.plant.time_step_s <= 0.01, f"plant.time_step_s = {s.plant.time_step_s} must be within 0.1-10 ms")
+    _need(s.plant.discrete_contact_approximation in ("sap", "lagged", "similar"),
+          "plant.discrete_contact_approximation must be sap, lagged or similar "
+          "(the gripper's coupler and PD need a SAP solver)")
+    _need(s.plant.contact_model in ("point", "hydroelastic_with_fallback"),
+          "plant.contact_model must be point or hydroelastic_with_fallback")
+
+
+def load_scenario(source: str | Path | None = None, text: str | None = None) -> Scenario:
+    """Load and validate a scenario from a YAML file (default: the shipped one) or text."""
+    if text is None:
+        path = Path(source) if source is not None else DEFAULT_SCENARIO
+        if not path.exists():
+            raise ScenarioError(f"scenario file not found: {path}")
+        text, where = path.read_text(), str(path)
+    else:
+        where = "scenario text"
+    try:
+        parsed = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ScenarioError(f"{where}: malformed YAML: {error}") from None
+    if parsed is None:
+        parsed = {}
+    if not isinstance(parsed, dict):
+        raise ScenarioError(f"{where}: a scenario must be a YAML mapping, got {type(parsed).__name__}")
+    try:
+        scenario = yaml_load_typed(schema=Scenario, data=text, defaults=Scenario()) if parsed else Scenario()
+    except (RuntimeError, ValueError, TypeError) as error:
+        raise ScenarioError(f"{where}: {error}") from None
+    try:
+        return scenario.validate()
+    except ScenarioError as error:
+        raise ScenarioError(f"{where}: {error}") from None
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """The scenario as YAML that `load_scenario(text=...)` reads back to an equal Scenario."""
+    return yaml_dump_typed(scenario)
+
+
+def with_overrides(scenario: Scenario, seed: int | None = None, count: int | None = None) -> Scenario:
+    """A copy with the CLI's few overrides applied (the randomizer seed and count)."""
+    scene = dataclasses.replace(scenario.scene,
+                                seed=scenario.scene.seed if seed is None else seed,
+                                count=scenario.scene.count if count is None else count)
+    return dataclasses.replace(scenario, scene=scene).validate()

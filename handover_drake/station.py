@@ -1,0 +1,262 @@
+"""The station: plant, scene graph, gripper interface and wrist camera (the "hardware").
+
+`build_station(scenario)` returns a `Station` whose `diagram` exposes the ports of
+ARCHITECTURE.md:
+
+inputs   ``ur5e.actuation`` (6 joint torques), ``gripper.command`` (opening width, m)
+outputs  ``ur5e.state`` (q 6, v 6), ``gripper.state`` (width, width rate),
+         ``camera.rgb_image``, ``camera.depth_image`` (32F, m), ``camera.label_image``,
+         ``camera.X_WC``, ``body_poses``, ``contact_results``
+
+The label image and body poses are ground truth, for evaluation only. Contact:
+point contact for the arm and table, compliant hydroelastic for the finger pads
+and the objects. `build_holding_diagram` adds the joint PD that holds the arm at
+its observation pose and a constant gripper command (what `simulate` runs until
+the handover controllers exist).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import (
+    ClippingRange, CollisionFilterDeclaration, ColorRenderCamera, DepthRange, DepthRenderCamera,
+    GeometrySet, MakeRenderEngineVtk, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams,
+    PerceptionProperties, RenderCameraCore, RenderEngineVtkParams, RenderLabel, Role, RoleAssign,
+)
+from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
+from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.sensors import CameraInfo, RgbdSensor
+
+from handover_drake.control.joint_pd import JointPdGains
+from handover_drake.models.catalog import MODELS_DIR, PACKAGE_NAME, load_catalog, object_sdf
+from handover_drake.scenario import ObjectPlacement, Scenario
+from handover_drake.scenes import resolve_objects
+from handover_drake.systems.gripper import GripperCommandToSetpoint, GripperWidthSensor
+from handover_drake.systems.joint_hold import JointHoldController
+
+UR5E_URDF = MODELS_DIR / "ur5e" / "ur5e.urdf"
+GRIPPER_SDF = MODELS_DIR / "gripper" / "parallel_gripper.sdf"
+TABLE_TEMPLATE = MODELS_DIR / "table" / "table.sdf.in"
+WRIST_LINKS = ("wrist_1_link", "wrist_2_link", "wrist_3_link")
+GRIPPER_BODIES = ("gripper_base", "left_finger", "right_finger")
+
+# Render labels: fixed ones for the robot and table, then one per object part.
+LABEL_TABLE, LABEL_ROBOT, LABEL_GRIPPER = 1, 2, 3
+LABEL_OBJECT_BASE, LABEL_PARTS_PER_OBJECT = 100, 10
+
+
+@dataclass(frozen=True)
+class PlacedInstance:
+    """An object in the built station (for evaluation and display only)."""
+
+    name: str                 # model instance name, e.g. "obj3_mug"
+    class_name: str
+    colour: str
+    scale: float
+    X_WO: RigidTransform
+    part_labels: dict[str, int]
+
+
+@dataclass
+class Station:
+    """The built station diagram and handles into it."""
+
+    diagram: Diagram
+    plant: MultibodyPlant
+    scene_graph: object
+    scenario: Scenario
+    objects: list[PlacedInstance]
+    ur5e: ModelInstanceIndex
+    gripper: ModelInstanceIndex
+    label_names: dict[int, str] = field(default_factory=dict)   # label -> "obj3_mug/handle"
+    meshcat: Meshcat | None = None
+
+
+def table_pose(scenario: Scenario) -> RigidTransform:
+    """X_WT: the table frame (centre of the top surface, z up) in world."""
+    return RigidTransform(RotationMatrix.MakeZRotation(np.radians(scenario.table.yaw_deg)),
+                          np.asarray(scenario.table.center_xyz, float))
+
+
+def object_pose(X_WT: RigidTransform, placement: ObjectPlacement) -> RigidTransform:
+    """X_WO of an object resting on the table at its placement."""
+    X_TO = RigidTransform(RotationMatrix.MakeZRotation(np.radians(placement.yaw_deg)),
+                          [placement.xy[0], placement.xy[1], 0.0])
+    return X_WT @ X_TO
+
+
+def make_parser(plant: MultibodyPlant) -> Parser:
+    parser = Parser(plant)
+    parser.package_map().Add(PACKAGE_NAME, str(MODELS_DIR))
+    return parser
+
+
+def add_arm_and_gripper(plant: MultibodyPlant, scenario: Scenario,
+                        couple_fingers: bool = True) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
+    """UR5e welded at its base pose, gripper bolted to tool0, fingers coupled (discrete plants)."""
+    parser = make_parser(plant)
+    ur5e = parser.AddModels(str(UR5E_URDF))[0]
+    gripper = parser.AddModels(str(GRIPPER_SDF))[0]
+    X_WB = RigidTransform(RotationMatrix.MakeZRotation(np.radians(scenario.robot.base_yaw_deg)),
+                          np.asarray(scenario.robot.base_xyz, float))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5e), X_WB)
+    plant.WeldFrames(plant.GetFrameByName("tool0", ur5e), plant.GetFrameByName("gripper_base", gripper))
+    if couple_fingers:
+        plant.AddCouplerConstraint(joint0=plant.GetJointByName("right_finger_joint", gripper),
+                                   joint1=plant.GetJointByName("left_finger_joint", gripper),
+                                   gear_ratio=1.0, offset=0.0)
+    return ur5e, gripper
+
+
+def _finish_gripper(plant: MultibodyPlant, gripper: ModelInstanceIndex, scenario: Scenario) -> None:
+    """Actuate the left finger with a force-limited PD; set the initial width."""
+    actuator = plant.GetJointActuatorByName("left_finger_joint", gripper)
+    actuator.set_effort_limit(2.0 * scenario.gripper.force_limit_n)
+    # Coupled fingers: the actuator's force is shared by both pads, so each
+    # squeezes with at most half of it, i.e. force_limit_n.
+    actuator.set_controller_gains(PdControllerGains(p=scenario.gripper.kp_n_per_m, d=scenario.gripper.kd_ns_per_m))
+    for name in ("left_finger_joint", "right_finger_joint"):
+        plant.GetJointByName(name, gripper).set_default_translation(scenario.gripper.initial_width_m / 2)
+
+
+def _filter_gripper_wrist_collisions(plant: MultibodyPlant, scene_graph, ur5e, gripper) -> None:
+    bodies = [plant.GetBodyByName(n, gripper) for n in GRIPPER_BODIES]
+    bodies += [plant.GetBodyByName(n, ur5e) for n in WRIST_LINKS]
+    geometries = plant.CollectRegisteredGeometries(bodies)
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(geometries))
+
+
+def _relabel(plant: MultibodyPlant, scene_graph, model: ModelInstanceIndex, label_of) -> None:
+    """Give each perception geometry of a model the label `label_of(geometry name)`."""
+    inspector = scene_graph.model_inspector()
+    for body_index in plant.GetBodyIndices(model):
+        frame_id = plant.GetBodyFrameIdOrThrow(body_index)
+        for geometry_id in inspector.GetGeometries(frame_id, Role.kPerception):
+            props = PerceptionProperties(inspector.GetPerceptionProperties(geometry_id))
+            props.UpdateProperty("label", "id", RenderLabel(label_of(inspector.GetName(geometry_id))))
+            # Perception roles cannot be replaced in place: remove, then assign anew.
+            scene_graph.RemoveRole(plant.get_source_id(), geometry_id, Role.kPerception)
+            scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kNew)
+
+
+def camera_cores(scenario: Scenario) -> tuple[ColorRenderCamera, DepthRenderCamera]:
+    c = scenario.camera
+    info = CameraInfo(width=c.width, height=c.height, focal_x=c.fx, focal_y=c.fy,
+                      center_x=(c.width - 1) / 2.0, center_y=(c.height - 1) / 2.0)
+    core = RenderCameraCore("vtk", info, ClippingRange(0.01, c.depth_max_m + 1.0), RigidTransform())
+    return ColorRenderCamera(core, False), DepthRenderCamera(core, DepthRange(c.depth_min_m, c.depth_max_m))
+
+
+def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
+    """Build the station Diagram for a validated scenario."""
+    catalog = load_catalog()
+    placements = resolve_objects(scenario, catalog)
+    builder = DiagramBuilder()
+    config = MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
+                                  discrete_contact_approximation=scenario.plant.discrete_contact_approximation,
+                                  contact_model=scenario.plant.contact_model)
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    ur5e, gripper = add_arm_and_gripper(plant, scenario)
+    _finish_gripper(plant, gripper, scenario)
+
+    parser = make_parser(plant)
+    sx, sy = scenario.table.size_m
+    table_text = TABLE_TEMPLATE.read_text().format(sx=sx, sy=sy, lx=sx / 2 - 0.03, ly=sy / 2 - 0.03)
+    table = parser.AddModelsFromString(table_text, "sdf")[0]
+    X_WT = table_pose(scenario)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_top", table), X_WT)
+
+    objects: list[PlacedInstance] = []
+    label_names: dict[int, str] = {}
+    for k, placement in enumerate(placements):
+        cls = catalog.get(placement.class_name)
+        name = f"obj{k}_{cls.name}"
+        model = parser.AddModelsFromString(object_sdf(cls, placement.colour, placement.scale, name, catalog), "sdf")[0]
+        X_WO = object_pose(X_WT, placement)
+        plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName("body", model), X_WO)
+        part_labels = {part: LABEL_OBJECT_BASE + LABEL_PARTS_PER_OBJECT * k + j
+                       for j, part in enumerate(cls.parts)}
+        _relabel(plant, scene_graph, model, lambda geometry_name, labels=part_labels: labels[geometry_name.split("::")[-1]])
+        label_names.update({label: f"{name}/{part}" for part, label in part_labels.items()})
+        objects.append(PlacedInstance(name, cls.name, placement.colour, placement.scale, X_WO, part_labels))
+    _relabel(plant, scene_graph, table, lambda _: LABEL_TABLE)
+    _relabel(plant, scene_graph, ur5e, lambda _: LABEL_ROBOT)
+    _relabel(plant, scene_graph, gripper, lambda _: LABEL_GRIPPER)
+    label_names.update({LABEL_TABLE: "table", LABEL_ROBOT: "ur5e", LABEL_GRIPPER: "gripper"})
+    _filter_gripper_wrist_collisions(plant, scene_graph, ur5e, gripper)
+    plant.Finalize()
+    plant.SetDefaultPositions(ur5e, np.asarray(scenario.robot.observation_q, float))
+
+    # Gripper interface.
+    command = builder.AddNamedSystem("gripper_command", GripperCommandToSetpoint())
+    builder.Connect(command.get_output_port(), plant.get_desired_state_input_port(gripper))
+    width = builder.AddNamedSystem("gripper_width", GripperWidthSensor())
+    builder.Connect(plant.get_state_output_port(gripper), width.get_input_port())
+
+    # Wrist camera on the gripper's camera frame.
+    scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(backend=scenario.camera.renderer_backend)))
+    camera_frame = plant.GetFrameByName("camera_frame", gripper)
+    color, depth = camera_cores(scenario)
+    camera = builder.AddNamedSystem("wrist_camera", RgbdSensor(
+        parent_id=plant.GetBodyFrameIdOrThrow(camera_frame.body().index()),
+        X_PB=camera_frame.GetFixedPoseInBodyFrame(), color_camera=color, depth_camera=depth))
+    builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
+
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams())
+
+    builder.ExportInput(plant.get_actuation_input_port(ur5e), "ur5e.actuation")
+    builder.ExportInput(command.get_input_port(), "gripper.command")
+    builder.ExportOutput(plant.get_state_output_port(ur5e), "ur5e.state")
+    builder.ExportOutput(width.get_output_port(), "gripper.state")
+    builder.ExportOutput(camera.color_image_output_port(), "camera.rgb_image")
+    builder.ExportOutput(camera.depth_image_32F_output_port(), "camera.depth_image")
+    builder.ExportOutput(camera.label_image_output_port(), "camera.label_image")
+    builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.X_WC")
+    builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+    builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return Station(diagram, plant, scene_graph, scenario, objects, ur5e, gripper, label_names, meshcat)
+
+
+def make_arm_plant(scenario: Scenario) -> MultibodyPlant:
+    """The arm and gripper alone (no table, no objects): the controllers' model."""
+    plant = MultibodyPlant(time_step=0.0)
+    add_arm_and_gripper(plant, scenario, couple_fingers=False)
+    plant.Finalize()
+    return plant
+
+
+def hold_gains(scenario: Scenario, arm_plant: MultibodyPlant) -> JointPdGains:
+    ur5e = arm_plant.GetModelInstanceByName("ur5e")
+    limits = np.array([arm_plant.get_joint_actuator(i).effort_limit()
+                       for i in arm_plant.GetJointActuatorIndices(ur5e)])
+    return JointPdGains(np.asarray(scenario.robot.hold_kp, float), np.asarray(scenario.robot.hold_kd, float), limits)
+
+
+def build_holding_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> tuple[Diagram, Station]:
+    """Station + joint hold at the observation pose + a constant gripper width."""
+    builder = DiagramBuilder()
+    station = build_station(scenario, meshcat)
+    builder.AddNamedSystem("station", station.diagram)
+    arm_plant = make_arm_plant(scenario)
+    hold = builder.AddNamedSystem("joint_hold", JointHoldController(
+        arm_plant, scenario.robot.observation_q, hold_gains(scenario, arm_plant)))
+    builder.Connect(station.diagram.GetOutputPort("ur5e.state"), hold.get_input_port())
+    builder.Connect(hold.get_output_port(), station.diagram.GetInputPort("ur5e.actuation"))
+    width = builder.AddNamedSystem("gripper_width_command", ConstantVectorSource([scenario.gripper.initial_width_m]))
+    builder.Connect(width.get_output_port(), station.diagram.GetInputPort("gripper.command"))
+    for name in ("camera.rgb_image", "camera.depth_image", "camera.label_image", "camera.X_WC",
+                 "ur5e.state", "gripper.state", "body_poses", "contact_results"):
+        builder.ExportOutput(station.diagram.GetOutputPort(name), name)
+    diagram = builder.Build()
+    diagram.set_name("holding")
+    return diagram, station
