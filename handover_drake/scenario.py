@@ -249,8 +249,10 @@ def dump_scenario(scenario: Scenario) -> str:
 
 
 def with_overrides(scenario: Scenario, seed: int | None = None, count: int | None = None) -> Scenario:
-    """A copy with the CLI's few overrides applied (the randomizer seed and count)."""
+    """A copy with the CLI's few overrides: a randomizer seed or count replaces explicit objects."""
+    if seed is None and count is None:
+        return scenario
     scene = dataclasses.replace(scenario.scene,
                                 seed=scenario.scene.seed if seed is None else seed,
                                 count=scenario.scene.count if count is None else count)
-    return dataclasses.replace(scenario, scene=scene).validate()
+    return dataclasses.replace(scenario, scene=scene, objects=[]).validate()

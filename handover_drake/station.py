@@ -29,23 +29,23 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
-from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains
+from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, SpatialInertia
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.controllers import InverseDynamics, PidController
+from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from handover_drake.control.joint_pd import JointPdGains
 from handover_drake.models.catalog import MODELS_DIR, PACKAGE_NAME, load_catalog, object_sdf
 from handover_drake.scenario import ObjectPlacement, Scenario
 from handover_drake.scenes import resolve_objects
-from handover_drake.systems.gripper import GripperCommandToSetpoint, GripperWidthSensor
-from handover_drake.systems.joint_hold import JointHoldController
 
 UR5E_URDF = MODELS_DIR / "ur5e" / "ur5e.urdf"
 GRIPPER_SDF = MODELS_DIR / "gripper" / "parallel_gripper.sdf"
 TABLE_TEMPLATE = MODELS_DIR / "table" / "table.sdf.in"
 WRIST_LINKS = ("wrist_1_link", "wrist_2_link", "wrist_3_link")
 GRIPPER_BODIES = ("gripper_base", "left_finger", "right_finger")
+MAX_WIDTH_M = 0.085                            # the gripper's stroke
+GRIPPER_MASS_KG, GRIPPER_COM_Z_M = 0.9, 0.06   # the gripper as one payload, for control
 
 # Render labels: fixed ones for the robot and table, then one per object part.
 LABEL_TABLE, LABEL_ROBOT, LABEL_GRIPPER = 1, 2, 3
@@ -77,6 +77,7 @@ class Station:
     gripper: ModelInstanceIndex
     label_names: dict[int, str] = field(default_factory=dict)   # label -> "obj3_mug/handle"
     meshcat: Meshcat | None = None
+    control_plants: list[MultibodyPlant] = field(default_factory=list)  # models borrowed by controllers
 
 
 def table_pose(scenario: Scenario) -> RigidTransform:
@@ -146,6 +147,23 @@ def _relabel(plant: MultibodyPlant, scene_graph, model: ModelInstanceIndex, labe
             scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kNew)
 
 
+def _add_gripper_interface(builder: DiagramBuilder, plant: MultibodyPlant, gripper: ModelInstanceIndex):
+    """Width command -> finger set-point, and finger state -> (width, width rate).
+
+    The fingers are coupled and only the left joint is driven, so the set-point
+    is (width / 2, 0) for that joint, the command clipped to the 0-85 mm stroke;
+    the width is q_left + q_right. Drake C++ primitives: these run every step.
+    """
+    clip = builder.AddNamedSystem("gripper_command_clip", Saturation([0.0], [MAX_WIDTH_M]))
+    setpoint = builder.AddNamedSystem("gripper_setpoint", MatrixGain(np.array([[0.5], [0.0]])))
+    builder.Connect(clip.get_output_port(), setpoint.get_input_port())
+    builder.Connect(setpoint.get_output_port(), plant.get_desired_state_input_port(gripper))
+    width = builder.AddNamedSystem("gripper_width", MatrixGain(np.array([[1.0, 1.0, 0.0, 0.0],
+                                                                        [0.0, 0.0, 1.0, 1.0]])))
+    builder.Connect(plant.get_state_output_port(gripper), width.get_input_port())
+    return clip, width
+
+
 def camera_cores(scenario: Scenario) -> tuple[ColorRenderCamera, DepthRenderCamera]:
     c = scenario.camera
     info = CameraInfo(width=c.width, height=c.height, focal_x=c.fx, focal_y=c.fy,
@@ -194,11 +212,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     plant.Finalize()
     plant.SetDefaultPositions(ur5e, np.asarray(scenario.robot.observation_q, float))
 
-    # Gripper interface.
-    command = builder.AddNamedSystem("gripper_command", GripperCommandToSetpoint())
-    builder.Connect(command.get_output_port(), plant.get_desired_state_input_port(gripper))
-    width = builder.AddNamedSystem("gripper_width", GripperWidthSensor())
-    builder.Connect(plant.get_state_output_port(gripper), width.get_input_port())
+    command, width = _add_gripper_interface(builder, plant, gripper)
 
     # Wrist camera on the gripper's camera frame.
     scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(backend=scenario.camera.renderer_backend)))
@@ -228,18 +242,56 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
 
 
 def make_arm_plant(scenario: Scenario) -> MultibodyPlant:
-    """The arm and gripper alone (no table, no objects): the controllers' model."""
+    """The arm and the full gripper model (fingers uncoupled), no table or objects: for IK."""
     plant = MultibodyPlant(time_step=0.0)
     add_arm_and_gripper(plant, scenario, couple_fingers=False)
     plant.Finalize()
     return plant
 
 
-def hold_gains(scenario: Scenario, arm_plant: MultibodyPlant) -> JointPdGains:
-    ur5e = arm_plant.GetModelInstanceByName("ur5e")
-    limits = np.array([arm_plant.get_joint_actuator(i).effort_limit()
-                       for i in arm_plant.GetJointActuatorIndices(ur5e)])
-    return JointPdGains(np.asarray(scenario.robot.hold_kp, float), np.asarray(scenario.robot.hold_kd, float), limits)
+def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
+    """The controllers' model: the arm with the gripper as one rigid payload on tool0.
+
+    Six positions and velocities, like `ur5e.state`; no table, no objects.
+    """
+    plant = MultibodyPlant(time_step=0.0)
+    ur5e = make_parser(plant).AddModels(str(UR5E_URDF))[0]
+    X_WB = RigidTransform(RotationMatrix.MakeZRotation(np.radians(scenario.robot.base_yaw_deg)),
+                          np.asarray(scenario.robot.base_xyz, float))
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5e), X_WB)
+    payload = plant.AddRigidBody("gripper_payload", ur5e, SpatialInertia.SolidBoxWithMass(
+        GRIPPER_MASS_KG, 0.12, 0.05, 0.12))
+    plant.WeldFrames(plant.GetFrameByName("tool0", ur5e), payload.body_frame(),
+                     RigidTransform([0.0, 0.0, GRIPPER_COM_Z_M]))
+    plant.Finalize()
+    return plant
+
+
+def add_joint_hold(builder: DiagramBuilder, station: Station, q_desired) -> None:
+    """Joint PD plus gravity compensation holding the arm at q_desired (all Drake C++ systems).
+
+    tau = clip(kp (q_d - q) - kd v + g(q), -effort limit, +effort limit)
+    """
+    scenario = station.scenario
+    arm = make_arm_control_plant(scenario)
+    station.control_plants.append(arm)   # InverseDynamics only borrows the plant
+    limits = np.array([arm.get_joint_actuator(i).effort_limit() for i in arm.GetJointActuatorIndices()])
+    state = station.diagram.GetOutputPort("ur5e.state")
+    desired = builder.AddNamedSystem("hold_setpoint", ConstantVectorSource(
+        np.concatenate([np.asarray(q_desired, float), np.zeros(6)])))
+    pd = builder.AddNamedSystem("hold_pd", PidController(
+        kp=np.asarray(scenario.robot.hold_kp, float), ki=np.zeros(6), kd=np.asarray(scenario.robot.hold_kd, float)))
+    gravity = builder.AddNamedSystem("hold_gravity", InverseDynamics(
+        arm, InverseDynamics.InverseDynamicsMode.kGravityCompensation))
+    total = builder.AddNamedSystem("hold_sum", Adder(2, 6))
+    clip = builder.AddNamedSystem("hold_effort_limit", Saturation(-limits, limits))
+    builder.Connect(state, pd.get_input_port_estimated_state())
+    builder.Connect(desired.get_output_port(), pd.get_input_port_desired_state())
+    builder.Connect(state, gravity.get_input_port_estimated_state())
+    builder.Connect(pd.get_output_port_control(), total.get_input_port(0))
+    builder.Connect(gravity.get_output_port_generalized_force(), total.get_input_port(1))
+    builder.Connect(total.get_output_port(), clip.get_input_port())
+    builder.Connect(clip.get_output_port(), station.diagram.GetInputPort("ur5e.actuation"))
 
 
 def build_holding_diagram(scenario: Scenario, meshcat: Meshcat | None = None) -> tuple[Diagram, Station]:
@@ -247,11 +299,7 @@ def build_holding_diagram(scenario: Scenario, meshcat: Meshcat | None = None) ->
     builder = DiagramBuilder()
     station = build_station(scenario, meshcat)
     builder.AddNamedSystem("station", station.diagram)
-    arm_plant = make_arm_plant(scenario)
-    hold = builder.AddNamedSystem("joint_hold", JointHoldController(
-        arm_plant, scenario.robot.observation_q, hold_gains(scenario, arm_plant)))
-    builder.Connect(station.diagram.GetOutputPort("ur5e.state"), hold.get_input_port())
-    builder.Connect(hold.get_output_port(), station.diagram.GetInputPort("ur5e.actuation"))
+    add_joint_hold(builder, station, scenario.robot.observation_q)
     width = builder.AddNamedSystem("gripper_width_command", ConstantVectorSource([scenario.gripper.initial_width_m]))
     builder.Connect(width.get_output_port(), station.diagram.GetInputPort("gripper.command"))
     for name in ("camera.rgb_image", "camera.depth_image", "camera.label_image", "camera.X_WC",

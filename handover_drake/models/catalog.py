@@ -60,6 +60,8 @@ class ObjectClass:
     aabb_min: np.ndarray
     aabb_max: np.ndarray
     footprint: np.ndarray  # (K, 2) convex hull of the object's xy projection
+    feet: np.ndarray       # (F, 3) centres of the support spheres under the base
+    foot_radius_m: float
 
     def part_rgb(self, part: str, colour: str, named: dict[str, list[float]]) -> tuple[float, float, float]:
         """The rgb of ``part`` when the instance has colour variant ``colour``."""
@@ -129,7 +131,8 @@ def load_catalog() -> Catalog:
             volume_m3=geometry["volume_m3"], com=np.array(geometry["com"]),
             inertia_unit_mass=np.array(geometry["inertia_unit_mass"]),
             aabb_min=np.array(geometry["aabb_min"]), aabb_max=np.array(geometry["aabb_max"]),
-            footprint=np.array(geometry["footprint"]))
+            footprint=np.array(geometry["footprint"]), feet=np.array(geometry["feet"]),
+            foot_radius_m=float(geometry["foot_radius_m"]))
     return Catalog(classes=classes, named_colours=data["colours"])
 
 
@@ -166,6 +169,17 @@ def object_sdf(obj: ObjectClass, colour: str, scale: float, model_name: str,
           <drake:compliant_hydroelastic/>
           <drake:hydroelastic_modulus>{OBJECT_HYDROELASTIC_MODULUS_PA:g}</drake:hydroelastic_modulus>
           <drake:hunt_crossley_dissipation>{OBJECT_DISSIPATION_S_PER_M:g}</drake:hunt_crossley_dissipation>
+          <drake:point_contact_stiffness>{OBJECT_POINT_STIFFNESS_N_PER_M:g}</drake:point_contact_stiffness>
+          <drake:mu_dynamic>{OBJECT_FRICTION}</drake:mu_dynamic>
+          <drake:mu_static>{OBJECT_FRICTION}</drake:mu_static>
+        </drake:proximity_properties>
+      </collision>""")
+    for k, foot in enumerate(obj.feet * scale):
+        geometry.append(f"""
+      <collision name="foot_{k}">
+        <pose>{foot[0]:.6f} {foot[1]:.6f} {foot[2]:.6f} 0 0 0</pose>
+        <geometry><sphere><radius>{obj.foot_radius_m:.4f}</radius></sphere></geometry>
+        <drake:proximity_properties>
           <drake:point_contact_stiffness>{OBJECT_POINT_STIFFNESS_N_PER_M:g}</drake:point_contact_stiffness>
           <drake:mu_dynamic>{OBJECT_FRICTION}</drake:mu_dynamic>
           <drake:mu_static>{OBJECT_FRICTION}</drake:mu_static>

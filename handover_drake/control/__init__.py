@@ -1,1 +1,0 @@
-"""Pure control laws (no Drake contexts): joint PD with gravity compensation."""
