@@ -53,8 +53,8 @@ class GripperConfig:
 
     force_limit_n: float = 60.0        # squeeze force of each finger at most
     initial_width_m: float = 0.085     # fully open
-    kp_n_per_m: float = 3000.0          # finger position gain (implicit PD)
-    kd_ns_per_m: float = 60.0
+    kp_n_per_m: float = 20000.0         # finger position gain (implicit PD): saturates within 6 mm
+    kd_ns_per_m: float = 800.0          # limits the closing speed to about 2 F / kd (0.15 m/s at 60 N)
 
 
 @dataclass
@@ -124,7 +124,7 @@ class UserConfig:
 class PlantConfig:
     """Physics: time step and contact model."""
 
-    time_step_s: float = 0.001
+    time_step_s: float = 0.002
     discrete_contact_approximation: str = "lagged"
     contact_model: str = "hydroelastic_with_fallback"
 

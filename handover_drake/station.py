@@ -93,30 +93,41 @@ def object_pose(X_WT: RigidTransform, placement: ObjectPlacement) -> RigidTransf
     return X_WT @ X_TO
 
 
+def robot_base_pose(scenario: Scenario) -> RigidTransform:
+    """X_WB: the UR5e's base_link in world."""
+    return RigidTransform(RotationMatrix.MakeZRotation(np.radians(scenario.robot.base_yaw_deg)),
+                          np.asarray(scenario.robot.base_xyz, float))
+
+
 def make_parser(plant: MultibodyPlant) -> Parser:
     parser = Parser(plant)
     parser.package_map().Add(PACKAGE_NAME, str(MODELS_DIR))
     return parser
 
 
-def add_arm_and_gripper(plant: MultibodyPlant, scenario: Scenario,
-                        couple_fingers: bool = True) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
-    """UR5e welded at its base pose, gripper bolted to tool0, fingers coupled (discrete plants)."""
-    parser = make_parser(plant)
-    ur5e = parser.AddModels(str(UR5E_URDF))[0]
-    gripper = parser.AddModels(str(GRIPPER_SDF))[0]
-    X_WB = RigidTransform(RotationMatrix.MakeZRotation(np.radians(scenario.robot.base_yaw_deg)),
-                          np.asarray(scenario.robot.base_xyz, float))
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5e), X_WB)
-    plant.WeldFrames(plant.GetFrameByName("tool0", ur5e), plant.GetFrameByName("gripper_base", gripper))
+def add_gripper(plant: MultibodyPlant, parent_frame, X_PG: RigidTransform | None = None,
+                couple_fingers: bool = True) -> ModelInstanceIndex:
+    """The parallel gripper with `gripper_base` welded to a frame; fingers coupled (discrete plants)."""
+    gripper = make_parser(plant).AddModels(str(GRIPPER_SDF))[0]
+    plant.WeldFrames(parent_frame, plant.GetFrameByName("gripper_base", gripper), X_PG or RigidTransform())
     if couple_fingers:
         plant.AddCouplerConstraint(joint0=plant.GetJointByName("right_finger_joint", gripper),
                                    joint1=plant.GetJointByName("left_finger_joint", gripper),
                                    gear_ratio=1.0, offset=0.0)
+    return gripper
+
+
+def add_arm_and_gripper(plant: MultibodyPlant, scenario: Scenario,
+                        couple_fingers: bool = True) -> tuple[ModelInstanceIndex, ModelInstanceIndex]:
+    """UR5e welded at its base pose, gripper bolted to tool0."""
+    ur5e = make_parser(plant).AddModels(str(UR5E_URDF))[0]
+    X_WB = robot_base_pose(scenario)
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5e), X_WB)
+    gripper = add_gripper(plant, plant.GetFrameByName("tool0", ur5e), couple_fingers=couple_fingers)
     return ur5e, gripper
 
 
-def _finish_gripper(plant: MultibodyPlant, gripper: ModelInstanceIndex, scenario: Scenario) -> None:
+def configure_gripper_actuator(plant: MultibodyPlant, gripper: ModelInstanceIndex, scenario: Scenario) -> None:
     """Actuate the left finger with a force-limited PD; set the initial width."""
     actuator = plant.GetJointActuatorByName("left_finger_joint", gripper)
     actuator.set_effort_limit(2.0 * scenario.gripper.force_limit_n)
@@ -147,7 +158,7 @@ def _relabel(plant: MultibodyPlant, scene_graph, model: ModelInstanceIndex, labe
             scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kNew)
 
 
-def _add_gripper_interface(builder: DiagramBuilder, plant: MultibodyPlant, gripper: ModelInstanceIndex):
+def add_gripper_interface(builder: DiagramBuilder, plant: MultibodyPlant, gripper: ModelInstanceIndex):
     """Width command -> finger set-point, and finger state -> (width, width rate).
 
     The fingers are coupled and only the left joint is driven, so the set-point
@@ -182,7 +193,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
                                   contact_model=scenario.plant.contact_model)
     plant, scene_graph = AddMultibodyPlant(config, builder)
     ur5e, gripper = add_arm_and_gripper(plant, scenario)
-    _finish_gripper(plant, gripper, scenario)
+    configure_gripper_actuator(plant, gripper, scenario)
 
     parser = make_parser(plant)
     sx, sy = scenario.table.size_m
@@ -212,7 +223,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     plant.Finalize()
     plant.SetDefaultPositions(ur5e, np.asarray(scenario.robot.observation_q, float))
 
-    command, width = _add_gripper_interface(builder, plant, gripper)
+    command, width = add_gripper_interface(builder, plant, gripper)
 
     # Wrist camera on the gripper's camera frame.
     scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(backend=scenario.camera.renderer_backend)))
@@ -256,8 +267,7 @@ def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
     """
     plant = MultibodyPlant(time_step=0.0)
     ur5e = make_parser(plant).AddModels(str(UR5E_URDF))[0]
-    X_WB = RigidTransform(RotationMatrix.MakeZRotation(np.radians(scenario.robot.base_yaw_deg)),
-                          np.asarray(scenario.robot.base_xyz, float))
+    X_WB = robot_base_pose(scenario)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("base_link", ur5e), X_WB)
     payload = plant.AddRigidBody("gripper_payload", ur5e, SpatialInertia.SolidBoxWithMass(
         GRIPPER_MASS_KG, 0.12, 0.05, 0.12))

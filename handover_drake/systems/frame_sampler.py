@@ -1,7 +1,7 @@
 """`FrameSampler`: pulls camera images at a fixed rate, as a real camera would deliver them.
 
 RgbdSensor renders lazily, when someone evaluates its ports; this system
-evaluates them on a periodic publish event (10 Hz by default), keeps the latest
+evaluates the connected ones on a periodic publish event (10 Hz by default), keeps the latest
 frame and records how long each frame took to render (for `bench station`).
 """
 

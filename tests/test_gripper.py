@@ -1,0 +1,71 @@
+"""The parallel gripper: commanded widths, symmetric fingers, force-limited squeeze."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from handover_drake.station import (add_gripper, add_gripper_interface, add_joint_hold, build_station,
+                                    configure_gripper_actuator, make_parser)
+
+BLOCK_SDF = """<?xml version="1.0"?>
+<sdf version="1.9" xmlns:drake="http://drake.mit.edu"><model name="block"><link name="block">
+  <collision name="c"><geometry><box><size>{w} 0.03 0.05</size></box></geometry>
+    <drake:proximity_properties><drake:compliant_hydroelastic/>
+      <drake:hydroelastic_modulus>5e6</drake:hydroelastic_modulus>
+      <drake:mu_dynamic>0.8</drake:mu_dynamic></drake:proximity_properties></collision>
+</link></model></sdf>"""
+
+
+def test_gripper_reaches_commanded_widths(small_scenario):
+    builder = DiagramBuilder()
+    station = build_station(small_scenario)
+    builder.AddSystem(station.diagram)
+    add_joint_hold(builder, station, small_scenario.robot.observation_q)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = station.diagram.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    reached = []
+    for k, width in enumerate([0.02, 0.06, 0.0, 0.085]):
+        station.diagram.GetInputPort("gripper.command").FixValue(context, [width])
+        simulator.AdvanceTo(0.6 * (k + 1))
+        measured, rate = station.diagram.GetOutputPort("gripper.state").Eval(context)
+        q = station.plant.GetPositions(station.plant.GetMyContextFromRoot(simulator.get_context()), station.gripper)
+        reached.append((width, measured, q[0] - q[1], rate))
+    for width, measured, asymmetry, rate in reached:
+        assert measured == pytest.approx(width, abs=1e-3)
+        assert abs(asymmetry) < 1e-4           # the coupler keeps the fingers symmetric
+        assert abs(rate) < 1e-2
+
+
+@pytest.mark.parametrize("force_limit_n", [20.0, 60.0])
+def test_gripper_squeezes_with_its_force_limit(default_scenario, force_limit_n):
+    scenario = dataclasses.replace(default_scenario, gripper=dataclasses.replace(
+        default_scenario.gripper, force_limit_n=force_limit_n))
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
+                                                      discrete_contact_approximation="lagged"), builder)
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    gripper = add_gripper(plant, plant.world_frame(), RigidTransform([0.0, 0.0, 0.5]))
+    configure_gripper_actuator(plant, gripper, scenario)
+    block = make_parser(plant).AddModelsFromString(BLOCK_SDF.format(w=0.04), "sdf")[0]
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("block", block), RigidTransform([0.0, 0.0, 0.635]))
+    plant.Finalize()
+    command, width = add_gripper_interface(builder, plant, gripper)
+    builder.ExportInput(command.get_input_port(), "command")
+    builder.ExportOutput(width.get_output_port(), "width")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    diagram.GetInputPort("command").FixValue(context, [0.0])
+    simulator.AdvanceTo(1.5)
+    contacts = plant.get_contact_results_output_port().Eval(plant.GetMyContextFromRoot(context))
+    forces = [np.linalg.norm(contacts.hydroelastic_contact_info(i).F_Ac_W().translational())
+              for i in range(contacts.num_hydroelastic_contacts())]
+    assert len(forces) == 2                          # both pads touch the block
+    assert forces == pytest.approx([force_limit_n, force_limit_n], rel=0.05)
+    assert diagram.GetOutputPort("width").Eval(context)[0] == pytest.approx(0.04, abs=1.5e-3)
