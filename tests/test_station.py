@@ -1,0 +1,73 @@
+"""The station diagram: ports, resting objects, the camera's view of every object."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from handover_drake.images import label_array
+from handover_drake.station import LABEL_OBJECT_BASE, build_holding_diagram, build_station
+
+INPUTS = ["ur5e.actuation", "gripper.command"]
+OUTPUTS = ["ur5e.state", "gripper.state", "camera.rgb_image", "camera.depth_image", "camera.label_image",
+           "camera.X_WC", "body_poses", "contact_results"]
+
+
+def test_station_exposes_the_architecture_ports(small_scenario):
+    station = build_station(small_scenario)
+    diagram = station.diagram
+    assert [diagram.get_input_port(i).get_name() for i in range(diagram.num_input_ports())] == INPUTS
+    assert [diagram.get_output_port(i).get_name() for i in range(diagram.num_output_ports())] == OUTPUTS
+    assert diagram.GetInputPort("ur5e.actuation").size() == 6
+    assert diagram.GetOutputPort("ur5e.state").size() == 12
+    assert diagram.GetOutputPort("gripper.state").size() == 2
+
+
+def object_positions(station, context):
+    plant = station.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    return np.array([plant.EvalBodyPoseInWorld(plant_context, plant.GetBodyByName(
+        "body", plant.GetModelInstanceByName(o.name))).translation() for o in station.objects])
+
+
+def test_objects_rest_on_the_table_and_the_arm_holds_its_pose(small_scenario):
+    diagram, station = build_holding_diagram(small_scenario)
+    simulator = Simulator(diagram)
+    simulator.Initialize()
+    before = object_positions(station, simulator.get_context())
+    simulator.AdvanceTo(2.0)
+    after = object_positions(station, simulator.get_context())
+    drift_mm = 1000 * np.linalg.norm(after - before, axis=1)
+    print("drift (mm):", dict(zip([o.class_name for o in station.objects], drift_mm.round(3))))
+    assert drift_mm.max() < 1.0
+    q = diagram.GetOutputPort("ur5e.state").Eval(simulator.get_context())[:6]
+    assert np.abs(q - small_scenario.robot.observation_q).max() < 1e-3
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_every_placed_object_appears_in_the_label_image(default_scenario, seed):
+    scenario = dataclasses.replace(default_scenario, scene=dataclasses.replace(default_scenario.scene, seed=seed))
+    diagram, station = build_holding_diagram(scenario)
+    context = diagram.CreateDefaultContext()
+    labels = label_array(diagram.GetOutputPort("camera.label_image").Eval(context))
+    assert labels.shape == (480, 640)
+    for obj in station.objects:
+        pixels = np.isin(labels, list(obj.part_labels.values())).sum()
+        assert pixels > 200, f"{obj.name} covers only {pixels} pixels"
+    # Parts are their own geometries: the label image tells them apart.
+    visible = {int(v) for v in np.unique(labels) if v >= LABEL_OBJECT_BASE}
+    assert len(visible) > len(station.objects)
+
+
+def test_camera_is_d435_like_and_reports_its_pose(small_scenario):
+    diagram, station = build_holding_diagram(small_scenario)
+    context = diagram.CreateDefaultContext()
+    rgb = diagram.GetOutputPort("camera.rgb_image").Eval(context)
+    depth = diagram.GetOutputPort("camera.depth_image").Eval(context).data[:, :, 0]
+    assert (rgb.width(), rgb.height()) == (640, 480)
+    X_WC = diagram.GetOutputPort("camera.X_WC").Eval(context)
+    table_center = np.asarray(small_scenario.table.center_xyz)
+    # Looking straight down at the table from about 0.72 m: the centre pixel sees the table top.
+    assert X_WC.rotation().col(2) @ [0, 0, -1] > 0.99
+    assert depth[240, 320] == pytest.approx(X_WC.translation()[2] - table_center[2], abs=0.01)
