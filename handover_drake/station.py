@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import (
-    ClippingRange, CollisionFilterDeclaration, ColorRenderCamera, DepthRange, DepthRenderCamera,
+    ClippingRange, CollisionFilterDeclaration, LightParameter, ColorRenderCamera, DepthRange, DepthRenderCamera,
     GeometrySet, MakeRenderEngineVtk, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams,
     PerceptionProperties, RenderCameraCore, RenderEngineVtkParams, RenderLabel, Role, RoleAssign,
 )
@@ -226,7 +226,12 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     command, width = add_gripper_interface(builder, plant, gripper)
 
     # Wrist camera on the gripper's camera frame.
-    scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(backend=scenario.camera.renderer_backend)))
+    scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(
+        backend=scenario.camera.renderer_backend,
+        # Room light from above plus a dimmer lamp on the camera: shapes read as 3D.
+        lights=[LightParameter(type="directional", frame="world", direction=[0.3, -0.4, -1.0], intensity=0.9),
+                LightParameter(type="point", frame="camera", position=[0.0, 0.0, 0.0], intensity=0.35,
+                               attenuation_values=[1.0, 0.0, 0.0])])))
     camera_frame = plant.GetFrameByName("camera_frame", gripper)
     color, depth = camera_cores(scenario)
     camera = builder.AddNamedSystem("wrist_camera", RgbdSensor(

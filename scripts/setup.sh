@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Set up handover_drake on a fresh machine: system libraries, a virtual
+# environment in .venv (or $HANDOVER_VENV), torch 2.13.0 (CPU) first, then the
+# package itself (non-editable, so what runs is what `pip install .` ships).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VENV="${HANDOVER_VENV:-.venv}"
+PYTHON="${PYTHON:-python3}"
+
+# open3d needs libusb-1.0 at import time.
+if ! ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0"; then
+  if [ "$(id -u)" = "0" ]; then
+    echo "[setup] installing libusb-1.0-0"
+    apt-get install -y -qq libusb-1.0-0 >/dev/null 2>&1 || { apt-get update -qq >/dev/null && apt-get install -y -qq libusb-1.0-0 >/dev/null; }
+  else
+    echo "[setup] open3d needs libusb-1.0-0: run 'sudo apt-get install -y libusb-1.0-0' and try again" >&2
+    exit 1
+  fi
+fi
+
+if [ ! -x "$VENV/bin/python" ]; then
+  echo "[setup] creating virtual environment $VENV"
+  "$PYTHON" -m venv "$VENV"
+  "$VENV/bin/python" -m pip install -q --upgrade pip
+fi
+# torch first, pinned: a bare 'torch' would pull a multi-GB CUDA build.
+if ! "$VENV/bin/python" -c "import torch" >/dev/null 2>&1; then
+  echo "[setup] installing torch==2.13.0 (CPU)"
+  "$VENV/bin/python" -m pip install -q torch==2.13.0
+fi
+echo "[setup] installing handover_drake and its test tools"
+"$VENV/bin/python" -m pip install -q --no-warn-script-location ".[test]" 2>&1 | grep -v "is ignored: it is neither" || true
+"$VENV/bin/python" -c "import handover_drake, pydrake, open3d, torch, cv2, trimesh" \
+  || { echo "[setup] the environment is broken; remove $VENV and run again" >&2; exit 1; }
