@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from handover_drake.models.catalog import CatalogError
 from handover_drake.scenario import Scenario, ScenarioError, load_scenario, with_overrides
 
 
@@ -248,6 +249,6 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as error:
+    except (ScenarioError, CatalogError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -67,3 +67,10 @@ def test_unknown_class_colour_and_scale_are_clear_errors(catalog):
 
 def test_committed_assets_match_the_generator():
     assert generate.main(["--check", "mug", "knife", "scissors"]) == 0
+
+
+def test_a_missing_asset_is_named(catalog, tmp_path, monkeypatch):
+    from handover_drake.models import catalog as catalog_module
+    monkeypatch.setattr(catalog_module, "OBJECTS_DIR", tmp_path)
+    with pytest.raises(CatalogError, match="missing asset .*mug"):
+        object_sdf(catalog.get("mug"), "red", 1.0, "m")
