@@ -121,6 +121,17 @@ class UserConfig:
 
 
 @dataclass
+class GazeConfig:
+    """The gaze module (paper, Gaze Detection): Eq. 1 weight, Eq. 4 smoothing, heatmap, face camera."""
+
+    alpha: float = 0.3                 # weight of the head direction V_h in V_u (Eq. 1); eyes get 1 - alpha
+    beta: float = 0.3                  # EMA smoothing factor (Eq. 4)
+    sigma_px: float = 57.0             # heatmap standard deviation on each axis (paper)
+    rate_hz: float = 30.0              # face camera frame rate
+    face_camera_xyz: list[float] = _vec(0.0, -0.01, 0.32)   # user frame, on top of the monitor, looking at the head
+
+
+@dataclass
 class PlantConfig:
     """Physics: time step and contact model."""
 
@@ -141,6 +152,7 @@ class Scenario:
     scene: SceneRandomizerConfig = field(default_factory=SceneRandomizerConfig)
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
     user: UserConfig = field(default_factory=UserConfig)
+    gaze: GazeConfig = field(default_factory=GazeConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
 
     def validate(self) -> "Scenario":
@@ -208,6 +220,16 @@ def _validate(s: Scenario) -> None:
         _finite_list(f"monitor.{name}", getattr(s.monitor, name), 3)
     _finite_list("user.head_position", s.user.head_position, 3)
     _finite_list("user.handover_xyz", s.user.handover_xyz, 3)
+    g = s.gaze
+    _need(0.0 <= g.alpha <= 1.0, f"gaze.alpha = {g.alpha} must be within [0, 1]")
+    _need(0.0 < g.beta <= 1.0, f"gaze.beta = {g.beta} must be within (0, 1]")
+    _need(g.sigma_px > 0, f"gaze.sigma_px = {g.sigma_px} must be positive")
+    _need(1.0 <= g.rate_hz <= 240.0, f"gaze.rate_hz = {g.rate_hz} must be within 1-240 Hz")
+    _finite_list("gaze.face_camera_xyz", g.face_camera_xyz, 3)
+    width, height = s.monitor.width_vector, s.monitor.height_vector
+    _need(abs(sum(a * b for a, b in zip(width, height))) < 1e-6 * (1 + sum(a * a for a in width)),
+          "monitor.width_vector and monitor.height_vector must be orthogonal")
+    _need(min(sum(a * a for a in width), sum(a * a for a in height)) > 1e-6, "monitor vectors must not be zero")
     _need(1e-4 <= s.plant.time_step_s <= 0.01, f"plant.time_step_s = {s.plant.time_step_s} must be within 0.1-10 ms")
     _need(s.plant.discrete_contact_approximation in ("sap", "lagged", "similar"),
           "plant.discrete_contact_approximation must be sap, lagged or similar "

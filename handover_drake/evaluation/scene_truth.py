@@ -1,0 +1,77 @@
+"""Ground truth of what the wrist camera shows: each object's mask, box and part masks.
+
+Evaluation only (and for the simulated person, who knows what they want):
+read from the label image, which perception and planning never see.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from handover_drake.images import label_array, rgb_array
+
+
+@dataclass(frozen=True)
+class ObjectTruth:
+    """One placed object as the camera sees it."""
+
+    name: str
+    class_name: str
+    colour: str
+    mask: np.ndarray                   # (H, W) bool, all its parts
+    box: tuple[int, int, int, int]     # (u0, v0, u1, v1) half-open
+    part_masks: dict[str, np.ndarray]
+
+    @property
+    def pixels(self) -> np.ndarray:
+        """(N, 2) (u, v) of its visible pixels."""
+        v, u = np.nonzero(self.mask)
+        return np.column_stack([u, v])
+
+    def part_pixels(self, part: str | None) -> np.ndarray | None:
+        if part is None or part not in self.part_masks or not self.part_masks[part].any():
+            return None
+        v, u = np.nonzero(self.part_masks[part])
+        return np.column_stack([u, v])
+
+    @property
+    def centroid(self) -> np.ndarray:
+        return self.pixels.mean(axis=0)
+
+
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    v, u = np.nonzero(mask)
+    return int(u.min()), int(v.min()), int(u.max()) + 1, int(v.max()) + 1
+
+
+def objects_in_view(station, labels: np.ndarray) -> list[ObjectTruth]:
+    """The station's objects that the label image shows, with masks and boxes."""
+    truths = []
+    for obj in station.objects:
+        part_masks = {part: labels == label for part, label in obj.part_labels.items()}
+        mask = np.logical_or.reduce(list(part_masks.values()))
+        if mask.any():
+            truths.append(ObjectTruth(obj.name, obj.class_name, obj.colour, mask, mask_box(mask), part_masks))
+    return truths
+
+
+@dataclass(frozen=True)
+class CameraView:
+    """One rendered frame of a scene and its ground truth."""
+
+    rgb: np.ndarray
+    labels: np.ndarray
+    objects: list[ObjectTruth]
+
+
+def render_view(scenario) -> CameraView:
+    """Build the scenario's station, render the wrist camera at the observation pose."""
+    from handover_drake.station import build_holding_diagram
+
+    diagram, station = build_holding_diagram(scenario)
+    context = diagram.CreateDefaultContext()
+    rgb = rgb_array(diagram.GetOutputPort("camera.rgb_image").Eval(context))
+    labels = label_array(diagram.GetOutputPort("camera.label_image").Eval(context))
+    return CameraView(rgb, labels, objects_in_view(station, labels))
