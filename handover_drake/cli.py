@@ -5,7 +5,9 @@ Verbs
             optionally live in Meshcat and recorded to a static HTML replay
   render    save the wrist camera's colour, depth and label images as PNGs
   scene     print the objects of a (seeded) scene as JSON
-  bench     print performance figures (`bench station`: realtime factor, render time)
+  gaze      gaze from a face video or camera: a track on the monitor and a heatmap overlay
+  evaluate  run one of the paper's experiments in simulation (`--protocol gaze`, `gaze-margin`)
+  bench     print performance figures (`bench station`, `bench gaze`)
 
 Every verb takes --scenario FILE (default: the shipped scenario) and --seed N,
 which replaces the scenario's objects with the seeded randomizer's scene.
@@ -180,8 +182,44 @@ def bench_station(scenario: Scenario, duration_s: float = 5.0, camera_hz: float 
             "render_ms_first": round(1000 * renders[0], 2) if renders else None}
 
 
+def bench_gaze(scenario: Scenario, frames: int = 60) -> dict:
+    """Estimator ms per frame on a real face photo; heatmap ms (intersection + EMA + Gaussian)."""
+    from skimage import data
+
+    from handover_drake.gaze_tracking import make_estimator, make_smoother
+
+    face = data.astronaut()
+    estimator = make_estimator(scenario)
+    smoother = make_smoother(scenario)
+    estimator.estimate(face)                       # warm-up
+    times, heat = [], []
+    state = smoother.initial_state()
+    for _ in range(frames):
+        start = time.perf_counter()
+        estimate = estimator.estimate(face)
+        middle = time.perf_counter()
+        state, _ = smoother.step(state, estimate.head_position, estimate.gaze_direction)
+        smoother.heatmap(state)
+        end = time.perf_counter()
+        times.append(middle - start)
+        heat.append(end - middle)
+    estimator.close()
+    return {"frames": frames, "estimator_ms_median": round(1000 * statistics.median(times), 2),
+            "heatmap_ms_median": round(1000 * statistics.median(heat), 3),
+            "image": f"{face.shape[1]}x{face.shape[0]}",
+            "heatmap_size": f"{scenario.camera.width}x{scenario.camera.height}"}
+
+
 def cmd_bench(args) -> int:
     scenario = _scenario(args)
+    if args.target == "gaze":
+        result = bench_gaze(scenario)
+        print(f"gaze bench ({result['frames']} frames of a {result['image']} face photo, "
+              f"heatmap {result['heatmap_size']})")
+        print(f"  estimator (MediaPipe + iris model)   {result['estimator_ms_median']:.1f} ms/frame median")
+        print(f"  heatmap (Eq. 2-4 + Gaussian)          {result['heatmap_ms_median']:.2f} ms/frame median")
+        if args.json:
+            print(json.dumps(result))
     if args.target == "station":
         result = bench_station(scenario, args.duration, args.camera_hz)
         print(f"station bench ({result['objects']} objects, {result['sim_time_s']} s simulated, "
@@ -193,6 +231,79 @@ def cmd_bench(args) -> int:
         print(f"  build               {result['build_s']:.2f} s")
         if args.json:
             print(json.dumps(result))
+    return 0
+
+
+def cmd_gaze(args) -> int:
+    from handover_drake.gaze_tracking import make_estimator, make_smoother, overlay, track, video_frames, write_track
+    from handover_drake.images import save_rgb
+
+    scenario = _scenario(args)
+    eye_backend = None
+    if args.gaze_net:
+        from handover_drake.perception.face_gaze import TorchGazeNetBackend
+        eye_backend = TorchGazeNetBackend(args.gaze_net)
+    source = args.video if args.video is not None else args.camera
+    if args.scene_image:
+        import cv2
+        bgr = cv2.imread(args.scene_image)
+        if bgr is None:
+            raise ScenarioError(f"cannot read scene image {args.scene_image}")
+        scene_rgb = cv2.resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), (scenario.camera.width, scenario.camera.height))
+    else:
+        from handover_drake.evaluation.scene_truth import render_view
+        scene_rgb = render_view(scenario).rgb
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    estimator, smoother = make_estimator(scenario, eye_backend), make_smoother(scenario)
+    writer = None
+    if args.overlay_video:
+        import cv2
+        writer = cv2.VideoWriter(str(out / "gaze_overlay.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), scenario.gaze.rate_hz,
+                                 (scenario.camera.width, scenario.camera.height))
+
+        def on_frame(k, state):
+            frame = overlay(scene_rgb, smoother.heatmap(state), smoother.pixel(state))
+            writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+    else:
+        on_frame = None
+    try:
+        rows, state = track(video_frames(source, args.max_frames), estimator, smoother, on_frame)
+    except FileNotFoundError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    finally:
+        if writer is not None:
+            writer.release()
+        estimator.close()
+    write_track(out, rows)
+    save_rgb(out / "gaze_overlay.png", overlay(scene_rgb, smoother.heatmap(state), smoother.pixel(state)))
+    found = sum(r.face_found for r in rows)
+    on_screen = sum(r.reason == "ok" for r in rows)
+    print(f"{len(rows)} frames: face in {found}, gaze on the screen in {on_screen}; final pixel of interest "
+          f"{tuple(round(float(x), 1) for x in smoother.pixel(state))}")
+    print(f"wrote {out}/gaze_track.csv, gaze_track.json, gaze_overlay.png" + (", gaze_overlay.mp4" if writer else ""))
+    return 0 if rows else 1
+
+
+def cmd_evaluate(args) -> int:
+    from handover_drake.evaluation import gaze_protocol as gp
+
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    if args.protocol == "gaze":
+        report, example = gp.run_gaze_protocol(scenario, scenes=args.scenes, seed=args.seed or 0,
+                                               noise_deg=args.noise_deg, progress=not args.quiet)
+        gp.write_outputs(out, "gaze", report, gp.gaze_markdown(report))
+        if example is not None:
+            gp.save_gaze_figure(out / "gaze_heatmap.png", scenario, example)
+        print(gp.gaze_markdown(report))
+    elif args.protocol == "gaze-margin":
+        results = gp.run_margin_protocol(scenario, seed=args.seed or 0, trials_per_gap=args.trials,
+                                         noise_deg=args.noise_deg, progress=not args.quiet)
+        gp.write_outputs(out, "gaze-margin", results, gp.margin_markdown(results))
+        print(gp.margin_markdown(results))
+    print(f"results in {out}/")
     return 0
 
 
@@ -232,11 +343,45 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_flags(scene)
     scene.set_defaults(func=cmd_scene)
 
+    gaze = verbs.add_parser("gaze", help="gaze from a face video or camera: track and heatmap overlay",
+                            description="Run the face gaze estimator (MediaPipe head direction + iris eye model, "
+                                        "or --gaze-net) and the gaze heatmap frame by frame on a video file or a "
+                                        "camera; write gaze_track.csv/json and gaze_overlay.png (the final heatmap "
+                                        "over the scene image; --overlay-video for every frame). The monitor, head "
+                                        "calibration and face camera come from the scenario.")
+    _add_scenario_flags(gaze)
+    source = gaze.add_mutually_exclusive_group(required=True)
+    source.add_argument("--video", metavar="FILE", help="a video of the person's face")
+    source.add_argument("--camera", type=int, metavar="INDEX", help="a live camera (OpenCV index)")
+    gaze.add_argument("--scene-image", metavar="PNG", help="image shown on the monitor (default: render the scene)")
+    gaze.add_argument("--gaze-net", metavar="WEIGHTS.pt2", help="eye gaze from a torch network (exported program)")
+    gaze.add_argument("--max-frames", type=int, help="stop after this many frames")
+    gaze.add_argument("--overlay-video", action="store_true", help="also write gaze_overlay.mp4")
+    gaze.add_argument("--out", default="out/gaze", help="output folder (default out/gaze)")
+    gaze.set_defaults(func=cmd_gaze)
+
+    evaluate = verbs.add_parser("evaluate", help="the paper's experiments in simulation",
+                                description="Run one of the paper's experiments in simulation and write "
+                                            "DIR/<protocol>.json and DIR/<protocol>.md (and figures). "
+                                            "gaze: Table 1 (50 scenes x 2 targets x 3 participants). "
+                                            "gaze-margin: the smallest gap between two identical objects "
+                                            "that gaze still tells apart, small/medium/large.")
+    evaluate.add_argument("--protocol", required=True, choices=["gaze", "gaze-margin"])
+    evaluate.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the shipped one)")
+    evaluate.add_argument("--seed", type=int, default=0, help="base seed of the scenes and participants")
+    evaluate.add_argument("--scenes", type=int, default=50, help="number of scenes (gaze; default 50)")
+    evaluate.add_argument("--trials", type=int, default=10, help="trials per gap and participant (gaze-margin)")
+    evaluate.add_argument("--noise-deg", type=float, help="every participant's mean angular gaze error (deg)")
+    evaluate.add_argument("--out", default="out/eval", help="output folder (default out/eval)")
+    evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
+    evaluate.set_defaults(func=cmd_evaluate)
+
     bench = verbs.add_parser("bench", help="print performance figures",
                              description="Benchmarks. `station`: realtime factor of a simulation with the "
                                          "wrist camera rendering colour and depth at 10 Hz, and the "
-                                         "median render time per frame.")
-    bench.add_argument("target", choices=["station"], help="what to measure")
+                                         "median render time per frame. `gaze`: the face gaze estimator's "
+                                         "ms per frame and the heatmap's ms per sample.")
+    bench.add_argument("target", choices=["station", "gaze"], help="what to measure")
     _add_scenario_flags(bench)
     bench.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")
     bench.add_argument("--camera-hz", type=float, default=10.0, help="camera frame rate (default 10)")

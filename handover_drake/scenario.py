@@ -125,7 +125,7 @@ class GazeConfig:
     """The gaze module (paper, Gaze Detection): Eq. 1 weight, Eq. 4 smoothing, heatmap, face camera."""
 
     alpha: float = 0.3                 # weight of the head direction V_h in V_u (Eq. 1); eyes get 1 - alpha
-    beta: float = 0.3                  # EMA smoothing factor (Eq. 4)
+    beta: float = 0.1                  # EMA smoothing factor (Eq. 4; the paper gives none: ~0.3 s memory at 30 Hz)
     sigma_px: float = 57.0             # heatmap standard deviation on each axis (paper)
     rate_hz: float = 30.0              # face camera frame rate
     face_camera_xyz: list[float] = _vec(0.0, -0.01, 0.32)   # user frame, on top of the monitor, looking at the head

@@ -3,6 +3,7 @@
 import json
 
 import cv2
+import numpy as np
 import pytest
 
 from handover_drake.cli import main
@@ -41,3 +42,31 @@ def test_help_explains_each_verb(capsys):
     out = capsys.readouterr().out
     for verb in ("simulate", "render", "scene", "bench"):
         assert verb in out
+
+
+def test_gaze_verb_tracks_a_face_video(tmp_path, capsys):
+    from skimage import data
+    face = cv2.cvtColor(cv2.resize(data.astronaut(), (320, 320)), cv2.COLOR_RGB2BGR)
+    video = tmp_path / "face.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 30, (320, 320))
+    for k in range(12):
+        writer.write(face if k < 8 else face * 0)      # the last frames have no face
+    writer.release()
+    scene = tmp_path / "scene.png"
+    cv2.imwrite(str(scene), face)
+    out = tmp_path / "out"
+    assert main(["gaze", "--video", str(video), "--scene-image", str(scene), "--out", str(out)]) == 0
+    track = json.loads((out / "gaze_track.json").read_text())
+    assert len(track) == 12
+    assert all(row["face_found"] for row in track[:8]) and not any(row["face_found"] for row in track[8:])
+    assert track[-1]["u"] == track[7]["u"]          # no face: the estimate is held
+    assert cv2.imread(str(out / "gaze_overlay.png")).shape == (480, 640, 3)
+    assert (out / "gaze_track.csv").read_text().startswith("frame,time_s,face_found")
+
+
+def test_gaze_verb_reports_a_missing_video(tmp_path, capsys):
+    scene = tmp_path / "scene.png"
+    cv2.imwrite(str(scene), np.zeros((48, 64, 3), np.uint8))
+    assert main(["gaze", "--video", str(tmp_path / "nope.mp4"), "--scene-image", str(scene),
+                 "--out", str(tmp_path)]) == 2
+    assert "cannot open" in capsys.readouterr().err

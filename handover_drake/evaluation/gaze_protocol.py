@@ -199,9 +199,9 @@ def pair_on_table(scenario: Scenario, X_WC, X_WT, along_cm: float, across_cm: fl
 
 
 def run_margin_protocol(scenario: Scenario, seed: int = 0, trials_per_gap: int = 10, noise_deg: float | None = None,
-                        threshold: float = 0.8, progress: bool = True) -> dict:
+                        threshold: float = 0.8, progress: bool = True,
+                        sizes: tuple[str, ...] = tuple(MARGIN_SIZES_CM)) -> dict:
     """Smallest gap (cm) at which each participant still selects the right one of two identical objects."""
-    from pydrake.systems.analysis import Simulator  # noqa: F401  (the station is built once, for X_WC)
     from tqdm import tqdm
 
     from handover_drake.station import build_holding_diagram, table_pose
@@ -214,9 +214,10 @@ def run_margin_protocol(scenario: Scenario, seed: int = 0, trials_per_gap: int =
     results: dict = {"min_gap_cm": {}, "per_participant_cm": {}, "success_by_gap": {}, "paper_cm": PAPER_MARGIN_CM,
                      "settings": {"seed": seed, "trials_per_gap": trials_per_gap, "threshold": threshold,
                                   "noise_deg": noise_deg, "sizes_cm": MARGIN_SIZES_CM}}
-    total = len(MARGIN_SIZES_CM) * len(people)
+    total = len(sizes) * len(people)
     with tqdm(total=total, desc="gaze-margin", disable=not progress) as bar:
-        for size, (along, across) in MARGIN_SIZES_CM.items():
+        for size in sizes:
+            along, across = MARGIN_SIZES_CM[size]
             results["per_participant_cm"][size] = {}
             results["success_by_gap"][size] = {}
             for p_index, profile in enumerate(people):
@@ -226,7 +227,7 @@ def run_margin_protocol(scenario: Scenario, seed: int = 0, trials_per_gap: int =
                     wins = 0
                     for trial in range(trials_per_gap):
                         pair = pair_on_table(scenario, X_WC, X_WT, along, across, gap,
-                                             rng.uniform(0, np.pi), rng.uniform(-0.05, 0.05, 2))
+                                             rng.choice([0.0, np.pi / 2]), rng.uniform(-0.05, 0.05, 2))
                         target = pair[trial % 2]
                         result = run_gaze_trial(scenario, pair, target, None, profile,
                                                 seed=int(rng.integers(1 << 31)))

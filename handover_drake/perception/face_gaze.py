@@ -149,6 +149,7 @@ class MediaPipeFaceTracker:
     """MediaPipe FaceLandmarker in image mode: RGB frame in, `FaceObservation` or None out."""
 
     def __init__(self, model_path: str | os.PathLike | None = None):
+        os.environ.setdefault("GLOG_minloglevel", "2")   # MediaPipe's C++ start-up chatter
         try:
             import mediapipe as mp
             from mediapipe.tasks import python as mp_tasks
@@ -291,6 +292,11 @@ class GazeEstimatorCore:
         self._eye_backend = eye_backend
         # Until a face is seen: the direction from the head straight ahead along the camera's view.
         self._last = unit(-self._R_UF[:, 2])
+
+    def close(self) -> None:
+        """Release the face tracker (MediaPipe holds native resources)."""
+        if hasattr(self._tracker, "close"):
+            self._tracker.close()
 
     def estimate(self, rgb: np.ndarray) -> GazeEstimate:
         face = None
