@@ -5,6 +5,7 @@ Verbs
             optionally live in Meshcat and recorded to a static HTML replay
   render    save the wrist camera's colour, depth and label images as PNGs
   scene     print the objects of a (seeded) scene as JSON
+  parse     parse a spoken command into {"object", "part", "holder"} (JSON)
   gaze      gaze from a face video or camera: a track on the monitor and a heatmap overlay
   evaluate  run one of the paper's experiments in simulation (`--protocol gaze`, `gaze-margin`)
   bench     print performance figures (`bench station`, `bench gaze`)
@@ -212,6 +213,12 @@ def bench_gaze(scenario: Scenario, frames: int = 60) -> dict:
 
 def cmd_bench(args) -> int:
     scenario = _scenario(args)
+    if args.target == "language":
+        result = bench_language()
+        print(f"language bench ({result['commands']} commands x 3, spaCy backend)")
+        print(f"  parse latency   {result['median_ms']:.2f} ms median, {result['p95_ms']:.2f} ms p95   (goal < 10 ms)")
+        if args.json:
+            print(json.dumps(result))
     if args.target == "gaze":
         result = bench_gaze(scenario)
         print(f"gaze bench ({result['frames']} frames of a {result['image']} face photo, "
@@ -232,6 +239,52 @@ def cmd_bench(args) -> int:
         if args.json:
             print(json.dumps(result))
     return 0
+
+
+def cmd_parse(args) -> int:
+    from handover_drake.perception.language import SpacyCommandParser
+
+    finder = None
+    if args.qa_model:
+        from handover_drake.perception.language import QuestionAnsweringObjectFinder
+        finder = QuestionAnsweringObjectFinder(args.qa_model)
+    text = " ".join(args.text)
+    if args.wav:
+        from handover_drake.perception.speech import transcribe
+        text = transcribe(args.wav, args.speech_model)
+    command = SpacyCommandParser(finder)(text)
+    print(json.dumps(command.as_dict()))
+    if command.object is None:
+        print(f"no object: {command.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def bench_language(repeats: int = 3) -> dict:
+    """Median parse latency over the test corpus of commands (spaCy backend, warm)."""
+    from handover_drake.perception.language import default_parser
+
+    texts = COMMANDS_FOR_BENCH
+    parser = default_parser()
+    parser(texts[0])
+    times = []
+    for _ in range(repeats):
+        for text in texts:
+            start = time.perf_counter()
+            parser(text)
+            times.append(time.perf_counter() - start)
+    return {"commands": len(texts), "parses": len(times),
+            "median_ms": round(1000 * statistics.median(times), 2),
+            "p95_ms": round(1000 * float(np.percentile(times, 95)), 2)}
+
+
+COMMANDS_FOR_BENCH = [
+    "Give me the wooden hammer.", "Hand over the cup to me.", "Pass the toy plane over.", "I want the orange",
+    "Hand me the mustard bottle by grabbing the tip.", "Grab the screwdriver's shaft.",
+    "Deliver me the frying pan so I can hold the handle.", "I want to hold the apple by the stem.",
+    "Give me the knife by its handle.", "could you please pass me the red mug so that i can hold the handle",
+    "Hand me the scissors and don't grab the handles.", "um can you like bring the spray bottle from the table",
+]
 
 
 def cmd_gaze(args) -> int:
@@ -343,6 +396,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_scenario_flags(scene)
     scene.set_defaults(func=cmd_scene)
 
+    parse_verb = verbs.add_parser("parse", help="parse a command into object, part and holder",
+                                  description="Parse a spoken command (as text, or --wav with a speech model) "
+                                              "and print {\"object\", \"part\", \"holder\"} as JSON, null where "
+                                              "absent. Exit status 1 and a one-line reason when no object is found.")
+    parse_verb.add_argument("text", nargs="*", help="the command, e.g. \"hand me the mug by the handle\"")
+    parse_verb.add_argument("--qa-model", metavar="PATH_OR_ID",
+                            help="find the object with an extractive QA model (transformers) instead of the rules")
+    parse_verb.add_argument("--wav", metavar="FILE", help="transcribe this recording first (needs --speech-model)")
+    parse_verb.add_argument("--speech-model", metavar="PATH", help="a transformers Whisper model folder")
+    parse_verb.set_defaults(func=cmd_parse)
+
     gaze = verbs.add_parser("gaze", help="gaze from a face video or camera: track and heatmap overlay",
                             description="Run the face gaze estimator (MediaPipe head direction + iris eye model, "
                                         "or --gaze-net) and the gaze heatmap frame by frame on a video file or a "
@@ -380,8 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
                              description="Benchmarks. `station`: realtime factor of a simulation with the "
                                          "wrist camera rendering colour and depth at 10 Hz, and the "
                                          "median render time per frame. `gaze`: the face gaze estimator's "
-                                         "ms per frame and the heatmap's ms per sample.")
-    bench.add_argument("target", choices=["station", "gaze"], help="what to measure")
+                                         "ms per frame and the heatmap's ms per sample. `language`: median "
+                                         "parse latency of a command.")
+    bench.add_argument("target", choices=["station", "gaze", "language"], help="what to measure")
     _add_scenario_flags(bench)
     bench.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")
     bench.add_argument("--camera-hz", type=float, default=10.0, help="camera frame rate (default 10)")

@@ -70,3 +70,12 @@ def test_gaze_verb_reports_a_missing_video(tmp_path, capsys):
     assert main(["gaze", "--video", str(tmp_path / "nope.mp4"), "--scene-image", str(scene),
                  "--out", str(tmp_path)]) == 2
     assert "cannot open" in capsys.readouterr().err
+
+
+def test_parse_prints_json_and_fails_without_an_object(capsys):
+    assert main(["parse", "Grab", "the", "screwdriver's", "shaft."]) == 0
+    assert json.loads(capsys.readouterr().out) == {"object": "screwdriver", "part": "shaft", "holder": "robot"}
+    assert main(["parse", "hello there"]) == 1
+    captured = capsys.readouterr()
+    assert json.loads(captured.out) == {"object": None, "part": None, "holder": None}
+    assert "no object" in captured.err

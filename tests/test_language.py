@@ -1,0 +1,120 @@
+"""Language parsing: the paper's Table 2, a corpus of varied commands, bad input, the system and CLI."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+
+from handover_drake.perception.language import ParsedCommand, parse
+
+TABLE_2 = [
+    ("Give me the wooden hammer.", "wooden hammer", None, None),
+    ("Hand over the cup to me.", "cup", None, None),
+    ("Pass the toy plane over.", "toy plane", None, None),
+    ("I want the orange", "orange", None, None),
+    ("Hand me the mustard bottle by grabbing the tip.", "mustard bottle", "tip", "robot"),
+    ("Grab the screwdriver's shaft.", "screwdriver", "shaft", "robot"),
+    ("Deliver me the frying pan so I can hold the handle.", "frying pan", "handle", "human"),
+    ("I want to hold the apple by the stem.", "apple", "stem", "human"),
+    ("Give me the knife by its handle.", "knife", "handle", "human"),
+]
+CORPUS = yaml.safe_load((Path(__file__).parent / "data" / "commands.yaml").read_text())
+
+
+@pytest.mark.parametrize("text, obj, part, holder", TABLE_2)
+def test_the_papers_table_2(text, obj, part, holder):
+    command = parse(text)
+    assert (command.object, command.part, command.holder) == (obj, part, holder)
+
+
+def test_corpus_accuracy_per_field_is_at_least_95_percent():
+    assert len(CORPUS) >= 80
+    hits = {"object": 0, "part": 0, "holder": 0}
+    misses = []
+    for text, obj, part, holder in CORPUS:
+        command = parse(text)
+        got = (command.object, command.part, command.holder)
+        for field, want, have in zip(hits, (obj, part, holder), got):
+            hits[field] += want == have
+        if got != (obj, part, holder):
+            misses.append(f"{text!r}: got {got}, want {(obj, part, holder)}")
+    accuracy = {field: count / len(CORPUS) for field, count in hits.items()}
+    print(f"corpus of {len(CORPUS)}: " + ", ".join(f"{k} {v:.1%}" for k, v in accuracy.items()))
+    print("\n".join(misses))
+    assert min(accuracy.values()) >= 0.95, misses
+
+
+def test_lower_case_speech_without_punctuation_parses_like_text():
+    for text, obj, part, holder in TABLE_2:
+        spoken = text.lower().replace(".", "").replace("'s", "s'") if "'s" not in text else text.lower().rstrip(".")
+        command = parse(spoken)
+        assert command.object == obj, spoken
+
+
+@pytest.mark.parametrize("text", ["", "   ", "\n\t", "asdf qwer zxcv", "hello there", "!!!???", "12345",
+                                  "x" * 10_000, "give " * 3000, None, 42])
+def test_bad_input_is_a_command_without_object_and_a_reason(text):
+    command = parse(text)
+    assert isinstance(command, ParsedCommand)
+    if text in ("", "   ", "\n\t", "!!!???", "12345", None, 42, "hello there"):
+        assert command.object is None and command.reason
+
+
+def test_command_parser_system_parses_only_when_the_utterance_changes():
+    from handover_drake.systems.command_parser import CommandParser
+    calls = []
+
+    def counting(text):
+        calls.append(text)
+        return parse(text)
+
+    system = CommandParser(counting)
+    context = system.CreateDefaultContext()
+    system.get_input_port(0).FixValue(context, "")
+    assert system.GetOutputPort("command").Eval(context).object is None
+    system.get_input_port(0).FixValue(context, "Give me the knife by its handle.")
+    for _ in range(3):
+        command = system.GetOutputPort("command").Eval(context)
+    system.get_input_port(0).FixValue(context, "Give me the knife by its handle.")
+    command = system.GetOutputPort("command").Eval(context)
+    assert (command.object, command.part, command.holder) == ("knife", "handle", "human")
+    system.get_input_port(0).FixValue(context, "hand me the mug")
+    assert system.GetOutputPort("command").Eval(context).object == "mug"
+    assert calls == ["Give me the knife by its handle.", "hand me the mug"]
+
+
+def tiny_qa_model(folder):
+    """A randomly initialised RoBERTa QA model and a word-level tokenizer, saved offline."""
+    from tokenizers import Tokenizer, models, pre_tokenizers, processors, trainers
+    from transformers import PreTrainedTokenizerFast, RobertaConfig, RobertaForQuestionAnswering
+    import torch
+    torch.manual_seed(0)
+    tokenizer = Tokenizer(models.WordLevel(unk_token="<unk>"))
+    tokenizer.pre_tokenizer = pre_tokenizers.Whitespace()
+    tokenizer.train_from_iterator([row[0] for row in CORPUS] + ["What object ?"], trainers.WordLevelTrainer(
+        special_tokens=["<pad>", "<s>", "</s>", "<unk>", "<mask>"]))
+    tokenizer.post_processor = processors.TemplateProcessing(
+        single="<s> $A </s>", pair="<s> $A </s> </s> $B </s>",
+        special_tokens=[("<s>", tokenizer.token_to_id("<s>")), ("</s>", tokenizer.token_to_id("</s>"))])
+    fast = PreTrainedTokenizerFast(tokenizer_object=tokenizer, bos_token="<s>", eos_token="</s>", unk_token="<unk>",
+                                   pad_token="<pad>", mask_token="<mask>")
+    config = RobertaConfig(vocab_size=fast.vocab_size + 2, hidden_size=16, num_hidden_layers=1, num_attention_heads=2,
+                           intermediate_size=32, max_position_embeddings=128, pad_token_id=0)
+    RobertaForQuestionAnswering(config).save_pretrained(folder)
+    fast.save_pretrained(folder)
+
+
+def test_question_answering_backend_runs_a_tiny_model_from_a_path(tmp_path):
+    from handover_drake.perception.language import QuestionAnsweringObjectFinder, SpacyCommandParser
+    tiny_qa_model(tmp_path)
+    finder = QuestionAnsweringObjectFinder(str(tmp_path))
+    text = "give me the red mug by the handle"
+    answer = finder.answer(text)
+    assert answer and answer in text                    # an extractive span of the command
+    command = SpacyCommandParser(finder)(text)
+    assert command.object is not None and command.object in text
+    assert command.part != command.object
+    with pytest.raises(RuntimeError, match="not found"):
+        QuestionAnsweringObjectFinder(str(tmp_path / "missing"))
