@@ -118,3 +118,37 @@ def test_question_answering_backend_runs_a_tiny_model_from_a_path(tmp_path):
     assert command.part != command.object
     with pytest.raises(RuntimeError, match="not found"):
         QuestionAnsweringObjectFinder(str(tmp_path / "missing"))
+
+
+def test_speech_hook_transcribes_a_wav_with_a_tiny_ctc_model(tmp_path):
+    import json as json_module
+    import wave
+
+    import numpy as np
+    import torch
+    from transformers import Wav2Vec2Config, Wav2Vec2CTCTokenizer, Wav2Vec2FeatureExtractor, Wav2Vec2ForCTC
+
+    from handover_drake.perception.speech import SpeechError, transcribe
+    torch.manual_seed(0)
+    vocab = {"<pad>": 0, "<unk>": 1, "|": 2, **{c: i + 3 for i, c in enumerate("abcdefghijklmnopqrstuvwxyz'")}}
+    (tmp_path / "vocab.json").write_text(json_module.dumps(vocab))
+    Wav2Vec2CTCTokenizer(str(tmp_path / "vocab.json")).save_pretrained(tmp_path)
+    Wav2Vec2FeatureExtractor().save_pretrained(tmp_path)
+    config = Wav2Vec2Config(vocab_size=len(vocab), hidden_size=16, num_hidden_layers=1, num_attention_heads=2,
+                            intermediate_size=32, conv_dim=(16, 16), conv_stride=(5, 4), conv_kernel=(10, 4),
+                            num_conv_pos_embeddings=8, num_conv_pos_embedding_groups=2)
+    Wav2Vec2ForCTC(config).save_pretrained(tmp_path)
+    recording = tmp_path / "command.wav"
+    with wave.open(str(recording), "wb") as handle:     # 0.5 s of a 440 Hz tone at 22.05 kHz
+        handle.setnchannels(1)
+        handle.setsampwidth(2)
+        handle.setframerate(22050)
+        tone = (8000 * np.sin(2 * np.pi * 440 * np.arange(11025) / 22050)).astype(np.int16)
+        handle.writeframes(tone.tobytes())
+    text = transcribe(recording, tmp_path)
+    assert isinstance(text, str) and set(text) <= set("abcdefghijklmnopqrstuvwxyz' ")
+    assert isinstance(parse(text), ParsedCommand)       # whatever it heard, the parser gives a defined outcome
+    with pytest.raises(SpeechError, match="no speech model"):
+        transcribe(recording)
+    with pytest.raises(SpeechError, match="not found"):
+        transcribe(tmp_path / "missing.wav", tmp_path)
