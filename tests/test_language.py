@@ -58,7 +58,7 @@ def test_lower_case_speech_without_punctuation_parses_like_text():
 def test_bad_input_is_a_command_without_object_and_a_reason(text):
     command = parse(text)
     assert isinstance(command, ParsedCommand)
-    if text in ("", "   ", "\n\t", "!!!???", "12345", None, 42, "hello there"):
+    if text in ("", "   ", "\n\t", "asdf qwer zxcv", "!!!???", "12345", None, 42, "hello there"):
         assert command.object is None and command.reason
 
 
