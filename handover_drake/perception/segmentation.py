@@ -1,0 +1,249 @@
+"""Class-agnostic object instances from one RGB-D frame.
+
+1. Depth to points in W with the camera intrinsics and X_WC.
+2. The table plane by RANSAC (Open3D); object points are those 4 mm - 0.4 m above it.
+3. Points clustered into instances over the pixel grid: neighbouring pixels join when their 3D points
+   are within `join_m` (a Euclidean clustering of the organised cloud; the walls of a mug connect
+   its rim to its bottom).
+4. Touching objects come apart along colour edges: a cluster is cut along strong colour edges and
+   two large pieces stay apart when the boundary between them is short compared with their widths
+   (two cans touching along a line); a boundary as wide as the pieces (a knife's handle and blade,
+   a bottle and its cap) is one object with two colours, and merges back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+TABLE_DISTANCE_M = 0.002     # simulated depth is exact; a real D435 wants about 4 mm
+MIN_HEIGHT_M = 0.002
+MAX_HEIGHT_M = 0.4
+MIN_INSTANCE_PX = 120
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    @staticmethod
+    def centred(width: int, height: int, fx: float, fy: float) -> "CameraIntrinsics":
+        return CameraIntrinsics(width, height, fx, fy, (width - 1) / 2.0, (height - 1) / 2.0)
+
+
+@dataclass(frozen=True)
+class TablePlane:
+    normal: np.ndarray     # unit, pointing up (toward the camera)
+    offset: float          # plane: normal . p + offset = 0
+
+    def height(self, points: np.ndarray) -> np.ndarray:
+        return points @ self.normal + self.offset
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One segmented object: its pixels and 3D points (W)."""
+
+    index: int
+    mask: np.ndarray                   # (H, W) bool
+    box: tuple[int, int, int, int]     # (u0, v0, u1, v1) half-open
+    points_W: np.ndarray               # (N, 3) of the mask's valid pixels
+    heights: np.ndarray                # (N,) above the table
+    rgb: np.ndarray                    # (N, 3) uint8 colours of those pixels
+
+    @property
+    def area_px(self) -> int:
+        return int(self.mask.sum())
+
+
+@dataclass(frozen=True)
+class Segmentation:
+    instances: list[Instance]
+    table: TablePlane | None
+    points_W: np.ndarray      # (H, W, 3), NaN where depth is invalid
+    foreground: np.ndarray    # (H, W) bool
+    reason: str = ""
+
+
+def depth_to_points(depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray) -> np.ndarray:
+    """(H, W, 3) points in W (NaN where the depth is missing, zero or infinite)."""
+    height, width = depth_m.shape
+    u, v = np.meshgrid(np.arange(width), np.arange(height))
+    z = np.where(np.isfinite(depth_m) & (depth_m > 0), depth_m, np.nan).astype(np.float64)
+    p_C = np.stack([(u - K.cx) / K.fx * z, (v - K.cy) / K.fy * z, z], axis=-1)
+    R, t = X_WC[:3, :3], X_WC[:3, 3]
+    return p_C @ R.T + t
+
+
+def fit_table_plane(points: np.ndarray, camera_position: np.ndarray, seed: int = 0,
+                    max_points: int = 20000) -> TablePlane | None:
+    """The dominant plane (RANSAC, Open3D), normal turned toward the camera."""
+    import open3d as o3d
+
+    valid = points[np.all(np.isfinite(points), axis=1)]
+    if len(valid) < 100:
+        return None
+    rng = np.random.default_rng(seed)
+    if len(valid) > max_points:
+        valid = valid[rng.choice(len(valid), max_points, replace=False)]
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(valid))
+    o3d.utility.random.seed(seed)
+    (a, b, c, d), inliers = cloud.segment_plane(TABLE_DISTANCE_M, 3, 300)
+    if len(inliers) < 0.2 * len(valid):
+        return None
+    normal = np.array([a, b, c])
+    scale = np.linalg.norm(normal)
+    normal, d = normal / scale, d / scale
+    if normal @ camera_position + d < 0:
+        normal, d = -normal, -d
+    return TablePlane(normal, float(d))
+
+
+def _grid_components(valid: np.ndarray, points: np.ndarray, join_m: float) -> np.ndarray:
+    """Label image of pixel-grid components whose neighbouring 3D points are within join_m."""
+    height, width = valid.shape
+    index = np.arange(height * width).reshape(height, width)
+    rows, cols = [], []
+    for dv, du in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = (slice(0, height - dv), slice(max(0, -du), width - max(0, du)))
+        b = (slice(dv, height), slice(max(0, du), width - max(0, -du)))
+        both = valid[a] & valid[b]
+        close = np.linalg.norm(points[a] - points[b], axis=-1) < join_m
+        keep = both & close
+        rows.append(index[a][keep])
+        cols.append(index[b][keep])
+    rows, cols = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(height * width, height * width))
+    _, labels = connected_components(graph, directed=False)
+    labels = labels.reshape(height, width)
+    labels[~valid] = -1
+    return labels
+
+
+def colour_edges(rgb: np.ndarray, threshold: float = 22.0) -> np.ndarray:
+    """Strong colour edges: Lab gradient magnitude above `threshold` (Delta-E units per pixel)."""
+    lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float32)
+    lab[..., 0] *= 100.0 / 255.0
+    lab[..., 1:] -= 128.0
+    magnitude = np.zeros(rgb.shape[:2], np.float32)
+    for channel in range(3):
+        gx = cv2.Sobel(lab[..., channel], cv2.CV_32F, 1, 0, ksize=3) / 4.0
+        gy = cv2.Sobel(lab[..., channel], cv2.CV_32F, 0, 1, ksize=3) / 4.0
+        magnitude += gx * gx + gy * gy
+    return np.sqrt(magnitude) > threshold
+
+
+def _width_px(mask: np.ndarray) -> float:
+    """Twice the largest inscribed radius: the piece's width."""
+    return 2.0 * float(ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1].max())
+
+
+def _extent_px(mask: np.ndarray) -> float:
+    """Length of a pixel set along its principal axis (a boundary's length)."""
+    points = np.argwhere(mask).astype(float)
+    if len(points) < 2:
+        return float(len(points))
+    centred = points - points.mean(axis=0)
+    axis = np.linalg.eigh(centred.T @ centred)[1][:, -1]
+    projection = centred @ axis
+    return float(projection.max() - projection.min() + 1.0)
+
+
+def _split_by_colour(component: np.ndarray, edges: np.ndarray, min_piece_px: int,
+                     boundary_ratio: float) -> list[np.ndarray]:
+    """Cut a cluster along colour edges; keep pieces apart only across short boundaries."""
+    pieces_labels, count = ndimage.label(component & ~edges)
+    if count < 2:
+        return [component]
+    sizes = ndimage.sum(np.ones_like(pieces_labels), pieces_labels, index=np.arange(1, count + 1))
+    big = [k + 1 for k in range(count) if sizes[k] >= min_piece_px]
+    if len(big) < 2:
+        return [component]
+    parent = {k: k for k in big}
+
+    def find(k):
+        while parent[k] != k:
+            parent[k] = parent[parent[k]]
+            k = parent[k]
+        return k
+
+    grown = {k: cv2.dilate((pieces_labels == k).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+             for k in big}
+    widths = {k: _width_px(pieces_labels == k) for k in big}
+    for i, a in enumerate(big):
+        for b in big[i + 1:]:
+            boundary = grown[a] & grown[b] & component
+            if not boundary.any():
+                continue
+            if _extent_px(boundary) >= boundary_ratio * min(widths[a], widths[b]):
+                parent[find(a)] = find(b)
+    groups: dict[int, np.ndarray] = {}
+    for k in big:
+        root = find(k)
+        groups[root] = groups.get(root, np.zeros_like(component)) | (pieces_labels == k)
+    if len(groups) < 2:
+        return [component]
+    # Give every remaining pixel of the cluster (edges, small pieces) to the nearest group.
+    seeds = np.zeros(component.shape, np.int32)
+    for n, mask in enumerate(groups.values(), start=1):
+        seeds[mask] = n
+    _, (iv, iu) = ndimage.distance_transform_edt(seeds == 0, return_indices=True)
+    nearest = seeds[iv, iu]
+    return [component & (nearest == n) for n in range(1, len(groups) + 1)]
+
+
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    v, u = np.nonzero(mask)
+    return int(u.min()), int(v.min()), int(u.max()) + 1, int(v.max()) + 1
+
+
+def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray,
+            join_m: float = 0.01, colour_threshold: float = 22.0, min_piece_px: int = 400,
+            boundary_ratio: float = 0.5) -> Segmentation:
+    """Object instances in one RGB-D frame (nothing but the image, its depth and the camera pose)."""
+    rgb = np.ascontiguousarray(rgb[..., :3], dtype=np.uint8)
+    points = depth_to_points(depth_m, K, X_WC)
+    flat = points.reshape(-1, 3)
+    table = fit_table_plane(flat, X_WC[:3, 3])
+    if table is None:
+        empty = np.zeros(depth_m.shape, bool)
+        return Segmentation([], None, points, empty, reason="no table plane in the depth image")
+    valid = np.all(np.isfinite(points), axis=-1)
+    heights = np.where(valid, table.height(np.nan_to_num(points)), np.nan)
+    on_table = valid & (np.abs(heights) < TABLE_DISTANCE_M)
+    foreground = valid & (heights > MIN_HEIGHT_M) & (heights < MAX_HEIGHT_M)
+    if on_table.any():
+        # Only what stands over the table top (not beside it).
+        table_pixels = np.argwhere(on_table)
+        (v0, u0), (v1, u1) = table_pixels.min(axis=0), table_pixels.max(axis=0)
+        region = np.zeros_like(foreground)
+        region[v0:v1 + 1, u0:u1 + 1] = True
+        foreground &= region
+    labels = _grid_components(foreground, points, join_m)
+    edges = colour_edges(rgb, colour_threshold)
+    instances: list[Instance] = []
+    for label in np.unique(labels[labels >= 0]):
+        component = labels == label
+        if component.sum() < MIN_INSTANCE_PX:
+            continue
+        u0, v0, u1, v1 = mask_box(component)
+        u0, v0, u1, v1 = max(u0 - 3, 0), max(v0 - 3, 0), u1 + 3, v1 + 3
+        crop = component[v0:v1, u0:u1]
+        for piece_crop in _split_by_colour(crop, edges[v0:v1, u0:u1], min_piece_px, boundary_ratio):
+            if piece_crop.sum() < MIN_INSTANCE_PX:
+                continue
+            piece = np.zeros_like(component)
+            piece[v0:v1, u0:u1] = piece_crop
+            instances.append(Instance(len(instances), piece, mask_box(piece), points[piece], heights[piece],
+                                      rgb[piece]))
+    return Segmentation(instances, table, points, foreground)
