@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+
 Holder = Literal["human", "robot"]
 
 
@@ -20,3 +22,42 @@ class ParsedCommand:
 
     def as_dict(self) -> dict:
         return {"object": self.object, "part": self.part, "holder": self.holder}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One candidate object of a selection, with how it scored."""
+
+    instance: int
+    box: tuple[int, int, int, int]
+    label: str | None            # detected class (None in gaze-only selection)
+    detector_score: float        # text-to-box score (1 when no name was given)
+    gaze_mass: float             # heatmap mass inside the candidate's mask (Algorithm 1, line 2)
+    gaze_box_mass: float         # the same inside its box, as the paper computes it
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Algorithm 1's result: the object, the region the robot may grasp, and why.
+
+    Masks are (H, W) bool arrays of the latched camera frame; boxes are
+    (u0, v0, u1, v1) half-open. `allowed_mask` is the part (holder robot), the
+    object minus the part (holder human) or the whole object (no part).
+    """
+
+    ok: bool
+    reason: str
+    object_label: str | None = None
+    object_instance: int | None = None
+    object_mask: np.ndarray | None = None
+    object_box: tuple[int, int, int, int] | None = None
+    part: str | None = None
+    part_mask: np.ndarray | None = None
+    part_box: tuple[int, int, int, int] | None = None
+    holder: Holder | None = None
+    allowed_mask: np.ndarray | None = None
+    allowed_box: tuple[int, int, int, int] | None = None
+    candidates: tuple[Candidate, ...] = ()
+    used_gaze: bool = False
+    used_words: bool = False
+    flags: tuple[str, ...] = ()          # e.g. "heatmap flat: words alone", "part not found"

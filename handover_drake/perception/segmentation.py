@@ -130,6 +130,35 @@ def _grid_components(valid: np.ndarray, points: np.ndarray, join_m: float) -> np
     return labels
 
 
+def _merge_enclosed(labels: np.ndarray, enclosed_share: float = 0.6) -> np.ndarray:
+    """Merge a cluster into the one that surrounds it (a pear's top inside its body, seen from above).
+
+    The top of an object seen over its wider lower part is cut off by a depth step;
+    a separate object is rarely ringed by another, so a cluster whose outline
+    lies mostly (`enclosed_share`) on one other cluster joins it.
+    """
+    ids = [k for k in np.unique(labels) if k >= 0]
+    sizes = {k: int(np.count_nonzero(labels == k)) for k in ids}
+    for k in sorted(ids, key=sizes.get):
+        mask = labels == k
+        if not mask.any():
+            continue
+        u0, v0, u1, v1 = mask_box(mask)
+        window = (slice(max(v0 - 4, 0), v1 + 4), slice(max(u0 - 4, 0), u1 + 4))
+        local = mask[window]
+        ring = cv2.dilate(local.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool) & ~local
+        around = labels[window][ring]
+        if not len(around):
+            continue
+        values, counts = np.unique(around, return_counts=True)
+        best = int(np.argmax(np.where(values >= 0, counts, -1)))
+        other = int(values[best])
+        if other >= 0 and other != k and counts[best] >= enclosed_share * len(around) and sizes[other] > sizes[k]:
+            labels[labels == k] = other
+            sizes[other] += sizes[k]
+    return labels
+
+
 def colour_edges(rgb: np.ndarray, threshold: float = 22.0) -> np.ndarray:
     """Strong colour edges: Lab gradient magnitude above `threshold` (Delta-E units per pixel)."""
     lab = cv2.cvtColor(rgb, cv2.COLOR_RGB2LAB).astype(np.float32)
@@ -177,7 +206,7 @@ def _split_by_colour(component: np.ndarray, edges: np.ndarray, min_piece_px: int
             k = parent[k]
         return k
 
-    grown = {k: cv2.dilate((pieces_labels == k).astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    grown = {k: cv2.dilate((pieces_labels == k).astype(np.uint8), np.ones((9, 9), np.uint8)).astype(bool)
              for k in big}
     widths = {k: _width_px(pieces_labels == k) for k in big}
     for i, a in enumerate(big):
@@ -229,7 +258,7 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
         region = np.zeros_like(foreground)
         region[v0:v1 + 1, u0:u1 + 1] = True
         foreground &= region
-    labels = _grid_components(foreground, points, join_m)
+    labels = _merge_enclosed(_grid_components(foreground, points, join_m))
     edges = colour_edges(rgb, colour_threshold)
     instances: list[Instance] = []
     for label in np.unique(labels[labels >= 0]):

@@ -1,0 +1,176 @@
+"""The paper's Object Selection experiment (Tables 3 and 4) in simulation, and the detector's own scores.
+
+50 seeded scenes of 9 objects, each with copies of one class in other colours
+(the paper's hard case); the target is one of the copies. Three settings:
+
+* language only: the detector's best box for the class name (no colour word, as
+  "give me the flashlight");
+* gaze only: a simulated participant looks at the target, the heatmap picks among
+  all instances;
+* both: the detector's candidates for the name, the heatmap picks among them.
+
+Gaze settings run each of the three participants. Success: the chosen instance's
+mask overlaps the target's true mask with IoU >= 0.5. Independent two-proportion
+z-tests as in Table 4. The detector is also scored per class (precision, recall)
+and by mask IoU against the label image, over every object in the scenes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from handover_drake.evaluation.gaze_protocol import monitor_of, participants
+from handover_drake.evaluation.participants import FixationTargets, GazeSimulator
+from handover_drake.evaluation.scene_truth import ObjectTruth, objects_in_view
+from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.messages import ParsedCommand
+from handover_drake.models.catalog import load_catalog
+from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.gaze import GazeSmoother
+from handover_drake.perception.segmentation import segment
+from handover_drake.perception.selection import select_object
+from handover_drake.scenario import Scenario, with_overrides
+
+PAPER = {"language": 48.0, "gaze": 82.67, "both": 96.23,
+         "z_tests": {"gaze_vs_both": -3.06, "language_vs_both": -5.94}, "z_critical_5pct": -1.645}
+UTTERANCE_S = 3.0
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.count_nonzero(a | b)
+    return float(np.count_nonzero(a & b) / union) if union else 0.0
+
+
+def two_proportion_z(successes_a: int, n_a: int, successes_b: int, n_b: int) -> float:
+    """Independent (pooled) two-proportion z statistic of p_a - p_b."""
+    p = (successes_a + successes_b) / (n_a + n_b)
+    se = math.sqrt(max(p * (1 - p) * (1 / n_a + 1 / n_b), 1e-12))
+    return (successes_a / n_a - successes_b / n_b) / se
+
+
+def gaze_heatmap(scenario: Scenario, objects: list[ObjectTruth], target: ObjectTruth, part: str | None,
+                 profile, seed: int) -> np.ndarray:
+    """The heatmap a simulated participant's gaze leaves after an utterance."""
+    image_size = (scenario.camera.width, scenario.camera.height)
+    others = np.array([o.centroid for o in objects if o.name != target.name]).reshape(-1, 2)
+    frames = int(round(UTTERANCE_S * scenario.gaze.rate_hz))
+    simulator = GazeSimulator(profile, monitor_of(scenario), image_size, scenario.user.head_position,
+                              FixationTargets(target.pixels, target.part_pixels(part), others),
+                              alpha=scenario.gaze.alpha, rate_hz=scenario.gaze.rate_hz, seed=seed, max_frames=frames)
+    smoother = GazeSmoother(monitor_of(scenario), image_size, scenario.gaze.beta, scenario.gaze.sigma_px)
+    state, aim = smoother.initial_state(), simulator.initial_aim()
+    for k in range(frames):
+        direction, head = simulator.frame(k, aim)
+        state, _ = smoother.step(state, head, direction)
+        aim = simulator.correct_aim(aim, k, smoother.pixel(state))
+    return smoother.heatmap(state)
+
+
+def _chosen_is(selection, segmentation, target: ObjectTruth) -> bool:
+    if not selection.ok or selection.object_mask is None:
+        return False
+    return iou(selection.object_mask, target.mask) >= 0.5
+
+
+def run_selection_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, noise_deg: float | None = None,
+                           copies: int = 1, progress: bool = True, detector: CatalogDetector | None = None) -> dict:
+    from tqdm import tqdm
+
+    detector = detector or CatalogDetector()
+    catalog = load_catalog()
+    people = participants(noise_deg)
+    results = {"language": [], "gaze": [], "both": []}
+    per_class = {}
+    mask_ious = []
+    trials = []
+    for s in tqdm(range(scenes), desc="selection: scenes", disable=not progress):
+        scene_seed = 20000 + seed * 10007 + s
+        base = with_overrides(scenario, seed=scene_seed, count=9)
+        base = dataclasses.replace(base, scene=dataclasses.replace(base.scene, copies=copies))
+        rgb, depth, labels, X_WC, station = camera_frame(base)
+        truth = objects_in_view(station, labels)
+        segmentation = segment(rgb, depth, intrinsics(base), X_WC)
+        descriptions = detector.describe(segmentation)
+        # The detector on every object of the scene, by its class name.
+        for obj in truth:
+            best = max((iou(inst.mask, obj.mask) for inst in segmentation.instances), default=0.0)
+            mask_ious.append(best)
+        for cls in sorted({o.class_name for o in truth}):
+            found = detector.detect(segmentation, cls.replace("_", " "), descriptions)
+            hits = set()
+            tp = fp = 0
+            for detection in found:
+                match = [k for k, o in enumerate(truth) if o.class_name == cls
+                         and iou(segmentation.instances[detection.instance].mask, o.mask) >= 0.5]
+                if match and match[0] not in hits:
+                    tp += 1
+                    hits.add(match[0])
+                else:
+                    fp += 1
+            fn = sum(1 for o in truth if o.class_name == cls) - len(hits)
+            counts = per_class.setdefault(cls, [0, 0, 0])
+            counts[0] += tp
+            counts[1] += fp
+            counts[2] += fn
+        # The target: one of the copies of the repeated class.
+        classes = [o.class_name for o in truth]
+        repeated = [o for o in truth if classes.count(o.class_name) > 1]
+        rng = np.random.default_rng(scene_seed)
+        target = (repeated or truth)[rng.integers(len(repeated or truth))]
+        name = target.class_name.replace("_", " ")
+        part = catalog.get(target.class_name).standard_part
+        words = ParsedCommand(f"give me the {name}", name)
+        language = select_object(segmentation, None, words, detector, descriptions)
+        results["language"].append(_chosen_is(language, segmentation, target))
+        for p_index, profile in enumerate(people):
+            heatmap = gaze_heatmap(base, truth, target, part, profile, seed=scene_seed * 10 + p_index)
+            gaze = select_object(segmentation, heatmap, ParsedCommand("", None), detector, descriptions)
+            both = select_object(segmentation, heatmap, words, detector, descriptions)
+            results["gaze"].append(_chosen_is(gaze, segmentation, target))
+            results["both"].append(_chosen_is(both, segmentation, target))
+            trials.append({"scene": s, "scene_seed": scene_seed, "target": target.name, "colour": target.colour,
+                           "participant": profile.name, "language": results["language"][-1],
+                           "gaze": results["gaze"][-1], "both": results["both"][-1]})
+    n = {k: len(v) for k, v in results.items()}
+    wins = {k: int(sum(v)) for k, v in results.items()}
+    accuracy = {k: round(100.0 * wins[k] / max(n[k], 1), 2) for k in results}
+    detector_report = {
+        "per_class": {c: {"precision": round(tp / max(tp + fp, 1), 3), "recall": round(tp / max(tp + fn, 1), 3),
+                          "tp": tp, "fp": fp, "fn": fn} for c, (tp, fp, fn) in sorted(per_class.items())},
+        "mask_iou_mean": round(float(np.mean(mask_ious)), 3), "mask_iou_median": round(float(np.median(mask_ious)), 3),
+        "objects": len(mask_ious)}
+    totals = np.array(list(per_class.values())).sum(axis=0)
+    detector_report["precision"] = round(float(totals[0] / max(totals[0] + totals[1], 1)), 3)
+    detector_report["recall"] = round(float(totals[0] / max(totals[0] + totals[2], 1)), 3)
+    return {"accuracy": accuracy, "trials": n,
+            "z_tests": {"gaze_vs_both": round(two_proportion_z(wins["gaze"], n["gaze"], wins["both"], n["both"]), 3),
+                        "language_vs_both": round(two_proportion_z(wins["language"], n["language"], wins["both"],
+                                                                   n["both"]), 3),
+                        "z_critical_5pct": -1.645},
+            "detector": detector_report, "paper": PAPER,
+            "settings": {"scenes": scenes, "seed": seed, "noise_deg": noise_deg, "copies": copies},
+            "per_trial": trials}
+
+
+def selection_markdown(report: dict) -> str:
+    a, z, d = report["accuracy"], report["z_tests"], report["detector"]
+    lines = ["# Object selection (paper Tables 3 and 4), simulated", "",
+             f"{report['settings']['scenes']} scenes with copies of one class in other colours; the target is a "
+             f"copy. Trials: language {report['trials']['language']}, gaze and both {report['trials']['gaze']} "
+             "(3 participants).", "",
+             "| setting | ours | paper |", "|---|---|---|",
+             f"| language only | {a['language']:.2f}% | {PAPER['language']}% |",
+             f"| gaze only | {a['gaze']:.2f}% | {PAPER['gaze']}% |",
+             f"| gaze + language | {a['both']:.2f}% | {PAPER['both']}% |", "",
+             "| independent z-test | ours | paper | critical (5%) |", "|---|---|---|---|",
+             f"| gaze vs gaze + language | {z['gaze_vs_both']:.2f} | {PAPER['z_tests']['gaze_vs_both']} | -1.645 |",
+             f"| language vs gaze + language | {z['language_vs_both']:.2f} | {PAPER['z_tests']['language_vs_both']} | -1.645 |",
+             "", f"Detector over {d['objects']} objects: precision {d['precision']:.3f}, recall {d['recall']:.3f}, "
+             f"instance mask IoU mean {d['mask_iou_mean']:.3f} (median {d['mask_iou_median']:.3f}).", "",
+             "| class | precision | recall |", "|---|---|---|"]
+    for cls, row in d["per_class"].items():
+        lines.append(f"| {cls} | {row['precision']:.2f} | {row['recall']:.2f} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,79 @@
+"""Train the default detector's instance classifier on the project's own renders.
+
+    python -m handover_drake.evaluation.train_detector [--scenes 120] [--seed 5000]
+
+Renders seeded scenes (scene seeds from --seed on: the evaluation protocols use
+other seeds), segments each frame exactly as perception does, labels every
+segment with the ground-truth object it overlaps most (IoU >= 0.5; training data
+is the one place ground truth may label perception's input), and saves the
+descriptors for the k-NN classifier as ``models/detector/instances.npz``.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from handover_drake.evaluation.scene_truth import objects_in_view
+from handover_drake.images import depth_array, label_array, rgb_array
+from handover_drake.perception.detector import MODEL_PATH, InstanceClassifier, instance_features
+from handover_drake.perception.segmentation import CameraIntrinsics, segment
+from handover_drake.scenario import Scenario, load_scenario, with_overrides
+
+
+def camera_frame(scenario: Scenario):
+    """(rgb, depth, labels, X_WC, station) of the scenario's observation view."""
+    from handover_drake.station import build_holding_diagram
+
+    diagram, station = build_holding_diagram(scenario)
+    context = diagram.CreateDefaultContext()
+    return (rgb_array(diagram.GetOutputPort("camera.rgb_image").Eval(context)),
+            depth_array(diagram.GetOutputPort("camera.depth_image").Eval(context)),
+            label_array(diagram.GetOutputPort("camera.label_image").Eval(context)),
+            diagram.GetOutputPort("camera.X_WC").Eval(context).GetAsMatrix4(), station)
+
+
+def intrinsics(scenario: Scenario) -> CameraIntrinsics:
+    c = scenario.camera
+    return CameraIntrinsics.centred(c.width, c.height, c.fx, c.fy)
+
+
+def labelled_segments(scenario: Scenario, min_iou: float = 0.5):
+    """(features, class names) of one scene's segments matched to ground truth."""
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    segmentation = segment(rgb, depth, intrinsics(scenario), X_WC)
+    truth = objects_in_view(station, labels)
+    features, names = [], []
+    for instance in segmentation.instances:
+        ious = [(instance.mask & o.mask).sum() / (instance.mask | o.mask).sum() for o in truth]
+        if ious and max(ious) >= min_iou:
+            features.append(instance_features(instance, segmentation.table))
+            names.append(truth[int(np.argmax(ious))].class_name)
+    return features, names
+
+
+def main(argv: list[str] | None = None) -> int:
+    from tqdm import tqdm
+
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--scenes", type=int, default=120)
+    parser.add_argument("--seed", type=int, default=5000, help="first scene seed (evaluations use 0-4999)")
+    parser.add_argument("--out", default=str(MODEL_PATH))
+    args = parser.parse_args(argv)
+    base = load_scenario()
+    features, names = [], []
+    for k in tqdm(range(args.scenes), desc="rendering and segmenting"):
+        f, n = labelled_segments(with_overrides(base, seed=args.seed + k, count=9 + k % 2))
+        features += f
+        names += n
+    classifier = InstanceClassifier.fit(np.array(features), np.array(names))
+    classifier.save(args.out)
+    counts = {c: names.count(c) for c in sorted(set(names))}
+    print(f"{len(names)} labelled instances over {len(counts)} classes -> {args.out}")
+    print(", ".join(f"{c} {n}" for c, n in counts.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

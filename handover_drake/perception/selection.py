@@ -1,0 +1,86 @@
+"""Multimodal object selection (paper, Algorithm 1): words give candidates, gaze picks one.
+
+1. Candidates: the detector's boxes for the object's name (all instances when no
+   name is given: gaze alone).
+2. Each candidate is scored by the gaze heatmap's mass inside it (its mask; the
+   box mass, as the paper computes it, is reported too).
+3. The best is the object. With a part: the part's region on that object; the
+   robot may grasp the part (holder robot) or the object minus the part (holder
+   human), as masks, with boxes too.
+
+A flat or missing heatmap falls back to the words alone (the best detector
+score), flagged; no candidate is a defined outcome with the reason.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from handover_drake.messages import Candidate, ParsedCommand, Selection
+from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.gaze import is_flat, mass_in_box
+from handover_drake.perception.parts import locate_part
+from handover_drake.perception.segmentation import Segmentation, mask_box
+
+MASK_MARGIN_PX = 3     # gaze near the object's outline still counts for it
+
+
+def _grown(mask: np.ndarray, pixels: int) -> np.ndarray:
+    import cv2
+    return cv2.dilate(mask.astype(np.uint8), np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)).astype(bool)
+
+
+def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, command: ParsedCommand,
+                  detector: CatalogDetector, descriptions: list[dict] | None = None) -> Selection:
+    """Algorithm 1 on one latched frame."""
+    instances = segmentation.instances
+    if not instances:
+        return Selection(False, segmentation.reason or "no objects found on the table")
+    descriptions = descriptions if descriptions is not None else detector.describe(segmentation)
+    flags = []
+    if command.object:
+        detections = detector.detect(segmentation, command.object, descriptions)
+        if not detections:
+            return Selection(False, f"no {command.object!r} in view", used_words=True)
+        pool = [(d.instance, d.label, d.score) for d in detections]
+    else:
+        pool = [(inst.index, max(d["probabilities"], key=d["probabilities"].get), 1.0)
+                for inst, d in zip(instances, descriptions)]
+        flags.append("no object named: gaze alone")
+    gaze_ok = heatmap is not None and not is_flat(heatmap)
+    candidates = []
+    for index, label, score in pool:
+        instance = instances[index]
+        mass = float(heatmap[_grown(instance.mask, MASK_MARGIN_PX)].sum()) if gaze_ok else 0.0
+        box_mass = mass_in_box(heatmap, instance.box) if gaze_ok else 0.0
+        candidates.append(Candidate(index, instance.box, label, float(score),
+                                    mass, box_mass))
+    if gaze_ok:
+        best = max(candidates, key=lambda c: (c.gaze_mass, c.detector_score))
+        reason = f"most gaze ({best.gaze_mass:.2f} of the heatmap) among {len(candidates)} candidate(s)"
+    else:
+        if not command.object:
+            return Selection(False, "no object named and no gaze: nothing to choose by",
+                             candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]))
+        best = max(candidates, key=lambda c: c.detector_score)
+        flags.append("heatmap flat: words alone")
+        reason = f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
+    instance = instances[best.instance]
+    selection = dict(ok=True, reason=reason, object_label=best.label, object_instance=best.instance,
+                     object_mask=instance.mask, object_box=instance.box, candidates=tuple(candidates),
+                     used_gaze=gaze_ok, used_words=bool(command.object), allowed_mask=instance.mask,
+                     allowed_box=instance.box)
+    if command.part:
+        region = locate_part(instance, segmentation.table, best.label, command.part)
+        if region.mask is None:
+            flags.append(f"part not found: {region.reason}")
+            selection.update(reason=reason + f"; {region.reason}, so the whole object is allowed")
+        else:
+            holder = command.holder or "robot"
+            part_mask = region.mask & instance.mask
+            allowed = part_mask if holder == "robot" else instance.mask & ~part_mask
+            if not allowed.any():
+                flags.append("nothing left to grasp outside the person's part")
+            selection.update(part=region.part, part_mask=part_mask, part_box=region.box, holder=holder,
+                             allowed_mask=allowed, allowed_box=mask_box(allowed) if allowed.any() else None)
+    return Selection(flags=tuple(flags), **selection)

@@ -1,0 +1,66 @@
+"""`ObjectSelector`: Algorithm 1 as a Drake system, latched once per request."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+
+from handover_drake.messages import ParsedCommand, Selection
+from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.segmentation import CameraIntrinsics, segment
+from handover_drake.perception.selection import select_object
+
+WAITING = Selection(False, "waiting for a command")
+
+
+class ObjectSelector(LeafSystem):
+    """Segments the frame, detects the named object, picks one by gaze, finds the part.
+
+    Inputs ``rgb_image``, ``depth_image``, ``heatmap``, ``command``, ``X_WC``;
+    output ``selection``. Checks for a new command every `period_s`; a command
+    whose text differs from the last one's is processed once and the result
+    latched in abstract state (never once per simulator step).
+    """
+
+    def __init__(self, intrinsics: CameraIntrinsics, detector: CatalogDetector | None = None,
+                 period_s: float = 0.1):
+        super().__init__()
+        self._intrinsics = intrinsics
+        self._detector = detector or CatalogDetector()
+        self._rgb = self.DeclareAbstractInputPort("rgb_image", AbstractValue.Make(ImageRgba8U()))
+        self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
+        self._heatmap = self.DeclareAbstractInputPort("heatmap", AbstractValue.Make(np.zeros((1, 1))))
+        self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(ParsedCommand("", None)))
+        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self._latched = self.DeclareAbstractState(AbstractValue.Make(("", WAITING)))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareAbstractOutputPort("selection", lambda: AbstractValue.Make(WAITING), self._calc,
+                                       prerequisites_of_calc={self.abstract_state_ticket(self._latched)})
+
+    def compute(self, context) -> Selection:
+        """Algorithm 1 on the current inputs (what the update event latches)."""
+        command = self._command.Eval(context)
+        rgb = self._rgb.Eval(context).data[:, :, :3]
+        depth = self._depth.Eval(context).data[:, :, 0]
+        X_WC = self._X_WC.Eval(context).GetAsMatrix4()
+        heatmap = self._heatmap.Eval(context) if self._heatmap.HasValue(context) else None
+        if heatmap is not None and heatmap.shape != depth.shape:
+            heatmap = None
+        segmentation = segment(rgb, depth, self._intrinsics, X_WC)
+        return select_object(segmentation, heatmap, command, self._detector)
+
+    def _update(self, context, state) -> None:
+        command = self._command.Eval(context)
+        text, _ = context.get_abstract_state(self._latched).get_value()
+        if not command.text or command.text == text:
+            return
+        if command.object is None and not command.text.strip():
+            return
+        selection = self.compute(context)
+        state.get_mutable_abstract_state(self._latched).set_value((command.text, selection))
+
+    def _calc(self, context, output: AbstractValue) -> None:
+        output.set_value(context.get_abstract_state(self._latched).get_value()[1])
