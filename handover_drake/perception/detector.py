@@ -31,7 +31,7 @@ from handover_drake.models.catalog import MODELS_DIR, load_catalog
 from handover_drake.perception.segmentation import Instance, Segmentation, TablePlane
 
 MODEL_PATH = MODELS_DIR / "detector" / "instances.npz"
-SIMILARITY_THRESHOLD = 0.7
+SIMILARITY_THRESHOLD = 0.78
 K_NEIGHBOURS = 7
 SIZE_WORDS = {"small": -1, "little": -1, "tiny": -1, "smaller": -1, "smallest": -1, "short": -1,
               "big": 1, "large": 1, "huge": 1, "bigger": 1, "biggest": 1, "larger": 1, "largest": 1, "tall": 1}

@@ -69,33 +69,6 @@ def _rasterize(polygon: np.ndarray, lo: np.ndarray, cell: float, shape: tuple[in
     return image.astype(bool)
 
 
-PROFILE_BINS = 10
-
-
-def _binned_max(position: np.ndarray, value: np.ndarray, lo: float, hi: float) -> np.ndarray:
-    """Largest value per bin of position over [lo, hi] (NaN where a bin is empty)."""
-    bins = np.clip(((position - lo) / max(hi - lo, 1e-9) * PROFILE_BINS).astype(int), 0, PROFILE_BINS - 1)
-    out = np.full(PROFILE_BINS, np.nan)
-    inside = (position >= lo) & (position <= hi)
-    for b in range(PROFILE_BINS):
-        selected = value[inside & (bins == b)]
-        if len(selected):
-            out[b] = selected.max()
-    return out
-
-
-def _template_height_profile(cls: ObjectClass, t_centre, t_major, t_along) -> np.ndarray:
-    """The class's top height along its footprint's major axis, from the part boxes."""
-    positions = np.linspace(t_along.min(), t_along.max(), PROFILE_BINS * 4)
-    heights = np.zeros_like(positions)
-    for k, s in enumerate(positions):
-        q = t_centre + s * t_major
-        for info in cls.parts.values():
-            if info.aabb_min[0] <= q[0] <= info.aabb_max[0] and info.aabb_min[1] <= q[1] <= info.aabb_max[1]:
-                heights[k] = max(heights[k], info.aabb_max[2])
-    return _binned_max(positions, heights, t_along.min(), t_along.max())
-
-
 def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass, cell: float = 0.003) -> ObjectFrameFit:
     """Yaw (with flip) and scale of the class template that best overlaps the instance's footprint."""
     e1, e2 = _plane_basis(table.normal)
@@ -108,7 +81,7 @@ def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass, ce
     along = (xy - centre) @ major
     by_length = (along.max() - along.min()) / max(t_along.max() - t_along.min(), 1e-6)
     template_height = float(cls.aabb_max[2])
-    if template_height > 0.03:        # tall enough for its height to tell the scale too
+    if template_height > 0.012:       # tall enough for its height to tell the scale too
         by_height = float(np.percentile(instance.heights, 99.5)) / template_height
         scale = 0.5 * (by_length + by_height)
     else:
@@ -120,21 +93,32 @@ def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass, ce
     cells = np.floor((xy - lo) / cell).astype(int)
     occupied[cells[:, 1], cells[:, 0]] = True
     occupied = cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    profile_t = _template_height_profile(cls, t_centre, t_major, t_along)
-    best = None
-    for flip in (1.0, -1.0):          # the principal axis fixes the yaw up to a half turn
-        a = flip * major
+    boxes_lo = np.array([info.aabb_min for info in cls.parts.values()]) - MARGIN_M / scale
+    boxes_hi = np.array([info.aabb_max for info in cls.parts.values()]) + MARGIN_M / scale
+    heights_O = instance.heights / scale
+    base = np.arctan2(major[1], major[0])
+    candidates = [base, base + np.pi] + list(np.radians(np.arange(0.0, 360.0, 15.0)))
+    best, fits = None, []
+    for yaw in candidates:            # the principal axis and its half turn first, then a coarse search
+        a = np.array([np.cos(yaw), np.sin(yaw)])
         R = np.column_stack([a, [-a[1], a[0]]]) @ np.array([t_major, t_minor])   # template xy -> plane xy
+        origin_xy = centre - (t_centre * scale) @ R.T
         polygon = (template - t_centre) * scale @ R.T + centre
         mask = _rasterize(polygon, lo, cell, shape)
         overlap = (mask & occupied).sum() / max((mask | occupied).sum(), 1)
-        # Which end is which: compare the height profiles along the axis (a knife's handle is thick).
-        profile_i = _binned_max(flip * along / scale, instance.heights / scale, t_along.min(), t_along.max())
-        both = np.isfinite(profile_i) & np.isfinite(profile_t)
-        mismatch = np.mean(np.abs(profile_i[both] - profile_t[both])) / max(template_height, 1e-3) if both.any() else 0.0
-        score = overlap - 0.5 * mismatch
-        if best is None or score > best[0]:
-            best = (score, R, centre - (t_centre * scale) @ R.T, overlap)
+        # How many of the instance's points the part boxes explain in this pose: a mug's handle
+        # or a knife's thick handle only lands in a box when the object is turned the right way.
+        p_O = np.column_stack([((xy - origin_xy) @ R) / scale, heights_O])
+        inside = np.zeros(len(p_O), bool)
+        for box_lo, box_hi in zip(boxes_lo, boxes_hi):
+            inside |= np.all((p_O >= box_lo) & (p_O <= box_hi), axis=1)
+        score = float(inside.mean()) + 0.5 * overlap
+        # The coarse search must beat the principal-axis fits clearly: it is for shapes whose
+        # principal axis misleads (a cross-shaped toy plane), not for fine-tuning.
+        margin = 0.0 if len(fits) < 2 else 0.1
+        if best is None or score > best[0] + margin:
+            best = (score, R, origin_xy, overlap)
+        fits.append(score)
     _, R, origin_xy, overlap = best
     x_W = R[0, 0] * e1 + R[1, 0] * e2
     y_W = R[0, 1] * e1 + R[1, 1] * e2

@@ -35,7 +35,7 @@ classes:
     mass_kg: 0.118
     size_range: [0.9, 1.1]
     standard_part: handle
-    synonyms: [coffee mug, tea mug, coffee cup, cup with a handle]
+    synonyms: [coffee mug, coffee cup, cup with a handle]
     colours: {red: {main: red}, blue: {main: blue}, white: {main: white}, green: {main: green}}
     parts: {body: main, rim: main, handle: main}
   flashlight:

@@ -1,0 +1,203 @@
+"""Segmentation, the text-to-box detector, parts, Algorithm 1 and the ObjectSelector system."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from handover_drake.evaluation.scene_truth import objects_in_view
+from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.messages import ParsedCommand
+from handover_drake.models.catalog import load_catalog
+from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.gaze import gaussian_heatmap
+from handover_drake.perception.parts import locate_part
+from handover_drake.perception.segmentation import segment
+from handover_drake.perception.selection import select_object
+from handover_drake.scenario import ObjectPlacement, SceneRandomizerConfig
+
+CLASSES = sorted(load_catalog().classes)
+GROUPS = [CLASSES[0:9], CLASSES[9:17], CLASSES[17:25]]
+
+
+def iou(a, b):
+    return (a & b).sum() / max((a | b).sum(), 1)
+
+
+class View:
+    """One rendered scene: the frame, its segmentation and its ground truth."""
+
+    def __init__(self, scenario):
+        self.scenario = scenario
+        rgb, depth, labels, X_WC, station = camera_frame(scenario)
+        self.rgb, self.depth, self.X_WC = rgb, depth, X_WC
+        self.segmentation = segment(rgb, depth, intrinsics(scenario), X_WC)
+        self.truth = objects_in_view(station, labels)
+
+    def instance_of(self, obj):
+        return max(self.segmentation.instances, key=lambda i: iou(i.mask, obj.mask))
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return CatalogDetector()
+
+
+@pytest.fixture(scope="module")
+def group_views(default_scenario):
+    views = []
+    for k, group in enumerate(GROUPS):
+        scene = SceneRandomizerConfig(seed=40 + k, count=len(group), classes=group)
+        views.append(View(dataclasses.replace(default_scenario, scene=scene, objects=[])))
+    return views
+
+
+@pytest.fixture(scope="module")
+def two_mugs(default_scenario):
+    objects = [ObjectPlacement("mug", "red", 1.0, [-0.12, 0.05], 0.0), ObjectPlacement("mug", "blue", 1.0, [0.1, 0.05], 180.0),
+               ObjectPlacement("knife", "black", 1.0, [0.05, -0.21], 0.0),
+               ObjectPlacement("cup", "yellow", 1.0, [-0.12, -0.12], 0.0),
+               ObjectPlacement("cup", "blue", 1.0, [-0.0435, -0.12], 0.0)]   # rims touching the yellow cup
+    return View(dataclasses.replace(default_scenario, objects=objects).validate())
+
+
+def test_segmentation_finds_every_object_with_accurate_masks(group_views):
+    ious = []
+    for view in group_views:
+        assert len(view.truth) <= len(view.segmentation.instances) <= len(view.truth) + 4
+        ious += [max(iou(i.mask, o.mask) for i in view.segmentation.instances) for o in view.truth]
+    print(f"mask IoU over {len(ious)} objects: median {np.median(ious):.3f}, >= 0.7: {np.mean(np.array(ious) >= 0.7):.0%}")
+    assert np.median(ious) >= 0.9 and np.mean(np.array(ious) >= 0.7) >= 0.8
+
+
+def test_touching_objects_come_apart_by_colour(two_mugs):
+    cans = [o for o in two_mugs.truth if o.class_name == "cup"]
+    assert len(cans) == 2
+    for can in cans:
+        assert iou(two_mugs.instance_of(can).mask, can.mask) > 0.8
+    assert two_mugs.instance_of(cans[0]).index != two_mugs.instance_of(cans[1]).index
+
+
+def unique_synonym(name):
+    catalog = load_catalog()
+    others = {s for c in catalog.classes.values() if c.name != name for s in c.synonyms} | set(catalog.classes)
+    return next((s for s in catalog.get(name).synonyms if s not in others and s.replace(" ", "_") not in others), None)
+
+
+def test_the_detector_finds_each_class_by_name_and_by_a_synonym(group_views, detector):
+    missed = []
+    for view in group_views:
+        for obj in view.truth:
+            for query in filter(None, (obj.class_name.replace("_", " "), unique_synonym(obj.class_name))):
+                found = detector.detect(view.segmentation, query)
+                if not found or iou(view.segmentation.instances[found[0].instance].mask, obj.mask) < 0.5:
+                    missed.append(f"{obj.class_name} as {query!r}")
+    print(f"missed {len(missed)} of {2 * sum(len(v.truth) for v in group_views)}: {missed}")
+    assert len(missed) <= 2, missed
+
+
+def test_colour_words_pick_the_right_copy(two_mugs, detector):
+    for colour in ("red", "blue"):
+        best = detector.detect(two_mugs.segmentation, f"{colour} mug")[0]
+        mug = next(o for o in two_mugs.truth if o.class_name == "mug" and o.colour == colour)
+        assert iou(two_mugs.segmentation.instances[best.instance].mask, mug.mask) > 0.8
+
+
+@pytest.mark.parametrize("query", ["teapot", "wrench", "banana", "blorf"])
+def test_an_absent_object_gives_no_detection(two_mugs, detector, query):
+    assert detector.detect(two_mugs.segmentation, query) == []
+
+
+def test_parts_for_each_part_bearing_class(group_views):
+    scores = {}
+    for view in group_views:
+        for obj in view.truth:
+            instance = view.instance_of(obj)
+            for part, truth_mask in obj.part_masks.items():
+                region = locate_part(instance, view.segmentation.table, obj.class_name, part)
+                if truth_mask.sum() < 40:            # hardly visible from above
+                    continue
+                scores[f"{obj.class_name}/{part}"] = 0.0 if region.mask is None else iou(region.mask, truth_mask)
+    print({k: round(v, 2) for k, v in sorted(scores.items())})
+    assert np.median(list(scores.values())) >= 0.6
+    assert scores["mug/handle"] >= 0.4 and scores["knife/blade"] >= 0.5 and scores["hammer/head"] >= 0.5
+
+
+def test_a_part_the_object_lacks_is_a_defined_outcome(two_mugs):
+    knife = next(o for o in two_mugs.truth if o.class_name == "knife")
+    region = locate_part(two_mugs.instance_of(knife), two_mugs.segmentation.table, "knife", "trigger")
+    assert region.mask is None and region.method == "absent" and "has no 'trigger'" in region.reason
+
+
+def heatmap_on(obj):
+    return gaussian_heatmap(tuple(obj.centroid), (640, 480))
+
+
+def test_algorithm_1_gaze_picks_among_the_named_candidates(two_mugs, detector):
+    blue = next(o for o in two_mugs.truth if o.class_name == "mug" and o.colour == "blue")
+    selection = select_object(two_mugs.segmentation, heatmap_on(blue), ParsedCommand("mug", "mug"), detector)
+    assert selection.ok and iou(selection.object_mask, blue.mask) > 0.8
+    assert len(selection.candidates) == 2 and selection.used_gaze and selection.used_words
+    gaze_only = select_object(two_mugs.segmentation, heatmap_on(blue), ParsedCommand("that one", None), detector)
+    assert iou(gaze_only.object_mask, blue.mask) > 0.8 and "gaze alone" in gaze_only.flags[0]
+
+
+def test_algorithm_1_holder_robot_gets_the_part_and_human_the_rest(two_mugs, detector):
+    red = next(o for o in two_mugs.truth if o.class_name == "mug" and o.colour == "red")
+    heatmap = heatmap_on(red)
+    robot = select_object(two_mugs.segmentation, heatmap, ParsedCommand("t", "mug", "handle", "robot"), detector)
+    human = select_object(two_mugs.segmentation, heatmap, ParsedCommand("t", "mug", "handle", "human"), detector)
+    handle = red.part_masks["handle"]
+    assert robot.allowed_mask.sum() < 0.4 * robot.object_mask.sum()
+    assert iou(robot.allowed_mask, handle) > 0.5
+    assert not (human.allowed_mask & robot.allowed_mask).any()
+    assert (human.allowed_mask | robot.allowed_mask).sum() == human.object_mask.sum()
+    assert robot.allowed_box is not None and human.allowed_box is not None
+
+
+def test_algorithm_1_without_gaze_uses_words_and_says_so(two_mugs, detector):
+    flat = np.full((480, 640), 1.0 / (480 * 640))
+    selection = select_object(two_mugs.segmentation, flat, ParsedCommand("red mug", "red mug"), detector)
+    red = next(o for o in two_mugs.truth if o.class_name == "mug" and o.colour == "red")
+    assert selection.ok and iou(selection.object_mask, red.mask) > 0.8
+    assert "heatmap flat: words alone" in selection.flags
+    missing = select_object(two_mugs.segmentation, flat, ParsedCommand("teapot", "teapot"), detector)
+    assert not missing.ok and "teapot" in missing.reason
+
+
+def test_object_selector_system_latches_one_result_per_command(two_mugs, detector):
+    from pydrake.math import RigidTransform
+    from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+
+    from handover_drake.systems.object_selector import ObjectSelector
+    calls = []
+
+    class Counting(CatalogDetector):
+        def __init__(self):
+            self.__dict__.update(detector.__dict__)
+
+        def describe(self, segmentation):
+            calls.append(1)
+            return super().describe(segmentation)
+
+    system = ObjectSelector(intrinsics(two_mugs.scenario), Counting())
+    context = system.CreateDefaultContext()
+    rgb = ImageRgba8U(640, 480)
+    rgb.mutable_data[:, :, :3] = two_mugs.rgb
+    depth = ImageDepth32F(640, 480)
+    depth.mutable_data[:, :, 0] = two_mugs.depth
+    blue = next(o for o in two_mugs.truth if o.class_name == "mug" and o.colour == "blue")
+    system.GetInputPort("rgb_image").FixValue(context, rgb)
+    system.GetInputPort("depth_image").FixValue(context, depth)
+    system.GetInputPort("heatmap").FixValue(context, heatmap_on(blue))
+    system.GetInputPort("X_WC").FixValue(context, RigidTransform(two_mugs.X_WC))
+    system.GetInputPort("command").FixValue(context, ParsedCommand("", None))
+    simulator = Simulator(system, context)
+    simulator.AdvanceTo(0.25)
+    assert not system.GetOutputPort("selection").Eval(context).ok and calls == []
+    system.GetInputPort("command").FixValue(context, ParsedCommand("give me the mug", "mug"))
+    simulator.AdvanceTo(0.6)
+    selection = system.GetOutputPort("selection").Eval(context)
+    assert selection.ok and iou(selection.object_mask, blue.mask) > 0.8
+    assert calls == [1]                                  # computed once, then latched
