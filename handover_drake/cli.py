@@ -211,8 +211,44 @@ def bench_gaze(scenario: Scenario, frames: int = 60) -> dict:
             "heatmap_size": f"{scenario.camera.width}x{scenario.camera.height}"}
 
 
+def bench_selection(scenario: Scenario, scenes: int = 8) -> dict:
+    """Latency of one selection request (segmentation + detection + Algorithm 1) on 640 x 480 frames."""
+    from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+    from handover_drake.messages import ParsedCommand
+    from handover_drake.perception.detector import CatalogDetector
+    from handover_drake.perception.gaze import gaussian_heatmap
+    from handover_drake.perception.segmentation import segment
+    from handover_drake.perception.selection import select_object
+
+    detector = CatalogDetector()
+    frames = [camera_frame(with_overrides(scenario, seed=900 + k)) for k in range(scenes)]
+    K = intrinsics(scenario)
+    command = ParsedCommand("give me the mug by the handle", "mug", "handle", "human")
+    heatmap = gaussian_heatmap((320.0, 240.0), (scenario.camera.width, scenario.camera.height))
+    select_object(segment(*frames[0][:2], K, frames[0][3]), heatmap, command, detector)     # warm-up
+    times, segment_times = [], []
+    for rgb, depth, _, X_WC, _ in frames * 3:
+        start = time.perf_counter()
+        segmentation = segment(rgb, depth, K, X_WC)
+        middle = time.perf_counter()
+        select_object(segmentation, heatmap, command, detector)
+        times.append(time.perf_counter() - start)
+        segment_times.append(middle - start)
+    return {"requests": len(times), "median_s": round(statistics.median(times), 3),
+            "p95_s": round(float(np.percentile(times, 95)), 3),
+            "segmentation_median_s": round(statistics.median(segment_times), 3)}
+
+
 def cmd_bench(args) -> int:
     scenario = _scenario(args)
+    if args.target == "selection":
+        result = bench_selection(scenario)
+        print(f"selection bench ({result['requests']} requests on 640x480 frames: segmentation, detection, "
+              "gaze scoring, part)")
+        print(f"  latency   {result['median_s'] * 1000:.0f} ms median, {result['p95_s'] * 1000:.0f} ms p95 "
+              f"(segmentation {result['segmentation_median_s'] * 1000:.0f} ms)   (goal < 300 ms)")
+        if args.json:
+            print(json.dumps(result))
     if args.target == "language":
         result = bench_language()
         print(f"language bench ({result['commands']} commands x 3, spaCy backend)")
@@ -351,6 +387,12 @@ def cmd_evaluate(args) -> int:
         if example is not None:
             gp.save_gaze_figure(out / "gaze_heatmap.png", scenario, example)
         print(gp.gaze_markdown(report))
+    elif args.protocol == "selection":
+        from handover_drake.evaluation import selection_protocol as sp
+        report = sp.run_selection_protocol(scenario, scenes=args.scenes, seed=args.seed or 0,
+                                           noise_deg=args.noise_deg, progress=not args.quiet)
+        gp.write_outputs(out, "selection", report, sp.selection_markdown(report))
+        print(sp.selection_markdown(report))
     elif args.protocol == "gaze-margin":
         results = gp.run_margin_protocol(scenario, seed=args.seed or 0, trials_per_gap=args.trials,
                                          noise_deg=args.noise_deg, progress=not args.quiet)
@@ -429,8 +471,10 @@ def build_parser() -> argparse.ArgumentParser:
                                             "DIR/<protocol>.json and DIR/<protocol>.md (and figures). "
                                             "gaze: Table 1 (50 scenes x 2 targets x 3 participants). "
                                             "gaze-margin: the smallest gap between two identical objects "
-                                            "that gaze still tells apart, small/medium/large.")
-    evaluate.add_argument("--protocol", required=True, choices=["gaze", "gaze-margin"])
+                                            "that gaze still tells apart, small/medium/large. "
+                                            "selection: Tables 3-4 (language only, gaze only, both; z-tests) "
+                                            "and the detector's precision, recall and mask IoU.")
+    evaluate.add_argument("--protocol", required=True, choices=["gaze", "gaze-margin", "selection"])
     evaluate.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the shipped one)")
     evaluate.add_argument("--seed", type=int, default=0, help="base seed of the scenes and participants")
     evaluate.add_argument("--scenes", type=int, default=50, help="number of scenes (gaze; default 50)")
@@ -445,8 +489,8 @@ def build_parser() -> argparse.ArgumentParser:
                                          "wrist camera rendering colour and depth at 10 Hz, and the "
                                          "median render time per frame. `gaze`: the face gaze estimator's "
                                          "ms per frame and the heatmap's ms per sample. `language`: median "
-                                         "parse latency of a command.")
-    bench.add_argument("target", choices=["station", "gaze", "language"], help="what to measure")
+                                         "parse latency of a command. `selection`: latency of one object selection request.")
+    bench.add_argument("target", choices=["station", "gaze", "language", "selection"], help="what to measure")
     _add_scenario_flags(bench)
     bench.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")
     bench.add_argument("--camera-hz", type=float, default=10.0, help="camera frame rate (default 10)")

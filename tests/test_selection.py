@@ -201,3 +201,36 @@ def test_object_selector_system_latches_one_result_per_command(two_mugs, detecto
     selection = system.GetOutputPort("selection").Eval(context)
     assert selection.ok and iou(selection.object_mask, blue.mask) > 0.8
     assert calls == [1]                                  # computed once, then latched
+
+
+def test_open_vocabulary_backend_runs_a_tiny_random_owlvit_from_a_folder(two_mugs, tmp_path):
+    import torch
+    from tokenizers import Tokenizer, models, pre_tokenizers, trainers
+    from transformers import OwlViTConfig, OwlViTForObjectDetection, PreTrainedTokenizerFast
+    from transformers.models.owlvit.image_processing_owlvit import OwlViTImageProcessor
+
+    from handover_drake.perception.open_vocabulary import OpenVocabularyDetector
+    torch.manual_seed(0)
+    tokenizer = Tokenizer(models.WordLevel(unk_token="<unk>"))
+    tokenizer.pre_tokenizer = pre_tokenizers.Whitespace()
+    tokenizer.train_from_iterator(["a red mug", "the blue cup", "a knife"], trainers.WordLevelTrainer(
+        special_tokens=["<pad>", "<unk>", "<s>", "</s>"]))       # OwlViT treats token id 0 as padding
+    PreTrainedTokenizerFast(tokenizer_object=tokenizer, pad_token="<pad>", unk_token="<unk>", bos_token="<s>",
+                            eos_token="</s>").save_pretrained(tmp_path)
+    config = OwlViTConfig(
+        text_config=dict(vocab_size=16, hidden_size=16, intermediate_size=32, num_hidden_layers=1,
+                         num_attention_heads=2, max_position_embeddings=16, pad_token_id=0, bos_token_id=2,
+                         eos_token_id=3),
+        vision_config=dict(image_size=64, patch_size=16, hidden_size=16, intermediate_size=32, num_hidden_layers=1,
+                           num_attention_heads=2), projection_dim=16)
+    OwlViTForObjectDetection(config).save_pretrained(tmp_path)
+    OwlViTImageProcessor(size={"height": 64, "width": 64}, crop_size={"height": 64, "width": 64}).save_pretrained(tmp_path)
+    detector = OpenVocabularyDetector(str(tmp_path), threshold=0.0, min_iou=0.0)
+    boxes = detector.boxes(two_mugs.rgb, "red mug")
+    assert len(boxes) == 16 and all(0.0 <= score <= 1.0 for _, score in boxes)   # one per image patch
+    detections = detector.detect(two_mugs.segmentation, "red mug")
+    assert detections and all(d.instance < len(two_mugs.segmentation.instances) for d in detections)
+    selection = select_object(two_mugs.segmentation, None, ParsedCommand("red mug", "red mug"), detector)
+    assert selection.ok and "words alone" in selection.flags[0]
+    with pytest.raises(RuntimeError, match="not found"):
+        OpenVocabularyDetector(str(tmp_path / "missing"))

@@ -73,6 +73,7 @@ class Segmentation:
     points_W: np.ndarray      # (H, W, 3), NaN where depth is invalid
     foreground: np.ndarray    # (H, W) bool
     reason: str = ""
+    image: np.ndarray | None = None   # the RGB frame, for detectors that look at pixels
 
 
 def depth_to_points(depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray) -> np.ndarray:
@@ -127,10 +128,15 @@ def _grid_components(valid: np.ndarray, points: np.ndarray, join_m: float) -> np
     _, labels = connected_components(graph, directed=False)
     labels = labels.reshape(height, width)
     labels[~valid] = -1
-    return labels
+    # Drop specks (a few stray pixels): then renumber the clusters 0..n-1.
+    counts = np.bincount(labels[labels >= 0])
+    keep = counts >= 20
+    renumber = np.full(len(counts), -1)
+    renumber[keep] = np.arange(keep.sum())
+    return np.where(labels >= 0, renumber[np.maximum(labels, 0)], -1)
 
 
-def _merge_enclosed(labels: np.ndarray, enclosed_share: float = 0.6) -> np.ndarray:
+def _merge_enclosed(labels: np.ndarray, enclosed_share: float = 0.45) -> np.ndarray:
     """Merge a cluster into the one that surrounds it (a pear's top inside its body, seen from above).
 
     The top of an object seen over its wider lower part is cut off by a depth step;
@@ -156,6 +162,53 @@ def _merge_enclosed(labels: np.ndarray, enclosed_share: float = 0.6) -> np.ndarr
         if other >= 0 and other != k and counts[best] >= enclosed_share * len(around) and sizes[other] > sizes[k]:
             labels[labels == k] = other
             sizes[other] += sizes[k]
+    return labels
+
+
+def _merge_end_to_end(labels: np.ndarray, heights: np.ndarray, max_step_m: float = 0.02,
+                      boundary_ratio: float = 0.7) -> np.ndarray:
+    """Merge two clusters that meet across their whole width with a small height step.
+
+    A knife's 17 mm handle and 3 mm blade are cut apart by the depth step between
+    them; they meet end to end, across the full width of the narrower one. Objects
+    set beside each other meet along part of a side and, in these scenes, with a gap.
+    """
+    slices = ndimage.find_objects(labels + 1)        # labels start at -1 (background)
+    ids = [k for k in range(len(slices) - 1) if slices[k + 1] is not None]
+    boxes = {k: (slices[k + 1][1].start, slices[k + 1][0].start, slices[k + 1][1].stop, slices[k + 1][0].stop)
+             for k in ids}
+    parent = {k: k for k in ids}
+
+    def find(k):
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    widths: dict[int, float] = {}
+    kernel = np.ones((5, 5), np.uint8)
+    for i, a in enumerate(ids):
+        for b in ids[i + 1:]:
+            (au0, av0, au1, av1), (bu0, bv0, bu1, bv1) = boxes[a], boxes[b]
+            if au0 > bu1 + 3 or bu0 > au1 + 3 or av0 > bv1 + 3 or bv0 > av1 + 3 or find(a) == find(b):
+                continue
+            window = (slice(max(min(av0, bv0) - 3, 0), max(av1, bv1) + 3),
+                      slice(max(min(au0, bu0) - 3, 0), max(au1, bu1) + 3))
+            ma, mb = labels[window] == a, labels[window] == b
+            near_a = cv2.dilate(ma.astype(np.uint8), kernel).astype(bool)
+            near_b = cv2.dilate(mb.astype(np.uint8), kernel).astype(bool)
+            boundary = (near_a & mb) | (near_b & ma)
+            if boundary.sum() < 4:
+                continue
+            for k, m in ((a, ma), (b, mb)):
+                if k not in widths:
+                    widths[k] = _width_px(m)
+            step = abs(float(np.nanmedian(heights[window][near_b & ma])) - float(np.nanmedian(heights[window][near_a & mb])))
+            if step <= max_step_m and _extent_px(boundary) >= boundary_ratio * min(widths[a], widths[b]):
+                parent[find(b)] = find(a)
+    for k in ids:
+        root = find(k)
+        if root != k:
+            labels[labels == k] = root
     return labels
 
 
@@ -246,7 +299,7 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
     table = fit_table_plane(flat, X_WC[:3, 3])
     if table is None:
         empty = np.zeros(depth_m.shape, bool)
-        return Segmentation([], None, points, empty, reason="no table plane in the depth image")
+        return Segmentation([], None, points, empty, reason="no table plane in the depth image", image=rgb)
     valid = np.all(np.isfinite(points), axis=-1)
     heights = np.where(valid, table.height(np.nan_to_num(points)), np.nan)
     on_table = valid & (np.abs(heights) < TABLE_DISTANCE_M)
@@ -258,7 +311,7 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
         region = np.zeros_like(foreground)
         region[v0:v1 + 1, u0:u1 + 1] = True
         foreground &= region
-    labels = _merge_enclosed(_grid_components(foreground, points, join_m))
+    labels = _merge_end_to_end(_merge_enclosed(_grid_components(foreground, points, join_m)), heights)
     edges = colour_edges(rgb, colour_threshold)
     instances: list[Instance] = []
     for label in np.unique(labels[labels >= 0]):
@@ -275,4 +328,4 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
             piece[v0:v1, u0:u1] = piece_crop
             instances.append(Instance(len(instances), piece, mask_box(piece), points[piece], heights[piece],
                                       rgb[piece]))
-    return Segmentation(instances, table, points, foreground)
+    return Segmentation(instances, table, points, foreground, image=rgb)

@@ -44,7 +44,7 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
             return Selection(False, f"no {command.object!r} in view", used_words=True)
         pool = [(d.instance, d.label, d.score) for d in detections]
     else:
-        pool = [(inst.index, max(d["probabilities"], key=d["probabilities"].get), 1.0)
+        pool = [(inst.index, max(d["probabilities"], key=d["probabilities"].get) if d["probabilities"] else None, 1.0)
                 for inst, d in zip(instances, descriptions)]
         flags.append("no object named: gaze alone")
     gaze_ok = heatmap is not None and not is_flat(heatmap)
