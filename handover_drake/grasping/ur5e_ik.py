@@ -1,0 +1,92 @@
+"""UR5e kinematics in closed form: forward kinematics and all (up to 8) inverse solutions.
+
+The published DH table (d1 0.1625, a2 -0.425, a3 -0.3922, d4 0.1333, d5 0.0997,
+d6 0.0996), frames as UR's controller: the `base` frame to `tool0`. The inverse
+follows the standard geometric solution for this arm family (shoulder from the
+wrist centre, wrist 2 and 3 from the tool axes, the elbow as a planar two-link
+problem): pure numpy, a few microseconds per pose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+D = np.array([0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996])
+A = np.array([0.0, -0.425, -0.3922, 0.0, 0.0, 0.0])
+ALPHA = np.array([np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])
+JOINT_LIMITS = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi])
+
+
+def dh(i: int, theta: float) -> np.ndarray:
+    """Transform of DH frame i in frame i-1."""
+    c, s = np.cos(theta), np.sin(theta)
+    ca, sa = np.cos(ALPHA[i]), np.sin(ALPHA[i])
+    return np.array([[c, -s * ca, s * sa, A[i] * c], [s, c * ca, -c * sa, A[i] * s],
+                     [0.0, sa, ca, D[i]], [0.0, 0.0, 0.0, 1.0]])
+
+
+def forward(q) -> np.ndarray:
+    """X_base_tool0 (4 x 4) for joint angles q."""
+    X = np.eye(4)
+    for i in range(6):
+        X = X @ dh(i, q[i])
+    return X
+
+
+def _wrap(angle: float) -> float:
+    return (angle + np.pi) % (2 * np.pi) - np.pi
+
+
+def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
+    """All joint solutions (angles wrapped to [-pi, pi)) reaching X_base_tool0; empty if out of reach."""
+    X = np.asarray(X_BT, float)
+    p05 = X @ np.array([0.0, 0.0, -D[5], 1.0])
+    radius = np.hypot(p05[0], p05[1])
+    if radius < abs(D[3]):
+        return []
+    solutions = []
+    psi = np.arctan2(p05[1], p05[0])
+    phi = np.arccos(np.clip(D[3] / radius, -1.0, 1.0))
+    for q1 in (psi + phi + np.pi / 2, psi - phi + np.pi / 2):
+        s1, c1 = np.sin(q1), np.cos(q1)
+        cos5 = (X[0, 3] * s1 - X[1, 3] * c1 - D[3]) / D[5]
+        if abs(cos5) > 1.0 + 1e-9:
+            continue
+        for q5 in (np.arccos(np.clip(cos5, -1, 1)), -np.arccos(np.clip(cos5, -1, 1))):
+            s5 = np.sin(q5)
+            if abs(s5) < 1e-9:
+                q6 = 0.0                     # wrist singularity: q6 is free; pick 0
+            else:
+                q6 = np.arctan2((-X[0, 1] * s1 + X[1, 1] * c1) / s5, (X[0, 0] * s1 - X[1, 0] * c1) / s5)
+            X14 = np.linalg.inv(dh(0, q1)) @ X @ np.linalg.inv(dh(4, q5) @ dh(5, q6))
+            p13 = X14 @ np.array([0.0, -D[3], 0.0, 1.0])
+            x, y = p13[0], p13[1]
+            cos3 = (x * x + y * y - A[1] ** 2 - A[2] ** 2) / (2 * A[1] * A[2])
+            if abs(cos3) > 1.0 + 1e-9:
+                continue
+            for q3 in (np.arccos(np.clip(cos3, -1, 1)), -np.arccos(np.clip(cos3, -1, 1))):
+                q2 = np.arctan2(y, x) - np.arctan2(A[2] * np.sin(q3), A[1] + A[2] * np.cos(q3))
+                X34 = np.linalg.inv(dh(1, q2) @ dh(2, q3)) @ X14
+                q4 = np.arctan2(X34[1, 0], X34[0, 0])
+                q = np.array([_wrap(v) for v in (q1, q2, q3, q4, q5, q6)])
+                if np.allclose(forward(q), X, atol=1e-6):
+                    solutions.append(q)
+    return solutions
+
+
+def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_LIMITS) -> np.ndarray | None:
+    """The inverse solution within the joint limits nearest `q_reference` (each joint may add 2 pi turns)."""
+    reference = np.asarray(q_reference, float)
+    best, best_cost = None, np.inf
+    for q in inverse(X_BT):
+        # Of q and q +- 2 pi per joint, the one nearest the reference that respects the limits.
+        options = np.stack([q - 2 * np.pi, q, q + 2 * np.pi])
+        options = np.where(np.abs(options) <= limits + 1e-9, options, np.nan)
+        choice = options[np.nanargmin(np.abs(options - reference), axis=0), np.arange(6)] \
+            if not np.all(np.isnan(options), axis=0).any() else None
+        if choice is None or np.any(np.isnan(choice)):
+            continue
+        cost = float(np.sum((choice - reference) ** 2))
+        if cost < best_cost:
+            best, best_cost = choice, cost
+    return best
