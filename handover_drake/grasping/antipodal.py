@@ -1,0 +1,131 @@
+"""Antipodal grasp candidates for the 2F-85-class gripper on a point cloud with normals.
+
+The default robot-grasp backend (the paper uses Contact-GraspNet). A contact p1
+with outward normal n1 is paired with the farthest point p2 across the object
+along -n1 whose normal also lies in the friction cone of the line p1-p2; the
+grasp closes along that baseline with several approach directions around it.
+Each candidate's fingers and palm (boxes in the grasp frame) are checked against
+the scene cloud and the table plane. A grasp is kept as Contact-GraspNet writes
+one (contact point, approach, baseline, width) and as X_WG (x: closing
+direction, z: approach, origin between the pads).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+MAX_WIDTH_M = 0.085
+PAD_HALF_DEPTH_M = 0.018        # pads span +-18 mm along the approach about the grasp frame
+FINGER_THICKNESS_M = 0.0195     # pad (6 mm) plus finger (13.5 mm) outside the pad face
+FINGER_HALF_WIDTH_M = 0.011
+FINGER_BACK_M = 0.048           # the fingers reach back this far toward the palm
+PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
+WIDTH_MARGIN_M = 0.004
+
+
+@dataclass(frozen=True)
+class GraspCandidate:
+    """One robot grasp: Contact-GraspNet's parameters and the gripper pose."""
+
+    contact_W: np.ndarray       # p1, on the object
+    approach_W: np.ndarray      # unit, the gripper's z (from palm to finger tips)
+    baseline_W: np.ndarray      # unit, the gripper's x (closing direction, p1 -> p2)
+    width_m: float              # opening needed (contact distance plus a margin)
+    X_WG: np.ndarray            # 4 x 4
+    quality: float              # antipodal alignment x centring, in [0, 1]
+
+
+def grasp_pose(centre: np.ndarray, baseline: np.ndarray, approach: np.ndarray) -> np.ndarray:
+    x = baseline / np.linalg.norm(baseline)
+    z = approach - (approach @ x) * x
+    z /= np.linalg.norm(z)
+    X = np.eye(4)
+    X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = x, np.cross(z, x), z, centre
+    return X
+
+
+def gripper_boxes(width_m: float) -> list[tuple[tuple[float, float], ...]]:
+    """Axis-aligned boxes of the fingers and palm in the grasp frame, for an opening width."""
+    half = width_m / 2
+    finger_z = (-FINGER_BACK_M, PAD_HALF_DEPTH_M)
+    finger_y = (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M)
+    return [((half, half + FINGER_THICKNESS_M), finger_y, finger_z),
+            ((-half - FINGER_THICKNESS_M, -half), finger_y, finger_z), PALM_BOX]
+
+
+def box_corners(box) -> np.ndarray:
+    return np.array([[x, y, z] for x in box[0] for y in box[1] for z in box[2]])
+
+
+def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray, table_normal: np.ndarray | None,
+             table_offset: float, clearance_m: float = 0.003, max_points: int = 2) -> bool:
+    """True if the gripper's boxes hold scene points or dip below the table (plus clearance)."""
+    R, p = X_WG[:3, :3], X_WG[:3, 3]
+    local = (scene_W - p) @ R
+    for box in gripper_boxes(width_m):
+        inside = np.all((local >= [b[0] for b in box]) & (local <= [b[1] for b in box]), axis=1)
+        if inside.sum() > max_points:
+            return True
+        if table_normal is not None:
+            corners_W = box_corners(box) @ R.T + p
+            if np.any(corners_W @ table_normal + table_offset < clearance_m):
+                return True
+    return False
+
+
+def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, samples: int,
+                    friction: float = 0.8, line_radius_m: float = 0.003) -> list[tuple[int, int, float]]:
+    """(i, j, alignment) contact pairs inside both friction cones, width within the stroke."""
+    tree = cKDTree(points)
+    cone = np.cos(np.arctan(friction))
+    steps = np.arange(0.004, MAX_WIDTH_M - WIDTH_MARGIN_M, 0.003)
+    pairs = []
+    for i in rng.choice(len(points), size=min(samples, len(points)), replace=False):
+        p1, n1 = points[i], normals[i]
+        along = p1[None, :] - steps[:, None] * n1[None, :]
+        near = {j for group in tree.query_ball_point(along, line_radius_m) for j in group}
+        best = None
+        for j in near:
+            d = points[j] - p1
+            distance = np.linalg.norm(d)
+            if distance < 0.004 or distance > MAX_WIDTH_M - WIDTH_MARGIN_M:
+                continue
+            u = d / distance
+            a1, a2 = -(n1 @ u), normals[j] @ u      # both normals point out of the object
+            if a1 >= cone and a2 >= cone and (best is None or distance > best[1]):
+                best = (j, distance, 0.5 * (a1 + a2))
+        if best is not None:
+            pairs.append((int(i), best[0], best[2]))
+    return pairs
+
+
+def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,
+                  table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 12,
+                  friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> list[GraspCandidate]:
+    """Collision-free antipodal candidates, best quality first."""
+    centroid = points.mean(axis=0)
+    extent = max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 1e-3)
+    candidates = []
+    for i, j, alignment in antipodal_pairs(points, normals, rng, samples, friction):
+        p1, p2 = points[i], points[j]
+        baseline = (p2 - p1) / np.linalg.norm(p2 - p1)
+        width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
+        centre = 0.5 * (p1 + p2)
+        helper = up if abs(baseline @ up) < 0.9 else np.array([1.0, 0.0, 0.0])
+        u = np.cross(baseline, helper)
+        u /= np.linalg.norm(u)
+        v = np.cross(baseline, u)
+        centring = float(np.exp(-np.linalg.norm(centre - centroid) / (0.5 * extent)))
+        for theta in 2 * np.pi * np.arange(approaches) / approaches:
+            approach = np.cos(theta) * u + np.sin(theta) * v
+            if approach @ up > 0.2:                  # never from below the object
+                continue
+            X_WG = grasp_pose(centre, baseline, approach)
+            if collides(X_WG, width, scene_W, table_normal, table_offset):
+                continue
+            candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
+                                             float(alignment * centring)))
+    return sorted(candidates, key=lambda c: -c.quality)

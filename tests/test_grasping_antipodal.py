@@ -1,0 +1,84 @@
+"""Antipodal grasp candidates: force closure on a box and a cylinder, no collision with the table."""
+
+import numpy as np
+import pytest
+
+from handover_drake.grasping.antipodal import MAX_WIDTH_M, collides, gripper_boxes, sample_grasps
+
+
+def box_cloud(size, centre, spacing=0.004):
+    """Points and outward normals on the visible faces (top and sides) of a box on the table."""
+    sx, sy, sz = size
+    points, normals = [], []
+    # Grids offset by half a step: no point sits on an edge with two normals.
+    xs, ys, zs = (np.arange(-s / 2 + spacing / 2, s / 2, spacing) for s in (sx, sy, sz))
+    for x in xs:
+        for y in ys:
+            points.append([x, y, sz / 2]); normals.append([0, 0, 1])
+    for sign in (-1, 1):
+        for y in ys:
+            for z in zs:
+                points.append([sign * sx / 2, y, z]); normals.append([sign, 0, 0])
+        for x in xs:
+            for z in zs:
+                points.append([x, sign * sy / 2, z]); normals.append([0, sign, 0])
+    points = np.array(points) + np.array(centre) + [0, 0, sz / 2]
+    return points, np.array(normals, float)
+
+
+def cylinder_cloud(radius, height, centre, spacing=0.004):
+    points, normals = [], []
+    for angle in np.arange(0, 2 * np.pi, spacing / radius):
+        for z in np.arange(0, height, spacing):
+            points.append([radius * np.cos(angle), radius * np.sin(angle), z])
+            normals.append([np.cos(angle), np.sin(angle), 0])
+    for r in np.arange(0, radius, spacing):
+        for angle in np.arange(0, 2 * np.pi, spacing / max(r, spacing)):
+            points.append([r * np.cos(angle), r * np.sin(angle), height]); normals.append([0, 0, 1])
+    return np.array(points) + centre, np.array(normals, float)
+
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def force_closure(grasp, points, normals, friction=0.8):
+    """Both contacts' normals inside the friction cone of the closing line."""
+    p1 = grasp.contact_W
+    i = int(np.argmin(np.linalg.norm(points - p1, axis=1)))
+    p2_guess = p1 + grasp.baseline_W * (grasp.width_m - 0.004)
+    j = int(np.argmin(np.linalg.norm(points - p2_guess, axis=1)))
+    cone = np.cos(np.arctan(friction))
+    return -(normals[i] @ grasp.baseline_W) >= cone - 1e-6 and normals[j] @ grasp.baseline_W >= cone - 1e-6
+
+
+@pytest.mark.parametrize("shape", ["box", "cylinder"])
+def test_candidates_are_force_closure_and_clear_the_table(shape):
+    if shape == "box":
+        points, normals = box_cloud((0.05, 0.12, 0.06), [0.4, 0.0, 0.0])
+    else:
+        points, normals = cylinder_cloud(0.03, 0.1, np.array([0.4, 0.0, 0.0]))
+    grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(0), samples=80)
+    assert len(grasps) >= 10
+    for grasp in grasps:
+        assert force_closure(grasp, points, normals)
+        assert grasp.width_m <= MAX_WIDTH_M
+        assert not collides(grasp.X_WG, grasp.width_m, points, UP, 0.0)
+        corners = np.vstack([np.array([[x, y, z] for x in b[0] for y in b[1] for z in b[2]])
+                             for b in gripper_boxes(grasp.width_m)]) @ grasp.X_WG[:3, :3].T + grasp.X_WG[:3, 3]
+        assert corners[:, 2].min() > 0.0                       # nothing below the table top
+        assert np.isclose(np.linalg.det(grasp.X_WG[:3, :3]), 1.0)
+
+
+def test_a_box_wider_than_the_stroke_is_grasped_across_its_narrow_side_only():
+    points, normals = box_cloud((0.10, 0.05, 0.05), [0.4, 0.0, 0.0])      # 10 cm > 85 mm along x
+    grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(1), samples=80)
+    assert grasps and all(abs(g.baseline_W[0]) < 0.5 for g in grasps)
+
+
+def test_a_gripper_inside_the_scene_cloud_collides():
+    points, normals = box_cloud((0.05, 0.05, 0.05), [0.4, 0.0, 0.0])
+    X = np.eye(4)
+    X[:3, 3] = [0.4, 0.0, 0.2]       # palm region right on the box? no: far above it
+    assert not collides(X, 0.06, points, UP, 0.0)
+    X[:3, 3] = [0.4 + 0.03, 0.0, 0.05]  # a finger through the box's side
+    assert collides(X, 0.01, points, UP, 0.0)
