@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -61,3 +61,31 @@ class Selection:
     used_gaze: bool = False
     used_words: bool = False
     flags: tuple[str, ...] = ()          # e.g. "heatmap flat: words alone", "part not found"
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A robot grasp as Contact-GraspNet writes it, and as the gripper pose X_WG."""
+
+    X_WG: np.ndarray            # 4 x 4: x closing direction, z approach, origin between the pads
+    width_m: float
+    contact_W: np.ndarray
+    approach_W: np.ndarray
+    baseline_W: np.ndarray
+    score: float                # the score it won by (quality, or CoGrasp's C)
+    q: np.ndarray | None = None  # the arm configuration that reaches it (closed-form IK)
+
+
+@dataclass(frozen=True)
+class GraspResult:
+    """Algorithm 2's result: the chosen grasp, the runners-up, predicted hands; or why none."""
+
+    ok: bool
+    reason: str
+    grasp: Grasp | None = None
+    runners_up: tuple[Grasp, ...] = ()
+    hands: tuple[np.ndarray, ...] = ()          # X_WH of predicted human hands (for display)
+    setting: str = ""                           # "robot part", "human part" or "none"
+    candidates: int = 0                          # antipodal candidates before preferences
+    feasible: int = 0                            # after preferences and reachability
+    timing_s: dict = field(default_factory=dict)

@@ -12,6 +12,7 @@ direction, z: approach, origin between the pads).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,6 +25,7 @@ FINGER_HALF_WIDTH_M = 0.011
 FINGER_BACK_M = 0.048           # the fingers reach back this far toward the palm
 PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
 WIDTH_MARGIN_M = 0.004
+SHIFTS_M = (0.0, 0.006, 0.012, 0.016)  # how far the pads may slide back along the approach for a low object
 
 
 @dataclass(frozen=True)
@@ -60,20 +62,33 @@ def box_corners(box) -> np.ndarray:
     return np.array([[x, y, z] for x in box[0] for y in box[1] for z in box[2]])
 
 
-def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray, table_normal: np.ndarray | None,
+GRIPPER_REACH_M = 0.15   # no gripper box point is farther than this from the grasp frame
+
+
+@functools.lru_cache(maxsize=512)
+def _gripper_geometry(width_mm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(corners (24, 3), lows (3, 3), highs (3, 3)) of the gripper boxes at a width (cached per mm)."""
+    boxes = gripper_boxes(width_mm / 1000.0)
+    corners = np.vstack([box_corners(box) for box in boxes])
+    return corners, np.array([[b[0] for b in box] for box in boxes]), np.array([[b[1] for b in box] for box in boxes])
+
+
+def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
              table_offset: float, clearance_m: float = 0.003, max_points: int = 2) -> bool:
-    """True if the gripper's boxes hold scene points or dip below the table (plus clearance)."""
+    """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
+
+    `scene_W` may be a prebuilt cKDTree of the scene points (much faster over many poses).
+    """
     R, p = X_WG[:3, :3], X_WG[:3, 3]
-    local = (scene_W - p) @ R
-    for box in gripper_boxes(width_m):
-        inside = np.all((local >= [b[0] for b in box]) & (local <= [b[1] for b in box]), axis=1)
-        if inside.sum() > max_points:
-            return True
-        if table_normal is not None:
-            corners_W = box_corners(box) @ R.T + p
-            if np.any(corners_W @ table_normal + table_offset < clearance_m):
-                return True
-    return False
+    corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)))
+    if table_normal is not None and np.any((corners @ R.T + p) @ table_normal + table_offset < clearance_m):
+        return True
+    nearby = scene_W.data[scene_W.query_ball_point(p, GRIPPER_REACH_M)] if isinstance(scene_W, cKDTree) else scene_W
+    if not len(nearby):
+        return False
+    local = (nearby - p) @ R
+    inside = np.all((local[:, None, :] >= lows[None]) & (local[:, None, :] <= highs[None]), axis=2)
+    return bool(np.any(inside.sum(axis=0) > max_points))
 
 
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, samples: int,
@@ -103,10 +118,12 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
 
 
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,
-                  table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 12,
+                  table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 8,
                   friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> list[GraspCandidate]:
     """Collision-free antipodal candidates, best quality first."""
     centroid = points.mean(axis=0)
+    # Only the scene near the object can touch the gripper (fingers and palm reach about 0.2 m).
+    scene_W = cKDTree(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
     extent = max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 1e-3)
     candidates = []
     for i, j, alignment in antipodal_pairs(points, normals, rng, samples, friction):
@@ -123,9 +140,12 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
             approach = np.cos(theta) * u + np.sin(theta) * v
             if approach @ up > 0.2:                  # never from below the object
                 continue
-            X_WG = grasp_pose(centre, baseline, approach)
-            if collides(X_WG, width, scene_W, table_normal, table_offset):
-                continue
-            candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
-                                             float(alignment * centring)))
+            # A low object: slide the pads back along the approach (the contact stays on the pads)
+            # until the finger tips clear the table.
+            for shift in SHIFTS_M:
+                X_WG = grasp_pose(centre - shift * approach, baseline, approach)
+                if not collides(X_WG, width, scene_W, table_normal, table_offset):
+                    candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
+                                                     float(alignment * centring * (1.0 - shift / 0.05))))
+                    break
     return sorted(candidates, key=lambda c: -c.quality)

@@ -1,0 +1,184 @@
+"""Human-aware grasp planning (paper, Algorithm 2) on the selected object's point cloud.
+
+1. The object's cloud from the latched depth frame and its mask, cleaned, with
+   normals; the unseen back completed (`cloud.py`).
+2. Antipodal candidates with collision checks against the scene cloud and the
+   table (`antipodal.py`).
+3. Preferences: holder robot: both contacts on the robot's part; holder human:
+   every gripper point at least `human_clearance_m` (2 cm) from the person's part;
+   none: CoGrasp (`cograsp.py`) against predicted hands (`hands.py`).
+4. Reachability: closed-form UR5e IK within the joint limits, nearest the
+   observation pose, for the grasp and a pre-grasp `pregrasp_m` back along the
+   approach, which must also clear the table. The best feasible grasp wins.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from handover_drake.grasping.antipodal import GraspCandidate, collides, sample_grasps
+from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
+from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points
+from handover_drake.grasping.hands import predict_hands
+from handover_drake.grasping.ur5e_ik import closest_solution
+from handover_drake.messages import Grasp, GraspResult, Selection
+from handover_drake.perception.segmentation import CameraIntrinsics, Instance, TablePlane, mask_box
+
+GRASP_FRAME_IN_TOOL0_M = 0.135      # grasp_frame of the gripper model, along tool0's z
+
+
+@dataclass
+class PlannerConfig:
+    """How the planner searches; the robot's base and reference pose for reachability."""
+
+    X_W_base: np.ndarray                  # UR's `base` frame (DH frame 0) in W
+    q_reference: np.ndarray               # the observation pose: IK picks the solution nearest it
+    samples: int = 90
+    approaches: int = 8
+    human_clearance_m: float = 0.02
+    contact_tolerance_m: float = 0.008
+    hands: int = 6
+    pregrasp_m: float = 0.10
+    max_ik_checks: int = 80
+    runners_up: int = 4
+    seed: int = 0
+    timing: dict = field(default_factory=dict)
+
+
+def X_tool0_G() -> np.ndarray:
+    X = np.eye(4)
+    X[2, 3] = GRASP_FRAME_IN_TOOL0_M
+    return X
+
+
+def reach(X_WG: np.ndarray, config: PlannerConfig) -> np.ndarray | None:
+    """Joint angles putting the grasp frame at X_WG, or None (out of reach or limits)."""
+    X_base_tool0 = np.linalg.inv(config.X_W_base) @ X_WG @ np.linalg.inv(X_tool0_G())
+    return closest_solution(X_base_tool0, config.q_reference)
+
+
+def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:
+    """One point per occupied voxel (the first): a cheap, deterministic downsampling."""
+    _, first = np.unique(np.floor(points / cell_m).astype(np.int64), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+def _plane_projector(table: TablePlane):
+    """Points to 2D coordinates in the table plane."""
+    up = table.normal
+    helper = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(up, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(up, e1)
+    return lambda points: np.column_stack([points @ e1, points @ e2])
+
+
+def _instance_from_mask(points_W: np.ndarray, mask: np.ndarray, table: TablePlane) -> Instance:
+    selected = points_W[mask]
+    valid = np.all(np.isfinite(selected), axis=1)
+    v, u = np.nonzero(mask)
+    keep = np.zeros(mask.shape, bool)
+    keep[v[valid], u[valid]] = True
+    points = selected[valid]
+    return Instance(0, keep, mask_box(keep), points, table.height(points), np.zeros((len(points), 3), np.uint8))
+
+
+def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None) -> Grasp:
+    return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
+                 float(score), q)
+
+
+def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
+               X_WC: np.ndarray, table: TablePlane | None, config: PlannerConfig,
+               completion=None, standard_part_mask: np.ndarray | None = None) -> GraspResult:
+    """Algorithm 2 for one selection. `standard_part_mask`: where people usually hold this class."""
+    timing = {}
+    start = time.perf_counter()
+    if not selection.ok or selection.object_mask is None:
+        return GraspResult(False, f"no object to grasp: {selection.reason}")
+    if table is None:
+        return GraspResult(False, "no table plane: cannot check the approach against the table")
+    camera = X_WC[:3, 3]
+    visible = masked_points(points_W, selection.object_mask)
+    if len(visible) < 30:
+        return GraspResult(False, "too few depth points on the object (depth holes?)")
+    points, normals = clean_cloud(visible, camera)
+    cloud = complete_by_extrusion(points, normals, table) if completion is None \
+        else completion(points, normals, camera)
+    timing["cloud_s"] = time.perf_counter() - start
+
+    # Which object points belong to the part (labelled from the nearest observed pixel's mask).
+    setting = "none"
+    part_points = None
+    if selection.part_mask is not None and selection.part_mask.any() and selection.holder is not None:
+        setting = "robot part" if selection.holder == "robot" else "human part"
+        part_points = masked_points(points_W, selection.part_mask & selection.object_mask)
+    frame_points = points_W[::2, ::2][np.all(np.isfinite(points_W[::2, ::2]), axis=-1)]
+    near = frame_points[(np.linalg.norm(frame_points - cloud.points.mean(axis=0), axis=1) < 0.2)
+                        & (table.height(frame_points) > 0.003)]          # the table itself is checked as a plane
+    scene = voxel_points(np.vstack([near, cloud.points[~cloud.observed]]), 0.005)
+    rng = np.random.default_rng(config.seed)
+    candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
+                               samples=config.samples, approaches=config.approaches)
+    timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
+    if not candidates:
+        return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
+
+    hands: list[np.ndarray] = []
+    scores = np.array([c.quality for c in candidates])
+    if setting == "robot part":
+        # Part membership seen from above (completed walls lie under the part's outline).
+        flat = _plane_projector(table)
+        tree = cKDTree(flat(part_points))
+        far_side = [c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates]
+        keep = [tree.query(flat(c.contact_W[None])[0])[0] <= config.contact_tolerance_m
+                and tree.query(flat(p2[None])[0])[0] <= config.contact_tolerance_m
+                for c, p2 in zip(candidates, far_side)]
+        reason_none = "no grasp with both fingers on the robot's part"
+    elif setting == "human part":
+        tree = cKDTree(part_points)
+        keep = [tree.query(gripper_points(c.X_WG, c.width_m))[0].min() >= config.human_clearance_m for c in candidates]
+        reason_none = f"no grasp keeps {config.human_clearance_m * 100:.0f} cm off the person's part"
+    else:
+        region = None
+        if standard_part_mask is not None and standard_part_mask.any():
+            standard = masked_points(points_W, standard_part_mask & selection.object_mask)
+            if len(standard):
+                region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
+        predicted = predict_hands(cloud.points, cloud.normals, rng, config.hands, region)
+        hands = [h.X_WH for h in predicted]
+        c = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],
+                           np.array([g.approach_W for g in candidates]),
+                           [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
+        scores = c["C"] + 0.5 * scores          # quality breaks near ties
+        keep = [True] * len(candidates)
+        reason_none = "no grasp"
+    timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
+    order = [i for i in np.argsort(-scores) if keep[i]]
+    if not order:
+        return GraspResult(False, reason_none, hands=tuple(hands), setting=setting, candidates=len(candidates),
+                           timing_s=timing)
+    feasible: list[Grasp] = []
+    for i in order[:config.max_ik_checks]:
+        candidate = candidates[i]
+        q = reach(candidate.X_WG, config)
+        if q is None:
+            continue
+        pre = candidate.X_WG.copy()
+        pre[:3, 3] -= config.pregrasp_m * candidate.approach_W
+        if reach(pre, config) is None or collides(pre, 0.085, np.zeros((0, 3)), table.normal, table.offset):
+            continue
+        feasible.append(_to_grasp(candidate, scores[i], q))
+        if len(feasible) > config.runners_up:
+            break
+    timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
+    timing["total_s"] = time.perf_counter() - start
+    if not feasible:
+        return GraspResult(False, "no preferred grasp is reachable by the arm", hands=tuple(hands), setting=setting,
+                           candidates=len(candidates), timing_s=timing)
+    return GraspResult(True, f"best of {len(order)} preferred grasps ({setting}); reachable", feasible[0],
+                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), len(order), timing)
