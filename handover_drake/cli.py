@@ -239,8 +239,47 @@ def bench_selection(scenario: Scenario, scenes: int = 8) -> dict:
             "segmentation_median_s": round(statistics.median(segment_times), 3)}
 
 
+def bench_grasp(scenario: Scenario, scenes: int = 6) -> dict:
+    """Algorithm 2 latency per request (with hand prediction in the 'none' setting), 640 x 480 frames."""
+    from handover_drake.evaluation.grasp_protocol import planner_config
+    from handover_drake.evaluation.scene_truth import objects_in_view
+    from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+    from handover_drake.grasping.planner import plan_grasp
+    from handover_drake.messages import ParsedCommand
+    from handover_drake.perception.detector import CatalogDetector
+    from handover_drake.perception.gaze import gaussian_heatmap
+    from handover_drake.perception.segmentation import segment
+    from handover_drake.perception.selection import select_object
+
+    detector, config, K = CatalogDetector(), planner_config(scenario), intrinsics(scenario)
+    times = {"none": [], "part": []}
+    for k in range(scenes):
+        rgb, depth, labels, X_WC, station = camera_frame(with_overrides(scenario, seed=950 + k))
+        segmentation = segment(rgb, depth, K, X_WC)
+        for obj in objects_in_view(station, labels)[:3]:
+            heatmap = gaussian_heatmap(tuple(obj.centroid), (K.width, K.height))
+            name = obj.class_name.replace("_", " ")
+            part = next(iter(obj.part_masks))
+            for key, command in (("none", ParsedCommand("", name)), ("part", ParsedCommand("", name, part, "human"))):
+                selection = select_object(segmentation, heatmap, command, detector)
+                start = time.perf_counter()
+                plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, config)
+                times[key].append(time.perf_counter() - start)
+    return {key: {"median_s": round(statistics.median(v[1:]), 3), "p95_s": round(float(np.percentile(v[1:], 95)), 3),
+                  "requests": len(v) - 1} for key, v in times.items()}
+
+
 def cmd_bench(args) -> int:
     scenario = _scenario(args)
+    if args.target == "grasp":
+        result = bench_grasp(scenario)
+        print("grasp bench (Algorithm 2 per request on 640x480 frames)")
+        print(f"  with hand prediction (no part)  {result['none']['median_s'] * 1000:.0f} ms median, "
+              f"{result['none']['p95_s'] * 1000:.0f} ms p95   (goal < 500 ms)")
+        print(f"  with a stated part              {result['part']['median_s'] * 1000:.0f} ms median, "
+              f"{result['part']['p95_s'] * 1000:.0f} ms p95")
+        if args.json:
+            print(json.dumps(result))
     if args.target == "selection":
         result = bench_selection(scenario)
         print(f"selection bench ({result['requests']} requests on 640x480 frames: segmentation, detection, "
@@ -393,6 +432,11 @@ def cmd_evaluate(args) -> int:
                                            noise_deg=args.noise_deg, progress=not args.quiet)
         gp.write_outputs(out, "selection", report, sp.selection_markdown(report))
         print(sp.selection_markdown(report))
+    elif args.protocol == "grasp-preference":
+        from handover_drake.evaluation import grasp_protocol as gr
+        report = gr.run_grasp_protocol(scenario, scenes=args.scenes, seed=args.seed or 0, progress=not args.quiet)
+        gp.write_outputs(out, "grasp-preference", report, gr.grasp_markdown(report))
+        print(gr.grasp_markdown(report))
     elif args.protocol == "gaze-margin":
         results = gp.run_margin_protocol(scenario, seed=args.seed or 0, trials_per_gap=args.trials,
                                          noise_deg=args.noise_deg, progress=not args.quiet)
@@ -473,8 +517,9 @@ def build_parser() -> argparse.ArgumentParser:
                                             "gaze-margin: the smallest gap between two identical objects "
                                             "that gaze still tells apart, small/medium/large. "
                                             "selection: Tables 3-4 (language only, gaze only, both; z-tests) "
-                                            "and the detector's precision, recall and mask IoU.")
-    evaluate.add_argument("--protocol", required=True, choices=["gaze", "gaze-margin", "selection"])
+                                            "and the detector's precision, recall and mask IoU. grasp-preference: Table 5 (robot part, "
+                                            "human part, none).")
+    evaluate.add_argument("--protocol", required=True, choices=["gaze", "gaze-margin", "selection", "grasp-preference"])
     evaluate.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the shipped one)")
     evaluate.add_argument("--seed", type=int, default=0, help="base seed of the scenes and participants")
     evaluate.add_argument("--scenes", type=int, default=50, help="number of scenes (gaze; default 50)")
@@ -489,8 +534,8 @@ def build_parser() -> argparse.ArgumentParser:
                                          "wrist camera rendering colour and depth at 10 Hz, and the "
                                          "median render time per frame. `gaze`: the face gaze estimator's "
                                          "ms per frame and the heatmap's ms per sample. `language`: median "
-                                         "parse latency of a command. `selection`: latency of one object selection request.")
-    bench.add_argument("target", choices=["station", "gaze", "language", "selection"], help="what to measure")
+                                         "parse latency of a command. `selection`: latency of one object selection request. `grasp`: latency of one grasp plan.")
+    bench.add_argument("target", choices=["station", "gaze", "language", "selection", "grasp"], help="what to measure")
     _add_scenario_flags(bench)
     bench.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")
     bench.add_argument("--camera-hz", type=float, default=10.0, help="camera frame rate (default 10)")

@@ -25,7 +25,7 @@ FINGER_HALF_WIDTH_M = 0.011
 FINGER_BACK_M = 0.048           # the fingers reach back this far toward the palm
 PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
 WIDTH_MARGIN_M = 0.004
-SHIFTS_M = (0.0, 0.006, 0.012, 0.016)  # how far the pads may slide back along the approach for a low object
+SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach for a low object
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ def _gripper_geometry(width_mm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
-             table_offset: float, clearance_m: float = 0.003, max_points: int = 2) -> bool:
+             table_offset: float, clearance_m: float = 0.001, max_points: int = 2) -> bool:
     """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
 
     `scene_W` may be a prebuilt cKDTree of the scene points (much faster over many poses).

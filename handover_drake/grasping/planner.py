@@ -87,6 +87,19 @@ def _instance_from_mask(points_W: np.ndarray, mask: np.ndarray, table: TablePlan
     return Instance(0, keep, mask_box(keep), points, table.height(points), np.zeros((len(points), 3), np.uint8))
 
 
+def standard_area(selection: Selection, points_W: np.ndarray, table: TablePlane) -> np.ndarray | None:
+    """The image mask of where people usually hold the selected class (its standard part), if found."""
+    from handover_drake.models.catalog import load_catalog
+    from handover_drake.perception.parts import locate_part
+
+    cls = load_catalog().classes.get(selection.object_label or "")
+    if cls is None:
+        return None
+    region = locate_part(_instance_from_mask(points_W, selection.object_mask, table), table, cls.name,
+                         cls.standard_part)
+    return region.mask
+
+
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
                  float(score), q)
@@ -145,6 +158,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         reason_none = f"no grasp keeps {config.human_clearance_m * 100:.0f} cm off the person's part"
     else:
         region = None
+        if standard_part_mask is None:
+            standard_part_mask = standard_area(selection, points_W, table)
         if standard_part_mask is not None and standard_part_mask.any():
             standard = masked_points(points_W, standard_part_mask & selection.object_mask)
             if len(standard):
@@ -170,7 +185,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             continue
         pre = candidate.X_WG.copy()
         pre[:3, 3] -= config.pregrasp_m * candidate.approach_W
-        if reach(pre, config) is None or collides(pre, 0.085, np.zeros((0, 3)), table.normal, table.offset):
+        if reach(pre, config) is None or collides(pre, 0.085, np.zeros((0, 3)), table.normal, table.offset, 0.01):
             continue
         feasible.append(_to_grasp(candidate, scores[i], q))
         if len(feasible) > config.runners_up:

@@ -1,0 +1,147 @@
+"""The paper's Grasp Generation experiment (Table 5) in simulation.
+
+50 seeded scenes, 2 objects each, three settings per object:
+
+* robot part stated ("grab the mug by the rim"): success if both contacts of the
+  robot's grasp lie on that part;
+* human part stated ("I will hold the handle"): success if the grasp keeps off the
+  person's part (no contact or pad on it);
+* none: success if the class's standard grasp area (where people hold it) is left
+  free, the way the paper judges it.
+
+Objects are drawn from classes whose standard grasp area is a distinct part (a
+handle, a trigger, a rim): for a pear or a strawberry no part can be stated, and
+the paper leaves them out of the part settings too.
+
+The pipeline runs as in the Diagram (Algorithm 1 with the person's gaze on the
+target, then Algorithm 2); success is judged on the ground-truth part labels by
+projecting the grasp's contacts and pad centres into the label image.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from handover_drake.evaluation.scene_truth import objects_in_view
+from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.grasping.planner import PlannerConfig, plan_grasp
+from handover_drake.messages import ParsedCommand
+from handover_drake.models.catalog import load_catalog
+from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.gaze import gaussian_heatmap
+from handover_drake.perception.segmentation import segment
+from handover_drake.perception.selection import select_object
+from handover_drake.scenario import Scenario, with_overrides
+
+PAPER = {"robot_part": 0.92, "human_part": 0.92, "none": 0.76}
+SETTINGS = ("robot_part", "human_part", "none")
+
+
+def planner_config(scenario: Scenario) -> PlannerConfig:
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from handover_drake.station import robot_base_pose
+    X_W_base = (robot_base_pose(scenario) @ RigidTransform(RotationMatrix.MakeZRotation(np.pi))).GetAsMatrix4()
+    return PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float))
+
+
+def project(points_W: np.ndarray, X_WC: np.ndarray, K) -> np.ndarray:
+    p_C = (points_W - X_WC[:3, 3]) @ X_WC[:3, :3]
+    return np.column_stack([K.fx * p_C[:, 0] / p_C[:, 2] + K.cx, K.fy * p_C[:, 1] / p_C[:, 2] + K.cy])
+
+
+def touches(pixels: np.ndarray, mask: np.ndarray, grow: int = 2) -> np.ndarray:
+    """Per pixel: is it on the mask (within `grow` pixels)?"""
+    import cv2
+    grown = cv2.dilate(mask.astype(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)).astype(bool)
+    u = np.clip(np.round(pixels[:, 0]).astype(int), 0, mask.shape[1] - 1)
+    v = np.clip(np.round(pixels[:, 1]).astype(int), 0, mask.shape[0] - 1)
+    return grown[v, u]
+
+
+def grasp_contacts(grasp) -> np.ndarray:
+    """The two finger contact points and the two pad centres of a grasp (W)."""
+    p1 = grasp.contact_W
+    p2 = p1 + grasp.baseline_W * (grasp.width_m - 0.004)
+    x, p = grasp.X_WG[:3, 0], grasp.X_WG[:3, 3]
+    return np.array([p1, p2, p + 0.5 * grasp.width_m * x, p - 0.5 * grasp.width_m * x])
+
+
+def choose_parts(cls) -> tuple[str, str]:
+    """(robot part, human part): the person holds the standard part; the robot the tallest other part."""
+    human = cls.standard_part
+    others = sorted((p for p in cls.parts if p != human),
+                    key=lambda p: cls.parts[p].aabb_max[2] - cls.parts[p].aabb_min[2], reverse=True)
+    return (others[0] if others else human), human
+
+
+def has_preference_parts(cls) -> bool:
+    """Classes where stating a part makes sense: the standard grasp area is not the whole body
+    (the paper leaves out pears and strawberries for the same reason)."""
+    return cls.standard_part != "body" and len(cls.parts) >= 2
+
+
+def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, progress: bool = True,
+                       detector: CatalogDetector | None = None) -> dict:
+    from tqdm import tqdm
+
+    detector = detector or CatalogDetector()
+    catalog = load_catalog()
+    config = planner_config(scenario)
+    K = intrinsics(scenario)
+    trials = []
+    for s in tqdm(range(scenes), desc="grasp-preference: scenes", disable=not progress):
+        scene_seed = 30000 + seed * 10007 + s
+        base = with_overrides(scenario, seed=scene_seed, count=9)
+        rgb, depth, labels, X_WC, station = camera_frame(base)
+        truth = objects_in_view(station, labels)
+        segmentation = segment(rgb, depth, K, X_WC)
+        descriptions = detector.describe(segmentation)
+        rng = np.random.default_rng(scene_seed)
+        eligible = [o for o in truth if has_preference_parts(catalog.get(o.class_name))]
+        for pick in rng.choice(len(eligible), size=min(2, len(eligible)), replace=False):
+            target = eligible[pick]
+            cls = catalog.get(target.class_name)
+            robot_part, human_part = choose_parts(cls)
+            heatmap = gaussian_heatmap(tuple(target.centroid), (K.width, K.height))
+            name = cls.name.replace("_", " ")
+            commands = {"robot_part": ParsedCommand("", name, robot_part, "robot"),
+                        "human_part": ParsedCommand("", name, human_part, "human"),
+                        "none": ParsedCommand("", name)}
+            for setting, command in commands.items():
+                selection = select_object(segmentation, heatmap, command, detector, descriptions)
+                result = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, config)
+                trial = {"scene": s, "object": target.name, "class": cls.name, "setting": setting,
+                         "part": command.part, "planned": result.ok, "reason": result.reason,
+                         "latency_s": round(result.timing_s.get("total_s", 0.0), 4)}
+                if result.ok:
+                    pixels = project(grasp_contacts(result.grasp), X_WC, K)
+                    if setting == "robot_part":
+                        on = touches(pixels[:2], target.part_masks[robot_part])
+                        success = bool(on.all())
+                    else:
+                        part = human_part if setting == "human_part" else cls.standard_part
+                        success = not bool(touches(pixels, target.part_masks[part]).any())
+                else:
+                    success = False
+                trial["success"] = success
+                trials.append(trial)
+    success = {k: round(float(np.mean([t["success"] for t in trials if t["setting"] == k])), 4) for k in SETTINGS}
+    latencies = [t["latency_s"] for t in trials if t["planned"]]
+    return {"success": success, "paper": PAPER, "trials": len(trials),
+            "planned": {k: round(float(np.mean([t["planned"] for t in trials if t["setting"] == k])), 4) for k in SETTINGS},
+            "latency_s": {"median": round(float(np.median(latencies)), 4) if latencies else None,
+                          "p95": round(float(np.percentile(latencies, 95)), 4) if latencies else None},
+            "settings": {"scenes": scenes, "seed": seed}, "per_trial": trials}
+
+
+def grasp_markdown(report: dict) -> str:
+    s, p, planned = report["success"], PAPER, report["planned"]
+    return "\n".join([
+        "# Grasp generation (paper Table 5), simulated", "",
+        f"{report['settings']['scenes']} scenes x 2 objects x 3 settings = {report['trials']} plans.", "",
+        "| setting | success | planned | paper |", "|---|---|---|---|",
+        f"| robot part stated | {100 * s['robot_part']:.0f}% | {100 * planned['robot_part']:.0f}% | {100 * p['robot_part']:.0f}% |",
+        f"| human part stated | {100 * s['human_part']:.0f}% | {100 * planned['human_part']:.0f}% | {100 * p['human_part']:.0f}% |",
+        f"| none (standard area left free) | {100 * s['none']:.0f}% | {100 * planned['none']:.0f}% | {100 * p['none']:.0f}% |",
+        "", f"Planning latency: median {report['latency_s']['median']} s, p95 {report['latency_s']['p95']} s.", ""])

@@ -1,0 +1,56 @@
+"""`GraspPlanner`: Algorithm 2 as a Drake system, latched once per new selection."""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+from pydrake.systems.sensors import ImageDepth32F
+
+from handover_drake.grasping.planner import PlannerConfig, plan_grasp
+from handover_drake.messages import GraspResult, ParsedCommand, Selection
+from handover_drake.perception.segmentation import CameraIntrinsics, depth_to_points, fit_table_plane
+
+WAITING = GraspResult(False, "waiting for a selection")
+
+
+class GraspPlanner(LeafSystem):
+    """Inputs ``depth_image``, ``selection``, ``command``, ``X_WC``; output ``grasp`` (`GraspResult`).
+
+    Checks every `period_s` whether the selection is new (a different object);
+    plans once for it and latches the result with the runners-up and predicted hands.
+    """
+
+    def __init__(self, intrinsics: CameraIntrinsics, config: PlannerConfig, period_s: float = 0.1):
+        super().__init__()
+        self._K, self._config = intrinsics, config
+        self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
+        self._selection = self.DeclareAbstractInputPort("selection", AbstractValue.Make(Selection(False, "")))
+        self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(ParsedCommand("", None)))
+        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self._latched = self.DeclareAbstractState(AbstractValue.Make((None, WAITING)))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareAbstractOutputPort("grasp", lambda: AbstractValue.Make(WAITING), self._calc,
+                                       prerequisites_of_calc={self.abstract_state_ticket(self._latched)})
+
+    @staticmethod
+    def _key(selection: Selection):
+        return None if not selection.ok else (selection.object_box, selection.part, selection.holder,
+                                              int(selection.allowed_mask.sum()) if selection.allowed_mask is not None else 0)
+
+    def _update(self, context, state) -> None:
+        selection = self._selection.Eval(context)
+        key = self._key(selection)
+        latched_key, _ = context.get_abstract_state(self._latched).get_value()
+        if key is None or key == latched_key:
+            return
+        depth = self._depth.Eval(context).data[:, :, 0]
+        X_WC = self._X_WC.Eval(context).GetAsMatrix4()
+        points = depth_to_points(depth, self._K, X_WC)
+        table = fit_table_plane(points.reshape(-1, 3), X_WC[:3, 3])
+        result = plan_grasp(selection, points, depth, self._K, X_WC, table, self._config)
+        state.get_mutable_abstract_state(self._latched).set_value((key, result))
+
+    def _calc(self, context, output: AbstractValue) -> None:
+        output.set_value(context.get_abstract_state(self._latched).get_value()[1])

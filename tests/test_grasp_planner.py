@@ -1,0 +1,119 @@
+"""Algorithm 2 on rendered scenes: the cloud, completion, the three preferences, the system."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.math import RigidTransform
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.sensors import ImageDepth32F
+from scipy.spatial import cKDTree
+
+from handover_drake.evaluation.grasp_protocol import grasp_contacts, planner_config, project, touches
+from handover_drake.evaluation.scene_truth import objects_in_view
+from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
+from handover_drake.grasping.planner import plan_grasp
+from handover_drake.messages import ParsedCommand
+from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.gaze import gaussian_heatmap
+from handover_drake.perception.segmentation import TablePlane, segment
+from handover_drake.perception.selection import select_object
+from handover_drake.scenario import ObjectPlacement
+
+
+@pytest.fixture(scope="module")
+def scene(default_scenario):
+    objects = [ObjectPlacement("mug", "red", 1.0, [-0.05, 0.05], 30.0),
+               ObjectPlacement("hammer", "wooden", 1.0, [0.02, -0.13], 10.0)]
+    scenario = dataclasses.replace(default_scenario, objects=objects).validate()
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    K = intrinsics(scenario)
+    segmentation = segment(rgb, depth, K, X_WC)
+    truth = {o.class_name: o for o in objects_in_view(station, labels)}
+    return dict(scenario=scenario, depth=depth, X_WC=X_WC, K=K, segmentation=segmentation, truth=truth,
+                station=station, detector=CatalogDetector(), config=planner_config(scenario))
+
+
+def selection_for(scene, name, part=None, holder=None):
+    target = scene["truth"][name]
+    heatmap = gaussian_heatmap(tuple(target.centroid), (640, 480))
+    return select_object(scene["segmentation"], heatmap, ParsedCommand("", name, part, holder), scene["detector"])
+
+
+def test_the_cloud_lies_on_the_true_surface(scene):
+    points = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].mask)
+    cleaned, normals = clean_cloud(points, scene["X_WC"][:3, 3])
+    mug = next(o for o in scene["station"].objects if o.class_name == "mug")
+    p_O = (cleaned - mug.X_WO.translation()) @ mug.X_WO.rotation().matrix()
+    radial = np.hypot(p_O[:, 0], p_O[:, 1])
+    body = (p_O[:, 2] > 0.01) & (p_O[:, 0] < 0.035)               # off the handle
+    # Every body point is on the 40 mm outer wall, the 35 mm inner wall, the rim or the bottom.
+    on_surface = (np.abs(radial - 0.04) < 0.004) | (np.abs(radial - 0.035) < 0.004) | (p_O[:, 2] > 0.088) | (p_O[:, 2] < 0.01)
+    print(f"{np.mean(on_surface[body]):.1%} of {body.sum()} points within 4 mm of the mug's surface")
+    assert np.mean(on_surface[body]) > 0.95
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1.0)
+
+
+def test_extrusion_closes_the_back_of_a_cylinder():
+    # The top and the camera-facing half of a cylinder's side, as a camera above and in front sees it.
+    angles = np.linspace(-np.pi / 2, np.pi / 2, 40)
+    side = np.array([[0.03 * np.cos(a), 0.03 * np.sin(a), z] for a in angles for z in np.arange(0.0, 0.1, 0.005)])
+    top = np.array([[r * np.cos(a), r * np.sin(a), 0.1] for r in np.arange(0, 0.03, 0.004) for a in np.linspace(0, 2 * np.pi, 30)])
+    points = np.vstack([side, top])
+    normals = np.vstack([np.column_stack([np.cos(angles).repeat(20), np.sin(angles).repeat(20), np.zeros(800)]),
+                         np.tile([0.0, 0.0, 1.0], (len(top), 1))])
+    cloud = complete_by_extrusion(points, normals, TablePlane(np.array([0.0, 0.0, 1.0]), 0.0))
+    added = cloud.points[~cloud.observed]
+    back = added[added[:, 0] < -0.02]
+    assert len(back) > 50                                       # the hidden half is filled in
+    assert np.abs(np.hypot(back[:, 0], back[:, 1]) - 0.03).max() < 0.006
+
+
+def test_robot_part_grasps_land_on_the_part(scene):
+    result = plan_grasp(selection_for(scene, "mug", "handle", "robot"), scene["segmentation"].points_W, scene["depth"],
+                        scene["K"], scene["X_WC"], scene["segmentation"].table, scene["config"])
+    assert result.ok, result.reason
+    pixels = project(grasp_contacts(result.grasp)[:2], scene["X_WC"], scene["K"])
+    assert touches(pixels, scene["truth"]["mug"].part_masks["handle"]).all()
+
+
+def test_human_part_grasps_keep_off_the_part(scene):
+    result = plan_grasp(selection_for(scene, "mug", "handle", "human"), scene["segmentation"].points_W, scene["depth"],
+                        scene["K"], scene["X_WC"], scene["segmentation"].table, scene["config"])
+    assert result.ok, result.reason
+    handle = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].part_masks["handle"])
+    from handover_drake.grasping.cograsp import gripper_points
+    clearance = cKDTree(handle).query(gripper_points(result.grasp.X_WG, result.grasp.width_m))[0].min()
+    assert clearance >= scene["config"].human_clearance_m - 1e-6
+
+
+def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
+    result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
+                        scene["X_WC"], scene["segmentation"].table, scene["config"])
+    assert result.ok and result.hands, result.reason
+    pixels = project(grasp_contacts(result.grasp), scene["X_WC"], scene["K"])
+    assert not touches(pixels, scene["truth"]["hammer"].part_masks["handle"]).any()
+    assert result.grasp.q is not None and np.abs(result.grasp.q[2]) <= np.pi
+
+
+def test_nothing_to_grasp_is_a_defined_outcome(scene):
+    missing = select_object(scene["segmentation"], None, ParsedCommand("", "teapot"), scene["detector"])
+    result = plan_grasp(missing, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
+                        scene["segmentation"].table, scene["config"])
+    assert not result.ok and "teapot" in result.reason
+
+
+def test_grasp_planner_system_latches_a_plan_per_selection(scene):
+    from handover_drake.systems.grasp_planner import GraspPlanner
+    system = GraspPlanner(scene["K"], scene["config"])
+    context = system.CreateDefaultContext()
+    depth = ImageDepth32F(640, 480)
+    depth.mutable_data[:, :, 0] = scene["depth"]
+    system.GetInputPort("depth_image").FixValue(context, depth)
+    system.GetInputPort("X_WC").FixValue(context, RigidTransform(scene["X_WC"]))
+    system.GetInputPort("command").FixValue(context, ParsedCommand("", "mug"))
+    system.GetInputPort("selection").FixValue(context, selection_for(scene, "mug", "handle", "human"))
+    Simulator(system, context).AdvanceTo(0.15)
+    result = system.GetOutputPort("grasp").Eval(context)
+    assert result.ok and result.setting == "human part" and result.grasp.X_WG.shape == (4, 4)
