@@ -117,3 +117,47 @@ def test_grasp_planner_system_latches_a_plan_per_selection(scene):
     Simulator(system, context).AdvanceTo(0.15)
     result = system.GetOutputPort("grasp").Eval(context)
     assert result.ok and result.setting == "human part" and result.grasp.X_WG.shape == (4, 4)
+
+
+def test_learned_backends_run_tiny_random_networks_from_paths(scene, tmp_path):
+    import torch
+    from torch import nn
+
+    from handover_drake.grasping.cloud import TorchCompletionBackend
+    from handover_drake.grasping.learned import TorchGraspScorer, TorchHandPredictor
+    torch.manual_seed(0)
+
+    class PointsToPoints(nn.Module):          # a PoinTr stand-in: (1, N, 3) -> (1, 64, 3)
+        def __init__(self):
+            super().__init__()
+            self.encode, self.decode = nn.Linear(3, 16), nn.Linear(16, 64 * 3)
+
+        def forward(self, x):
+            return self.decode(self.encode(x).max(dim=1).values).view(1, 64, 3) * 0.1
+
+    class HandNet(nn.Module):                 # a GraspTTA stand-in: (1, N, 3) -> (1, 4, 6)
+        def __init__(self):
+            super().__init__()
+            self.encode, self.decode = nn.Linear(3, 16), nn.Linear(16, 4 * 6)
+
+        def forward(self, x):
+            return self.decode(self.encode(x).max(dim=1).values).view(1, 4, 6)
+
+    scorer_net = nn.Sequential(nn.Linear(10, 16), nn.ReLU(), nn.Linear(16, 1), nn.Flatten(-2))
+    for name, net in (("completion", PointsToPoints()), ("hands", HandNet()), ("scorer", scorer_net)):
+        torch.save(net.state_dict(), tmp_path / f"{name}.pt")
+    completion = TorchCompletionBackend(tmp_path / "completion.pt", PointsToPoints())
+    scorer = TorchGraspScorer(tmp_path / "scorer.pt", nn.Sequential(nn.Linear(10, 16), nn.ReLU(), nn.Linear(16, 1),
+                                                                   nn.Flatten(-2)))
+    hands = TorchHandPredictor(tmp_path / "hands.pt", HandNet())
+    points = masked_points(scene["segmentation"].points_W, scene["truth"]["hammer"].mask)
+    cleaned, normals = clean_cloud(points, scene["X_WC"][:3, 3])
+    completed = completion(cleaned, normals, scene["X_WC"][:3, 3])
+    assert (~completed.observed).sum() == 64 and len(completed.normals) == len(completed.points)
+    result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
+                        scene["X_WC"], scene["segmentation"].table, scene["config"],
+                        grasp_scorer=scorer, hand_predictor=hands)
+    assert result.ok, result.reason
+    assert len(result.hands) == 4                       # the network's hands were used
+    with pytest.raises(FileNotFoundError, match="not found"):
+        TorchGraspScorer(tmp_path / "missing.pt", scorer_net)

@@ -107,8 +107,13 @@ def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None) -> 
 
 def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
                X_WC: np.ndarray, table: TablePlane | None, config: PlannerConfig,
-               completion=None, standard_part_mask: np.ndarray | None = None) -> GraspResult:
-    """Algorithm 2 for one selection. `standard_part_mask`: where people usually hold this class."""
+               completion=None, standard_part_mask: np.ndarray | None = None,
+               grasp_scorer=None, hand_predictor=None) -> GraspResult:
+    """Algorithm 2 for one selection. `standard_part_mask`: where people usually hold this class.
+
+    Optional learned backends (`grasping/learned.py`): `completion(points, normals, camera)`,
+    `grasp_scorer(candidates, points) -> scores`, `hand_predictor(points, normals, rng, count, region)`.
+    """
     timing = {}
     start = time.perf_counter()
     if not selection.ok or selection.object_mask is None:
@@ -142,7 +147,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
 
     hands: list[np.ndarray] = []
-    scores = np.array([c.quality for c in candidates])
+    scores = np.array([c.quality for c in candidates]) if grasp_scorer is None \
+        else np.asarray(grasp_scorer(candidates, cloud.points), float)
     if setting == "robot part":
         # Part membership seen from above (completed walls lie under the part's outline).
         flat = _plane_projector(table)
@@ -164,7 +170,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             standard = masked_points(points_W, standard_part_mask & selection.object_mask)
             if len(standard):
                 region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
-        predicted = predict_hands(cloud.points, cloud.normals, rng, config.hands, region)
+        predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, rng, config.hands, region)
         hands = [h.X_WH for h in predicted]
         c = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],
                            np.array([g.approach_W for g in candidates]),
