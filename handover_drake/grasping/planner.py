@@ -40,6 +40,7 @@ class PlannerConfig:
     samples: int = 90
     approaches: int = 8
     human_clearance_m: float = 0.02
+    standard_clearance_m: float = 0.01     # with no preference stated: off the class's standard grasp area
     contact_tolerance_m: float = 0.008
     hands: int = 6
     pregrasp_m: float = 0.10
@@ -177,6 +178,12 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                            [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
         scores = c["C"] + 0.5 * scores          # quality breaks near ties
         keep = [True] * len(candidates)
+        if region is not None and region.any():
+            # Where people usually hold it stays free when some grasp can leave it free.
+            tree = cKDTree(cloud.points[region])
+            clear = [tree.query(gripper_points(g.X_WG, g.width_m))[0].min() >= config.standard_clearance_m
+                     for g in candidates]
+            keep = clear if any(clear) else keep
         reason_none = "no grasp"
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
     order = [i for i in np.argsort(-scores) if keep[i]]
