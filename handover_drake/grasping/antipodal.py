@@ -74,7 +74,7 @@ def _gripper_geometry(width_mm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
-             table_offset: float, clearance_m: float = 0.001, max_points: int = 2) -> bool:
+             table_offset: float, clearance_m: float = 0.0005, max_points: int = 2) -> bool:
     """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
 
     `scene_W` may be a prebuilt cKDTree of the scene points (much faster over many poses).
