@@ -158,10 +158,17 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         keep = [tree.query(flat(c.contact_W[None])[0])[0] <= config.contact_tolerance_m
                 and tree.query(flat(p2[None])[0])[0] <= config.contact_tolerance_m
                 for c, p2 in zip(candidates, far_side)]
+        # Deep inside the part beats its edge (the part's outline is an estimate).
+        others = masked_points(points_W, selection.object_mask & ~selection.part_mask)
+        if len(others):
+            depth_in_part = cKDTree(flat(others)).query(flat(np.array([c.X_WG[:3, 3] for c in candidates])))[0]
+            scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
         reason_none = "no grasp with both fingers on the robot's part"
     elif setting == "human part":
         tree = cKDTree(part_points)
-        keep = [tree.query(gripper_points(c.X_WG, c.width_m))[0].min() >= config.human_clearance_m for c in candidates]
+        clearance = np.array([tree.query(gripper_points(c.X_WG, c.width_m))[0].min() for c in candidates])
+        keep = list(clearance >= config.human_clearance_m)
+        scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
         reason_none = f"no grasp keeps {config.human_clearance_m * 100:.0f} cm off the person's part"
     else:
         region = None
