@@ -119,14 +119,17 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
 
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,
                   table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 8,
-                  friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0])) -> list[GraspCandidate]:
-    """Collision-free antipodal candidates, best quality first."""
+                  friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
+                  max_candidates: int = 150) -> list[GraspCandidate]:
+    """Collision-free antipodal candidates (at most `max_candidates`), best quality first."""
     centroid = points.mean(axis=0)
     # Only the scene near the object can touch the gripper (fingers and palm reach about 0.2 m).
     scene_W = cKDTree(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
     extent = max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 1e-3)
     candidates = []
     for i, j, alignment in antipodal_pairs(points, normals, rng, samples, friction):
+        if len(candidates) >= max_candidates:
+            break
         p1, p2 = points[i], points[j]
         baseline = (p2 - p1) / np.linalg.norm(p2 - p1)
         width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
