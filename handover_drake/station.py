@@ -18,15 +18,14 @@ the handover controllers exist).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 from pydrake.geometry import (
     ClippingRange, CollisionFilterDeclaration, LightParameter, ColorRenderCamera, DepthRange, DepthRenderCamera,
-    GeometrySet, MakeRenderEngineVtk, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams,
+    MakeRenderEngineVtk, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams,
     PerceptionProperties, RenderCameraCore, RenderEngineVtkParams, RenderLabel, Role, RoleAssign,
 )
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, SpatialInertia

@@ -1,7 +1,6 @@
 """UR5e closed-form inverse kinematics: round trips, reach, limits."""
 
 import numpy as np
-import pytest
 
 from handover_drake.grasping.ur5e_ik import closest_solution, forward, inverse
 

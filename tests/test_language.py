@@ -4,8 +4,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
 
 from handover_drake.perception.language import ParsedCommand, parse
 

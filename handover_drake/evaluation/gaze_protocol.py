@@ -25,7 +25,8 @@ import cv2
 import numpy as np
 
 from handover_drake.evaluation.participants import PARTICIPANTS, FixationTargets, GazeSimulator, ParticipantProfile
-from handover_drake.evaluation.scene_truth import CameraView, ObjectTruth, mask_box, render_view
+from handover_drake.evaluation.scene_truth import ObjectTruth, render_view
+from handover_drake.perception.segmentation import mask_box
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.gaze import (GazeSmoother, MonitorGeometry, chosen_by_gaze, heatmap_iou,
                                             miss_distance_px)
@@ -51,9 +52,12 @@ def participants(noise_deg: float | None = None) -> list[ParticipantProfile]:
     return [p if noise_deg is None else p.with_error(noise_deg) for p in PARTICIPANTS]
 
 
-def run_gaze_trial(scenario: Scenario, objects: list[ObjectTruth], target: ObjectTruth, part: str | None,
-                   profile: ParticipantProfile, seed: int, duration_s: float = UTTERANCE_S) -> dict:
-    """One participant looks at one target for `duration_s`; the gaze module's verdict and metrics."""
+def simulate_gaze(scenario: Scenario, objects: list[ObjectTruth], target: ObjectTruth, part: str | None,
+                  profile: ParticipantProfile, seed: int, duration_s: float = UTTERANCE_S):
+    """One participant looks at a target for `duration_s` while the gaze module smooths their rays.
+
+    Returns (smoother, final state, valid samples, samples); the person sees the live gaze dot.
+    """
     image_size = (scenario.camera.width, scenario.camera.height)
     others = np.array([o.centroid for o in objects if o.name != target.name]).reshape(-1, 2)
     targets = FixationTargets(target.pixels, target.part_pixels(part), others)
@@ -68,6 +72,13 @@ def run_gaze_trial(scenario: Scenario, objects: list[ObjectTruth], target: Objec
         state, hit = smoother.step(state, head, direction)
         valid += hit.ok
         aim = simulator.correct_aim(aim, k, smoother.pixel(state))   # the person sees the live dot
+    return smoother, state, valid, frames
+
+
+def run_gaze_trial(scenario: Scenario, objects: list[ObjectTruth], target: ObjectTruth, part: str | None,
+                   profile: ParticipantProfile, seed: int, duration_s: float = UTTERANCE_S) -> dict:
+    """One participant looks at one target for `duration_s`; the gaze module's verdict and metrics."""
+    smoother, state, valid, frames = simulate_gaze(scenario, objects, target, part, profile, seed, duration_s)
     heatmap, pixel = smoother.heatmap(state), smoother.pixel(state)
     chosen = objects[chosen_by_gaze(heatmap, [o.box for o in objects])]
     has_pixel = bool(np.all(np.isfinite(pixel)))

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from handover_drake.images import label_array, rgb_array
+from handover_drake.perception.segmentation import mask_box
 
 
 @dataclass(frozen=True)
@@ -39,11 +40,6 @@ class ObjectTruth:
     @property
     def centroid(self) -> np.ndarray:
         return self.pixels.mean(axis=0)
-
-
-def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
-    v, u = np.nonzero(mask)
-    return int(u.min()), int(v.min()), int(u.max()) + 1, int(v.max()) + 1
 
 
 def objects_in_view(station, labels: np.ndarray) -> list[ObjectTruth]:

@@ -22,21 +22,18 @@ import math
 
 import numpy as np
 
-from handover_drake.evaluation.gaze_protocol import monitor_of, participants
-from handover_drake.evaluation.participants import FixationTargets, GazeSimulator
+from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, participants, simulate_gaze
 from handover_drake.evaluation.scene_truth import ObjectTruth, objects_in_view
 from handover_drake.evaluation.train_detector import camera_frame, intrinsics
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
-from handover_drake.perception.gaze import GazeSmoother
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import Scenario, with_overrides
 
 PAPER = {"language": 48.0, "gaze": 82.67, "both": 96.23,
          "z_tests": {"gaze_vs_both": -3.06, "language_vs_both": -5.94}, "z_critical_5pct": -1.645}
-UTTERANCE_S = 3.0
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -54,18 +51,7 @@ def two_proportion_z(successes_a: int, n_a: int, successes_b: int, n_b: int) -> 
 def gaze_heatmap(scenario: Scenario, objects: list[ObjectTruth], target: ObjectTruth, part: str | None,
                  profile, seed: int) -> np.ndarray:
     """The heatmap a simulated participant's gaze leaves after an utterance."""
-    image_size = (scenario.camera.width, scenario.camera.height)
-    others = np.array([o.centroid for o in objects if o.name != target.name]).reshape(-1, 2)
-    frames = int(round(UTTERANCE_S * scenario.gaze.rate_hz))
-    simulator = GazeSimulator(profile, monitor_of(scenario), image_size, scenario.user.head_position,
-                              FixationTargets(target.pixels, target.part_pixels(part), others),
-                              alpha=scenario.gaze.alpha, rate_hz=scenario.gaze.rate_hz, seed=seed, max_frames=frames)
-    smoother = GazeSmoother(monitor_of(scenario), image_size, scenario.gaze.beta, scenario.gaze.sigma_px)
-    state, aim = smoother.initial_state(), simulator.initial_aim()
-    for k in range(frames):
-        direction, head = simulator.frame(k, aim)
-        state, _ = smoother.step(state, head, direction)
-        aim = simulator.correct_aim(aim, k, smoother.pixel(state))
+    smoother, state, _, _ = simulate_gaze(scenario, objects, target, part, profile, seed, UTTERANCE_S)
     return smoother.heatmap(state)
 
 

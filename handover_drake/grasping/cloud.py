@@ -79,11 +79,8 @@ def complete_by_extrusion(points: np.ndarray, normals: np.ndarray, table: TableP
     import cv2
 
     up = table.normal
-    helper = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(up, helper)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(up, e1)
-    xy = np.column_stack([points @ e1, points @ e2])
+    e1, e2 = table.basis()
+    xy = table.flatten(points)
     heights = table.height(points)
     lo = xy.min(axis=0) - 2 * cell_m
     cells = np.floor((xy - lo) / cell_m).astype(int)

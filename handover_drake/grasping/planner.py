@@ -68,16 +68,6 @@ def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:
     return points[np.sort(first)]
 
 
-def _plane_projector(table: TablePlane):
-    """Points to 2D coordinates in the table plane."""
-    up = table.normal
-    helper = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(up, helper)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(up, e1)
-    return lambda points: np.column_stack([points @ e1, points @ e2])
-
-
 def _instance_from_mask(points_W: np.ndarray, mask: np.ndarray, table: TablePlane) -> Instance:
     selected = points_W[mask]
     valid = np.all(np.isfinite(selected), axis=1)
@@ -156,7 +146,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         else np.asarray(grasp_scorer(candidates, cloud.points), float)
     if setting == "robot part":
         # Part membership seen from above (completed walls lie under the part's outline).
-        flat = _plane_projector(table)
+        flat = table.flatten
         tree = cKDTree(flat(part_points))
         far_side = [c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates]
         keep = [tree.query(flat(c.contact_W[None])[0])[0] <= config.contact_tolerance_m

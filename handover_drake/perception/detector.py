@@ -45,17 +45,9 @@ FEATURE_WEIGHTS = np.array([2.0, 1.5, 2.0, 2.0, 1.5, 1.0, 1.0, 1.0, 0.4, 0.4, 0.
 # ---------------------------------------------------------------- instance descriptors
 
 
-def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = np.cross(normal, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(normal, e1)
-
-
 def footprint_2d(instance: Instance, table: TablePlane) -> np.ndarray:
     """(N, 2) the instance's points in the table plane."""
-    e1, e2 = _plane_basis(table.normal)
-    return np.column_stack([instance.points_W @ e1, instance.points_W @ e2])
+    return table.flatten(instance.points_W)
 
 
 def principal_axes(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 
 from handover_drake.models.catalog import ObjectClass, load_catalog
-from handover_drake.perception.detector import _plane_basis, footprint_2d, principal_axes
+from handover_drake.perception.detector import footprint_2d, principal_axes
 from handover_drake.perception.segmentation import Instance, TablePlane, mask_box
 
 PART_SYNONYMS = {
@@ -71,7 +71,7 @@ def _rasterize(polygon: np.ndarray, lo: np.ndarray, cell: float, shape: tuple[in
 
 def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass, cell: float = 0.003) -> ObjectFrameFit:
     """Yaw (with flip) and scale of the class template that best overlaps the instance's footprint."""
-    e1, e2 = _plane_basis(table.normal)
+    e1, e2 = table.basis()
     xy = footprint_2d(instance, table)
     centre, major, minor = principal_axes(xy)
     template = cls.footprint

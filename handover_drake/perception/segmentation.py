@@ -49,6 +49,18 @@ class TablePlane:
     def height(self, points: np.ndarray) -> np.ndarray:
         return points @ self.normal + self.offset
 
+    def basis(self) -> tuple[np.ndarray, np.ndarray]:
+        """Two unit vectors spanning the plane (e1 x e2 = normal)."""
+        helper = np.array([1.0, 0.0, 0.0]) if abs(self.normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        e1 = np.cross(self.normal, helper)
+        e1 /= np.linalg.norm(e1)
+        return e1, np.cross(self.normal, e1)
+
+    def flatten(self, points: np.ndarray) -> np.ndarray:
+        """(N, 2) coordinates of points in the plane's basis."""
+        e1, e2 = self.basis()
+        return np.column_stack([points @ e1, points @ e2])
+
 
 @dataclass(frozen=True)
 class Instance:
