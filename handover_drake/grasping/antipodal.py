@@ -120,7 +120,7 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,
                   table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 8,
                   friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
-                  max_candidates: int = 150) -> list[GraspCandidate]:
+                  max_candidates: int = 2000) -> list[GraspCandidate]:
     """Collision-free antipodal candidates (at most `max_candidates`), best quality first."""
     centroid = points.mean(axis=0)
     # Only the scene near the object can touch the gripper (fingers and palm reach about 0.2 m).

@@ -118,10 +118,6 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     points, normals = clean_cloud(visible, camera)
     cloud = complete_by_extrusion(points, normals, table) if completion is None \
         else completion(points, normals, camera)
-    # One point per 4 mm voxel: the extruded walls of a tall object are dense.
-    _, first = np.unique(np.floor(cloud.points / 0.004).astype(np.int64), axis=0, return_index=True)
-    first = np.sort(first)
-    cloud = type(cloud)(cloud.points[first], cloud.normals[first], cloud.observed[first])
     timing["cloud_s"] = time.perf_counter() - start
 
     # Which object points belong to the part (labelled from the nearest observed pixel's mask).
