@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 
 from handover_drake.models.catalog import Catalog, ObjectClass, load_catalog
-from handover_drake.scenario import ObjectPlacement, Scenario, SceneRandomizerConfig, ScenarioError
+from handover_drake.scenario import ObjectPlacement, Scenario, ScenarioError, SceneRandomizerConfig
 
 MAX_RESTARTS = 25
 PACKING_LIMIT = 0.6   # footprints may cover at most this share of the usable table

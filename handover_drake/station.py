@@ -21,16 +21,29 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.geometry import (
-    ClippingRange, CollisionFilterDeclaration, LightParameter, ColorRenderCamera, DepthRange, DepthRenderCamera,
-    MakeRenderEngineVtk, Meshcat, MeshcatVisualizer, MeshcatVisualizerParams,
-    PerceptionProperties, RenderCameraCore, RenderEngineVtkParams, RenderLabel, Role, RoleAssign,
+    ClippingRange,
+    CollisionFilterDeclaration,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    LightParameter,
+    MakeRenderEngineVtk,
+    Meshcat,
+    MeshcatVisualizer,
+    MeshcatVisualizerParams,
+    PerceptionProperties,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    RenderLabel,
+    Role,
+    RoleAssign,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
 from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, SpatialInertia
-from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.controllers import InverseDynamics, PidController
+from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 

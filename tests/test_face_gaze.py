@@ -7,8 +7,15 @@ from pydrake.systems.sensors import ImageRgba8U
 from skimage import data
 
 from handover_drake.perception.face_gaze import (
-    GazeEstimatorCore, MediaPipeFaceTracker, TorchGazeNetBackend, combine_gaze, head_direction,
-    iris_offsets, look_at_rotation, tiny_gaze_net)
+    GazeEstimatorCore,
+    MediaPipeFaceTracker,
+    TorchGazeNetBackend,
+    combine_gaze,
+    head_direction,
+    iris_offsets,
+    look_at_rotation,
+    tiny_gaze_net,
+)
 from handover_drake.systems.gaze_estimator import GazeEstimator
 
 HEAD = np.array([0.0, -0.6, 0.15])

@@ -5,8 +5,17 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from handover_drake.perception.gaze import (
-    GazeSmoother, MonitorGeometry, chosen_by_gaze, ema_step, gaussian_heatmap, heatmap_iou,
-    intersect_monitor, is_flat, mass_in_box, miss_distance_px)
+    GazeSmoother,
+    MonitorGeometry,
+    chosen_by_gaze,
+    ema_step,
+    gaussian_heatmap,
+    heatmap_iou,
+    intersect_monitor,
+    is_flat,
+    mass_in_box,
+    miss_distance_px,
+)
 from handover_drake.systems.gaze_heatmap import GazeHeatmap
 
 MONITOR = MonitorGeometry.from_lists([-0.2, 0.0, 0.0], [0.4, 0.0, 0.0], [0.0, 0.0, 0.3])

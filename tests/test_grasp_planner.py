@@ -10,8 +10,8 @@ from pydrake.systems.sensors import ImageDepth32F
 from scipy.spatial import cKDTree
 
 from handover_drake.evaluation.grasp_protocol import grasp_contacts, planner_config, project, touches
-from handover_drake.evaluation.scene_truth import objects_in_view
-from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
+from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.planner import plan_grasp
 from handover_drake.messages import ParsedCommand

@@ -9,8 +9,14 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from handover_drake.station import (add_gripper, add_gripper_interface, add_joint_hold, build_station,
-                                    configure_gripper_actuator, make_parser)
+from handover_drake.station import (
+    add_gripper,
+    add_gripper_interface,
+    add_joint_hold,
+    build_station,
+    configure_gripper_actuator,
+    make_parser,
+)
 
 BLOCK_SDF = """<?xml version="1.0"?>
 <sdf version="1.9" xmlns:drake="http://drake.mit.edu"><model name="block"><link name="block">

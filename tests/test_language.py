@@ -85,9 +85,9 @@ def test_command_parser_system_parses_only_when_the_utterance_changes():
 
 def tiny_qa_model(folder):
     """A randomly initialised RoBERTa QA model and a word-level tokenizer, saved offline."""
+    import torch
     from tokenizers import Tokenizer, models, pre_tokenizers, processors, trainers
     from transformers import PreTrainedTokenizerFast, RobertaConfig, RobertaForQuestionAnswering
-    import torch
     torch.manual_seed(0)
     tokenizer = Tokenizer(models.WordLevel(unk_token="<unk>"))
     tokenizer.pre_tokenizer = pre_tokenizers.Whitespace()

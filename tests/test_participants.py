@@ -7,8 +7,12 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
-from handover_drake.evaluation.gaze_protocol import (gaze_markdown, margin_markdown, run_gaze_protocol,
-                                                     run_margin_protocol)
+from handover_drake.evaluation.gaze_protocol import (
+    gaze_markdown,
+    margin_markdown,
+    run_gaze_protocol,
+    run_margin_protocol,
+)
 from handover_drake.evaluation.participants import FixationTargets, GazeSimulator, ParticipantProfile
 from handover_drake.perception.gaze import GazeSmoother, MonitorGeometry
 from handover_drake.systems.gaze_heatmap import GazeHeatmap

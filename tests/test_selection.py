@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from handover_drake.evaluation.scene_truth import objects_in_view
-from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
+from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector

@@ -26,10 +26,9 @@ import numpy as np
 
 from handover_drake.evaluation.participants import PARTICIPANTS, FixationTargets, GazeSimulator, ParticipantProfile
 from handover_drake.evaluation.scene_truth import ObjectTruth, render_view
-from handover_drake.perception.segmentation import mask_box
 from handover_drake.models.catalog import load_catalog
-from handover_drake.perception.gaze import (GazeSmoother, MonitorGeometry, chosen_by_gaze, heatmap_iou,
-                                            miss_distance_px)
+from handover_drake.perception.gaze import GazeSmoother, MonitorGeometry, chosen_by_gaze, heatmap_iou, miss_distance_px
+from handover_drake.perception.segmentation import mask_box
 from handover_drake.scenario import Scenario, with_overrides
 
 PAPER_TABLE_1 = {

@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handover_drake.evaluation.scene_truth import objects_in_view
-from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
+from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.grasping.planner import PlannerConfig, plan_grasp
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog

@@ -62,12 +62,20 @@ class CameraView:
     objects: list[ObjectTruth]
 
 
-def render_view(scenario) -> CameraView:
-    """Build the scenario's station, render the wrist camera at the observation pose."""
+def camera_frame(scenario):
+    """(rgb, depth m, labels, X_WC 4x4, station) of the scenario's wrist camera at the observation pose."""
+    from handover_drake.images import depth_array
     from handover_drake.station import build_holding_diagram
 
     diagram, station = build_holding_diagram(scenario)
     context = diagram.CreateDefaultContext()
-    rgb = rgb_array(diagram.GetOutputPort("camera.rgb_image").Eval(context))
-    labels = label_array(diagram.GetOutputPort("camera.label_image").Eval(context))
+    return (rgb_array(diagram.GetOutputPort("camera.rgb_image").Eval(context)),
+            depth_array(diagram.GetOutputPort("camera.depth_image").Eval(context)),
+            label_array(diagram.GetOutputPort("camera.label_image").Eval(context)),
+            diagram.GetOutputPort("camera.X_WC").Eval(context).GetAsMatrix4(), station)
+
+
+def render_view(scenario) -> CameraView:
+    """Build the scenario's station, render the wrist camera at the observation pose."""
+    rgb, _, labels, _, station = camera_frame(scenario)
     return CameraView(rgb, labels, objects_in_view(station, labels))

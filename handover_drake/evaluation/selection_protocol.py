@@ -23,8 +23,8 @@ import math
 import numpy as np
 
 from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, participants, simulate_gaze
-from handover_drake.evaluation.scene_truth import ObjectTruth, objects_in_view
-from handover_drake.evaluation.train_detector import camera_frame, intrinsics
+from handover_drake.evaluation.scene_truth import ObjectTruth, camera_frame, objects_in_view
+from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector

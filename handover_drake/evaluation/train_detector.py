@@ -15,23 +15,10 @@ import argparse
 
 import numpy as np
 
-from handover_drake.evaluation.scene_truth import objects_in_view
-from handover_drake.images import depth_array, label_array, rgb_array
+from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.perception.detector import MODEL_PATH, InstanceClassifier, instance_features
 from handover_drake.perception.segmentation import CameraIntrinsics, segment
 from handover_drake.scenario import Scenario, load_scenario, with_overrides
-
-
-def camera_frame(scenario: Scenario):
-    """(rgb, depth, labels, X_WC, station) of the scenario's observation view."""
-    from handover_drake.station import build_holding_diagram
-
-    diagram, station = build_holding_diagram(scenario)
-    context = diagram.CreateDefaultContext()
-    return (rgb_array(diagram.GetOutputPort("camera.rgb_image").Eval(context)),
-            depth_array(diagram.GetOutputPort("camera.depth_image").Eval(context)),
-            label_array(diagram.GetOutputPort("camera.label_image").Eval(context)),
-            diagram.GetOutputPort("camera.X_WC").Eval(context).GetAsMatrix4(), station)
 
 
 def intrinsics(scenario: Scenario) -> CameraIntrinsics:
