@@ -31,6 +31,7 @@ PART_SYNONYMS = {
 }
 GEOMETRIC_PARTS = {"tip", "end", "point", "front", "back", "top", "bottom", "base", "middle", "center", "centre"}
 MARGIN_M = 0.003
+COVERAGE_WEIGHT = 0.1
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,11 @@ def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass, ce
     boxes_lo = np.array([info.aabb_min for info in cls.parts.values()]) - MARGIN_M / scale
     boxes_hi = np.array([info.aabb_max for info in cls.parts.values()]) + MARGIN_M / scale
     heights_O = instance.heights / scale
+    part_grids = []
+    for info in cls.parts.values():
+        gx = np.arange(info.aabb_min[0], info.aabb_max[0] + 1e-9, 0.004)
+        gy = np.arange(info.aabb_min[1], info.aabb_max[1] + 1e-9, 0.004)
+        part_grids.append(np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2))
     base = np.arctan2(major[1], major[0])
     candidates = [base, base + np.pi] + list(np.radians(np.arange(0.0, 360.0, 15.0)))
     best, fits = None, []
@@ -112,7 +118,16 @@ def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass, ce
         inside = np.zeros(len(p_O), bool)
         for box_lo, box_hi in zip(boxes_lo, boxes_hi):
             inside |= np.all((p_O >= box_lo) & (p_O <= box_hi), axis=1)
-        score = float(inside.mean()) + 0.5 * overlap
+        # A light tie-breaker: how much of each part's box the instance fills seen from above
+        # (turned wrong, a frying pan's handle box lies over bare table).
+        coverage = []
+        for grid in part_grids:
+            cells_xy = np.floor(((grid * scale) @ R.T + origin_xy - lo) / cell).astype(int)
+            valid = (cells_xy[:, 0] >= 0) & (cells_xy[:, 0] < shape[1]) & (cells_xy[:, 1] >= 0) & (cells_xy[:, 1] < shape[0])
+            hits = np.zeros(len(grid), bool)
+            hits[valid] = occupied[cells_xy[valid, 1], cells_xy[valid, 0]]
+            coverage.append(hits.mean())
+        score = float(inside.mean()) + 0.5 * overlap + COVERAGE_WEIGHT * float(np.min(coverage))
         # The coarse search must beat the principal-axis fits clearly: it is for shapes whose
         # principal axis misleads (a cross-shaped toy plane), not for fine-tuning.
         margin = 0.0 if len(fits) < 2 else 0.1
