@@ -52,7 +52,9 @@ def _run_simulation(diagram, duration_s: float, realtime_rate: float, progress: 
     simulator.Initialize()
     start = time.perf_counter()
     steps = max(1, int(round(duration_s / 0.1)))
-    for k in tqdm(range(1, steps + 1), desc=f"simulating {duration_s:g} s", unit="step", disable=not progress, leave=False):
+    bar = tqdm(range(1, steps + 1), desc=f"simulating {duration_s:g} s", unit="step", disable=not progress,
+               leave=False)
+    for k in bar:
         simulator.AdvanceTo(duration_s * k / steps)
     wall = time.perf_counter() - start
     if meshcat is not None and record is not None:
