@@ -184,7 +184,3 @@ class GazeSimulator:
         step = self.profile.feedback_gain_per_s / self.rate_hz * error
         limit = self.profile.max_correction_px
         return np.clip(np.asarray(aim_px, float) + step, -limit, limit)
-
-    def fixation(self, k: int) -> np.ndarray:
-        """The pixel the person actually looks at on frame k (ground truth)."""
-        return self._fixations[int(np.clip(k, 0, len(self._fixations) - 1))].copy()

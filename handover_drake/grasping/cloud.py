@@ -4,9 +4,7 @@ Algorithm 2, lines 1-4: points of the mask in W, statistical outlier removal
 (Open3D), a voxel grid, normals oriented toward the camera; then the unseen back
 completed (the paper uses PoinTr). The default, for the wrist camera's view from
 above, extrudes the walls under the object's outline down to the table
-(`complete_by_extrusion`); `complete_by_symmetry` mirrors the visible surface
-through a vertical plane behind it for oblique views, keeping mirrored points
-above the table that the camera could not have seen. An optional torch completion network takes the
+(`complete_by_extrusion`). An optional torch completion network takes the
 normalised partial cloud and returns points.
 """
 
@@ -17,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
+from handover_drake.perception.segmentation import TablePlane
 
 VOXEL_M = 0.003
 
@@ -51,21 +49,6 @@ def masked_points(points_W: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """The (H, W, 3) point image's valid points under a mask."""
     selected = points_W[mask]
     return selected[np.all(np.isfinite(selected), axis=1)]
-
-
-def _visible_from_camera(points: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray,
-                         tolerance_m: float = 0.004) -> np.ndarray:
-    """True where a point lies in front of the observed surface: the camera would have seen it."""
-    p_C = (points - X_WC[:3, 3]) @ X_WC[:3, :3]
-    z = p_C[:, 2]
-    u = np.round(K.fx * p_C[:, 0] / np.maximum(z, 1e-6) + K.cx).astype(int)
-    v = np.round(K.fy * p_C[:, 1] / np.maximum(z, 1e-6) + K.cy).astype(int)
-    inside = (z > 0) & (u >= 0) & (u < K.width) & (v >= 0) & (v < K.height)
-    seen = np.zeros(len(points), bool)
-    observed = np.full(len(points), np.inf)
-    observed[inside] = depth_m[v[inside], u[inside]]
-    seen[inside] = np.isfinite(observed[inside]) & (z[inside] < observed[inside] - tolerance_m)
-    return seen
 
 
 def complete_by_extrusion(points: np.ndarray, normals: np.ndarray, table: TablePlane, cell_m: float = 0.003,
@@ -113,29 +96,6 @@ def complete_by_extrusion(points: np.ndarray, normals: np.ndarray, table: TableP
     walls, wall_normals = np.array(walls), np.array(wall_normals)
     return ObjectCloud(np.vstack([points, walls]), np.vstack([normals, wall_normals]),
                        np.concatenate([np.ones(len(points), bool), np.zeros(len(walls), bool)]))
-
-
-def complete_by_symmetry(points: np.ndarray, normals: np.ndarray, table: TablePlane, depth_m: np.ndarray,
-                         K: CameraIntrinsics, X_WC: np.ndarray) -> ObjectCloud:
-    """Mirror the visible surface through a vertical plane through its centre, facing the camera."""
-    up = table.normal
-    centre = points.mean(axis=0)
-    view = centre - X_WC[:3, 3]
-    view -= (view @ up) * up
-    if np.linalg.norm(view) < 1e-6:            # straight above: mirror across the footprint's long axis
-        xy = points - centre
-        xy -= np.outer(xy @ up, up)
-        _, _, vt = np.linalg.svd(xy, full_matrices=False)
-        view = np.cross(up, vt[0])
-    n = view / np.linalg.norm(view)
-    offset = (points - centre) @ n
-    # The mirror plane sits at the middle of the object's depth along the view.
-    middle = 0.5 * (offset.min() + offset.max())
-    mirrored = points - 2.0 * np.outer(offset - middle, n)
-    mirrored_normals = normals - 2.0 * np.outer(normals @ n, n)
-    keep = (table.height(mirrored) > 0.0) & ~_visible_from_camera(mirrored, depth_m, K, X_WC)
-    return ObjectCloud(np.vstack([points, mirrored[keep]]), np.vstack([normals, mirrored_normals[keep]]),
-                       np.concatenate([np.ones(len(points), bool), np.zeros(int(keep.sum()), bool)]))
 
 
 class TorchCompletionBackend:

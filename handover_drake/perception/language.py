@@ -36,7 +36,7 @@ SELF_WORDS = {"i", "me", "myself", "my", "mine", "we", "us", "our", "ourselves"}
 ROBOT_WORDS = {"you", "yourself", "robot"}
 PLACE_WORDS = {
     "table", "desk", "counter", "shelf", "floor", "tray", "left", "right", "middle", "center", "centre",
-    "front", "back", "corner", "side", "there", "here", "top", "edge_of_table", "place", "spot", "area",
+    "front", "back", "corner", "side", "there", "here", "top", "place", "spot", "area",
     "screen", "monitor", "picture", "image", "scene", "room", "kitchen", "workbench", "bench", "box",
 }
 VAGUE_NOUNS = {"thing", "things", "one", "ones", "something", "object", "item", "stuff", "it", "that", "this",
@@ -45,7 +45,7 @@ VAGUE_NOUNS = {"thing", "things", "one", "ones", "something", "object", "item", 
 PART_WORDS = {
     "handle", "handles", "rim", "blade", "blades", "tip", "tips", "shaft", "cap", "lid", "stem", "head", "trigger",
     "body", "base", "bottom", "end", "neck", "grip", "jaws", "jaw", "leaves", "leaf", "wings", "wing", "tail",
-    "nozzle", "bristles", "spout", "edge", "side", "top", "point", "butt", "barrel", "chuck", "bowl_part",
+    "nozzle", "bristles", "spout", "edge", "side", "top", "point", "butt", "barrel", "chuck",
     "pan", "bottle", "sprayer", "loop", "loops", "finger", "hole", "holes", "string", "strap", "knob", "sides",
 }
 # "pan" and "bottle" are parts of a frying pan and a spray bottle, but mostly objects: they count as
