@@ -62,9 +62,6 @@ def box_corners(box) -> np.ndarray:
     return np.array([[x, y, z] for x in box[0] for y in box[1] for z in box[2]])
 
 
-GRIPPER_REACH_M = 0.15   # no gripper box point is farther than this from the grasp frame
-
-
 @functools.lru_cache(maxsize=512)
 def _gripper_geometry(width_mm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(corners (24, 3), lows (3, 3), highs (3, 3)) of the gripper boxes at a width (cached per mm)."""
@@ -73,22 +70,44 @@ def _gripper_geometry(width_mm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return corners, np.array([[b[0] for b in box] for box in boxes]), np.array([[b[1] for b in box] for box in boxes])
 
 
+def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, table_normal: np.ndarray | None,
+                  table_offset: float, clearance_m: float = 0.0005, max_points: int = 2) -> np.ndarray:
+    """(N,) True where a gripper pose (N, 4, 4) dips below the table (plus clearance) or holds scene points.
+
+    Each box gathers only the scene points within its circumscribed sphere (one batched KD-tree query).
+    """
+    R, p = X_WGs[:, :3, :3], X_WGs[:, :3, 3]
+    corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)))
+    hit = np.zeros(len(X_WGs), bool)
+    if table_normal is not None:
+        heights = (corners @ (R.transpose(0, 2, 1) @ table_normal).T).T + (p @ table_normal + table_offset)[:, None]
+        hit |= np.any(heights < clearance_m, axis=1)
+    check = np.flatnonzero(~hit)
+    if scene is None or not scene.n or not len(check):
+        return hit
+    centres_local, radii = 0.5 * (lows + highs), 0.5 * np.linalg.norm(highs - lows, axis=1)
+    centres_W = (centres_local @ R[check].transpose(0, 2, 1) + p[check, None, :]).reshape(-1, 3)
+    groups = scene.query_ball_point(centres_W, np.tile(radii, len(check)))
+    for n, index in enumerate(check):
+        for b in range(len(radii)):
+            near = groups[n * len(radii) + b]
+            if len(near) <= max_points:
+                continue
+            local = (scene.data[near] - p[index]) @ R[index]
+            if np.count_nonzero(np.all((local >= lows[b]) & (local <= highs[b]), axis=1)) > max_points:
+                hit[index] = True
+                break
+    return hit
+
+
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
              table_offset: float, clearance_m: float = 0.0005, max_points: int = 2) -> bool:
     """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
 
     `scene_W` may be a prebuilt cKDTree of the scene points (much faster over many poses).
     """
-    R, p = X_WG[:3, :3], X_WG[:3, 3]
-    corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)))
-    if table_normal is not None and np.any((corners @ R.T + p) @ table_normal + table_offset < clearance_m):
-        return True
-    nearby = scene_W.data[scene_W.query_ball_point(p, GRIPPER_REACH_M)] if isinstance(scene_W, cKDTree) else scene_W
-    if not len(nearby):
-        return False
-    local = (nearby - p) @ R
-    inside = np.all((local[:, None, :] >= lows[None]) & (local[:, None, :] <= highs[None]), axis=2)
-    return bool(np.any(inside.sum(axis=0) > max_points))
+    scene = scene_W if isinstance(scene_W, cKDTree) else cKDTree(np.asarray(scene_W).reshape(-1, 3))
+    return bool(collides_many(X_WG[None], width_m, scene, table_normal, table_offset, clearance_m, max_points)[0])
 
 
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, samples: int,
@@ -101,19 +120,19 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
     for i in rng.choice(len(points), size=min(samples, len(points)), replace=False):
         p1, n1 = points[i], normals[i]
         along = p1[None, :] - steps[:, None] * n1[None, :]
-        near = {j for group in tree.query_ball_point(along, line_radius_m) for j in group}
-        best = None
-        for j in near:
-            d = points[j] - p1
-            distance = np.linalg.norm(d)
-            if distance < 0.004 or distance > MAX_WIDTH_M - WIDTH_MARGIN_M:
-                continue
-            u = d / distance
-            a1, a2 = -(n1 @ u), normals[j] @ u      # both normals point out of the object
-            if a1 >= cone and a2 >= cone and (best is None or distance > best[1]):
-                best = (j, distance, 0.5 * (a1 + a2))
-        if best is not None:
-            pairs.append((int(i), best[0], best[2]))
+        groups = tree.query_ball_point(along, line_radius_m)
+        near = np.unique(np.concatenate([np.asarray(g, dtype=np.int64) for g in groups]))
+        if not len(near):
+            continue
+        d = points[near] - p1
+        distance = np.linalg.norm(d, axis=1)
+        ok = (distance >= 0.004) & (distance <= MAX_WIDTH_M - WIDTH_MARGIN_M)
+        u = d / np.maximum(distance, 1e-12)[:, None]
+        a1, a2 = -(u @ n1), np.einsum("ij,ij->i", normals[near], u)      # both normals point out of the object
+        ok &= (a1 >= cone) & (a2 >= cone)
+        if ok.any():
+            k = np.flatnonzero(ok)[np.argmax(distance[ok])]          # the farthest: across the whole object
+            pairs.append((int(i), int(near[k]), float(0.5 * (a1[k] + a2[k]))))
     return pairs
 
 
@@ -139,16 +158,20 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         u /= np.linalg.norm(u)
         v = np.cross(baseline, u)
         centring = float(np.exp(-np.linalg.norm(centre - centroid) / (0.5 * extent)))
-        for theta in 2 * np.pi * np.arange(approaches) / approaches:
-            approach = np.cos(theta) * u + np.sin(theta) * v
-            if approach @ up > 0.2:                  # never from below the object
-                continue
-            # A low object: slide the pads back along the approach (the contact stays on the pads)
-            # until the finger tips clear the table.
-            for shift in SHIFTS_M:
-                X_WG = grasp_pose(centre - shift * approach, baseline, approach)
-                if not collides(X_WG, width, scene_W, table_normal, table_offset):
-                    candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
-                                                     float(alignment * centring * (1.0 - shift / 0.05))))
-                    break
+        thetas = 2 * np.pi * np.arange(approaches) / approaches
+        directions = np.cos(thetas)[:, None] * u + np.sin(thetas)[:, None] * v
+        directions = directions[directions @ up <= 0.2]           # never from below the object
+        if not len(directions):
+            continue
+        # A low object: slide the pads back along the approach (the contact stays on the pads)
+        # until the finger tips clear the table; each shift tests the approaches still blocked, at once.
+        for shift in SHIFTS_M:
+            poses = np.array([grasp_pose(centre - shift * a, baseline, a) for a in directions])
+            free = ~collides_many(poses, width, scene_W, table_normal, table_offset)
+            for X_WG in poses[free]:
+                candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
+                                                 float(alignment * centring * (1.0 - shift / 0.05))))
+            directions = directions[~free]
+            if not len(directions):
+                break
     return sorted(candidates, key=lambda c: -c.quality)

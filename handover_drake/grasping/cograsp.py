@@ -14,6 +14,8 @@ Higher is better: far from the hand, from a different direction.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from handover_drake.grasping.antipodal import gripper_boxes
@@ -27,9 +29,20 @@ def _box_surface(box, step: float = 0.01) -> np.ndarray:
     return grid[on_face]
 
 
+@functools.lru_cache(maxsize=1)
+def _gripper_surface_parts() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(positive finger, negative finger, palm) surface points at zero opening; the fingers shift by +-width/2."""
+    parts = tuple(_box_surface(box) for box in gripper_boxes(0.0))
+    for part in parts:
+        part.setflags(write=False)
+    return parts
+
+
 def gripper_points(X_WG: np.ndarray, width_m: float) -> np.ndarray:
     """Points on the surface of the gripper's fingers and palm, in W."""
-    local = np.vstack([_box_surface(box) for box in gripper_boxes(width_m)])
+    positive, negative, palm = _gripper_surface_parts()
+    shift = np.array([width_m / 2, 0.0, 0.0])
+    local = np.vstack([positive + shift, negative - shift, palm])
     return local @ X_WG[:3, :3].T + X_WG[:3, 3]
 
 
@@ -40,10 +53,16 @@ FINGERS = [((0.045, 0.125), (y - 0.008, y + 0.008), (0.0, 0.018)) for y in (-0.0
 THUMB = ((-0.01, 0.05), (0.04, 0.06), (0.0, 0.035))
 
 
+@functools.lru_cache(maxsize=1)
+def _hand_surface() -> np.ndarray:
+    points = np.vstack([_box_surface(box, 0.012) for box in (PALM, *FINGERS, THUMB)])
+    points.setflags(write=False)
+    return points
+
+
 def hand_points(X_WH: np.ndarray) -> np.ndarray:
     """Points of the simple hand model (palm, four fingers, thumb), in W."""
-    local = np.vstack([_box_surface(box, 0.012) for box in (PALM, *FINGERS, THUMB)])
-    return local @ X_WH[:3, :3].T + X_WH[:3, 3]
+    return _hand_surface() @ X_WH[:3, :3].T + X_WH[:3, 3]
 
 
 def mean_squared_distances(clouds_a: list[np.ndarray], clouds_b: list[np.ndarray]) -> np.ndarray:

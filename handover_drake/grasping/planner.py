@@ -91,6 +91,14 @@ def standard_area(selection: Selection, points_W: np.ndarray, table: TablePlane)
     return region.mask
 
 
+def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float = 0.05) -> np.ndarray:
+    """Each candidate's smallest distance from its gripper surface to the tree's points, capped at `up_to_m`."""
+    clouds = [gripper_points(c.X_WG, c.width_m) for c in candidates]
+    distances = np.minimum(tree.query(np.vstack(clouds), distance_upper_bound=up_to_m)[0], up_to_m)
+    starts = np.cumsum([0] + [len(c) for c in clouds[:-1]])
+    return np.minimum.reduceat(distances, starts)
+
+
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
                  float(score), q)
@@ -156,7 +164,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         reason_none = "no grasp with both fingers on the robot's part"
     elif setting == "human part":
         tree = cKDTree(part_points)
-        clearance = np.array([tree.query(gripper_points(c.X_WG, c.width_m))[0].min() for c in candidates])
+        clearance = _clearances(tree, candidates)
         keep = list(clearance >= config.human_clearance_m)
         scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
         reason_none = f"no grasp keeps {config.human_clearance_m * 100:.0f} cm off the person's part"
@@ -178,8 +186,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         if region is not None and region.any():
             # Where people usually hold it stays free when some grasp can leave it free.
             tree = cKDTree(cloud.points[region])
-            clear = [tree.query(gripper_points(g.X_WG, g.width_m))[0].min() >= config.standard_clearance_m
-                     for g in candidates]
+            clear = list(_clearances(tree, candidates) >= config.standard_clearance_m)
             keep = clear if any(clear) else keep
         reason_none = "no grasp"
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
