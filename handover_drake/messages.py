@@ -64,6 +64,16 @@ class Selection:
 
 
 @dataclass(frozen=True)
+class Obstacle:
+    """A sphere the arm keeps clear of: part of the person ("person") or an object on the table ("object")."""
+
+    centre_W: np.ndarray
+    radius_m: float
+    kind: Literal["person", "object"] = "object"
+    name: str = ""
+
+
+@dataclass(frozen=True)
 class Grasp:
     """A robot grasp as Contact-GraspNet writes it, and as the gripper pose X_WG."""
 
@@ -89,3 +99,6 @@ class GraspResult:
     candidates: int = 0                          # antipodal candidates before preferences
     feasible: int = 0                            # after preferences and reachability
     timing_s: dict = field(default_factory=dict)
+    person_point_W: np.ndarray | None = None    # where the person will hold the object (faces them at handover)
+    obstacles: tuple[Obstacle, ...] = ()         # the rest of the scene as spheres, for the motion
+    pending: bool = False                        # no request yet (not a failure)

@@ -3,10 +3,11 @@
 `build_station(scenario)` returns a `Station` whose `diagram` exposes the ports of
 ARCHITECTURE.md:
 
-inputs   ``ur5e.actuation`` (6 joint torques), ``gripper.command`` (opening width, m)
+inputs   ``ur5e.actuation`` (6 joint torques), ``gripper.command`` (opening width, m),
+         ``applied_spatial_force`` (optional: the simulated person's hold on an object)
 outputs  ``ur5e.state`` (q 6, v 6), ``gripper.state`` (width, width rate),
          ``camera.rgb_image``, ``camera.depth_image`` (32F, m), ``camera.label_image``,
-         ``camera.X_WC``, ``body_poses``, ``contact_results``
+         ``camera.X_WC``, ``body_poses``, ``body_spatial_velocities``, ``contact_results``
 
 The label image and body poses are ground truth, for evaluation only. Contact:
 point contact for the arm and table, compliant hydroelastic for the finger pads
@@ -41,7 +42,7 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
-from pydrake.multibody.tree import ModelInstanceIndex, PdControllerGains, SpatialInertia
+from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, PdControllerGains, SpatialInertia
 from pydrake.systems.controllers import InverseDynamics, PidController
 from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
@@ -57,7 +58,8 @@ TABLE_TEMPLATE = MODELS_DIR / "table" / "table.sdf.in"
 WRIST_LINKS = ("wrist_1_link", "wrist_2_link", "wrist_3_link")
 GRIPPER_BODIES = ("gripper_base", "left_finger", "right_finger")
 MAX_WIDTH_M = 0.085                            # the gripper's stroke
-GRIPPER_MASS_KG, GRIPPER_COM_Z_M = 0.9, 0.06   # the gripper as one payload, for control
+GRIPPER_MASS_KG, GRIPPER_COM_Z_M = 0.9, 0.0533  # the gripper as one payload (base 0.8 kg at 45 mm, fingers at 120 mm)
+GRASP_FRAME_Z_M = 0.135                        # the gripper's grasp_frame along tool0's z
 
 # Render labels: fixed ones for the robot and table, then one per object part.
 LABEL_TABLE, LABEL_ROBOT, LABEL_GRIPPER = 1, 2, 3
@@ -264,6 +266,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportOutput(camera.body_pose_in_world_output_port(), "camera.X_WC")
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
+    builder.ExportOutput(plant.get_body_spatial_velocities_output_port(), "body_spatial_velocities")
+    builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
     diagram = builder.Build()
     diagram.set_name("station")
     return Station(diagram, plant, scene_graph, scenario, objects, ur5e, gripper, label_names, meshcat)
@@ -280,7 +284,8 @@ def make_arm_plant(scenario: Scenario) -> MultibodyPlant:
 def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
     """The controllers' model: the arm with the gripper as one rigid payload on tool0.
 
-    Six positions and velocities, like `ur5e.state`; no table, no objects.
+    Six positions and velocities, like `ur5e.state`; no table, no objects. It has the
+    gripper's `grasp_frame` (between the pads) on tool0.
     """
     plant = MultibodyPlant(time_step=0.0)
     ur5e = make_parser(plant).AddModels(str(UR5E_URDF))[0]
@@ -290,6 +295,8 @@ def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
         GRIPPER_MASS_KG, 0.12, 0.05, 0.12))
     plant.WeldFrames(plant.GetFrameByName("tool0", ur5e), payload.body_frame(),
                      RigidTransform([0.0, 0.0, GRIPPER_COM_Z_M]))
+    plant.AddFrame(FixedOffsetFrame("grasp_frame", plant.GetFrameByName("tool0", ur5e),
+                                    RigidTransform([0.0, 0.0, GRASP_FRAME_Z_M]), ur5e))
     plant.Finalize()
     return plant
 

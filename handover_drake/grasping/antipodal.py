@@ -24,6 +24,7 @@ FINGER_THICKNESS_M = 0.0195     # pad (6 mm) plus finger (13.5 mm) outside the p
 FINGER_HALF_WIDTH_M = 0.011
 FINGER_BACK_M = 0.048           # the fingers reach back this far toward the palm
 PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
+CAMERA_BOX = ((-0.045, 0.045), (0.025, 0.065), (-0.1175, -0.0925))   # the wrist camera's mount
 WIDTH_MARGIN_M = 0.004
 SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach for a low object
 
@@ -55,7 +56,7 @@ def gripper_boxes(width_m: float) -> list[tuple[tuple[float, float], ...]]:
     finger_z = (-FINGER_BACK_M, PAD_HALF_DEPTH_M)
     finger_y = (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M)
     return [((half, half + FINGER_THICKNESS_M), finger_y, finger_z),
-            ((-half - FINGER_THICKNESS_M, -half), finger_y, finger_z), PALM_BOX]
+            ((-half - FINGER_THICKNESS_M, -half), finger_y, finger_z), PALM_BOX, CAMERA_BOX]
 
 
 def box_corners(box) -> np.ndarray:
@@ -64,7 +65,7 @@ def box_corners(box) -> np.ndarray:
 
 @functools.lru_cache(maxsize=512)
 def _gripper_geometry(width_mm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(corners (24, 3), lows (3, 3), highs (3, 3)) of the gripper boxes at a width (cached per mm)."""
+    """(corners (8 B, 3), lows (B, 3), highs (B, 3)) of the gripper's B boxes at a width (cached per mm)."""
     boxes = gripper_boxes(width_mm / 1000.0)
     corners = np.vstack([box_corners(box) for box in boxes])
     return corners, np.array([[b[0] for b in box] for box in boxes]), np.array([[b[1] for b in box] for box in boxes])

@@ -30,8 +30,8 @@ def _box_surface(box, step: float = 0.01) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=1)
-def _gripper_surface_parts() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(positive finger, negative finger, palm) surface points at zero opening; the fingers shift by +-width/2."""
+def _gripper_surface_parts() -> tuple[np.ndarray, ...]:
+    """(positive finger, negative finger, housing...) surface points at zero opening; fingers shift by +-width/2."""
     parts = tuple(_box_surface(box) for box in gripper_boxes(0.0))
     for part in parts:
         part.setflags(write=False)
@@ -40,9 +40,9 @@ def _gripper_surface_parts() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def gripper_points(X_WG: np.ndarray, width_m: float) -> np.ndarray:
     """Points on the surface of the gripper's fingers and palm, in W."""
-    positive, negative, palm = _gripper_surface_parts()
+    positive, negative, *housing = _gripper_surface_parts()
     shift = np.array([width_m / 2, 0.0, 0.0])
-    local = np.vstack([positive + shift, negative - shift, palm])
+    local = np.vstack([positive + shift, negative - shift, *housing])
     return local @ X_WG[:3, :3].T + X_WG[:3, 3]
 
 

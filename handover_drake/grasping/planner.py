@@ -25,7 +25,7 @@ from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, ma
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points
 from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.ur5e_ik import closest_solution
-from handover_drake.messages import Grasp, GraspResult, Selection
+from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.perception.segmentation import CameraIntrinsics, Instance, TablePlane, mask_box
 
 GRASP_FRAME_IN_TOOL0_M = 0.135      # grasp_frame of the gripper model, along tool0's z
@@ -99,6 +99,37 @@ def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float 
     return np.minimum.reduceat(distances, starts)
 
 
+def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlane, cell_m: float = 0.06,
+                    min_points: int = 8) -> tuple[Obstacle, ...]:
+    """Everything on the table but the selected object, as spheres (one per occupied cell), for the motion."""
+    mask = selection.object_mask[::2, ::2]
+    keep = np.all(np.isfinite(points_W[::2, ::2]), axis=-1) & ~mask
+    points = points_W[::2, ::2][keep]
+    points = points[table.height(points) > 0.01]
+    if not len(points):
+        return ()
+    cells, inverse, counts = np.unique(np.floor(points / cell_m).astype(np.int64), axis=0, return_inverse=True,
+                                       return_counts=True)
+    inverse = inverse.ravel()
+    spheres = []
+    for k in np.flatnonzero(counts >= min_points):
+        members = points[inverse == k]
+        centre = members.mean(axis=0)
+        radius = float(np.linalg.norm(members - centre, axis=1).max())
+        spheres.append(Obstacle(centre, radius, "object", f"scene cell {k}"))
+    return tuple(spheres)
+
+
+def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane, config: PlannerConfig) -> bool:
+    """The open gripper clears the table (1 cm) and the scene at the pre-grasp and halfway along the approach."""
+    for back in (config.pregrasp_m, 0.5 * config.pregrasp_m):
+        X = candidate.X_WG.copy()
+        X[:3, 3] -= back * candidate.approach_W
+        if collides(X, 0.085, scene_tree, table.normal, table.offset, 0.01):
+            return False
+    return True
+
+
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
                  float(score), q)
@@ -162,12 +193,14 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             depth_in_part = cKDTree(flat(others)).query(flat(np.array([c.X_WG[:3, 3] for c in candidates])))[0]
             scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
         reason_none = "no grasp with both fingers on the robot's part"
+        person_point = others.mean(axis=0) if len(others) else None
     elif setting == "human part":
         tree = cKDTree(part_points)
         clearance = _clearances(tree, candidates)
         keep = list(clearance >= config.human_clearance_m)
         scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
         reason_none = f"no grasp keeps {config.human_clearance_m * 100:.0f} cm off the person's part"
+        person_point = part_points.mean(axis=0)
     else:
         region = None
         if standard_part_mask is None:
@@ -189,11 +222,15 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             clear = list(_clearances(tree, candidates) >= config.standard_clearance_m)
             keep = clear if any(clear) else keep
         reason_none = "no grasp"
+        person_point = cloud.points[region].mean(axis=0) if region is not None and region.any() else \
+            (hands[0][:3, 3] if hands else None)
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
+    obstacles = scene_obstacles(selection, points_W, table)
     order = [i for i in np.argsort(-scores) if keep[i]]
     if not order:
         return GraspResult(False, reason_none, hands=tuple(hands), setting=setting, candidates=len(candidates),
-                           timing_s=timing)
+                           timing_s=timing, obstacles=obstacles)
+    scene_tree = cKDTree(scene)
     feasible: list[Grasp] = []
     for i in order[:config.max_ik_checks]:
         candidate = candidates[i]
@@ -202,7 +239,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             continue
         pre = candidate.X_WG.copy()
         pre[:3, 3] -= config.pregrasp_m * candidate.approach_W
-        if reach(pre, config) is None or collides(pre, 0.085, np.zeros((0, 3)), table.normal, table.offset, 0.01):
+        if reach(pre, config) is None or not _approach_clear(candidate, scene_tree, table, config):
             continue
         feasible.append(_to_grasp(candidate, scores[i], q))
         if len(feasible) > config.runners_up:
@@ -211,6 +248,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     timing["total_s"] = time.perf_counter() - start
     if not feasible:
         return GraspResult(False, "no preferred grasp is reachable by the arm", hands=tuple(hands), setting=setting,
-                           candidates=len(candidates), timing_s=timing)
+                           candidates=len(candidates), timing_s=timing, obstacles=obstacles)
     return GraspResult(True, f"best of {len(order)} preferred grasps ({setting}); reachable", feasible[0],
-                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), len(order), timing)
+                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), len(order), timing,
+                       person_point, obstacles)

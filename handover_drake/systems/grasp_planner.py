@@ -11,7 +11,8 @@ from handover_drake.grasping.planner import PlannerConfig, plan_grasp
 from handover_drake.messages import GraspResult, ParsedCommand, Selection
 from handover_drake.perception.segmentation import CameraIntrinsics, depth_to_points, fit_table_plane
 
-WAITING = GraspResult(False, "waiting for a selection")
+WAITING = GraspResult(False, "waiting for a selection", pending=True)
+WAITING_SELECTION = "waiting for a command"
 
 
 class GraspPlanner(LeafSystem):
@@ -19,6 +20,7 @@ class GraspPlanner(LeafSystem):
 
     Checks every `period_s` whether the selection is new (a different object);
     plans once for it and latches the result with the runners-up and predicted hands.
+    A failed selection is passed on as a failed `GraspResult` with its reason.
     """
 
     def __init__(self, intrinsics: CameraIntrinsics, config: PlannerConfig, period_s: float = 0.1):
@@ -35,14 +37,20 @@ class GraspPlanner(LeafSystem):
 
     @staticmethod
     def _key(selection: Selection):
-        return None if not selection.ok else (selection.object_box, selection.part, selection.holder,
-                                              int(selection.allowed_mask.sum()) if selection.allowed_mask is not None else 0)
+        if not selection.ok:      # a definite failure (object not there...) is passed on once, with its reason
+            return None if selection.reason == WAITING_SELECTION else ("failed", selection.reason)
+        return (selection.object_box, selection.part, selection.holder,
+                int(selection.allowed_mask.sum()) if selection.allowed_mask is not None else 0)
 
     def _update(self, context, state) -> None:
         selection = self._selection.Eval(context)
         key = self._key(selection)
         latched_key, _ = context.get_abstract_state(self._latched).get_value()
         if key is None or key == latched_key:
+            return
+        if key[0] == "failed":
+            state.get_mutable_abstract_state(self._latched).set_value(
+                (key, GraspResult(False, f"no object to grasp: {selection.reason}")))
             return
         depth = self._depth.Eval(context).data[:, :, 0]
         X_WC = self._X_WC.Eval(context).GetAsMatrix4()

@@ -1,0 +1,107 @@
+"""The controllers' view of the arm: kinematics and inverse dynamics from a MultibodyPlant.
+
+`ArmModel` wraps the control plant (`station.make_arm_control_plant`: the UR5e with the
+gripper as one payload) and evaluates, for a state (q, v), everything the RMP policy
+needs as plain arrays (`rmp.policy.ArmSnapshot`): the grasp frame's pose, spatial
+velocity, Jacobian and bias acceleration (Jdot v), and the same for the collision
+spheres on the links. Jacobians and Jdot v come from the plant, not finite differences.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
+
+from handover_drake.rmp.policy import ArmSnapshot, ControlPoint
+from handover_drake.scenario import Scenario
+
+
+@dataclass(frozen=True)
+class SphereOnLink:
+    """A collision sphere on a robot link: frame name, centre in that frame, radius."""
+
+    frame: str
+    p_F: tuple[float, float, float]
+    radius_m: float
+    gripper: bool = False        # on the gripper (its place at the goal is known from the grasp frame)
+
+
+# Spheres covering the UR5e's capsules and the gripper housing (ur5e.urdf, parallel_gripper.sdf).
+CONTROL_SPHERES = (
+    SphereOnLink("upper_arm_link", (-0.12, 0.0, 0.138), 0.06),
+    SphereOnLink("upper_arm_link", (-0.30, 0.0, 0.138), 0.06),
+    SphereOnLink("forearm_link", (-0.06, 0.0, 0.007), 0.05),
+    SphereOnLink("forearm_link", (-0.20, 0.0, 0.007), 0.05),
+    SphereOnLink("forearm_link", (-0.34, 0.0, 0.007), 0.05),
+    SphereOnLink("wrist_1_link", (0.0, -0.05, 0.0), 0.045),
+    SphereOnLink("wrist_2_link", (0.0, 0.045, 0.0), 0.045),
+    SphereOnLink("wrist_3_link", (0.0, 0.0, -0.025), 0.04),
+    SphereOnLink("grasp_frame", (0.035, 0.0, -0.075), 0.04, gripper=True),     # housing, both halves
+    SphereOnLink("grasp_frame", (-0.035, 0.0, -0.075), 0.04, gripper=True),
+    SphereOnLink("grasp_frame", (0.0, 0.0, 0.0), 0.0, gripper=True),           # between the pads (the object)
+)
+
+
+class ArmModel:
+    """Kinematics, Jacobians and inverse dynamics of the control plant, as numpy arrays."""
+
+    def __init__(self, plant: MultibodyPlant, spheres: tuple[SphereOnLink, ...] = CONTROL_SPHERES):
+        self.plant = plant
+        self.context = plant.CreateDefaultContext()
+        self.world = plant.world_frame()
+        self.grasp_frame = plant.GetFrameByName("grasp_frame")
+        self.spheres = spheres
+        self._groups: dict[str, tuple[object, np.ndarray, list[int]]] = {}
+        for k, sphere in enumerate(spheres):
+            frame = plant.GetFrameByName(sphere.frame)
+            entry = self._groups.setdefault(sphere.frame, (frame, [], []))
+            entry[1].append(sphere.p_F)
+            entry[2].append(k)
+        self._groups = {name: (frame, np.array(points, float).T, index)
+                        for name, (frame, points, index) in self._groups.items()}
+        actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
+        self.effort_limits = np.array([a.effort_limit() for a in actuators])
+        self.lower = plant.GetPositionLowerLimits()
+        self.upper = plant.GetPositionUpperLimits()
+        self.velocity_limits = plant.GetVelocityUpperLimits()
+
+    @classmethod
+    def for_scenario(cls, scenario: Scenario) -> ArmModel:
+        from handover_drake.station import make_arm_control_plant
+        return cls(make_arm_control_plant(scenario))
+
+    def snapshot(self, q: np.ndarray, v: np.ndarray) -> ArmSnapshot:
+        plant, context, world, kV = self.plant, self.context, self.world, JacobianWrtVariable.kV
+        plant.SetPositions(context, q)
+        plant.SetVelocities(context, v)
+        X_WG = plant.CalcRelativeTransform(context, world, self.grasp_frame).GetAsMatrix4()
+        J_G = plant.CalcJacobianSpatialVelocity(context, kV, self.grasp_frame, np.zeros(3), world, world)
+        bias = plant.CalcBiasSpatialAcceleration(context, kV, self.grasp_frame, np.zeros(3), world, world)
+        bias_G = np.concatenate([bias.rotational(), bias.translational()])
+        points: list[ControlPoint | None] = [None] * len(self.spheres)
+        for frame, p_F, index in self._groups.values():
+            p_W = plant.CalcPointsPositions(context, frame, p_F, world)
+            J = plant.CalcJacobianTranslationalVelocity(context, kV, frame, p_F, world, world)
+            b = plant.CalcBiasTranslationalAcceleration(context, kV, frame, p_F, world, world)
+            for column, k in enumerate(index):
+                J_k = J[3 * column:3 * column + 3]
+                sphere = self.spheres[k]
+                points[k] = ControlPoint(f"{sphere.frame}[{column}]", p_W[:, column], J_k @ v, J_k, b[:, column],
+                                         sphere.radius_m, np.array(sphere.p_F) if sphere.gripper else None)
+        return ArmSnapshot(np.asarray(q, float), np.asarray(v, float), X_WG, J_G @ v, J_G, bias_G, tuple(points))
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, vdot: np.ndarray) -> np.ndarray:
+        """tau = M(q) vdot + C(q, v) v - tau_g(q), unclipped."""
+        self.plant.SetPositions(self.context, q)
+        self.plant.SetVelocities(self.context, v)
+        forces = MultibodyForces(self.plant)
+        self.plant.CalcForceElementsContribution(self.context, forces)
+        return self.plant.CalcInverseDynamics(self.context, vdot, forces)
+
+    def grasp_pose(self, q: np.ndarray) -> np.ndarray:
+        """X_WG (4 x 4) at joint angles q."""
+        self.plant.SetPositions(self.context, q)
+        return self.plant.CalcRelativeTransform(self.context, self.world, self.grasp_frame).GetAsMatrix4()

@@ -1,0 +1,131 @@
+"""The simulated person's hand at the handover (evaluation: it may read ground truth).
+
+The hand waits at `rest_W` until the object it asked for is presented: held up off the table and still
+(slower than `settled_speed_m_s` for `settled_s`) within `reach_m` of it. It then
+reaches for the point it wants to hold (the part it asked for, in the object frame),
+takes hold when within `grip_tolerance_m`, and pulls back toward rest. Holding is a
+bounded spatial force on the object (a PD to where the hand carries it, plus its
+weight): stiff while the robot still grips (the robot feels the pull), gentle once
+the gripper has opened (the object alone is light). A person who is not `willing`
+never reaches. The hand, forearm and body are spheres the robot keeps clear of.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from handover_drake.messages import Obstacle
+from handover_drake.rmp.leaves import rotation_error
+
+
+@dataclass(frozen=True)
+class HandConfig:
+    rest_W: tuple[float, float, float] = (0.35, 0.70, 0.15)
+    shoulder_W: tuple[float, float, float] = (0.35, 0.95, 0.45)
+    body_W: tuple[float, float, float] = (0.35, 1.10, 0.25)
+    body_radius_m: float = 0.18
+    willing: bool = True
+    reach_m: float = 0.45
+    min_height_m: float = 0.10               # presented: held up off the table, not lying on it
+    settled_speed_m_s: float = 0.02
+    settled_s: float = 0.4
+    reach_speed_m_s: float = 0.35
+    grip_tolerance_m: float = 0.012
+    pull_speed_m_s: float = 0.08
+    pull_m: float = 0.12
+    stiffness_n_per_m: float = 1500.0       # while the robot still grips
+    gentle_rate_per_s2: float = 400.0        # once it has let go: stiffness = mass x this
+    max_force_n: float = 40.0
+    rotational_rate_per_s2: float = 400.0
+
+
+@dataclass(frozen=True)
+class HandState:
+    mode: str = "wait"                       # wait, reach, hold
+    since_s: float = 0.0
+    p_WH: np.ndarray = dataclasses.field(default_factory=lambda: np.array(HandConfig().rest_W))
+    settled_since_s: float | None = None
+    grip_W: np.ndarray | None = None         # where the hand took hold
+    X_HO: np.ndarray | None = None           # the object in the hand, fixed at the grip
+
+
+class HandModel:
+    """step() moves the hand; force() is what it applies to the object."""
+
+    def __init__(self, config: HandConfig, p_O_hold: np.ndarray, mass_kg: float, size_m: float = 0.1):
+        self.config = config
+        self.p_O_hold = np.asarray(p_O_hold, float)
+        self.mass_kg = mass_kg
+        self.inertia = mass_kg * (0.4 * size_m) ** 2
+
+    def initial_state(self) -> HandState:
+        return HandState(p_WH=np.array(self.config.rest_W, float))
+
+    def X_WH(self, state: HandState) -> np.ndarray:
+        """The hand's pose: palm centre at p_WH, z from the person toward the hand (its approach)."""
+        z = state.p_WH - np.array(self.config.shoulder_W)
+        z /= max(np.linalg.norm(z), 1e-9)
+        x = np.cross([0.0, 0.0, 1.0], z)
+        x = x / np.linalg.norm(x) if np.linalg.norm(x) > 1e-6 else np.array([1.0, 0.0, 0.0])
+        X = np.eye(4)
+        X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = x, np.cross(z, x), z, state.p_WH
+        return X
+
+    def step(self, s: HandState, t: float, dt: float, X_WO: np.ndarray, v_WO: np.ndarray) -> HandState:
+        c = self.config
+        target = X_WO[:3, :3] @ self.p_O_hold + X_WO[:3, 3]
+        if s.mode == "wait":
+            near = np.linalg.norm(target - np.array(c.rest_W)) <= c.reach_m
+            still = np.linalg.norm(v_WO) <= c.settled_speed_m_s
+            if not (c.willing and near and still and X_WO[2, 3] >= c.min_height_m):
+                return dataclasses.replace(s, settled_since_s=None)
+            since = s.settled_since_s if s.settled_since_s is not None else t
+            if t - since < c.settled_s:
+                return dataclasses.replace(s, settled_since_s=since)
+            return dataclasses.replace(s, mode="reach", since_s=t)
+        if s.mode == "reach":
+            gap = target - s.p_WH
+            distance = np.linalg.norm(gap)
+            if distance <= c.grip_tolerance_m:
+                X_WH = self.X_WH(dataclasses.replace(s, p_WH=target))
+                return dataclasses.replace(s, mode="hold", since_s=t, p_WH=target, grip_W=target.copy(),
+                                           X_HO=np.linalg.inv(X_WH) @ X_WO)
+            step = min(distance, c.reach_speed_m_s * dt)
+            return dataclasses.replace(s, p_WH=s.p_WH + gap / distance * step)
+        # hold: pull back toward rest, up to pull_m from where it took hold
+        back = np.array(c.rest_W) - s.grip_W
+        back /= max(np.linalg.norm(back), 1e-9)
+        travelled = min(c.pull_m, c.pull_speed_m_s * (t - s.since_s))
+        return dataclasses.replace(s, p_WH=s.grip_W + back * travelled)
+
+    def force(self, s: HandState, X_WO: np.ndarray, V_WO: np.ndarray, robot_gripping: bool,
+              gravity: float = 9.81) -> tuple[np.ndarray, np.ndarray]:
+        """(torque, force) in W on the object at its frame origin; zero unless holding."""
+        if s.mode != "hold" or s.X_HO is None:
+            return np.zeros(3), np.zeros(3)
+        c = self.config
+        X_WO_desired = self.X_WH(s) @ s.X_HO
+        w, v = V_WO[:3], V_WO[3:]
+        k = c.stiffness_n_per_m if robot_gripping else self.mass_kg * c.gentle_rate_per_s2
+        d = 2.0 * np.sqrt(k * self.mass_kg)
+        force = k * (X_WO_desired[:3, 3] - X_WO[:3, 3]) - d * v
+        norm = np.linalg.norm(force)
+        if norm > c.max_force_n:
+            force *= c.max_force_n / norm
+        force = force + np.array([0.0, 0.0, self.mass_kg * gravity])
+        kr = self.inertia * c.rotational_rate_per_s2
+        torque = kr * rotation_error(X_WO_desired[:3, :3], X_WO[:3, :3]) - 2.0 * np.sqrt(kr * self.inertia) * w
+        return torque, force
+
+    def obstacles(self, s: HandState) -> tuple[Obstacle, ...]:
+        """The hand, the forearm (two spheres toward the shoulder) and the body."""
+        c = self.config
+        shoulder = np.array(c.shoulder_W)
+        spheres = [Obstacle(s.p_WH.copy(), 0.06, "person", "hand")]
+        for f, name in ((0.35, "forearm"), (0.7, "upper arm")):
+            spheres.append(Obstacle(s.p_WH + f * (shoulder - s.p_WH), 0.06, "person", name))
+        spheres.append(Obstacle(np.array(c.body_W), c.body_radius_m, "person", "body"))
+        return tuple(spheres)

@@ -1,0 +1,1 @@
+"""Riemannian Motion Policies (pure numpy): leaves, task maps, pullback and resolve."""

@@ -1,0 +1,174 @@
+"""The handover motion policy: the RMP tree for the UR5e, resolved to joint accelerations.
+
+Leaves (see `leaves.py`):
+
+* goal attractor on the grasp frame's origin (paper, Eq. 5) and an orientation attractor;
+* joint-limit avoidance and joint-velocity caps in joint space, and a configuration
+  attractor toward the IK solution of the goal (it chooses the route; it also keeps the
+  resolve well conditioned near singularities);
+* distance avoidance of every control sphere against the table plane, the person's
+  spheres (hand, arm, body) and the other objects (a gripper sphere ignores the objects
+  next to its own place at the goal: the grasp was checked against the scene cloud).
+
+Spheres on the gripper measure the table from a floor lowered (when needed) to one
+influence radius under where the goal puts them, so a grasp near the table is not
+pushed away from its own goal (the planner checked that pose against the table). After the
+resolve, accelerations are clipped so no joint's next velocity passes its cap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from handover_drake.messages import Obstacle
+from handover_drake.rmp.core import Rmp, pullback, resolve
+from handover_drake.rmp.leaves import (
+    DistanceAvoidance,
+    GoalAttractor,
+    JointLimitAvoidance,
+    OrientationAttractor,
+    VelocityCap,
+    rotation_error,
+)
+from handover_drake.rmp.taskmaps import to_plane, to_sphere
+
+
+@dataclass(frozen=True)
+class ControlPoint:
+    """A collision sphere on the robot, evaluated at one state."""
+
+    name: str
+    p_W: np.ndarray
+    v_W: np.ndarray
+    J: np.ndarray             # 3 x n, translational
+    bias: np.ndarray          # Jdot v (3)
+    radius_m: float
+    p_G: np.ndarray | None = None   # its fixed place in the grasp frame, for spheres on the gripper
+
+
+@dataclass(frozen=True)
+class ArmSnapshot:
+    """What the policy needs of the arm at one state (from `arm_model.ArmModel`)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    X_WG: np.ndarray          # 4 x 4
+    V_WG: np.ndarray          # spatial velocity [w, v] (6)
+    J_G: np.ndarray           # 6 x n spatial Jacobian [rotational; translational]
+    bias_G: np.ndarray        # Jdot v, [rotational; translational]
+    points: tuple[ControlPoint, ...]
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    goal: GoalAttractor = GoalAttractor()
+    orientation: OrientationAttractor = OrientationAttractor()
+    table: DistanceAvoidance = DistanceAvoidance(influence_m=0.06, gain=4.0, length_scale_m=0.02, weight=20.0)
+    person: DistanceAvoidance = DistanceAvoidance(influence_m=0.15, gain=8.0, length_scale_m=0.05, weight=30.0)
+    objects: DistanceAvoidance = DistanceAvoidance(influence_m=0.05, gain=3.0, length_scale_m=0.02, weight=5.0)
+    table_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    table_height_m: float = 0.0
+    goal_neighbour_m: float = 0.03      # objects this close to a gripper sphere's place at the goal are not avoided
+    joint_limit_gain: float = 20.0
+    max_joint_speed_rad_s: float = 1.2
+    max_joint_accel_rad_s2: float = 8.0
+    # Joint-space attractor toward the arm configuration that reaches the goal (closed-form IK):
+    # it picks the route (which elbow, which way round the wrist); the task-space leaves finish it.
+    configuration: GoalAttractor = GoalAttractor(gain=10.0, damping=10.0, softness_m=0.3, weight=1.0)
+    # The task-space attractors' metrics fade in as the arm nears that configuration (RMPflow's
+    # blending): weight x max(floor, exp(-|q - q_goal|^2 / blend^2)).
+    blend_rad: float = 0.4
+    blend_floor: float = 0.02
+    velocity_horizon_s: float = 0.02    # accelerations are clipped to reach the cap no sooner than this
+
+
+@dataclass
+class PolicyOutput:
+    qdd: np.ndarray
+    clearance_m: dict[str, float] = field(default_factory=dict)   # smallest distance to "table", "person", "object"
+
+
+def _add(rmps: list[Rmp], leaf: Rmp, distance) -> None:
+    if not leaf.inactive:                       # outside its influence radius: nothing to pull back
+        rmps.append(pullback(leaf, distance.J, distance.Jdot_qdot))
+
+
+class HandoverPolicy:
+    """Resolve the RMP tree for one arm state, goal pose and obstacle set."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, config: PolicyConfig = PolicyConfig(),
+                 posture_q: np.ndarray | None = None):
+        self.config = config
+        self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
+        self.cap = np.full(len(self.lower), config.max_joint_speed_rad_s)
+        self.joint_limits = JointLimitAvoidance(tuple(self.lower), tuple(self.upper), gain=config.joint_limit_gain)
+        self.velocity_cap = VelocityCap(tuple(self.cap))
+        self.posture_q = None if posture_q is None else np.asarray(posture_q, float)
+
+    def __call__(self, arm: ArmSnapshot, X_WD: np.ndarray, obstacles: tuple[Obstacle, ...] = (),
+                 q_goal: np.ndarray | None = None, goal_bias: np.ndarray | None = None) -> PolicyOutput:
+        """`goal_bias` (rotational, translational; 6): an acceleration added to the two attractors,
+        the controller's integral action against model error (an unknown payload)."""
+        c = self.config
+        n = len(arm.q)
+        J_rot, J_pos = arm.J_G[:3], arm.J_G[3:]
+        q_goal = self.posture_q if q_goal is None else q_goal
+        blend = 1.0
+        if q_goal is not None:
+            blend = max(c.blend_floor, float(np.exp(-np.sum((arm.q - q_goal) ** 2) / c.blend_rad ** 2)))
+        goal = c.goal(arm.X_WG[:3, 3], arm.V_WG[3:], X_WD[:3, 3])
+        orientation = c.orientation(rotation_error(X_WD[:3, :3], arm.X_WG[:3, :3]), arm.V_WG[:3])
+        bias = np.zeros(6) if goal_bias is None else np.asarray(goal_bias, float)
+        rmps: list[Rmp] = [
+            pullback(Rmp(goal.f + bias[3:], blend * goal.A, name="goal"), J_pos, arm.bias_G[3:]),
+            pullback(Rmp(orientation.f + bias[:3], blend * orientation.A, name="orientation"), J_rot,
+                     arm.bias_G[:3]),
+            self.joint_limits(arm.q, arm.v),         # joint-space leaves need no pullback
+            self.velocity_cap(arm.v),
+        ]
+        if q_goal is not None:
+            rmps.append(c.configuration(arm.q, arm.v, q_goal))
+        normal = np.asarray(c.table_normal, float)
+        centres = np.array([o.centre_W for o in obstacles], float).reshape(-1, 3)
+        radii = np.array([o.radius_m for o in obstacles], float)
+        is_person = np.array([o.kind == "person" for o in obstacles], bool)
+        influence = np.where(is_person, c.person.influence_m, c.objects.influence_m)
+        clearance = {"table": np.inf, "person": np.inf, "object": np.inf}
+        for point in arm.points:
+            floor = c.table_height_m
+            if point.p_G is not None:
+                at_goal = X_WD[:3, :3] @ point.p_G + X_WD[:3, 3]
+                floor = min(floor, normal @ at_goal - point.radius_m - c.table.influence_m)
+            m = to_plane(point.p_W, point.v_W, point.J, point.bias, normal, -floor, point.radius_m)
+            if point.radius_m > 0:              # the point between the pads is the object's, not the robot's
+                clearance["table"] = min(clearance["table"], float(normal @ point.p_W - c.table_height_m
+                                                                   - point.radius_m))
+            _add(rmps, c.table(m.d, m.d_dot), m)
+            if not len(obstacles):
+                continue
+            gaps = np.linalg.norm(centres - point.p_W, axis=1) - radii - point.radius_m
+            considered = np.ones(len(obstacles), bool)
+            if point.p_G is not None:
+                # A gripper sphere ignores the objects its goal itself sits next to (the grasp was checked
+                # against the scene cloud); it keeps clear of the rest on the way.
+                at_goal = X_WD[:3, :3] @ point.p_G + X_WD[:3, 3]
+                near_goal = np.linalg.norm(centres - at_goal, axis=1) - radii - point.radius_m < c.goal_neighbour_m
+                considered = is_person | ~near_goal
+            for kind, of_kind in (("person", is_person), ("object", ~is_person)):
+                if np.any(of_kind & considered):
+                    clearance[kind] = min(clearance[kind], float(gaps[of_kind & considered].min()))
+            for k in np.flatnonzero(considered & (gaps < influence)):
+                obstacle = obstacles[k]
+                kind = "person" if is_person[k] else "object"
+                leaf = c.person if kind == "person" else c.objects
+                m = to_sphere(point.p_W, point.v_W, point.J, point.bias, obstacle.centre_W,
+                              point.radius_m + obstacle.radius_m)
+                _add(rmps, leaf(m.d, m.d_dot), m)
+        qdd = resolve(rmps)
+        # Safety net: no joint reaches its velocity cap faster than the horizon allows.
+        high = np.minimum((self.cap - arm.v) / c.velocity_horizon_s, c.max_joint_accel_rad_s2)
+        low = np.maximum((-self.cap - arm.v) / c.velocity_horizon_s, -c.max_joint_accel_rad_s2)
+        qdd = np.clip(qdd, np.minimum(low, high), np.maximum(low, high))
+        return PolicyOutput(qdd, {k: float(v) for k, v in clearance.items()})

@@ -1,0 +1,250 @@
+"""The handover sequence (paper, Algorithm 3, lines 8-9) as a pure state machine.
+
+Phases: observe -> approach (pre-grasp `pregrasp_m` back along the approach axis, then
+the grasp) -> grasp (close until the force limit) -> lift -> transport (to the handover
+pose G_U) -> present (wait for the person's pull) -> release -> retreat -> done; or
+failed, with the reason, from wherever it went wrong, always ending with the arm held
+still or backed away and nothing dropped on purpose.
+
+* G_U sits at `handover_xyz` and is the grasp orientation turned about the vertical so
+  that the point the person will hold faces the person (the paper keeps one fixed pose).
+* Compliance: the robot opens only when the grasp frame has been pulled more than
+  `pull_threshold_m` off its set-point for `pull_hold_s` (the person has the object).
+* Patience: with no pull within `patience_s` the object is carried back, set down where
+  it was taken and released: failed, "the person did not take the object".
+* Slip or drop: the finger width falling `slip_width_m` below its value after closing
+  (or to nothing) while carrying is reported and ends the handover.
+
+The arm's own measured state is the only feedback (no simulator ground truth).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from handover_drake.messages import GraspResult
+from handover_drake.rmp.leaves import rotation_error
+
+PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "release", "retreat", "done", "failed")
+OPEN_WIDTH_M = 0.085
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    handover_xyz: tuple[float, float, float] = (0.35, 0.45, 0.25)
+    person_xyz: tuple[float, float, float] = (0.35, 0.95, 0.25)
+    pregrasp_m: float = 0.10
+    lift_m: float = 0.12
+    retreat_m: float = 0.10
+    waypoint_tolerance_m: float = 0.01
+    goal_tolerance_m: float = 0.004
+    goal_tolerance_deg: float = 3.0
+    settled_speed_m_s: float = 0.01
+    close_settle_s: float = 0.4
+    min_hold_width_m: float = 0.003
+    slip_width_m: float = 0.006
+    pull_threshold_m: float = 0.012
+    pull_hold_s: float = 0.1
+    patience_s: float = 12.0
+    release_s: float = 0.6
+    phase_timeout_s: float = 10.0
+    stop_after: str = ""              # "lift": stay holding after the lift (the stability protocol)
+
+
+@dataclass(frozen=True)
+class SupervisorState:
+    phase: str = "observe"
+    since_s: float = 0.0
+    waypoint: int = 0
+    X_WD: np.ndarray | None = None          # the set-point now
+    q_D: np.ndarray | None = None           # the arm configuration reaching it (closed-form IK), the route hint
+    width_command_m: float = OPEN_WIDTH_M
+    grasp_width_m: float = 0.0
+    X_WG_grasp: np.ndarray | None = None
+    X_WG_lift: np.ndarray | None = None
+    X_WG_handover: np.ndarray | None = None
+    placing_back: bool = False
+    pull_since_s: float | None = None
+    settled_since_s: float | None = None
+    reason: str = ""
+    transitions: tuple[tuple[float, str], ...] = ()
+
+
+def _translated(X: np.ndarray, offset_W: np.ndarray) -> np.ndarray:
+    Y = X.copy()
+    Y[:3, 3] = Y[:3, 3] + offset_W
+    return Y
+
+
+def _yaw(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def handover_pose(X_WG: np.ndarray, p_W_person_part: np.ndarray | None, handover_xyz, person_xyz,
+                  reachable=None, steps_deg: tuple[float, ...] = (0, 20, -20, 40, -40, 60, -60, 90, -90)) -> np.ndarray:
+    """G_U: the grasp turned about the vertical so the person's part faces the person, at handover_xyz.
+
+    `reachable(X) -> bool` (e.g. closed-form IK) picks the nearest turn the arm can reach.
+    """
+    p_U = np.asarray(handover_xyz, float)
+    toward = np.asarray(person_xyz, float) - p_U
+    toward[2] = 0.0
+    best = 0.0
+    if p_W_person_part is not None and np.linalg.norm(toward) > 1e-6:
+        r = np.asarray(p_W_person_part, float) - X_WG[:3, 3]          # grasp -> the person's part
+        if np.hypot(r[0], r[1]) > 0.01:
+            best = np.arctan2(toward[1], toward[0]) - np.arctan2(r[1], r[0])
+    candidates = []
+    for step in steps_deg:
+        X = np.eye(4)
+        X[:3, :3] = _yaw(best + np.radians(step)) @ X_WG[:3, :3]
+        X[:3, 3] = p_U
+        candidates.append(X)
+    if reachable is not None:
+        for X in candidates:
+            if reachable(X):
+                return X
+    return candidates[0]
+
+
+class HandoverSupervisor:
+    """step(state, t, X_WG, speed, width, grasp) -> the next state; outputs are in the state."""
+
+    def __init__(self, X_WG_observe: np.ndarray, q_observe: np.ndarray, config: SupervisorConfig = SupervisorConfig(),
+                 ik=None):
+        """`ik(X_WG, q_reference) -> q or None`: the arm configuration for a set-point (None: unreachable)."""
+        self.config = config
+        self.X_WG_observe = np.asarray(X_WG_observe, float)
+        self.q_observe = np.asarray(q_observe, float)
+        self.ik = ik
+
+    def initial_state(self) -> SupervisorState:
+        return SupervisorState(X_WD=self.X_WG_observe.copy(), q_D=self.q_observe.copy(),
+                               transitions=((0.0, "observe"),))
+
+    def step(self, s: SupervisorState, t: float, q: np.ndarray, X_WG: np.ndarray, speed_m_s: float, width_m: float,
+             grasp: GraspResult | None, person_part_W: np.ndarray | None = None) -> SupervisorState:
+        """One decision; when the set-point moves, its IK solution nearest the last one becomes the route hint."""
+        new = self._decide(s, t, X_WG, speed_m_s, width_m, grasp, person_part_W)
+        if new.X_WD is not s.X_WD and self.ik is not None:
+            reference = s.q_D if s.q_D is not None else q
+            if np.allclose(new.X_WD, self.X_WG_observe):
+                q_D = self.q_observe.copy()
+            else:
+                q_D = self.ik(new.X_WD, reference)
+            new = dataclasses.replace(new, q_D=q_D)
+        return new
+
+    def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
+        return dataclasses.replace(state, phase=phase, since_s=t, waypoint=0, settled_since_s=None, pull_since_s=None,
+                                   transitions=state.transitions + ((t, phase),), **changes)
+
+    def _fail(self, state: SupervisorState, t: float, reason: str, holding: bool, X_WG: np.ndarray) -> SupervisorState:
+        """Stop safely: holding the object, stay where the arm is; otherwise open, rise 5 cm and go home."""
+        if holding:
+            return self._go(state, t, "failed", reason=reason, X_WD=X_WG.copy())
+        return self._go(state, t, "retreat", reason=reason, width_command_m=OPEN_WIDTH_M,
+                        X_WD=_translated(X_WG, np.array([0.0, 0.0, 0.05])))
+
+    def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float) -> bool:
+        c = self.config
+        angle = np.degrees(np.linalg.norm(rotation_error(X_WD[:3, :3], X_WG[:3, :3])))
+        return (np.linalg.norm(X_WG[:3, 3] - X_WD[:3, 3]) <= tolerance_m and angle <= c.goal_tolerance_deg
+                and speed <= c.settled_speed_m_s)
+
+    def _decide(self, s: SupervisorState, t: float, X_WG: np.ndarray, speed_m_s: float, width_m: float,
+                grasp: GraspResult | None, person_part_W: np.ndarray | None) -> SupervisorState:
+        c = self.config
+        elapsed = t - s.since_s
+        carrying = s.phase in ("lift", "transport", "present") or (s.phase == "approach" and s.placing_back)
+        if carrying and (width_m < s.grasp_width_m - c.slip_width_m or width_m < c.min_hold_width_m):
+            return self._fail(s, t, f"the object slipped or dropped during {s.phase} (finger width "
+                                    f"{width_m * 1000:.0f} mm, held at {s.grasp_width_m * 1000:.0f} mm)", holding=False,
+                              X_WG=X_WG)
+        if s.phase in ("approach", "lift", "transport", "retreat") and elapsed > c.phase_timeout_s:
+            return self._fail(s, t, f"could not reach the {s.phase} pose in {c.phase_timeout_s:.0f} s",
+                              holding=carrying, X_WG=X_WG)
+
+        if s.phase == "observe":
+            if grasp is None:
+                return s
+            if not grasp.ok or grasp.grasp is None:
+                return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
+            X = grasp.grasp.X_WG
+            pre = _translated(X, -c.pregrasp_m * X[:3, 2])
+            lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
+            reachable = None if self.ik is None else (lambda Y: self.ik(Y, self.q_observe) is not None)
+            handover = handover_pose(X, person_part_W, c.handover_xyz, c.person_xyz, reachable)
+            return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover)
+
+        if s.phase == "approach":
+            final = s.waypoint == 1
+            target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
+            if not final:
+                if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m) or (
+                        s.placing_back and self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m)):
+                    return dataclasses.replace(s, waypoint=1, X_WD=target)
+                return s
+            if self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
+                if s.placing_back:
+                    return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
+                return self._go(s, t, "grasp", width_command_m=0.0)
+            return s
+
+        if s.phase == "grasp":
+            if elapsed < c.close_settle_s:
+                return s
+            settled = s.settled_since_s
+            if settled is None or abs(width_m - s.grasp_width_m) > 0.0005:
+                return dataclasses.replace(s, settled_since_s=t, grasp_width_m=width_m)
+            if t - settled < c.close_settle_s:
+                return s
+            if width_m < c.min_hold_width_m:
+                return self._fail(s, t, "the gripper closed on nothing (grasp missed)", holding=False, X_WG=X_WG)
+            return self._go(s, t, "lift", grasp_width_m=width_m, X_WD=s.X_WG_lift)
+
+        if s.phase == "lift":
+            if c.stop_after == "lift":
+                return s
+            if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
+                return self._go(s, t, "transport", X_WD=s.X_WG_handover)
+            return s
+
+        if s.phase == "transport":
+            if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
+                return self._go(s, t, "present")
+            return s
+
+        if s.phase == "present":
+            if elapsed > c.patience_s:
+                back = self._go(s, t, "approach", X_WD=s.X_WG_lift, placing_back=True,
+                                reason=f"the person did not take the object within {c.patience_s:.0f} s; put back")
+                return back
+            pulled = np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]) > c.pull_threshold_m
+            if not pulled:
+                return dataclasses.replace(s, pull_since_s=None)
+            since = s.pull_since_s if s.pull_since_s is not None else t
+            if t - since >= c.pull_hold_s:
+                return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
+            return dataclasses.replace(s, pull_since_s=since)
+
+        if s.phase == "release":
+            if elapsed < c.release_s:
+                return s
+            back = _translated(X_WG, -c.retreat_m * X_WG[:3, 2])
+            back[:3, :3] = s.X_WD[:3, :3]
+            return self._go(s, t, "retreat", X_WD=back)
+
+        if s.phase == "retreat":
+            if s.waypoint == 0:
+                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m):
+                    return dataclasses.replace(s, waypoint=1, X_WD=self.X_WG_observe.copy())
+                return s
+            if self._arrived(X_WG, speed_m_s, self.X_WG_observe, c.waypoint_tolerance_m):
+                return self._go(s, t, "failed" if s.reason else "done")
+            return s
+        return s          # done / failed: hold the last set-point

@@ -1,0 +1,80 @@
+"""`HandoverSupervisor`: the handover phases as a Drake system, a shell over `supervision.py`.
+
+Inputs ``grasp`` (`GraspResult`), ``ur5e.state``, ``gripper.state`` (width, rate),
+``hand_pose`` (shown, not needed to decide) and, optionally, ``person`` (spheres of the
+person, from the person tracker or `SimulatedHand`). Outputs ``X_WG_desired``,
+``gripper.command``, ``q_desired`` (the IK solution of the set-point, the route hint),
+``phase`` (index into `supervision.PHASES`) and ``obstacles`` for the
+RMP controller: the scene spheres of the grasp plan and the person, without the hand
+and forearm while the object is presented (the hand comes to take it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from handover_drake.arm_model import ArmModel
+from handover_drake.messages import GraspResult
+from handover_drake.supervision import PHASES, HandoverSupervisor as SupervisorCore
+
+PENDING = GraspResult(False, "waiting for a grasp", pending=True)
+HAND_SPHERES = ("hand", "forearm")
+
+
+class HandoverSupervisor(LeafSystem):
+    def __init__(self, core: SupervisorCore, arm: ArmModel, period_s: float = 0.01):
+        super().__init__()
+        self._core, self._arm = core, arm
+        n = len(arm.effort_limits)
+        self._grasp = self.DeclareAbstractInputPort("grasp", AbstractValue.Make(PENDING))
+        self._arm_state = self.DeclareVectorInputPort("ur5e.state", 2 * n)
+        self._gripper = self.DeclareVectorInputPort("gripper.state", 2)
+        self.DeclareAbstractInputPort("hand_pose", AbstractValue.Make(RigidTransform()))
+        self._person = self.DeclareAbstractInputPort("person", AbstractValue.Make(()))
+        self._state = self.DeclareAbstractState(AbstractValue.Make(core.initial_state()))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+        tickets = {self.all_state_ticket()}
+        self.DeclareAbstractOutputPort("X_WG_desired", lambda: AbstractValue.Make(RigidTransform()),
+                                       lambda c, o: o.set_value(RigidTransform(self.state(c).X_WD)),
+                                       prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("gripper.command", 1,
+                                     lambda c, o: o.SetFromVector([self.state(c).width_command_m]),
+                                     prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("q_desired", n, self._calc_q_desired, prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("phase", 1, lambda c, o: o.SetFromVector([PHASES.index(self.state(c).phase)]),
+                                     prerequisites_of_calc=tickets)
+        self.DeclareAbstractOutputPort("obstacles", lambda: AbstractValue.Make(()), self._calc_obstacles,
+                                       prerequisites_of_calc={self.all_state_ticket(), self.all_input_ports_ticket()})
+
+    def state(self, context):
+        return context.get_abstract_state(self._state).get_value()
+
+    def _grasp_result(self, context) -> GraspResult | None:
+        result = self._grasp.Eval(context) if self._grasp.HasValue(context) else PENDING
+        return None if result.pending else result
+
+    def _update(self, context, state) -> None:
+        n = len(self._arm.effort_limits)
+        x = self._arm_state.Eval(context)
+        snapshot = self._arm.snapshot(x[:n], x[n:])
+        result = self._grasp_result(context)
+        person_point = None if result is None else result.person_point_W
+        new = self._core.step(self.state(context), context.get_time(), x[:n], snapshot.X_WG,
+                              float(np.linalg.norm(snapshot.V_WG[3:])), float(self._gripper.Eval(context)[0]),
+                              result, person_point)
+        state.get_mutable_abstract_state(0).set_value(new)
+
+    def _calc_q_desired(self, context, output) -> None:
+        q_D = self.state(context).q_D
+        output.SetFromVector(q_D if q_D is not None else self._core.q_observe)
+
+    def _calc_obstacles(self, context, output) -> None:
+        result = self._grasp_result(context)
+        scene = () if result is None else result.obstacles
+        person = self._person.Eval(context) if self._person.HasValue(context) else ()
+        if self.state(context).phase in ("present", "release", "retreat"):
+            person = tuple(o for o in person if o.name not in HAND_SPHERES)
+        output.set_value(tuple(scene) + tuple(person))

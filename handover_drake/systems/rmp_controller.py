@@ -1,0 +1,99 @@
+"""`RmpController`: the RMP tree resolved at 500 Hz, torques by inverse dynamics.
+
+Reads ``ur5e.state`` and ``X_WG_desired`` (and, when connected, ``obstacles``: a tuple of
+`messages.Obstacle`, and ``q_desired``: the IK solution of the goal, which picks the route), resolves the policy to joint accelerations, and writes
+tau = clip(M qdd + C v - tau_g, effort limits) on ``ur5e.actuation``. The torque is held
+in discrete state between updates (a periodic event), so the controller costs one
+policy evaluation per period, not per integrator step. ``clearance`` reports the
+smallest distance of the robot's spheres to the table, the person and the objects.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import LeafSystem
+
+from handover_drake.arm_model import ArmModel
+from handover_drake.rmp.leaves import rotation_error
+from handover_drake.rmp.policy import HandoverPolicy
+
+CLEARANCE_KINDS = ("table", "person", "object")
+
+
+class GoalIntegrator:
+    """Integral action on the grasp frame's pose error near a goal (pure; state is a 12-vector).
+
+    state = [integral of (rotation error, position error) (6), goal position (3), unused (3)].
+    It integrates only within `radius_m` / `angle_rad` of the goal, resets when the goal moves,
+    and its acceleration k_i * integral is clipped to `max_accel`.
+    """
+
+    def __init__(self, gain: float = 300.0, radius_m: float = 0.03, angle_rad: float = 0.15,
+                 max_accel: float = 3.0):
+        self.gain, self.radius_m, self.angle_rad, self.max_accel = gain, radius_m, angle_rad, max_accel
+
+    def bias(self, state: np.ndarray) -> np.ndarray:
+        return np.clip(self.gain * state[:6], -self.max_accel, self.max_accel)
+
+    def step(self, state: np.ndarray, X_WG: np.ndarray, X_WD: np.ndarray, dt: float) -> np.ndarray:
+        new = state.copy()
+        if np.linalg.norm(X_WD[:3, 3] - state[6:9]) > 1e-6:
+            new[:6] = 0.0
+            new[6:9] = X_WD[:3, 3]
+        e_p = X_WD[:3, 3] - X_WG[:3, 3]
+        e_r = rotation_error(X_WD[:3, :3], X_WG[:3, :3])
+        if np.linalg.norm(e_p) < self.radius_m and np.linalg.norm(e_r) < self.angle_rad:
+            limit = self.max_accel / self.gain
+            new[:6] = np.clip(new[:6] + np.concatenate([e_r, e_p]) * dt, -limit, limit)
+        return new
+
+
+class RmpController(LeafSystem):
+    """ur5e.state + X_WG_desired (+ obstacles, q_desired) -> ur5e.actuation, at `period_s`."""
+
+    def __init__(self, arm: ArmModel, policy: HandoverPolicy, period_s: float = 0.002,
+                 integrator: GoalIntegrator | None = None):
+        super().__init__()
+        self._arm, self._policy, self._period = arm, policy, period_s
+        self._integrator = integrator or GoalIntegrator()
+        n = len(arm.effort_limits)
+        self._state_in = self.DeclareVectorInputPort("ur5e.state", 2 * n)
+        self._goal_in = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(RigidTransform()))
+        self._obstacles_in = self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(()))
+        self._q_goal_in = self.DeclareVectorInputPort("q_desired", n)
+        self._torque = self.DeclareDiscreteState(n)
+        self._clearance = self.DeclareDiscreteState(np.full(len(CLEARANCE_KINDS), 10.0))
+        self._integral = self.DeclareDiscreteState(np.zeros(12))
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
+        self.DeclareInitializationDiscreteUpdateEvent(self._update)
+        self.DeclareStateOutputPort("ur5e.actuation", self._torque)
+        self.DeclareStateOutputPort("clearance", self._clearance)
+
+    def torques(self, x: np.ndarray, X_WD: np.ndarray, obstacles=(), q_goal=None,
+                integral: np.ndarray | None = None) -> tuple[np.ndarray, dict, np.ndarray]:
+        """The pure step: state, goal and integral in; clipped torques, clearances and the new integral out."""
+        n = len(self._arm.effort_limits)
+        q, v = x[:n], x[n:]
+        snapshot = self._arm.snapshot(q, v)
+        integral = np.zeros(12) if integral is None else integral
+        out = self._policy(snapshot, X_WD, tuple(obstacles), q_goal, self._integrator.bias(integral))
+        tau = self._arm.inverse_dynamics(q, v, out.qdd)
+        limits = self._arm.effort_limits
+        integral = self._integrator.step(integral, snapshot.X_WG, X_WD, self._period)
+        return np.clip(tau, -limits, limits), out.clearance_m, integral
+
+    def _update(self, context, discrete_state) -> None:
+        obstacles = self._obstacles_in.Eval(context) if self._obstacles_in.HasValue(context) else ()
+        q_goal = self._q_goal_in.Eval(context) if self._q_goal_in.HasValue(context) else None
+        tau, clearance, integral = self.torques(self._state_in.Eval(context),
+                                                self._goal_in.Eval(context).GetAsMatrix4(), obstacles, q_goal,
+                                                context.get_discrete_state(self._integral).get_value())
+        discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
+        discrete_state.get_mutable_vector(self._torque).SetFromVector(tau)
+        discrete_state.get_mutable_vector(self._clearance).SetFromVector(
+            [min(clearance[k], 10.0) for k in CLEARANCE_KINDS])
+
+
+
