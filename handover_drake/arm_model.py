@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
-from handover_drake.rmp.policy import ArmSnapshot, ControlPoint
+from handover_drake.rmp.policy import ArmSnapshot, ControlPoints
 from handover_drake.scenario import Scenario
 
 
@@ -62,6 +62,9 @@ class ArmModel:
             entry[2].append(k)
         self._groups = {name: (frame, np.array(points, float).T, index)
                         for name, (frame, points, index) in self._groups.items()}
+        self._names = tuple(f"{s.frame}[{k}]" for k, s in enumerate(spheres))
+        self._radii = np.array([s.radius_m for s in spheres])
+        self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
         actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
         self.effort_limits = np.array([a.effort_limit() for a in actuators])
         self.lower = plant.GetPositionLowerLimits()
@@ -81,17 +84,15 @@ class ArmModel:
         J_G = plant.CalcJacobianSpatialVelocity(context, kV, self.grasp_frame, np.zeros(3), world, world)
         bias = plant.CalcBiasSpatialAcceleration(context, kV, self.grasp_frame, np.zeros(3), world, world)
         bias_G = np.concatenate([bias.rotational(), bias.translational()])
-        points: list[ControlPoint | None] = [None] * len(self.spheres)
+        P, n = len(self.spheres), len(q)
+        p_W, J_all, bias_all = np.zeros((P, 3)), np.zeros((P, 3, n)), np.zeros((P, 3))
         for frame, p_F, index in self._groups.values():
-            p_W = plant.CalcPointsPositions(context, frame, p_F, world)
-            J = plant.CalcJacobianTranslationalVelocity(context, kV, frame, p_F, world, world)
-            b = plant.CalcBiasTranslationalAcceleration(context, kV, frame, p_F, world, world)
-            for column, k in enumerate(index):
-                J_k = J[3 * column:3 * column + 3]
-                sphere = self.spheres[k]
-                points[k] = ControlPoint(f"{sphere.frame}[{column}]", p_W[:, column], J_k @ v, J_k, b[:, column],
-                                         sphere.radius_m, np.array(sphere.p_F) if sphere.gripper else None)
-        return ArmSnapshot(np.asarray(q, float), np.asarray(v, float), X_WG, J_G @ v, J_G, bias_G, tuple(points))
+            p_W[index] = plant.CalcPointsPositions(context, frame, p_F, world).T
+            J_all[index] = plant.CalcJacobianTranslationalVelocity(context, kV, frame, p_F, world, world).reshape(
+                len(index), 3, n)
+            bias_all[index] = plant.CalcBiasTranslationalAcceleration(context, kV, frame, p_F, world, world).T
+        points = ControlPoints(self._names, p_W, J_all @ v, J_all, bias_all, self._radii, self._p_G)
+        return ArmSnapshot(np.asarray(q, float), np.asarray(v, float), X_WG, J_G @ v, J_G, bias_G, points)
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, vdot: np.ndarray) -> np.ndarray:
         """tau = M(q) vdot + C(q, v) v - tau_g(q), unclipped."""

@@ -11,10 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat
 from pydrake.systems.framework import Diagram, DiagramBuilder
-from pydrake.systems.primitives import ConstantValueSource, LogVectorOutput
+from pydrake.systems.primitives import LogVectorOutput
 
 from handover_drake.arm_model import ArmModel
 from handover_drake.evaluation.hand import HandConfig, HandModel
@@ -26,6 +25,7 @@ from handover_drake.station import Station, build_station
 from handover_drake.supervision import HandoverSupervisor as SupervisorCore
 from handover_drake.supervision import SupervisorConfig
 from handover_drake.systems.handover_supervisor import HandoverSupervisor
+from handover_drake.systems.ports import constant_source
 from handover_drake.systems.rmp_controller import RmpController
 from handover_drake.systems.simulated_hand import SimulatedHand
 
@@ -125,7 +125,7 @@ def build_motion_diagram(scenario: Scenario, grasp: GraspResult, target: str | N
     builder = DiagramBuilder()
     station = build_station(scenario, meshcat)
     builder.AddNamedSystem("station", station.diagram)
-    source = builder.AddNamedSystem("grasp_source", ConstantValueSource(AbstractValue.Make(grasp)))
+    source = builder.AddSystem(constant_source(grasp, "grasp_source"))
     sup, ctrl, hand, arm = add_motion(builder, station, scenario, source.get_output_port(), target, person_part,
                                       hand_config, supervisor)
     loggers = add_motion_loggers(builder, station, sup, ctrl)

@@ -52,6 +52,24 @@ class HandState:
     X_HO: np.ndarray | None = None           # the object in the hand, fixed at the grip
 
 
+MODES = ("wait", "reach", "hold")
+
+
+def state_to_vector(s: HandState) -> np.ndarray:
+    """[mode, since, p_WH (3), settled_since (nan: none), grip_W (3), X_HO (16)] (24 numbers)."""
+    grip = s.grip_W if s.grip_W is not None else np.full(3, np.nan)
+    X_HO = s.X_HO if s.X_HO is not None else np.full((4, 4), np.nan)
+    settled = np.nan if s.settled_since_s is None else s.settled_since_s
+    return np.concatenate([[MODES.index(s.mode), s.since_s], s.p_WH, [settled], grip, X_HO.ravel()])
+
+
+def state_from_vector(x: np.ndarray) -> HandState:
+    grip = None if np.isnan(x[6]) else x[6:9].copy()
+    X_HO = None if np.isnan(x[9]) else x[9:25].reshape(4, 4).copy()
+    return HandState(MODES[int(x[0])], float(x[1]), x[2:5].copy(), None if np.isnan(x[5]) else float(x[5]),
+                     grip, X_HO)
+
+
 class HandModel:
     """step() moves the hand; force() is what it applies to the object."""
 

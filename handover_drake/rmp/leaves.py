@@ -106,8 +106,12 @@ class DistanceAvoidance:
     weight: float = 20.0
 
     def __call__(self, d: float, d_dot: float) -> Rmp:
-        if d >= self.influence_m:
-            return Rmp(np.zeros(1), np.zeros((1, 1)), name="avoidance")
-        f = self.gain * np.exp(-d / self.length_scale_m) - self.damping * min(d_dot, 0.0)
-        a = self.weight * (1.0 - d / self.influence_m) ** 2
-        return Rmp(np.array([f]), np.array([[a]]), name="avoidance")
+        f, a = self.batch(np.array([d]), np.array([d_dot]))
+        return Rmp(f, a[:, None], name="avoidance")
+
+    def batch(self, d: np.ndarray, d_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(f, a) for many 1-D distances at once (a = 0 beyond the influence radius)."""
+        inside = d < self.influence_m
+        f = np.where(inside, self.gain * np.exp(-d / self.length_scale_m) - self.damping * np.minimum(d_dot, 0.0), 0.0)
+        a = np.where(inside, self.weight * (1.0 - d / self.influence_m) ** 2, 0.0)
+        return f, a

@@ -32,20 +32,23 @@ from handover_drake.rmp.leaves import (
     VelocityCap,
     rotation_error,
 )
-from handover_drake.rmp.taskmaps import to_plane, to_sphere
 
 
 @dataclass(frozen=True)
-class ControlPoint:
-    """A collision sphere on the robot, evaluated at one state."""
+class ControlPoints:
+    """The robot's collision spheres at one state, stacked (P spheres, n joints)."""
 
-    name: str
-    p_W: np.ndarray
-    v_W: np.ndarray
-    J: np.ndarray             # 3 x n, translational
-    bias: np.ndarray          # Jdot v (3)
-    radius_m: float
-    p_G: np.ndarray | None = None   # its fixed place in the grasp frame, for spheres on the gripper
+    names: tuple[str, ...]
+    p_W: np.ndarray           # (P, 3)
+    v_W: np.ndarray           # (P, 3)
+    J: np.ndarray             # (P, 3, n) translational Jacobians
+    bias: np.ndarray          # (P, 3) Jdot v
+    radius_m: np.ndarray      # (P,)
+    p_G: np.ndarray           # (P, 3) fixed place in the grasp frame for spheres on the gripper, else nan
+
+    @property
+    def on_gripper(self) -> np.ndarray:
+        return ~np.isnan(self.p_G[:, 0])
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,7 @@ class ArmSnapshot:
     V_WG: np.ndarray          # spatial velocity [w, v] (6)
     J_G: np.ndarray           # 6 x n spatial Jacobian [rotational; translational]
     bias_G: np.ndarray        # Jdot v, [rotational; translational]
-    points: tuple[ControlPoint, ...]
+    points: ControlPoints
 
 
 @dataclass(frozen=True)
@@ -90,9 +93,10 @@ class PolicyOutput:
     clearance_m: dict[str, float] = field(default_factory=dict)   # smallest distance to "table", "person", "object"
 
 
-def _add(rmps: list[Rmp], leaf: Rmp, distance) -> None:
-    if not leaf.inactive:                       # outside its influence radius: nothing to pull back
-        rmps.append(pullback(leaf, distance.J, distance.Jdot_qdot))
+def _pull_scalars(J_d: np.ndarray, Jdot_qdot: np.ndarray, f: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Sum of the pullbacks of many 1-D RMPs (f_i, a_i) with Jacobian rows J_d (k, n): (M, h)."""
+    weighted = J_d * a[:, None]
+    return weighted.T @ J_d, weighted.T @ (f - Jdot_qdot)
 
 
 class HandoverPolicy:
@@ -130,45 +134,66 @@ class HandoverPolicy:
         ]
         if q_goal is not None:
             rmps.append(c.configuration(arm.q, arm.v, q_goal))
-        normal = np.asarray(c.table_normal, float)
-        centres = np.array([o.centre_W for o in obstacles], float).reshape(-1, 3)
-        radii = np.array([o.radius_m for o in obstacles], float)
-        is_person = np.array([o.kind == "person" for o in obstacles], bool)
-        influence = np.where(is_person, c.person.influence_m, c.objects.influence_m)
-        clearance = {"table": np.inf, "person": np.inf, "object": np.inf}
-        for point in arm.points:
-            floor = c.table_height_m
-            if point.p_G is not None:
-                at_goal = X_WD[:3, :3] @ point.p_G + X_WD[:3, 3]
-                floor = min(floor, normal @ at_goal - point.radius_m - c.table.influence_m)
-            m = to_plane(point.p_W, point.v_W, point.J, point.bias, normal, -floor, point.radius_m)
-            if point.radius_m > 0:              # the point between the pads is the object's, not the robot's
-                clearance["table"] = min(clearance["table"], float(normal @ point.p_W - c.table_height_m
-                                                                   - point.radius_m))
-            _add(rmps, c.table(m.d, m.d_dot), m)
-            if not len(obstacles):
-                continue
-            gaps = np.linalg.norm(centres - point.p_W, axis=1) - radii - point.radius_m
-            considered = np.ones(len(obstacles), bool)
-            if point.p_G is not None:
-                # A gripper sphere ignores the objects its goal itself sits next to (the grasp was checked
-                # against the scene cloud); it keeps clear of the rest on the way.
-                at_goal = X_WD[:3, :3] @ point.p_G + X_WD[:3, 3]
-                near_goal = np.linalg.norm(centres - at_goal, axis=1) - radii - point.radius_m < c.goal_neighbour_m
-                considered = is_person | ~near_goal
-            for kind, of_kind in (("person", is_person), ("object", ~is_person)):
-                if np.any(of_kind & considered):
-                    clearance[kind] = min(clearance[kind], float(gaps[of_kind & considered].min()))
-            for k in np.flatnonzero(considered & (gaps < influence)):
-                obstacle = obstacles[k]
-                kind = "person" if is_person[k] else "object"
-                leaf = c.person if kind == "person" else c.objects
-                m = to_sphere(point.p_W, point.v_W, point.J, point.bias, obstacle.centre_W,
-                              point.radius_m + obstacle.radius_m)
-                _add(rmps, leaf(m.d, m.d_dot), m)
+        M_avoid, h_avoid, clearance = self._avoidance(arm.points, X_WD, obstacles)
+        rmps.append(Rmp(None, M_avoid, h_avoid, "avoidance"))
         qdd = resolve(rmps)
         # Safety net: no joint reaches its velocity cap faster than the horizon allows.
         high = np.minimum((self.cap - arm.v) / c.velocity_horizon_s, c.max_joint_accel_rad_s2)
         low = np.maximum((-self.cap - arm.v) / c.velocity_horizon_s, -c.max_joint_accel_rad_s2)
         qdd = np.clip(qdd, np.minimum(low, high), np.maximum(low, high))
-        return PolicyOutput(qdd, {k: float(v) for k, v in clearance.items()})
+        return PolicyOutput(qdd, clearance)
+
+    def _avoidance(self, points: ControlPoints, X_WD: np.ndarray,
+                   obstacles: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+        """All distance leaves (table, person, objects) pulled back and summed, vectorised over the spheres."""
+        c = self.config
+        n = points.J.shape[2]
+        M, h = np.zeros((n, n)), np.zeros(n)
+        normal = np.asarray(c.table_normal, float)
+        gripper = points.on_gripper
+        at_goal = np.where(gripper[:, None], points.p_G @ X_WD[:3, :3].T + X_WD[:3, 3], np.nan)
+        # Table: a gripper sphere's floor is lowered to one influence radius under its place at the goal.
+        floor = np.full(len(points.names), c.table_height_m)
+        floor[gripper] = np.minimum(c.table_height_m, at_goal[gripper] @ normal - points.radius_m[gripper]
+                                    - c.table.influence_m)
+        d = points.p_W @ normal - floor - points.radius_m
+        f, a = c.table.batch(d, points.v_W @ normal)
+        J_d = np.einsum("i,pin->pn", normal, points.J)
+        dM, dh = _pull_scalars(J_d, points.bias @ normal, f, a)
+        M, h = M + dM, h + dh
+        robot = points.radius_m > 0            # the point between the pads is the object's, not the robot's
+        clearance = {"table": float((points.p_W[robot] @ normal - c.table_height_m - points.radius_m[robot]).min()),
+                     "person": np.inf, "object": np.inf}
+        if not obstacles:
+            return M, h, clearance
+        centres = np.array([o.centre_W for o in obstacles], float)
+        radii = np.array([o.radius_m for o in obstacles], float)
+        is_person = np.array([o.kind == "person" for o in obstacles], bool)
+        r = points.p_W[:, None, :] - centres[None]                        # (P, K, 3)
+        length = np.maximum(np.linalg.norm(r, axis=2), 1e-9)
+        gaps = length - radii[None] - points.radius_m[:, None]
+        considered = np.ones_like(gaps, bool)
+        # A gripper sphere ignores the objects its goal itself sits next to (the grasp was checked
+        # against the scene cloud); it keeps clear of the rest on the way.
+        goal_gaps = np.linalg.norm(at_goal[:, None, :] - centres[None], axis=2) - radii[None] \
+            - points.radius_m[:, None]
+        near_goal = gripper[:, None] & (goal_gaps < c.goal_neighbour_m) & ~is_person[None]
+        considered &= ~near_goal
+        for kind, of_kind in (("person", is_person), ("object", ~is_person)):
+            mask = considered & of_kind[None]
+            if mask.any():
+                clearance[kind] = float(gaps[mask].min())
+        for leaf, of_kind in ((c.person, is_person), (c.objects, ~is_person)):
+            pairs = np.argwhere(considered & of_kind[None] & (gaps < leaf.influence_m))
+            if not len(pairs):
+                continue
+            p, k = pairs[:, 0], pairs[:, 1]
+            u = r[p, k] / length[p, k, None]
+            pdot = points.v_W[p]
+            d_dot = np.einsum("ij,ij->i", u, pdot)
+            curvature = (np.einsum("ij,ij->i", pdot, pdot) - d_dot ** 2) / length[p, k]
+            J_d = np.einsum("ki,kin->kn", u, points.J[p])
+            f, a = leaf.batch(gaps[p, k], d_dot)
+            dM, dh = _pull_scalars(J_d, np.einsum("ij,ij->i", u, points.bias[p]) + curvature, f, a)
+            M, h = M + dM, h + dh
+        return M, h, clearance

@@ -9,7 +9,11 @@ from pydrake.systems.sensors import ImageDepth32F
 
 from handover_drake.grasping.planner import PlannerConfig, plan_grasp
 from handover_drake.messages import GraspResult, ParsedCommand, Selection
-from handover_drake.perception.segmentation import CameraIntrinsics, depth_to_points, fit_table_plane
+from handover_drake.perception.segmentation import (
+    CameraIntrinsics,
+    depth_to_points,
+    fit_table_plane,
+)
 
 WAITING = GraspResult(False, "waiting for a selection", pending=True)
 WAITING_SELECTION = "waiting for a command"

@@ -18,7 +18,9 @@ from pydrake.systems.framework import LeafSystem
 
 from handover_drake.arm_model import ArmModel
 from handover_drake.messages import GraspResult
-from handover_drake.supervision import PHASES, HandoverSupervisor as SupervisorCore
+from handover_drake.supervision import PHASES
+from handover_drake.supervision import HandoverSupervisor as SupervisorCore
+from handover_drake.systems.ports import OptionalInputs
 
 PENDING = GraspResult(False, "waiting for a grasp", pending=True)
 HAND_SPHERES = ("hand", "forearm")
@@ -28,6 +30,7 @@ class HandoverSupervisor(LeafSystem):
     def __init__(self, core: SupervisorCore, arm: ArmModel, period_s: float = 0.01):
         super().__init__()
         self._core, self._arm = core, arm
+        self._optional = OptionalInputs()
         n = len(arm.effort_limits)
         self._grasp = self.DeclareAbstractInputPort("grasp", AbstractValue.Make(PENDING))
         self._arm_state = self.DeclareVectorInputPort("ur5e.state", 2 * n)
@@ -53,7 +56,7 @@ class HandoverSupervisor(LeafSystem):
         return context.get_abstract_state(self._state).get_value()
 
     def _grasp_result(self, context) -> GraspResult | None:
-        result = self._grasp.Eval(context) if self._grasp.HasValue(context) else PENDING
+        result = self._optional.eval(self._grasp, context, PENDING)
         return None if result.pending else result
 
     def _update(self, context, state) -> None:
@@ -74,7 +77,7 @@ class HandoverSupervisor(LeafSystem):
     def _calc_obstacles(self, context, output) -> None:
         result = self._grasp_result(context)
         scene = () if result is None else result.obstacles
-        person = self._person.Eval(context) if self._person.HasValue(context) else ()
+        person = self._optional.eval(self._person, context, ())
         if self.state(context).phase in ("present", "release", "retreat"):
             person = tuple(o for o in person if o.name not in HAND_SPHERES)
         output.set_value(tuple(scene) + tuple(person))

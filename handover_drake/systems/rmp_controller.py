@@ -18,6 +18,7 @@ from pydrake.systems.framework import LeafSystem
 from handover_drake.arm_model import ArmModel
 from handover_drake.rmp.leaves import rotation_error
 from handover_drake.rmp.policy import HandoverPolicy
+from handover_drake.systems.ports import OptionalInputs
 
 CLEARANCE_KINDS = ("table", "person", "object")
 
@@ -58,6 +59,7 @@ class RmpController(LeafSystem):
         super().__init__()
         self._arm, self._policy, self._period = arm, policy, period_s
         self._integrator = integrator or GoalIntegrator()
+        self._optional = OptionalInputs()
         n = len(arm.effort_limits)
         self._state_in = self.DeclareVectorInputPort("ur5e.state", 2 * n)
         self._goal_in = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(RigidTransform()))
@@ -85,8 +87,8 @@ class RmpController(LeafSystem):
         return np.clip(tau, -limits, limits), out.clearance_m, integral
 
     def _update(self, context, discrete_state) -> None:
-        obstacles = self._obstacles_in.Eval(context) if self._obstacles_in.HasValue(context) else ()
-        q_goal = self._q_goal_in.Eval(context) if self._q_goal_in.HasValue(context) else None
+        obstacles = self._optional.eval(self._obstacles_in, context, ())
+        q_goal = self._optional.eval(self._q_goal_in, context, None)
         tau, clearance, integral = self.torques(self._state_in.Eval(context),
                                                 self._goal_in.Eval(context).GetAsMatrix4(), obstacles, q_goal,
                                                 context.get_discrete_state(self._integral).get_value())

@@ -16,7 +16,7 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
-from handover_drake.evaluation.hand import HandModel
+from handover_drake.evaluation.hand import HandModel, state_from_vector, state_to_vector
 
 
 class SimulatedHand(LeafSystem):
@@ -28,9 +28,11 @@ class SimulatedHand(LeafSystem):
         self._velocities = self.DeclareAbstractInputPort("body_spatial_velocities",
                                                          AbstractValue.Make([SpatialVelocity()]))
         self._gripper = self.DeclareVectorInputPort("gripper.state", 2)
-        self._state = self.DeclareAbstractState(AbstractValue.Make(model.initial_state()))
-        self._grip_width = self.DeclareDiscreteState(1)      # finger width when the hand took hold
-        self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+        # The hand's state as numbers (a vector state is not deep-copied at every update, unlike a Python
+        # object), and the finger width when it took hold.
+        self._state = self.DeclareDiscreteState(state_to_vector(model.initial_state()))
+        self._grip_width = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareAbstractOutputPort("hand_pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
                                        prerequisites_of_calc={self.all_state_ticket()})
         self.DeclareAbstractOutputPort("applied_spatial_force",
@@ -40,21 +42,20 @@ class SimulatedHand(LeafSystem):
                                        prerequisites_of_calc={self.all_state_ticket()})
 
     def hand_state(self, context):
-        return context.get_abstract_state(self._state).get_value()
+        return state_from_vector(context.get_discrete_state(self._state).get_value())
 
     def _object(self, context) -> tuple[np.ndarray, np.ndarray]:
         X = self._poses.Eval(context)[int(self._body)].GetAsMatrix4()
         V = self._velocities.Eval(context)[int(self._body)]
         return X, np.concatenate([V.rotational(), V.translational()])
 
-    def _update(self, context, state) -> None:
+    def _update(self, context, discrete_state) -> None:
         X_WO, V_WO = self._object(context)
         old = self.hand_state(context)
         new = self._model.step(old, context.get_time(), self._period, X_WO, V_WO[3:])
-        width = self._gripper.Eval(context)[0]
         if old.mode != "hold" and new.mode == "hold":
-            state.get_mutable_discrete_state().get_mutable_vector(0).SetFromVector([width])
-        state.get_mutable_abstract_state(0).set_value(new)
+            discrete_state.get_mutable_vector(self._grip_width).SetFromVector([self._gripper.Eval(context)[0]])
+        discrete_state.get_mutable_vector(self._state).SetFromVector(state_to_vector(new))
 
     def _calc_pose(self, context, output) -> None:
         output.set_value(RigidTransform(self._model.X_WH(self.hand_state(context))))
@@ -62,7 +63,7 @@ class SimulatedHand(LeafSystem):
     def _calc_force(self, context, output) -> None:
         s = self.hand_state(context)
         X_WO, V_WO = self._object(context)
-        grip_width = context.get_discrete_state(0).get_value()[0]
+        grip_width = context.get_discrete_state(self._grip_width).get_value()[0]
         gripping = self._gripper.Eval(context)[0] < grip_width + self._open_margin
         torque, force = self._model.force(s, X_WO, V_WO, gripping)
         applied = ExternallyAppliedSpatialForce()
