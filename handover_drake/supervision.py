@@ -42,8 +42,9 @@ class SupervisorConfig:
     waypoint_tolerance_m: float = 0.01
     goal_tolerance_m: float = 0.004
     goal_tolerance_deg: float = 3.0
-    settled_speed_m_s: float = 0.01
-    close_settle_s: float = 0.4
+    settled_speed_m_s: float = 0.01          # at a goal (grasp, hand-over, home)
+    passing_speed_m_s: float = 0.08          # at a waypoint passed through (pre-grasp, lift, back-off)
+    close_settle_s: float = 0.3
     min_hold_width_m: float = 0.003
     slip_width_m: float = 0.006
     pull_threshold_m: float = 0.012
@@ -150,11 +151,13 @@ class HandoverSupervisor:
         return self._go(state, t, "retreat", reason=reason, width_command_m=OPEN_WIDTH_M,
                         X_WD=_translated(X_WG, np.array([0.0, 0.0, 0.05])))
 
-    def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float) -> bool:
+    def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float,
+                 passing: bool = False) -> bool:
         c = self.config
         angle = np.degrees(np.linalg.norm(rotation_error(X_WD[:3, :3], X_WG[:3, :3])))
-        return (np.linalg.norm(X_WG[:3, 3] - X_WD[:3, 3]) <= tolerance_m and angle <= c.goal_tolerance_deg
-                and speed <= c.settled_speed_m_s)
+        return (np.linalg.norm(X_WG[:3, 3] - X_WD[:3, 3]) <= tolerance_m
+                and angle <= c.goal_tolerance_deg * (3.0 if passing else 1.0)
+                and speed <= (c.passing_speed_m_s if passing else c.settled_speed_m_s))
 
     def _decide(self, s: SupervisorState, t: float, X_WG: np.ndarray, speed_m_s: float, width_m: float,
                 grasp: GraspResult | None, person_part_W: np.ndarray | None) -> SupervisorState:
@@ -185,8 +188,8 @@ class HandoverSupervisor:
             final = s.waypoint == 1
             target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
             if not final:
-                if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m) or (
-                        s.placing_back and self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m)):
+                if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
+                                 passing=True):
                     return dataclasses.replace(s, waypoint=1, X_WD=target)
                 return s
             if self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
@@ -210,7 +213,7 @@ class HandoverSupervisor:
         if s.phase == "lift":
             if c.stop_after == "lift":
                 return s
-            if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
+            if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
                 return self._go(s, t, "transport", X_WD=s.X_WG_handover)
             return s
 
@@ -241,7 +244,7 @@ class HandoverSupervisor:
 
         if s.phase == "retreat":
             if s.waypoint == 0:
-                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m):
+                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
                     return dataclasses.replace(s, waypoint=1, X_WD=self.X_WG_observe.copy())
                 return s
             if self._arrived(X_WG, speed_m_s, self.X_WG_observe, c.waypoint_tolerance_m):

@@ -1,7 +1,8 @@
 """`RmpController`: the RMP tree resolved at 500 Hz, torques by inverse dynamics.
 
 Reads ``ur5e.state`` and ``X_WG_desired`` (and, when connected, ``obstacles``: a tuple of
-`messages.Obstacle`, and ``q_desired``: the IK solution of the goal, which picks the route), resolves the policy to joint accelerations, and writes
+`messages.Obstacle`, and ``q_desired``: the IK solution of the goal, which picks the
+route), resolves the policy to joint accelerations (jerk-limited), and writes
 tau = clip(M qdd + C v - tau_g, effort limits) on ``ur5e.actuation``. The torque is held
 in discrete state between updates (a periodic event), so the controller costs one
 policy evaluation per period, not per integrator step. ``clearance`` reports the
@@ -55,9 +56,10 @@ class RmpController(LeafSystem):
     """ur5e.state + X_WG_desired (+ obstacles, q_desired) -> ur5e.actuation, at `period_s`."""
 
     def __init__(self, arm: ArmModel, policy: HandoverPolicy, period_s: float = 0.002,
-                 integrator: GoalIntegrator | None = None):
+                 integrator: GoalIntegrator | None = None, max_jerk_rad_s3: float = 150.0):
         super().__init__()
         self._arm, self._policy, self._period = arm, policy, period_s
+        self._max_jerk = max_jerk_rad_s3
         self._integrator = integrator or GoalIntegrator()
         self._optional = OptionalInputs()
         n = len(arm.effort_limits)
@@ -68,31 +70,38 @@ class RmpController(LeafSystem):
         self._torque = self.DeclareDiscreteState(n)
         self._clearance = self.DeclareDiscreteState(np.full(len(CLEARANCE_KINDS), 10.0))
         self._integral = self.DeclareDiscreteState(np.zeros(12))
+        self._qdd = self.DeclareDiscreteState(n)         # the last commanded acceleration (jerk limit)
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         self.DeclareStateOutputPort("ur5e.actuation", self._torque)
         self.DeclareStateOutputPort("clearance", self._clearance)
 
     def torques(self, x: np.ndarray, X_WD: np.ndarray, obstacles=(), q_goal=None,
-                integral: np.ndarray | None = None) -> tuple[np.ndarray, dict, np.ndarray]:
-        """The pure step: state, goal and integral in; clipped torques, clearances and the new integral out."""
+                integral: np.ndarray | None = None, last_qdd: np.ndarray | None = None):
+        """The pure step: state, goal, integral and last acceleration in;
+        (clipped torques, clearances, new integral, commanded acceleration) out."""
         n = len(self._arm.effort_limits)
         q, v = x[:n], x[n:]
         snapshot = self._arm.snapshot(q, v)
         integral = np.zeros(12) if integral is None else integral
         out = self._policy(snapshot, X_WD, tuple(obstacles), q_goal, self._integrator.bias(integral))
-        tau = self._arm.inverse_dynamics(q, v, out.qdd)
+        qdd = out.qdd
+        if last_qdd is not None:             # jerk limit: the acceleration changes by at most max_jerk dt a step
+            step = self._max_jerk * self._period
+            qdd = last_qdd + np.clip(qdd - last_qdd, -step, step)
+        tau = self._arm.inverse_dynamics(q, v, qdd)
         limits = self._arm.effort_limits
         integral = self._integrator.step(integral, snapshot.X_WG, X_WD, self._period)
-        return np.clip(tau, -limits, limits), out.clearance_m, integral
+        return np.clip(tau, -limits, limits), out.clearance_m, integral, qdd
 
     def _update(self, context, discrete_state) -> None:
         obstacles = self._optional.eval(self._obstacles_in, context, ())
         q_goal = self._optional.eval(self._q_goal_in, context, None)
-        tau, clearance, integral = self.torques(self._state_in.Eval(context),
-                                                self._goal_in.Eval(context).GetAsMatrix4(), obstacles, q_goal,
-                                                context.get_discrete_state(self._integral).get_value())
+        tau, clearance, integral, qdd = self.torques(
+            self._state_in.Eval(context), self._goal_in.Eval(context).GetAsMatrix4(), obstacles, q_goal,
+            context.get_discrete_state(self._integral).get_value(), context.get_discrete_state(self._qdd).get_value())
         discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
+        discrete_state.get_mutable_vector(self._qdd).SetFromVector(qdd)
         discrete_state.get_mutable_vector(self._torque).SetFromVector(tau)
         discrete_state.get_mutable_vector(self._clearance).SetFromVector(
             [min(clearance[k], 10.0) for k in CLEARANCE_KINDS])
