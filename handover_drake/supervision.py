@@ -52,6 +52,8 @@ class SupervisorConfig:
     patience_s: float = 12.0
     release_s: float = 0.6
     phase_timeout_s: float = 10.0
+    stall_s: float = 1.5                 # the final approach stopped short this long: blocked, try the next grasp
+    stall_speed_m_s: float = 0.005
     stop_after: str = ""              # "lift": stay holding after the lift (the stability protocol)
 
 
@@ -68,6 +70,10 @@ class SupervisorState:
     X_WG_lift: np.ndarray | None = None
     X_WG_handover: np.ndarray | None = None
     placing_back: bool = False
+    grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
+    grasp_index: int = 0
+    waypoint_since_s: float = 0.0
+    notes: tuple[str, ...] = ()
     pull_since_s: float | None = None
     settled_since_s: float | None = None
     reason: str = ""
@@ -151,6 +157,17 @@ class HandoverSupervisor:
         return self._go(state, t, "retreat", reason=reason, width_command_m=OPEN_WIDTH_M,
                         X_WD=_translated(X_WG, np.array([0.0, 0.0, 0.05])))
 
+    def _start_approach(self, s: SupervisorState, t: float, index: int, person_part_W) -> SupervisorState:
+        """Set up grasp `index` of the list: pre-grasp, lift and hand-over poses; go to its pre-grasp."""
+        c = self.config
+        X = s.grasps[index]
+        pre = _translated(X, -c.pregrasp_m * X[:3, 2])
+        lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
+        reachable = None if self.ik is None else (lambda Y: self.ik(Y, self.q_observe) is not None)
+        handover = handover_pose(X, person_part_W, c.handover_xyz, c.person_xyz, reachable)
+        return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
+                        grasp_index=index)
+
     def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float,
                  passing: bool = False) -> bool:
         c = self.config
@@ -177,25 +194,34 @@ class HandoverSupervisor:
                 return s
             if not grasp.ok or grasp.grasp is None:
                 return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
-            X = grasp.grasp.X_WG
-            pre = _translated(X, -c.pregrasp_m * X[:3, 2])
-            lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
-            reachable = None if self.ik is None else (lambda Y: self.ik(Y, self.q_observe) is not None)
-            handover = handover_pose(X, person_part_W, c.handover_xyz, c.person_xyz, reachable)
-            return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover)
+            grasps = tuple(g.X_WG for g in (grasp.grasp, *grasp.runners_up))
+            s = dataclasses.replace(s, grasps=grasps)
+            return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":
             final = s.waypoint == 1
             target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
+            if s.waypoint == 2:                  # backing out of a blocked approach, to its pre-grasp
+                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+                    return self._start_approach(s, t, s.grasp_index + 1, person_part_W)
+                return s
             if not final:
                 if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
                                  passing=True):
-                    return dataclasses.replace(s, waypoint=1, X_WD=target)
+                    return dataclasses.replace(s, waypoint=1, X_WD=target, waypoint_since_s=t)
                 return s
             if self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
                 if s.placing_back:
                     return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
                 return self._go(s, t, "grasp", width_command_m=0.0)
+            if (not s.placing_back and speed_m_s < c.stall_speed_m_s and t - s.waypoint_since_s > c.stall_s):
+                note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
+                if s.grasp_index + 1 >= len(s.grasps):
+                    return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
+                                      f"every grasp was blocked on the approach ({len(s.grasps)} tried)",
+                                      holding=False, X_WG=X_WG)
+                back = _translated(target, -c.pregrasp_m * target[:3, 2])
+                return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,))
             return s
 
         if s.phase == "grasp":

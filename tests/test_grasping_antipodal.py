@@ -78,7 +78,7 @@ def test_a_box_wider_than_the_stroke_is_grasped_across_its_narrow_side_only():
 def test_a_gripper_inside_the_scene_cloud_collides():
     points, normals = box_cloud((0.05, 0.05, 0.05), [0.4, 0.0, 0.0])
     X = np.eye(4)
-    X[:3, 3] = [0.4, 0.0, 0.2]       # palm region right on the box? no: far above it
+    X[:3, 3] = [0.4, 0.0, 0.3]       # far above it, the wrist behind the palm clear of the table too
     assert not collides(X, 0.06, points, UP, 0.0)
     X[:3, 3] = [0.4 + 0.03, 0.0, 0.05]  # a finger through the box's side
     assert collides(X, 0.01, points, UP, 0.0)

@@ -25,6 +25,7 @@ FINGER_HALF_WIDTH_M = 0.011
 FINGER_BACK_M = 0.048           # the fingers reach back this far toward the palm
 PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
 CAMERA_BOX = ((-0.045, 0.045), (0.025, 0.065), (-0.1175, -0.0925))   # the wrist camera's mount
+WRIST_BOX = ((-0.045, 0.045), (-0.045, 0.045), (-0.235, -0.135))       # the arm's wrist behind tool0
 WIDTH_MARGIN_M = 0.004
 SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach for a low object
 
@@ -56,7 +57,7 @@ def gripper_boxes(width_m: float) -> list[tuple[tuple[float, float], ...]]:
     finger_z = (-FINGER_BACK_M, PAD_HALF_DEPTH_M)
     finger_y = (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M)
     return [((half, half + FINGER_THICKNESS_M), finger_y, finger_z),
-            ((-half - FINGER_THICKNESS_M, -half), finger_y, finger_z), PALM_BOX, CAMERA_BOX]
+            ((-half - FINGER_THICKNESS_M, -half), finger_y, finger_z), PALM_BOX, CAMERA_BOX, WRIST_BOX]
 
 
 def box_corners(box) -> np.ndarray:

@@ -24,7 +24,7 @@ from handover_drake.grasping.antipodal import GraspCandidate, collides, sample_g
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points
 from handover_drake.grasping.hands import predict_hands
-from handover_drake.grasping.ur5e_ik import closest_solution
+from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.perception.segmentation import CameraIntrinsics, Instance, TablePlane, mask_box
 
@@ -59,7 +59,7 @@ def X_tool0_G() -> np.ndarray:
 def reach(X_WG: np.ndarray, config: PlannerConfig) -> np.ndarray | None:
     """Joint angles putting the grasp frame at X_WG, or None (out of reach or limits)."""
     X_base_tool0 = np.linalg.inv(config.X_W_base) @ X_WG @ np.linalg.inv(X_tool0_G())
-    return closest_solution(X_base_tool0, config.q_reference)
+    return closest_solution(X_base_tool0, config.q_reference, PLANNING_LIMITS)
 
 
 def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:

@@ -15,6 +15,9 @@ D = np.array([0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996])
 A = np.array([0.0, -0.425, -0.3922, 0.0, 0.0, 0.0])
 ALPHA = np.array([np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])
 JOINT_LIMITS = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi])
+# For planning: an elbow folded past ~150 degrees brings the gripper into the upper arm
+# (measured in the simulator: contact at 164 degrees), so plans keep it within 2.75 rad.
+PLANNING_LIMITS = np.array([2 * np.pi, 2 * np.pi, 2.75, 2 * np.pi, 2 * np.pi, 2 * np.pi])
 
 
 def dh(i: int, theta: float) -> np.ndarray:

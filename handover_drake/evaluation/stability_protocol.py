@@ -1,0 +1,187 @@
+"""Grasp stability in physics (paper, Table 6): lift each object and hold it until it is still.
+
+For each of the paper's 15 objects, 3 seeded trials with no part stated and 3 with a
+part stated (the person holds its standard part: the robot grasps elsewhere; skipped,
+as in the paper, for objects where a part makes no sense). Each trial renders the
+object alone on the table at a random pose, selects it (the command and a heatmap on
+it), plans with Algorithm 2, then runs the supervisor and the RMP controller through
+approach, grasp and lift and holds for `hold_s` after the object stops moving.
+Success: still in the gripper (fingers not closed, object off the table) and slipped
+less than 1 cm relative to the gripper since the fingers closed (ground truth body
+poses: evaluation only).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+PAPER = {"no_part": 95.6, "part": 90.0}
+TABLE_6_CLASSES = ("bowl", "cup", "flashlight", "banana", "power_drill", "mug", "chef_can", "screwdriver",
+                   "scissors", "fish_can", "pear", "strawberry", "small_clamp", "medium_clamp", "large_clamp")
+SLIP_LIMIT_M = 0.01
+
+
+def trial_specs(trials: int = 3, classes=TABLE_6_CLASSES, seed: int = 0) -> list[dict]:
+    from handover_drake.evaluation.grasp_protocol import has_preference_parts
+    from handover_drake.models.catalog import load_catalog
+
+    catalog = load_catalog()
+    specs = []
+    for name in classes:
+        for setting in ("no_part", "part"):
+            if setting == "part" and not has_preference_parts(catalog.get(name)):
+                continue
+            for k in range(trials):
+                specs.append({"class": name, "setting": setting, "seed": 50000 + 97 * seed + k})
+    return specs
+
+
+def _scene(scenario, name: str, seed: int):
+    scene = dataclasses.replace(scenario.scene, seed=seed, count=1, classes=[name], copies=0)
+    return dataclasses.replace(scenario, scene=scene, objects=[]).validate()
+
+
+def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: float = 16.0) -> dict:
+    """One trial; returns a JSON-able result."""
+    from pydrake.systems.analysis import Simulator
+
+    from handover_drake.diagram import build_motion_diagram, supervisor_config
+    from handover_drake.evaluation.grasp_protocol import planner_config
+    from handover_drake.evaluation.motion import report_from_loggers
+    from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
+    from handover_drake.evaluation.train_detector import intrinsics
+    from handover_drake.grasping.planner import plan_grasp
+    from handover_drake.messages import ParsedCommand
+    from handover_drake.models.catalog import load_catalog
+    from handover_drake.perception.detector import CatalogDetector
+    from handover_drake.perception.gaze import gaussian_heatmap
+    from handover_drake.perception.segmentation import segment
+    from handover_drake.perception.selection import select_object
+    from handover_drake.scenario import load_scenario
+    from handover_drake.supervision import PHASES
+
+    scenario = _scene(scenario or load_scenario(), spec["class"], spec["seed"])
+    cls = load_catalog().get(spec["class"])
+    K = intrinsics(scenario)
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    truth = objects_in_view(station, labels)
+    result = {"class": spec["class"], "setting": spec["setting"], "success": False}
+    if not truth:
+        return {**result, "reason": "object not in view"}
+    target = truth[0]
+    name = cls.name.replace("_", " ")
+    command = ParsedCommand("", name) if spec["setting"] == "no_part" else \
+        ParsedCommand("", name, cls.standard_part, "human")
+    segmentation = segment(rgb, depth, K, X_WC)
+    selection = select_object(segmentation, gaussian_heatmap(tuple(target.centroid), (K.width, K.height)), command,
+                              CatalogDetector())
+    grasp = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, planner_config(scenario))
+    result["planning_s"] = round(grasp.timing_s.get("total_s", 0.0), 3)
+    if not grasp.ok:
+        return {**result, "reason": f"no grasp: {grasp.reason}"}
+    motion = build_motion_diagram(scenario, grasp, supervisor=supervisor_config(scenario, stop_after="lift"))
+    plant = station_plant = motion.station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target.name))
+    gripper_body = station_plant.GetBodyByName("gripper_base", motion.station.gripper)
+    simulator = Simulator(motion.diagram)
+    simulator.Initialize()
+    context = simulator.get_context()
+    sup_context = motion.supervisor.GetMyContextFromRoot(context)
+    poses_port = motion.diagram.GetOutputPort("body_poses")
+    X_GO_closed, still_since, t = None, None, 0.0
+    previous = None
+    while t < max_s:
+        t = round(t + 0.05, 3)
+        simulator.AdvanceTo(t)
+        state = motion.supervisor.state(sup_context)
+        if state.phase in ("failed", "done", "retreat"):
+            break
+        poses = poses_port.Eval(context)
+        X_WO, X_WG = poses[int(body.index())], poses[int(gripper_body.index())]
+        if state.phase == "lift" and X_GO_closed is None:
+            X_GO_closed = X_WG.inverse() @ X_WO
+        if state.phase == "lift":
+            p = X_WO.translation()
+            moving = previous is not None and np.linalg.norm(p - previous) / 0.05 > 0.002
+            previous = p
+            arrived = np.linalg.norm(X_WG.translation() - (state.X_WD[:3, 3] - 0.135 * state.X_WD[:3, 2])) < 0.02
+            if moving or not arrived:
+                still_since = None
+            elif still_since is None:
+                still_since = t
+            elif t - still_since >= hold_s:
+                break
+    state = motion.supervisor.state(sup_context)
+    report = report_from_loggers(motion, context)
+    result.update({"final_phase": state.phase, "reason": state.reason, "sim_s": t,
+                   "pick_s": report.pick_s, "grasp_width_mm": round(state.grasp_width_m * 1000, 1),
+                   "min_table_clearance_m": report.min_clearance_m["table"],
+                   "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
+    if X_GO_closed is None or state.phase != "lift":
+        return {**result, "reason": state.reason or f"stopped in {state.phase}"}
+    poses = poses_port.Eval(context)
+    X_WO, X_WG = poses[int(body.index())], poses[int(gripper_body.index())]
+    slip = float(np.linalg.norm((X_WG.inverse() @ X_WO).translation() - X_GO_closed.translation()))
+    lifted = X_WO.translation()[2] > 0.05
+    width = motion.diagram.GetOutputPort("gripper.state").Eval(context)[0]
+    result.update({"slip_m": round(slip, 4), "lifted": bool(lifted), "final_width_mm": round(width * 1000, 1)})
+    result["success"] = bool(lifted and slip < SLIP_LIMIT_M and width > 0.003 and still_since is not None)
+    if not result["success"]:
+        result["reason"] = "dropped" if not lifted else (f"slipped {slip * 100:.1f} cm" if slip >= SLIP_LIMIT_M
+                                                         else "did not settle")
+    return result
+
+
+def summarise(specs: list[dict], results: list[dict]) -> dict:
+    success = {}
+    for setting in ("no_part", "part"):
+        values = [r["success"] for s, r in zip(specs, results) if s["setting"] == setting]
+        success[setting] = round(float(np.mean(values)), 4) if values else None
+    objects: dict[str, dict] = {}
+    for s, r in zip(specs, results):
+        entry = objects.setdefault(s["class"], {})
+        ok, total = entry.get(s["setting"], (0, 0))
+        entry[s["setting"]] = (ok + int(r["success"]), total + 1)
+    return {"success": success, "paper": PAPER, "trials": len(results),
+            "objects": {name: {k: f"{ok}/{total}" for k, (ok, total) in entry.items()}
+                        for name, entry in objects.items()},
+            "failures": [{**s, "reason": r.get("reason", "")} for s, r in zip(specs, results) if not r["success"]],
+            "pick_s_median": round(float(np.median([r["pick_s"] for r in results if "pick_s" in r])), 3)
+            if any("pick_s" in r for r in results) else None}
+
+
+def stability_markdown(report: dict) -> str:
+    s, p = report["success"], report["paper"]
+
+    def pct(v):
+        return "n/a" if v is None else f"{100 * v:.1f}%"
+    lines = ["# Grasp stability (paper, Table 6), simulated", "",
+             f"{report['trials']} trials: lift and hold until still; success = still in the gripper, slip < 1 cm.", "",
+             "| | ours | paper |", "|---|---|---|",
+             f"| no part specified | {pct(s['no_part'])} | {p['no_part']}% |",
+             f"| part specified | {pct(s['part'])} | {p['part']}% |", "",
+             "| object | no part | part |", "|---|---|---|"]
+    for name, entry in report["objects"].items():
+        lines.append(f"| {name} | {entry.get('no_part', '-')} | {entry.get('part', '-')} |")
+    if report["failures"]:
+        lines += ["", "Failures:", ""] + [f"- {f['class']} ({f['setting']}, seed {f['seed']}): {f['reason']}"
+                                         for f in report["failures"]]
+    return "\n".join(lines) + "\n"
+
+
+def _trial_in_worker(spec: dict) -> dict:
+    return run_stability_trial(spec)
+
+
+def run_stability_protocol(out_dir, trials: int = 3, classes=TABLE_6_CLASSES, workers: int = 1,
+                           progress: bool = True, seed: int = 0) -> dict:
+    from pathlib import Path
+
+    from handover_drake.evaluation.trials import run_trials
+
+    specs = trial_specs(trials, classes, seed)
+    results = run_trials(specs, _trial_in_worker, Path(out_dir) / "stability.trials.jsonl", workers, progress,
+                         "stability")
+    return summarise(specs, results)
