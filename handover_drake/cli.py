@@ -7,8 +7,10 @@ Verbs
   scene     print the objects of a (seeded) scene as JSON
   parse     parse a spoken command into {"object", "part", "holder"} (JSON)
   gaze      gaze from a face video or camera: a track on the monitor and a heatmap overlay
-  evaluate  run one of the paper's experiments in simulation (`--protocol gaze`, `gaze-margin`)
-  bench     print performance figures (`bench station`, `bench gaze`)
+  evaluate  run one of the paper's experiments in simulation (`--protocol gaze`, `gaze-margin`,
+            `selection`, `grasp-preference`, `stability`)
+  bench     print performance figures (`bench station`, `gaze`, `language`, `selection`, `grasp`,
+            `control`)
 
 Every verb takes --scenario FILE (default: the shipped scenario) and --seed N,
 which replaces the scenario's objects with the seeded randomizer's scene.
@@ -154,6 +156,7 @@ def cmd_scene(args) -> int:
 
 def cmd_bench(args) -> int:
     from handover_drake.evaluation.benchmarks import (
+        bench_control,
         bench_gaze,
         bench_grasp,
         bench_language,
@@ -169,6 +172,14 @@ def cmd_bench(args) -> int:
               f"{result['none']['p95_s'] * 1000:.0f} ms p95   (goal < 500 ms)")
         print(f"  with a stated part              {result['part']['median_s'] * 1000:.0f} ms median, "
               f"{result['part']['p95_s'] * 1000:.0f} ms p95")
+        if args.json:
+            print(json.dumps(result))
+    if args.target == "control":
+        result = bench_control(scenario)
+        print(f"control bench (RmpController step: arm kinematics, RMP tree with {result['obstacles']} obstacle "
+              f"spheres, inverse dynamics; {result['steps']} steps)")
+        print(f"  step time   {result['median_ms']:.3f} ms median, {result['p95_ms']:.3f} ms p95   (goal < 1 ms; "
+              "runs at 500 Hz)")
         if args.json:
             print(json.dumps(result))
     if args.target == "selection":
@@ -301,6 +312,13 @@ def cmd_evaluate(args) -> int:
         report = gr.run_grasp_protocol(scenario, scenes=args.scenes, seed=args.seed or 0, progress=not args.quiet)
         gp.write_outputs(out, "grasp-preference", report, gr.grasp_markdown(report))
         print(gr.grasp_markdown(report))
+    elif args.protocol == "stability":
+        from handover_drake.evaluation import stability_protocol as st
+        classes = args.classes.split(",") if args.classes else st.TABLE_6_CLASSES
+        report = st.run_stability_protocol(out, trials=args.trials if args.trials != 10 else 3, classes=classes,
+                                           workers=args.workers, progress=not args.quiet, seed=args.seed or 0)
+        gp.write_outputs(out, "stability", report, st.stability_markdown(report))
+        print(st.stability_markdown(report))
     elif args.protocol == "gaze-margin":
         results = gp.run_margin_protocol(scenario, seed=args.seed or 0, trials_per_gap=args.trials,
                                          noise_deg=args.noise_deg, progress=not args.quiet)
@@ -382,12 +400,19 @@ def build_parser() -> argparse.ArgumentParser:
                                             "that gaze still tells apart, small/medium/large. "
                                             "selection: Tables 3-4 (language only, gaze only, both; z-tests) "
                                             "and the detector's precision, recall and mask IoU. grasp-preference: Table 5 (robot part, "
-                                            "human part, none).")
-    evaluate.add_argument("--protocol", required=True, choices=["gaze", "gaze-margin", "selection", "grasp-preference"])
+                                            "human part, none). stability: Table 6 in physics (lift and hold; "
+                                            "trials logged to DIR/stability.trials.jsonl, an interrupted run "
+                                            "resumes).")
+    evaluate.add_argument("--protocol", required=True,
+                          choices=["gaze", "gaze-margin", "selection", "grasp-preference", "stability"])
     evaluate.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the shipped one)")
     evaluate.add_argument("--seed", type=int, default=0, help="base seed of the scenes and participants")
     evaluate.add_argument("--scenes", type=int, default=50, help="number of scenes (gaze; default 50)")
-    evaluate.add_argument("--trials", type=int, default=10, help="trials per gap and participant (gaze-margin)")
+    evaluate.add_argument("--trials", type=int, default=10,
+                          help="trials per gap and participant (gaze-margin, default 10); per object and setting "
+                               "(stability, default 3)")
+    evaluate.add_argument("--classes", help="comma-separated object classes (stability; default: Table 6's 15)")
+    evaluate.add_argument("--workers", type=int, default=1, help="parallel processes (stability)")
     evaluate.add_argument("--noise-deg", type=float, help="every participant's mean angular gaze error (deg)")
     evaluate.add_argument("--out", default="out/eval", help="output folder (default out/eval)")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -398,8 +423,10 @@ def build_parser() -> argparse.ArgumentParser:
                                          "wrist camera rendering colour and depth at 10 Hz, and the "
                                          "median render time per frame. `gaze`: the face gaze estimator's "
                                          "ms per frame and the heatmap's ms per sample. `language`: median "
-                                         "parse latency of a command. `selection`: latency of one object selection request. `grasp`: latency of one grasp plan.")
-    bench.add_argument("target", choices=["station", "gaze", "language", "selection", "grasp"], help="what to measure")
+                                         "parse latency of a command. `selection`: latency of one object selection request. `grasp`: latency "
+                                         "of one grasp plan. `control`: the RMP controller's step time.")
+    bench.add_argument("target", choices=["station", "gaze", "language", "selection", "grasp", "control"],
+                       help="what to measure")
     _add_scenario_flags(bench)
     bench.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")
     bench.add_argument("--camera-hz", type=float, default=10.0, help="camera frame rate (default 10)")

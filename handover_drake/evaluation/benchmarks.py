@@ -158,3 +158,32 @@ COMMANDS_FOR_BENCH = [
     "Give me the knife by its handle.", "could you please pass me the red mug so that i can hold the handle",
     "Hand me the scissors and don't grab the handles.", "um can you like bring the spray bottle from the table",
 ]
+
+
+def bench_control(scenario: Scenario, steps: int = 2000) -> dict:
+    """RmpController step time (snapshot + RMP resolve + inverse dynamics) along a reaching motion,
+    with the person's spheres and 30 scene spheres as obstacles."""
+    from handover_drake.arm_model import ArmModel
+    from handover_drake.messages import Obstacle
+    from handover_drake.rmp.policy import HandoverPolicy
+    from handover_drake.systems.rmp_controller import RmpController
+
+    arm = ArmModel.for_scenario(scenario)
+    q0 = np.asarray(scenario.robot.observation_q, float)
+    controller = RmpController(arm, HandoverPolicy(arm.lower, arm.upper, posture_q=q0))
+    X_WD = arm.grasp_pose(q0)
+    X_WD[:3, 3] += [0.1, 0.15, -0.4]
+    rng = np.random.default_rng(0)
+    obstacles = tuple(Obstacle(np.array([0.45, 0.0, 0.05]) + rng.uniform(-0.2, 0.2, 3) * [1, 1, 0.2], 0.04)
+                      for _ in range(30)) + (Obstacle(np.array([0.35, 0.7, 0.15]), 0.06, "person", "hand"),
+                                             Obstacle(np.array([0.35, 1.1, 0.25]), 0.18, "person", "body"))
+    q, v, integral, qdd = q0.copy(), np.zeros(6), np.zeros(12), np.zeros(6)
+    times = []
+    for _ in range(steps):
+        start = time.perf_counter()
+        _, _, integral, qdd = controller.torques(np.concatenate([q, v]), X_WD, obstacles, None, integral, qdd)
+        times.append(time.perf_counter() - start)
+        v = v + qdd * 0.002
+        q = q + v * 0.002
+    return {"steps": steps, "median_ms": round(1000 * statistics.median(times), 3),
+            "p95_ms": round(1000 * float(np.percentile(times, 95)), 3), "obstacles": len(obstacles)}
