@@ -73,6 +73,7 @@ class PolicyConfig:
     objects: DistanceAvoidance = DistanceAvoidance(influence_m=0.05, gain=3.0, length_scale_m=0.02, weight=5.0)
     table_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
     table_height_m: float = 0.0
+    max_floor_drop_m: float = 0.02      # ... but never more than this under the table (a goal below it stays out)
     goal_neighbour_m: float = 0.03      # objects this close to a gripper sphere's place at the goal are not avoided
     joint_limit_gain: float = 20.0
     max_joint_speed_rad_s: float = 1.5
@@ -83,6 +84,7 @@ class PolicyConfig:
     # The task-space attractors' metrics fade in as the arm nears that configuration (RMPflow's
     # blending): weight x max(floor, exp(-|q - q_goal|^2 / blend^2)).
     blend_rad: float = 0.4
+    posture_weight: float = 1e-3
     blend_floor: float = 0.02
     velocity_horizon_s: float = 0.02    # accelerations are clipped to reach the cap no sooner than this
 
@@ -118,7 +120,6 @@ class HandoverPolicy:
         c = self.config
         n = len(arm.q)
         J_rot, J_pos = arm.J_G[:3], arm.J_G[3:]
-        q_goal = self.posture_q if q_goal is None else q_goal
         blend = 1.0
         if q_goal is not None:
             blend = max(c.blend_floor, float(np.exp(-np.sum((arm.q - q_goal) ** 2) / c.blend_rad ** 2)))
@@ -134,6 +135,9 @@ class HandoverPolicy:
         ]
         if q_goal is not None:
             rmps.append(c.configuration(arm.q, arm.v, q_goal))
+        elif self.posture_q is not None:     # no route given: a weak pull to the rest posture, for conditioning
+            posture = c.configuration(arm.q, arm.v, self.posture_q)
+            rmps.append(Rmp(posture.f, c.posture_weight * np.eye(n), name="posture"))
         M_avoid, h_avoid, clearance = self._avoidance(arm.points, X_WD, obstacles)
         rmps.append(Rmp(None, M_avoid, h_avoid, "avoidance"))
         qdd = resolve(rmps)
@@ -154,8 +158,9 @@ class HandoverPolicy:
         at_goal = np.where(gripper[:, None], points.p_G @ X_WD[:3, :3].T + X_WD[:3, 3], np.nan)
         # Table: a gripper sphere's floor is lowered to one influence radius under its place at the goal.
         floor = np.full(len(points.names), c.table_height_m)
-        floor[gripper] = np.minimum(c.table_height_m, at_goal[gripper] @ normal - points.radius_m[gripper]
-                                    - c.table.influence_m)
+        if X_WD[:3, 3] @ normal > c.table_height_m:          # a goal under the table gets no lowered floor
+            floor[gripper] = np.clip(at_goal[gripper] @ normal - points.radius_m[gripper] - c.table.influence_m,
+                                     c.table_height_m - c.max_floor_drop_m, c.table_height_m)
         d = points.p_W @ normal - floor - points.radius_m
         f, a = c.table.batch(d, points.v_W @ normal)
         J_d = np.einsum("i,pin->pn", normal, points.J)

@@ -1,0 +1,71 @@
+"""In physics: the gripper grasps, lifts and holds an object; a whole pick and handover to the hand."""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from handover_drake.diagram import build_motion_diagram
+from handover_drake.evaluation.grasp_protocol import planner_config
+from handover_drake.evaluation.motion import report_from_loggers
+from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
+from handover_drake.evaluation.stability_protocol import run_stability_trial
+from handover_drake.evaluation.train_detector import intrinsics
+from handover_drake.grasping.planner import plan_grasp
+from handover_drake.messages import ParsedCommand
+from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.gaze import gaussian_heatmap
+from handover_drake.perception.segmentation import segment
+from handover_drake.perception.selection import select_object
+from handover_drake.scenario import with_overrides
+
+CAN = {"class": "fish_can", "setting": "no_part", "seed": 50000}
+
+
+def test_the_gripper_grasps_lifts_and_holds_a_can(default_scenario):
+    result = run_stability_trial(CAN, default_scenario)
+    assert result["success"], result
+    assert result["slip_m"] < 0.01 and result["final_width_mm"] > 3.0 and result["lifted"]
+
+
+@pytest.fixture(scope="module")
+def handover(default_scenario):
+    """Seed 3: perception and Algorithm 2 on the rendered frame, then the motion until done."""
+    scenario = with_overrides(default_scenario, seed=3, count=6)
+    K = intrinsics(scenario)
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    target = objects_in_view(station, labels)[0]
+    segmentation = segment(rgb, depth, K, X_WC)
+    selection = select_object(segmentation, gaussian_heatmap(tuple(target.centroid), (K.width, K.height)),
+                              ParsedCommand("", target.class_name.replace("_", " ")), CatalogDetector())
+    grasp = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, planner_config(scenario))
+    assert grasp.ok, grasp.reason
+    motion = build_motion_diagram(scenario, grasp, target=target.name)
+    simulator = Simulator(motion.diagram)
+    simulator.Initialize()
+    context = simulator.get_context()
+    sup_context = motion.supervisor.GetMyContextFromRoot(context)
+    while context.get_time() < 25.0 and motion.supervisor.state(sup_context).phase not in ("done", "failed"):
+        simulator.AdvanceTo(context.get_time() + 0.1)
+    return motion, context, target
+
+
+def test_a_whole_handover_ends_with_the_object_in_the_persons_hand(handover):
+    motion, context, target = handover
+    state = motion.supervisor.state(motion.supervisor.GetMyContextFromRoot(context))
+    assert state.phase == "done", state.reason
+    plant = motion.station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target.name))
+    X_WO = motion.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
+    hand = motion.hand.hand_state(motion.hand.GetMyContextFromRoot(context))
+    assert hand.mode == "hold"
+    assert np.linalg.norm((motion.hand._model.X_WH(hand) @ hand.X_HO)[:3, 3] - X_WO.translation()) < 0.02
+    assert X_WO.translation()[2] > 0.1                                  # held up, not dropped
+
+
+def test_the_motion_report_of_that_handover(handover):
+    motion, context, _ = handover
+    report = report_from_loggers(motion, context)
+    assert report.joint_limits_held and report.speed_cap_held
+    assert report.min_clearance_m["table"] > 0.0 and report.min_clearance_m["person"] > 0.05
+    assert 0 < report.pick_s < 8.0 and 0 < report.handover_s < 8.0
+    assert set(report.phases_s) >= {"approach", "grasp", "lift", "transport", "present", "release", "retreat"}

@@ -1,0 +1,97 @@
+"""The RMP controller on the UR5e: Jacobians from the plant, reaching, limits, table clearance."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+
+from handover_drake.arm_model import ArmModel
+from handover_drake.rmp.leaves import rotation_error
+from handover_drake.rmp.policy import HandoverPolicy
+from handover_drake.scenario import ObjectPlacement
+from handover_drake.station import build_station
+from handover_drake.systems.ports import constant_source
+from handover_drake.systems.rmp_controller import RmpController
+
+
+@pytest.fixture(scope="module")
+def scenario(default_scenario):
+    return dataclasses.replace(default_scenario, objects=[ObjectPlacement("cup", xy=[0.2, 0.2])]).validate()
+
+
+@pytest.fixture(scope="module")
+def arm(scenario):
+    return ArmModel.for_scenario(scenario)
+
+
+def test_jacobian_and_bias_agree_with_the_motion_of_the_grasp_frame(arm, scenario):
+    """Checked against finite differences here, in the test; the controller never differentiates numerically."""
+    q = np.asarray(scenario.robot.observation_q) + 0.1
+    v = np.array([0.3, -0.2, 0.4, 0.1, -0.3, 0.2])
+    vdot = np.array([0.5, 0.2, -0.3, 0.1, 0.4, -0.2])
+    dt = 1e-6
+    p = [arm.grasp_pose(q + k * v * dt + 0.5 * (k * dt) ** 2 * vdot)[:3, 3] for k in (-1, 0, 1)]
+    snapshot = arm.snapshot(q, v)
+    assert np.allclose(snapshot.V_WG[3:], (p[2] - p[0]) / (2 * dt), atol=1e-6)
+    accel = snapshot.J_G[3:] @ vdot + snapshot.bias_G[3:]
+    assert np.allclose(accel, (p[2] - 2 * p[1] + p[0]) / dt ** 2, atol=2e-3)
+
+
+def reach(scenario, arm, X_WD, seconds=5.0):
+    builder = DiagramBuilder()
+    station = build_station(scenario)
+    builder.AddSystem(station.diagram)
+    q0 = np.asarray(scenario.robot.observation_q)
+    policy = HandoverPolicy(arm.lower, arm.upper, posture_q=q0)
+    controller = builder.AddSystem(RmpController(arm, policy))
+    from pydrake.math import RigidTransform
+    goal = builder.AddSystem(constant_source(RigidTransform(X_WD)))
+    width = builder.AddSystem(ConstantVectorSource([0.085]))
+    d = station.diagram
+    builder.Connect(d.GetOutputPort("ur5e.state"), controller.GetInputPort("ur5e.state"))
+    builder.Connect(goal.get_output_port(), controller.GetInputPort("X_WG_desired"))
+    builder.Connect(controller.GetOutputPort("ur5e.actuation"), d.GetInputPort("ur5e.actuation"))
+    builder.Connect(width.get_output_port(), d.GetInputPort("gripper.command"))
+    log = LogVectorOutput(d.GetOutputPort("ur5e.state"), builder, 0.01)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(seconds)
+    data = log.FindLog(simulator.get_context()).data()
+    return data, policy
+
+
+def test_the_arm_reaches_a_pose_within_5_mm_and_3_degrees_and_stops_within_its_limits(scenario, arm):
+    q0 = np.asarray(scenario.robot.observation_q)
+    X_WD = arm.grasp_pose(q0)
+    X_WD[:3, 3] += [0.1, 0.15, -0.35]
+    c, s = np.cos(0.4), np.sin(0.4)
+    X_WD[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ X_WD[:3, :3]      # and turn 23 degrees
+    data, policy = reach(scenario, arm, X_WD)
+    X = arm.grasp_pose(data[:6, -1])
+    assert np.linalg.norm(X[:3, 3] - X_WD[:3, 3]) < 0.005
+    assert np.degrees(np.linalg.norm(rotation_error(X_WD[:3, :3], X[:3, :3]))) < 3.0
+    assert np.abs(data[6:, -1]).max() < 0.01                                  # stopped
+    assert np.abs(data[6:]).max() <= policy.cap.max() * 1.02                  # velocity cap held
+    assert np.all(data[:6] >= arm.lower[:, None]) and np.all(data[:6] <= arm.upper[:, None])
+
+
+def test_the_arm_keeps_clear_of_the_table_when_the_goal_is_through_it(scenario, arm):
+    """A goal 10 cm under the table top, straight below the gripper: the arm stops above the table."""
+    q0 = np.asarray(scenario.robot.observation_q)
+    policy = HandoverPolicy(arm.lower, arm.upper, posture_q=q0)
+    X_WD = arm.grasp_pose(q0)
+    X_WD[:3, 3] = [0.45, 0.0, -0.10]
+    q, v = q0.copy(), np.zeros(6)
+    lowest = np.inf
+    for _ in range(2500):                              # 5 s of the policy integrated on its own
+        out = policy(arm.snapshot(q, v), X_WD)
+        v = v + out.qdd * 0.002
+        q = q + v * 0.002
+        lowest = min(lowest, out.clearance_m["table"])
+    points = arm.snapshot(q, v).points
+    assert lowest > -0.003                              # no robot sphere went into the table
+    assert points.p_W[-1, 2] > -0.003                   # nor the point between the pads
+    assert np.abs(v).max() < 0.05                       # and it came to rest there

@@ -1,0 +1,113 @@
+"""The handover supervisor's phases (pure core) on scripted runs, and the simulated hand."""
+
+import numpy as np
+
+from handover_drake.evaluation.hand import HandConfig, HandModel, state_from_vector, state_to_vector
+from handover_drake.messages import Grasp, GraspResult
+from handover_drake.supervision import HandoverSupervisor, SupervisorConfig, handover_pose
+
+X_OBSERVE = np.eye(4)
+X_OBSERVE[:3, :3] = np.diag([1.0, -1.0, -1.0])       # pointing down
+X_OBSERVE[:3, 3] = [0.45, 0.0, 0.6]
+
+
+def a_grasp(x=0.45, y=0.05, z=0.03) -> GraspResult:
+    X = X_OBSERVE.copy()
+    X[:3, 3] = [x, y, z]
+    g = Grasp(X, 0.05, X[:3, 3], X[:3, 2], X[:3, 0], 1.0)
+    return GraspResult(True, "test", g, runners_up=(g,), person_point_W=np.array([x + 0.05, y, z]))
+
+
+def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None):
+    """A perfect arm (it is where it is told) and a scripted gripper and person."""
+    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(patience_s=5.0))
+    s = core.initial_state()
+    phases = [s.phase]
+    for k in range(steps):
+        t = k * dt
+        X_WG = s.X_WD.copy()
+        if pull_at_s is not None and s.phase == "present" and t - s.since_s > pull_at_s:
+            X_WG[:3, 3] += [0.0, 0.02, 0.0]                 # the person pulls 2 cm
+        width = width_of(s, t)
+        if drop_at_s is not None and s.phase == "present" and t - s.since_s > drop_at_s:
+            width = 0.0
+        s = core.step(s, t, np.zeros(6), X_WG, 0.0, width, grasp, grasp.person_point_W if grasp else None)
+        if s.phase != phases[-1]:
+            phases.append(s.phase)
+        if s.phase in ("done", "failed"):
+            break
+    return phases, s
+
+
+def holding(s, t):
+    return 0.085 if s.width_command_m > 0.08 else 0.03     # closes on a 3 cm object
+
+
+def test_a_handover_runs_through_every_phase():
+    phases, s = run(a_grasp(), holding, pull_at_s=1.0)
+    assert phases == ["observe", "approach", "grasp", "lift", "transport", "present", "release", "retreat", "done"]
+    assert s.reason == "" and np.isclose(s.grasp_width_m, 0.03)
+
+
+def test_a_person_who_never_takes_the_object_gets_it_put_back():
+    phases, s = run(a_grasp(), holding, pull_at_s=None)
+    assert phases[-5:] == ["present", "approach", "release", "retreat", "failed"]
+    assert "did not take the object" in s.reason
+    assert np.allclose(s.X_WD, X_OBSERVE)                  # back home, the object on the table
+
+
+def test_a_dropped_object_is_reported_and_the_arm_backs_off():
+    phases, s = run(a_grasp(), holding, drop_at_s=0.5)
+    assert phases[-3:] == ["present", "retreat", "failed"]
+    assert "slipped or dropped during present" in s.reason and s.width_command_m > 0.08
+
+
+def test_a_missed_grasp_is_a_failure_not_a_lift():
+    phases, s = run(a_grasp(), lambda s, t: 0.085 if s.width_command_m > 0.08 else 0.0)
+    assert "lift" not in phases and "closed on nothing" in s.reason
+
+
+def test_no_grasp_ends_at_once_with_the_reason_and_the_arm_still():
+    result = GraspResult(False, "no object to grasp: no 'teapot' on the table")
+    phases, s = run(result, holding)
+    assert phases == ["observe", "failed"] and "teapot" in s.reason and np.allclose(s.X_WD, X_OBSERVE)
+
+
+def test_the_handover_pose_turns_the_persons_part_toward_them():
+    X = X_OBSERVE.copy()
+    X[:3, 3] = [0.45, 0.0, 0.03]
+    part = X[:3, 3] + [0.06, 0.0, 0.0]                     # the handle points along +x at the grasp
+    X_U = handover_pose(X, part, (0.35, 0.45, 0.25), (0.35, 0.95, 0.25))
+    r_W = X_U[:3, :3] @ (X[:3, :3].T @ (part - X[:3, 3]))
+    assert np.allclose(X_U[:3, 3], [0.35, 0.45, 0.25])
+    assert r_W[1] > 0.059 and abs(r_W[0]) < 1e-6          # now it points at the person (+y)
+    assert np.allclose(X_U[:3, 2], X[:3, 2])              # turned about the vertical only
+
+
+def test_the_hand_waits_reaches_and_holds():
+    model = HandModel(HandConfig(), p_O_hold=np.array([0.0, 0.0, 0.05]), mass_kg=0.2)
+    s = model.initial_state()
+    X_WO = np.eye(4)
+    X_WO[:3, 3] = [0.35, 0.45, 0.25]                      # presented, still
+    for k in range(1000):
+        s = model.step(s, k * 0.002, 0.002, X_WO, np.zeros(3))
+    assert s.mode == "hold" and np.linalg.norm(s.grip_W - [0.35, 0.45, 0.30]) < 0.013
+    torque, force = model.force(s, X_WO, np.zeros(6), robot_gripping=True)
+    pull = force - [0.0, 0.0, 0.2 * 9.81]                  # minus the weight it carries
+    assert pull[1] > 10.0                                   # pulling back toward the person (+y) ...
+    assert np.linalg.norm(pull) <= HandConfig().max_force_n + 1e-6       # ... with a bounded force
+    assert state_from_vector(state_to_vector(s)).mode == "hold"
+
+
+def test_an_unwilling_person_never_reaches_and_objects_on_the_table_are_left_alone():
+    X_WO = np.eye(4)
+    X_WO[:3, 3] = [0.35, 0.45, 0.25]
+    unwilling = HandModel(HandConfig(willing=False), np.zeros(3), 0.2)
+    on_table = X_WO.copy()
+    on_table[:3, 3] = [0.35, 0.25, 0.02]
+    willing = HandModel(HandConfig(), np.zeros(3), 0.2)
+    for model, pose in ((unwilling, X_WO), (willing, on_table)):
+        s = model.initial_state()
+        for k in range(1000):
+            s = model.step(s, k * 0.002, 0.002, pose, np.zeros(3))
+        assert s.mode == "wait"
