@@ -31,8 +31,9 @@ class SphereOnLink:
 
 # Spheres covering the UR5e's capsules and the gripper housing (ur5e.urdf, parallel_gripper.sdf).
 CONTROL_SPHERES = (
-    SphereOnLink("upper_arm_link", (-0.12, 0.0, 0.138), 0.06),
-    SphereOnLink("upper_arm_link", (-0.30, 0.0, 0.138), 0.06),
+    SphereOnLink("upper_arm_link", (-0.03, 0.0, 0.138), 0.06),
+    SphereOnLink("upper_arm_link", (-0.21, 0.0, 0.138), 0.06),
+    SphereOnLink("upper_arm_link", (-0.39, 0.0, 0.138), 0.06),
     SphereOnLink("forearm_link", (-0.06, 0.0, 0.007), 0.05),
     SphereOnLink("forearm_link", (-0.20, 0.0, 0.007), 0.05),
     SphereOnLink("forearm_link", (-0.34, 0.0, 0.007), 0.05),
@@ -41,6 +42,7 @@ CONTROL_SPHERES = (
     SphereOnLink("wrist_3_link", (0.0, 0.0, -0.025), 0.04),
     SphereOnLink("grasp_frame", (0.035, 0.0, -0.075), 0.04, gripper=True),     # housing, both halves
     SphereOnLink("grasp_frame", (-0.035, 0.0, -0.075), 0.04, gripper=True),
+    SphereOnLink("grasp_frame", (0.0, 0.045, -0.105), 0.03, gripper=True),     # the wrist camera
     SphereOnLink("grasp_frame", (0.0, 0.0, 0.0), 0.0, gripper=True),           # between the pads (the object)
 )
 
@@ -65,6 +67,10 @@ class ArmModel:
         self._names = tuple(f"{s.frame}[{k}]" for k, s in enumerate(spheres))
         self._radii = np.array([s.radius_m for s in spheres])
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
+        moving = [k for k, s in enumerate(spheres) if s.gripper or s.frame in ("wrist_2_link", "wrist_3_link")]
+        fixed = [k for k, s in enumerate(spheres) if s.frame == "upper_arm_link"
+                 or (s.frame == "forearm_link" and s.p_F[0] > -0.25)]
+        self._self_pairs = (np.array(moving), np.array(fixed))
         actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
         self.effort_limits = np.array([a.effort_limit() for a in actuators])
         self.lower = plant.GetPositionLowerLimits()
@@ -101,6 +107,27 @@ class ArmModel:
         forces = MultibodyForces(self.plant)
         self.plant.CalcForceElementsContribution(self.context, forces)
         return self.plant.CalcInverseDynamics(self.context, vdot, forces)
+
+    def self_collision_free(self, q: np.ndarray, margin_m: float = 0.015) -> bool:
+        """No sphere of the gripper or the wrist comes within `margin_m` of the upper arm, the shoulder
+        or the far end of the forearm (the UR5e folds its gripper into itself at large elbow angles)."""
+        p = self.sphere_positions(q)
+        near, far = self._self_pairs
+        gaps = np.linalg.norm(p[near][:, None] - p[far][None], axis=2) - self._radii[near][:, None] \
+            - self._radii[far][None]
+        if np.any(gaps < margin_m):
+            return False
+        shoulder = self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName("shoulder_link"),
+                                                  np.zeros((3, 1)), self.world)[:, 0]
+        return bool(np.all(np.linalg.norm(p[near] - shoulder, axis=1) - self._radii[near] > 0.08 + margin_m))
+
+    def sphere_positions(self, q: np.ndarray) -> np.ndarray:
+        """(P, 3) centres of the control spheres at joint angles q."""
+        self.plant.SetPositions(self.context, q)
+        p_W = np.zeros((len(self.spheres), 3))
+        for frame, p_F, index in self._groups.values():
+            p_W[index] = self.plant.CalcPointsPositions(self.context, frame, p_F, self.world).T
+        return p_W
 
     def grasp_pose(self, q: np.ndarray) -> np.ndarray:
         """X_WG (4 x 4) at joint angles q."""

@@ -209,6 +209,11 @@ class HandoverSupervisor:
                 if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
                                  passing=True):
                     return dataclasses.replace(s, waypoint=1, X_WD=target, waypoint_since_s=t)
+                if (not s.placing_back and speed_m_s < c.stall_speed_m_s and elapsed > 2 * c.stall_s
+                        and s.grasp_index + 1 < len(s.grasps)):
+                    note = f"pre-grasp {s.grasp_index + 1} not reached"
+                    return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
+                                                s.grasp_index + 1, person_part_W)
                 return s
             if self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
                 if s.placing_back:

@@ -41,8 +41,11 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     from pydrake.math import RigidTransform, RotationMatrix
 
     from handover_drake.station import robot_base_pose
+    from handover_drake.arm_model import ArmModel
     X_W_base = (robot_base_pose(scenario) @ RigidTransform(RotationMatrix.MakeZRotation(np.pi))).GetAsMatrix4()
-    return PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float))
+    arm = ArmModel.for_scenario(scenario)
+    return PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
+                         accept_q=arm.self_collision_free)
 
 
 def project(points_W: np.ndarray, X_WC: np.ndarray, K) -> np.ndarray:

@@ -7,8 +7,8 @@ object alone on the table at a random pose, selects it (the command and a heatma
 it), plans with Algorithm 2, then runs the supervisor and the RMP controller through
 approach, grasp and lift and holds for `hold_s` after the object stops moving.
 Success: still in the gripper (fingers not closed, object off the table) and slipped
-less than 1 cm relative to the gripper since the fingers closed (ground truth body
-poses: evaluation only).
+less than 1 cm: the object's point that sat between the pads when they closed has
+moved less than 1 cm in the gripper frame (ground truth body poses: evaluation only).
 """
 
 from __future__ import annotations
@@ -123,7 +123,10 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
         return {**result, "reason": state.reason or f"stopped in {state.phase}"}
     poses = poses_port.Eval(context)
     X_WO, X_WG = poses[int(body.index())], poses[int(gripper_body.index())]
-    slip = float(np.linalg.norm((X_WG.inverse() @ X_WO).translation() - X_GO_closed.translation()))
+    # Slip: how far the object's material point that sat between the pads at closing has moved in the
+    # gripper (a swing about the pads' contact is not slip; sliding out of them is).
+    p_O = X_GO_closed.inverse() @ np.array([0.0, 0.0, 0.135])             # grasp frame origin, in O
+    slip = float(np.linalg.norm((X_WG.inverse() @ X_WO) @ p_O - X_GO_closed @ p_O))
     lifted = X_WO.translation()[2] > 0.05
     width = motion.diagram.GetOutputPort("gripper.state").Eval(context)[0]
     result.update({"slip_m": round(slip, 4), "lifted": bool(lifted), "final_width_mm": round(width * 1000, 1)})

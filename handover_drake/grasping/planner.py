@@ -47,6 +47,7 @@ class PlannerConfig:
     max_ik_checks: int = 80
     runners_up: int = 4
     seed: int = 0
+    accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
     timing: dict = field(default_factory=dict)
 
 
@@ -59,7 +60,7 @@ def X_tool0_G() -> np.ndarray:
 def reach(X_WG: np.ndarray, config: PlannerConfig) -> np.ndarray | None:
     """Joint angles putting the grasp frame at X_WG, or None (out of reach or limits)."""
     X_base_tool0 = np.linalg.inv(config.X_W_base) @ X_WG @ np.linalg.inv(X_tool0_G())
-    return closest_solution(X_base_tool0, config.q_reference, PLANNING_LIMITS)
+    return closest_solution(X_base_tool0, config.q_reference, PLANNING_LIMITS, config.accept_q)
 
 
 def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:

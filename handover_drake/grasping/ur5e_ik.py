@@ -77,19 +77,25 @@ def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
     return solutions
 
 
-def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_LIMITS) -> np.ndarray | None:
-    """The inverse solution within the joint limits nearest `q_reference` (each joint may add 2 pi turns)."""
+def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_LIMITS,
+                     accept=None) -> np.ndarray | None:
+    """The inverse solution within the joint limits nearest `q_reference` (each joint may add 2 pi turns).
+
+    `accept(q) -> bool` (e.g. a self-collision check) rules solutions out; the nearest accepted one wins.
+    """
     reference = np.asarray(q_reference, float)
-    best, best_cost = None, np.inf
+    choices = []
     for q in inverse(X_BT):
         # Of q and q +- 2 pi per joint, the one nearest the reference that respects the limits.
         options = np.stack([q - 2 * np.pi, q, q + 2 * np.pi])
         options = np.where(np.abs(options) <= limits + 1e-9, options, np.nan)
-        choice = options[np.nanargmin(np.abs(options - reference), axis=0), np.arange(6)] \
-            if not np.all(np.isnan(options), axis=0).any() else None
-        if choice is None or np.any(np.isnan(choice)):
+        if np.all(np.isnan(options), axis=0).any():
             continue
-        cost = float(np.sum((choice - reference) ** 2))
-        if cost < best_cost:
-            best, best_cost = choice, cost
-    return best
+        choice = options[np.nanargmin(np.abs(options - reference), axis=0), np.arange(6)]
+        if np.any(np.isnan(choice)):
+            continue
+        choices.append((float(np.sum((choice - reference) ** 2)), choice))
+    for _, choice in sorted(choices, key=lambda item: item[0]):
+        if accept is None or accept(choice):
+            return choice
+    return None
