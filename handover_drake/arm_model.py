@@ -43,6 +43,8 @@ CONTROL_SPHERES = (
     SphereOnLink("grasp_frame", (0.035, 0.0, -0.075), 0.04, gripper=True),     # housing, both halves
     SphereOnLink("grasp_frame", (-0.035, 0.0, -0.075), 0.04, gripper=True),
     SphereOnLink("grasp_frame", (0.0, 0.045, -0.105), 0.03, gripper=True),     # the wrist camera
+    SphereOnLink("grasp_frame", (0.055, 0.0, -0.02), 0.02, gripper=True),      # the fingers, open
+    SphereOnLink("grasp_frame", (-0.055, 0.0, -0.02), 0.02, gripper=True),
     SphereOnLink("grasp_frame", (0.0, 0.0, 0.0), 0.0, gripper=True),           # between the pads (the object)
 )
 

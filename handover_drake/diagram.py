@@ -99,9 +99,9 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
         body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target))
         placed = next(o for o in station.objects if o.name == target)
         cls = load_catalog().get(placed.class_name)
-        size = float(np.max(np.asarray(cls.aabb_max) - np.asarray(cls.aabb_min))) * placed.scale
-        model = HandModel(hand_config or HandConfig(), hold_point(station, target, person_part),
-                          cls.mass_at(placed.scale), size)
+        mass = cls.mass_at(placed.scale)
+        model = HandModel(hand_config or HandConfig(), hold_point(station, target, person_part), mass,
+                          cls.inertia_unit_mass * mass * placed.scale ** 2, cls.com * placed.scale)
         hand = builder.AddNamedSystem("simulated_hand", SimulatedHand(model, body.index()))
         builder.Connect(d.GetOutputPort("body_poses"), hand.GetInputPort("body_poses"))
         builder.Connect(d.GetOutputPort("body_spatial_velocities"), hand.GetInputPort("body_spatial_velocities"))
@@ -136,3 +136,121 @@ def build_motion_diagram(scenario: Scenario, grasp: GraspResult, target: str | N
     diagram = builder.Build()
     diagram.set_name("handover_motion")
     return MotionDiagram(diagram, station, arm, sup, ctrl, hand, loggers, target)
+
+
+# --- The whole handover (Algorithm 3) -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HandoverRequest:
+    """What the simulated person wants and says. `target` (a model instance name) and `hold_part` are the
+    person's own knowledge, for the simulated user and hand only; the robot hears `command` and sees gaze."""
+
+    command: str
+    target: str
+    hold_part: str | None = None        # the part the person will take it by (None: its standard part)
+    willing: bool = True                # False: a person who never takes the object
+    participant: str = "participant_1"
+    seed: int = 0
+
+
+@dataclass
+class HandoverDiagram(MotionDiagram):
+    request: HandoverRequest | None = None
+    user: object = None
+    heatmap: object = None
+    parser: object = None
+    selector: object = None
+    planner: object = None
+    view: object = None                 # the ground-truth camera view the person looked at (evaluation)
+
+
+DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power_drill", "hammer", "cup")
+
+
+def default_request(scenario: Scenario, view=None) -> HandoverRequest:
+    """The demo's request: the person asks for an object in view (one with parts to choose between,
+    by `DEMO_PREFERENCE`) and says which part they will hold: not the one the robot should take."""
+    from handover_drake.evaluation.scene_truth import render_view
+    from handover_drake.models.catalog import load_catalog
+
+    view = view or render_view(scenario)
+    catalog = load_catalog()
+    ranked = sorted(view.objects, key=lambda o: DEMO_PREFERENCE.index(o.class_name)
+                    if o.class_name in DEMO_PREFERENCE else len(DEMO_PREFERENCE))
+    target = ranked[0]
+    cls = catalog.get(target.class_name)
+    name = cls.name.replace("_", " ")
+    others = [p for p in cls.parts if p != cls.standard_part]
+    hold = cls.standard_part if cls.standard_part != "body" or not others else others[0]
+    return HandoverRequest(f"Hand me the {name}, I want to hold the {hold}.", target.name, hold)
+
+
+def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
+                           meshcat: Meshcat | None = None) -> HandoverDiagram:
+    """Station + SimulatedUser + GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner +
+    HandoverSupervisor + RmpController + SimulatedHand (+ Meshcat), wired by ARCHITECTURE.md's ports."""
+    from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, monitor_of
+    from handover_drake.evaluation.grasp_protocol import planner_config
+    from handover_drake.evaluation.participants import PARTICIPANTS, FixationTargets, GazeSimulator
+    from handover_drake.evaluation.scene_truth import render_view
+    from handover_drake.evaluation.train_detector import intrinsics
+    from handover_drake.perception.gaze import GazeSmoother
+    from handover_drake.systems.command_parser import CommandParser
+    from handover_drake.systems.gaze_heatmap import GazeHeatmap
+    from handover_drake.systems.grasp_planner import GraspPlanner
+    from handover_drake.systems.object_selector import ObjectSelector
+    from handover_drake.systems.simulated_user import SimulatedUser
+
+    view = render_view(scenario)                      # what the monitor shows: the person's ground truth
+    request = request or default_request(scenario, view)
+    truth = next((o for o in view.objects if o.name == request.target), None)
+    if truth is None:
+        raise ValueError(f"the person's target {request.target!r} is not in the camera's view; in view: "
+                         + ", ".join(o.name for o in view.objects))
+    builder = DiagramBuilder()
+    station = build_station(scenario, meshcat)
+    builder.AddNamedSystem("station", station.diagram)
+    d = station.diagram
+    image_size = (scenario.camera.width, scenario.camera.height)
+    profile = next(p for p in PARTICIPANTS if p.name == request.participant)
+    others = np.array([o.centroid for o in view.objects if o.name != truth.name]).reshape(-1, 2)
+    part = request.hold_part
+    gaze = GazeSimulator(profile, monitor_of(scenario), image_size, scenario.user.head_position,
+                         FixationTargets(truth.pixels, truth.part_pixels(part), others), alpha=scenario.gaze.alpha,
+                         rate_hz=scenario.gaze.rate_hz, seed=request.seed, max_frames=int(60 * scenario.gaze.rate_hz))
+    user = builder.AddNamedSystem("simulated_user", SimulatedUser(gaze, request.command, UTTERANCE_S))
+    heatmap = builder.AddNamedSystem("gaze_heatmap", GazeHeatmap(GazeSmoother(
+        monitor_of(scenario), image_size, scenario.gaze.beta, scenario.gaze.sigma_px), 1.0 / scenario.gaze.rate_hz))
+    parser = builder.AddNamedSystem("command_parser", CommandParser())
+    K = intrinsics(scenario)
+    selector = builder.AddNamedSystem("object_selector", ObjectSelector(K))
+    planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(K, planner_config(scenario)))
+    builder.Connect(d.GetOutputPort("camera.rgb_image"), user.GetInputPort("rgb_image"))
+    builder.Connect(user.GetOutputPort("gaze_direction"), heatmap.GetInputPort("gaze_direction"))
+    builder.Connect(user.GetOutputPort("head_position"), heatmap.GetInputPort("head_position"))
+    builder.Connect(heatmap.GetOutputPort("pixel_of_interest"), user.GetInputPort("displayed_gaze"))
+    builder.Connect(user.GetOutputPort("utterance"), parser.GetInputPort("utterance"))
+    for name in ("rgb_image", "depth_image"):
+        builder.Connect(d.GetOutputPort(f"camera.{name}"), selector.GetInputPort(name))
+    builder.Connect(heatmap.GetOutputPort("heatmap"), selector.GetInputPort("heatmap"))
+    builder.Connect(parser.GetOutputPort("command"), selector.GetInputPort("command"))
+    builder.Connect(d.GetOutputPort("camera.X_WC"), selector.GetInputPort("X_WC"))
+    builder.Connect(d.GetOutputPort("camera.depth_image"), planner.GetInputPort("depth_image"))
+    builder.Connect(selector.GetOutputPort("selection"), planner.GetInputPort("selection"))
+    builder.Connect(parser.GetOutputPort("command"), planner.GetInputPort("command"))
+    builder.Connect(d.GetOutputPort("camera.X_WC"), planner.GetInputPort("X_WC"))
+    hand_config = HandConfig(willing=request.willing)
+    sup, ctrl, hand, arm = add_motion(builder, station, scenario, planner.GetOutputPort("grasp"), request.target,
+                                      part, hand_config)
+    loggers = add_motion_loggers(builder, station, sup, ctrl)
+    if meshcat is not None:
+        from handover_drake.systems.person_visualizer import PersonVisualizer
+        visualizer = builder.AddNamedSystem("person_visualizer", PersonVisualizer(meshcat))
+        builder.Connect(hand.GetOutputPort("person"), visualizer.GetInputPort("person"))
+    for name in ("body_poses", "gripper.state", "ur5e.state", "camera.rgb_image"):
+        builder.ExportOutput(d.GetOutputPort(name), name)
+    diagram = builder.Build()
+    diagram.set_name("handover")
+    return HandoverDiagram(diagram, station, arm, sup, ctrl, hand, loggers, request.target, request, user, heatmap,
+                           parser, selector, planner, view)

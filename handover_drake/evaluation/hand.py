@@ -73,11 +73,16 @@ def state_from_vector(x: np.ndarray) -> HandState:
 class HandModel:
     """step() moves the hand; force() is what it applies to the object."""
 
-    def __init__(self, config: HandConfig, p_O_hold: np.ndarray, mass_kg: float, size_m: float = 0.1):
+    def __init__(self, config: HandConfig, p_O_hold: np.ndarray, mass_kg: float,
+                 inertia_O: np.ndarray | None = None, com_O: np.ndarray | None = None):
+        """`inertia_O` (3 x 3, about the centre of mass, object axes) and `com_O`: the object's own
+        (the person may know them); the hold acts at the centre of mass through that inertia, so it stays
+        stable for light, slender objects too."""
         self.config = config
         self.p_O_hold = np.asarray(p_O_hold, float)
         self.mass_kg = mass_kg
-        self.inertia = mass_kg * (0.4 * size_m) ** 2
+        self.inertia_O = np.eye(3) * mass_kg * 0.04 ** 2 if inertia_O is None else np.asarray(inertia_O, float)
+        self.com_O = np.zeros(3) if com_O is None else np.asarray(com_O, float)
 
     def initial_state(self) -> HandState:
         return HandState(p_WH=np.array(self.config.rest_W, float))
@@ -121,21 +126,27 @@ class HandModel:
 
     def force(self, s: HandState, X_WO: np.ndarray, V_WO: np.ndarray, robot_gripping: bool,
               gravity: float = 9.81) -> tuple[np.ndarray, np.ndarray]:
-        """(torque, force) in W on the object at its frame origin; zero unless holding."""
+        """(torque, force) in W on the object at its centre of mass (`com_O`); zero unless holding.
+
+        `V_WO` is the spatial velocity of the object frame's origin [w, v]."""
         if s.mode != "hold" or s.X_HO is None:
             return np.zeros(3), np.zeros(3)
         c = self.config
         X_WO_desired = self.X_WH(s) @ s.X_HO
-        w, v = V_WO[:3], V_WO[3:]
+        R = X_WO[:3, :3]
+        w = V_WO[:3]
+        v = V_WO[3:] + np.cross(w, R @ self.com_O)               # of the centre of mass
+        p, p_desired = X_WO[:3, :3] @ self.com_O + X_WO[:3, 3], X_WO_desired[:3, :3] @ self.com_O + X_WO_desired[:3, 3]
         k = c.stiffness_n_per_m if robot_gripping else self.mass_kg * c.gentle_rate_per_s2
         d = 2.0 * np.sqrt(k * self.mass_kg)
-        force = k * (X_WO_desired[:3, 3] - X_WO[:3, 3]) - d * v
+        force = k * (p_desired - p) - d * v
         norm = np.linalg.norm(force)
         if norm > c.max_force_n:
             force *= c.max_force_n / norm
         force = force + np.array([0.0, 0.0, self.mass_kg * gravity])
-        kr = self.inertia * c.rotational_rate_per_s2
-        torque = kr * rotation_error(X_WO_desired[:3, :3], X_WO[:3, :3]) - 2.0 * np.sqrt(kr * self.inertia) * w
+        rate = c.rotational_rate_per_s2
+        inertia_W = R @ self.inertia_O @ R.T
+        torque = inertia_W @ (rate * rotation_error(X_WO_desired[:3, :3], R) - 2.0 * np.sqrt(rate) * w)
         return torque, force
 
     def obstacles(self, s: HandState) -> tuple[Obstacle, ...]:

@@ -100,7 +100,7 @@ def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float 
     return np.minimum.reduceat(distances, starts)
 
 
-def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlane, cell_m: float = 0.06,
+def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlane, cell_m: float = 0.04,
                     min_points: int = 8) -> tuple[Obstacle, ...]:
     """Everything on the table but the selected object, as spheres (one per occupied cell), for the motion."""
     mask = selection.object_mask[::2, ::2]

@@ -75,6 +75,8 @@ class PolicyConfig:
     table_height_m: float = 0.0
     max_floor_drop_m: float = 0.02      # ... but never more than this under the table (a goal below it stays out)
     goal_neighbour_m: float = 0.03      # objects this close to a gripper sphere's place at the goal are not avoided
+                                        # (the last sphere of the arm model is the point between the pads)
+    approach_corridor_m: float = 0.12   # ... within this of the goal (pre-grasp 10 cm + 2 cm)
     joint_limit_gain: float = 20.0
     max_joint_speed_rad_s: float = 1.5
     max_joint_accel_rad_s2: float = 8.0
@@ -182,7 +184,10 @@ class HandoverPolicy:
         # against the scene cloud); it keeps clear of the rest on the way.
         goal_gaps = np.linalg.norm(at_goal[:, None, :] - centres[None], axis=2) - radii[None] \
             - points.radius_m[:, None]
-        near_goal = gripper[:, None] & (goal_gaps < c.goal_neighbour_m) & ~is_person[None]
+        # ... only within `approach_corridor_m` of the goal (the planner checked the straight approach
+        # from the pre-grasp against the scene cloud); farther out, they keep clear.
+        arriving = np.linalg.norm(points.p_W[-1] - at_goal[-1]) < c.approach_corridor_m
+        near_goal = gripper[:, None] & (goal_gaps < c.goal_neighbour_m) & ~is_person[None] & arriving
         considered &= ~near_goal
         for kind, of_kind in (("person", is_person), ("object", ~is_person)):
             mask = considered & of_kind[None]

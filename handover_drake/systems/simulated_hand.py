@@ -68,7 +68,7 @@ class SimulatedHand(LeafSystem):
         torque, force = self._model.force(s, X_WO, V_WO, gripping)
         applied = ExternallyAppliedSpatialForce()
         applied.body_index = self._body
-        applied.p_BoBq_B = np.zeros(3)
+        applied.p_BoBq_B = self._model.com_O
         applied.F_Bq_W = SpatialForce(torque, force)
         output.set_value([applied])
 
