@@ -61,6 +61,7 @@ class Selection:
     used_gaze: bool = False
     used_words: bool = False
     flags: tuple[str, ...] = ()          # e.g. "heatmap flat: words alone", "part not found"
+    compute_s: float = 0.0               # wall time of Algorithm 1 on this request
 
 
 @dataclass(frozen=True)

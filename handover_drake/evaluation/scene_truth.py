@@ -60,6 +60,7 @@ class CameraView:
     rgb: np.ndarray
     labels: np.ndarray
     objects: list[ObjectTruth]
+    X_WC: np.ndarray | None = None     # the camera pose of the frame
 
 
 def camera_frame(scenario):
@@ -77,5 +78,5 @@ def camera_frame(scenario):
 
 def render_view(scenario) -> CameraView:
     """Build the scenario's station, render the wrist camera at the observation pose."""
-    rgb, _, labels, _, station = camera_frame(scenario)
-    return CameraView(rgb, labels, objects_in_view(station, labels))
+    rgb, _, labels, X_WC, station = camera_frame(scenario)
+    return CameraView(rgb, labels, objects_in_view(station, labels), X_WC)

@@ -60,7 +60,6 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     from handover_drake.perception.segmentation import segment
     from handover_drake.perception.selection import select_object
     from handover_drake.scenario import load_scenario
-    from handover_drake.supervision import PHASES
 
     scenario = _scene(scenario or load_scenario(), spec["class"], spec["seed"])
     cls = load_catalog().get(spec["class"])

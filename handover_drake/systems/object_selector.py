@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import time
+
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
@@ -49,8 +52,10 @@ class ObjectSelector(LeafSystem):
         heatmap = self._heatmap.Eval(context) if self._heatmap.HasValue(context) else None
         if heatmap is not None and heatmap.shape != depth.shape:
             heatmap = None
+        start = time.perf_counter()
         segmentation = segment(rgb, depth, self._intrinsics, X_WC)
-        return select_object(segmentation, heatmap, command, self._detector)
+        selection = select_object(segmentation, heatmap, command, self._detector)
+        return dataclasses.replace(selection, compute_s=time.perf_counter() - start)
 
     def _update(self, context, state) -> None:
         command = self._command.Eval(context)

@@ -1,0 +1,121 @@
+"""One simulated handover episode: build the Diagram, run it to the end, judge it, report it.
+
+`run_episode` is what the demo and `evaluate --protocol e2e` run. An episode succeeds when
+the requested object ends in the person's hand, the part the person holds was left free
+by the robot's grasp, no robot sphere touched the table or the person, and the joint
+limits and speed cap held. The judgement reads ground truth (evaluation only).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from handover_drake.diagram import HandoverDiagram, HandoverRequest, build_handover_diagram
+from handover_drake.scenario import Scenario
+
+MAX_EPISODE_S = 45.0
+
+
+@dataclass
+class EpisodeResult:
+    request: dict
+    success: bool
+    outcome: str                       # "handed over", or what went wrong
+    phase: str
+    selected: str | None
+    selected_correct: bool
+    grasp_ok: bool
+    part_left_free: bool | None
+    in_hand: bool
+    clearance_ok: bool
+    limits_held: bool
+    stages_s: dict = field(default_factory=dict)       # selection, grasp prediction (wall); pick, handover (sim)
+    motion: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+    sim_s: float = 0.0
+    notes: list = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: float = 0.0, progress=None,
+                     max_s: float = MAX_EPISODE_S):
+    """Run until the supervisor is done or failed (or `max_s`); returns the simulator."""
+    from pydrake.systems.analysis import Simulator
+
+    simulator = Simulator(handover.diagram)
+    simulator.set_target_realtime_rate(realtime_rate)
+    simulator.Initialize()
+    context = simulator.get_context()
+    sup_context = handover.supervisor.GetMyContextFromRoot(context)
+    while context.get_time() < max_s:
+        simulator.AdvanceTo(context.get_time() + 0.1)
+        phase = handover.supervisor.state(sup_context).phase
+        if progress is not None:
+            progress(context.get_time(), phase)
+        if phase in ("done", "failed"):
+            simulator.AdvanceTo(context.get_time() + 0.5)          # the person settles with the object
+            break
+    return simulator
+
+
+def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
+    from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, touches
+    from handover_drake.evaluation.motion import report_from_loggers
+    from handover_drake.evaluation.train_detector import intrinsics
+
+    request = handover.request
+    state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
+    selection = handover.selector.GetOutputPort("selection").Eval(handover.selector.GetMyContextFromRoot(context))
+    grasp = handover.planner.GetOutputPort("grasp").Eval(handover.planner.GetMyContextFromRoot(context))
+    truth = next(o for o in handover.view.objects if o.name == request.target)
+    selected_correct = bool(selection.ok and selection.object_mask is not None
+                            and (selection.object_mask & truth.mask).sum() > 0.5 * truth.mask.sum())
+    part_free = None
+    if grasp.ok and grasp.grasp is not None and request.hold_part in truth.part_masks:
+        pixels = project(grasp_contacts(grasp.grasp), handover.view.X_WC, intrinsics(handover.station.scenario))
+        part_free = not bool(touches(pixels, truth.part_masks[request.hold_part]).any())
+    plant = handover.station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(request.target))
+    X_WO = handover.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
+    hand = handover.hand.hand_state(handover.hand.GetMyContextFromRoot(context))
+    in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and X_WO.translation()[2] > 0.08
+                   and np.linalg.norm((handover.hand._model.X_WH(hand) @ hand.X_HO)[:3, 3]
+                                      - X_WO.translation()) < 0.03)
+    motion = report_from_loggers(handover, context)
+    clearance_ok = motion.min_clearance_m["table"] > -0.002 and motion.min_clearance_m["person"] > 0.0
+    limits = motion.joint_limits_held and motion.speed_cap_held
+    success = bool(state.phase == "done" and in_hand and selected_correct and part_free is not False
+                   and clearance_ok and limits)
+    if success:
+        outcome = "handed over"
+    elif state.reason:
+        outcome = state.reason
+    elif not selected_correct:
+        outcome = f"selected the wrong object ({selection.object_label})"
+    elif not in_hand:
+        outcome = "the object did not end in the person's hand"
+    elif part_free is False:
+        outcome = "the robot held the person's part"
+    else:
+        outcome = "clearance or limits violated"
+    stages = {"selection_s": round(selection.compute_s, 3),
+              "grasp_prediction_s": round(grasp.timing_s.get("total_s", 0.0), 3),
+              "pick_s": motion.pick_s, "handover_s": motion.handover_s}
+    stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
+    return EpisodeResult(asdict(request), success, outcome, state.phase, selection.object_label, selected_correct,
+                         bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
+                         motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes))
+
+
+def run_episode(scenario: Scenario, request: HandoverRequest | None = None, meshcat=None,
+                realtime_rate: float = 0.0, progress=None) -> tuple[EpisodeResult, HandoverDiagram, object]:
+    start = time.perf_counter()
+    handover = build_handover_diagram(scenario, request, meshcat)
+    simulator = simulate_episode(handover, meshcat, realtime_rate, progress)
+    result = judge(handover, simulator.get_context(), time.perf_counter() - start)
+    return result, handover, simulator
