@@ -147,8 +147,9 @@ class HandoverSupervisor:
         return new
 
     def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
-        return dataclasses.replace(state, phase=phase, since_s=t, waypoint=0, settled_since_s=None, pull_since_s=None,
-                                   transitions=state.transitions + ((t, phase),), **changes)
+        fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, **changes}
+        return dataclasses.replace(state, phase=phase, since_s=t, transitions=state.transitions + ((t, phase),),
+                                   **fields)
 
     def _fail(self, state: SupervisorState, t: float, reason: str, holding: bool, X_WG: np.ndarray) -> SupervisorState:
         """Stop safely: holding the object, stay where the arm is; otherwise open, rise 5 cm and go home."""
@@ -238,7 +239,13 @@ class HandoverSupervisor:
             if t - settled < c.close_settle_s:
                 return s
             if width_m < c.min_hold_width_m:
-                return self._fail(s, t, "the gripper closed on nothing (grasp missed)", holding=False, X_WG=X_WG)
+                note = f"grasp {s.grasp_index + 1} closed on nothing"
+                if s.grasp_index + 1 < len(s.grasps):       # open, back out along the approach, try the next
+                    back = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
+                    return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back,
+                                    width_command_m=OPEN_WIDTH_M, waypoint=2)
+                return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
+                                  "the gripper closed on nothing (grasp missed)", holding=False, X_WG=X_WG)
             return self._go(s, t, "lift", grasp_width_m=width_m, X_WD=s.X_WG_lift)
 
         if s.phase == "lift":

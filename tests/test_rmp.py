@@ -18,7 +18,7 @@ from handover_drake.rmp.taskmaps import to_plane, to_sphere
 
 def test_soft_normalisation_matches_the_formula_by_hand():
     v = np.array([0.3, 0.4, 0.0])                      # |v| = 0.5
-    h = 0.5 + 0.04 * np.log(1.0 + np.exp(-2 * 0.04 * 0.5))   # 0.526934
+    # h(0.5) = 0.5 + 0.04 log(1 + exp(-2 x 0.04 x 0.5)) = 0.526934
     assert np.allclose(soft_normalize(v, 0.04), v / 0.526934, atol=1e-6)
     assert np.allclose(soft_normalize(np.zeros(3), 0.04), 0.0)     # no division by zero at the goal
 

@@ -43,7 +43,7 @@ def _scene(scenario, name: str, seed: int):
     return dataclasses.replace(scenario, scene=scene, objects=[]).validate()
 
 
-def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: float = 16.0) -> dict:
+def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: float = 30.0) -> dict:
     """One trial; returns a JSON-able result."""
     from pydrake.systems.analysis import Simulator
 

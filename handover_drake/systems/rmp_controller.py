@@ -33,7 +33,7 @@ class GoalIntegrator:
     """
 
     def __init__(self, gain: float = 300.0, radius_m: float = 0.03, angle_rad: float = 0.15,
-                 max_accel: float = 3.0):
+                 max_accel: float = 8.0):
         self.gain, self.radius_m, self.angle_rad, self.max_accel = gain, radius_m, angle_rad, max_accel
 
     def bias(self, state: np.ndarray) -> np.ndarray:
