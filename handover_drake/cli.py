@@ -230,6 +230,41 @@ def scene_description(scenario: Scenario) -> dict:
             "objects": objects}
 
 
+def _bench_all(args, scenario: Scenario) -> int:
+    """Every benchmark, then one whole handover: Table 7's stages on this machine."""
+    from handover_drake.episode import run_episode
+    from handover_drake.evaluation.benchmarks import (
+        bench_control,
+        bench_gaze,
+        bench_grasp,
+        bench_language,
+        bench_selection,
+    )
+
+    figures = {"language": bench_language(), "gaze": bench_gaze(scenario), "selection": bench_selection(scenario),
+               "grasp": bench_grasp(scenario), "control": bench_control(scenario)}
+    result, _, _ = run_episode(scenario)
+    figures["handover"] = {"outcome": result.outcome, **result.stages_s, "wall_s": result.wall_s,
+                           "sim_s": result.sim_s}
+    g, sel, h = figures["grasp"], figures["selection"], figures["handover"]
+    print("| stage (paper, Table 7) | this machine | paper |")
+    print("|---|---|---|")
+    print(f"| object selection (median / p95) | {sel['median_s']:.2f} / {sel['p95_s']:.2f} s | 4 s (7 s with part) |")
+    print(f"| robot grasp prediction with hands (median / p95) | {g['none']['median_s']:.2f} / "
+          f"{g['none']['p95_s']:.2f} s | 17 s (32 s with hands) |")
+    print(f"| language parse (median) | {figures['language']['median_ms']:.1f} ms | - |")
+    print(f"| gaze estimator per frame (median) | {figures['gaze']['estimator_ms_median']:.1f} ms | - |")
+    print(f"| RMP controller step (median) | {figures['control']['median_ms']:.2f} ms | - |")
+    print(f"| arm picks up the object (demo, simulated) | {h['pick_s']:.1f} s | 5 s |")
+    print(f"| handover to the person (demo, simulated) | {h['handover_s']:.1f} s | 14 s |")
+    print(f"| demo episode: perception + planning / wall | {h['perception_planning_s']:.2f} s / {h['wall_s']:.1f} s "
+          f"| 55 s total |")
+    print(f"demo outcome: {h['outcome']}")
+    if args.json:
+        print(json.dumps(figures, default=float))
+    return 0
+
+
 def cmd_scene(args) -> int:
     print(json.dumps(scene_description(_scenario(args)), indent=2))
     return 0
@@ -246,6 +281,8 @@ def cmd_bench(args) -> int:
     )
 
     scenario = _scenario(args)
+    if args.target == "all":
+        return _bench_all(args, scenario)
     if args.target == "grasp":
         result = bench_grasp(scenario)
         print("grasp bench (Algorithm 2 per request on 640x480 frames)")
@@ -400,12 +437,40 @@ def cmd_evaluate(args) -> int:
                                            workers=args.workers, progress=not args.quiet, seed=args.seed or 0)
         gp.write_outputs(out, "stability", report, st.stability_markdown(report))
         print(st.stability_markdown(report))
+    elif args.protocol == "e2e":
+        from handover_drake.evaluation import e2e_protocol as e2e
+        report, results = e2e.run_e2e_protocol(out, scenes=args.scenes, requests=args.requests, workers=args.workers,
+                                               progress=not args.quiet, seed=args.seed or 0, scenario=args.scenario)
+        gp.write_outputs(out, "e2e", report, e2e.e2e_markdown(report))
+        e2e.save_e2e_figures(out, report, results)
+        print(e2e.e2e_markdown(report))
+    elif args.protocol == "all":
+        return _evaluate_all(args, scenario, out)
     elif args.protocol == "gaze-margin":
         results = gp.run_margin_protocol(scenario, seed=args.seed or 0, trials_per_gap=args.trials,
                                          noise_deg=args.noise_deg, progress=not args.quiet)
         gp.write_outputs(out, "gaze-margin", results, gp.margin_markdown(results))
         print(gp.margin_markdown(results))
     print(f"results in {out}/")
+    return 0
+
+
+ALL_PROTOCOLS = ("gaze", "gaze-margin", "selection", "grasp-preference", "stability", "e2e")
+
+
+def _evaluate_all(args, scenario: Scenario, out: Path) -> int:
+    """Every protocol in turn (each resumable where it logs trials), then one report beside the paper."""
+    import argparse as _argparse
+
+    sections = []
+    for protocol in ALL_PROTOCOLS:
+        print(f"== {protocol} ==")
+        sub = _argparse.Namespace(**{**vars(args), "protocol": protocol})
+        cmd_evaluate(sub)
+        sections.append((out / f"{protocol}.md").read_text())
+    report = "# handover_drake: the paper's experiments in simulation\n\n" + "\n".join(sections)
+    (out / "report.md").write_text(report)
+    print(f"one report: {out / 'report.md'}")
     return 0
 
 
@@ -493,19 +558,23 @@ def build_parser() -> argparse.ArgumentParser:
                                             "that gaze still tells apart, small/medium/large. "
                                             "selection: Tables 3-4 (language only, gaze only, both; z-tests) "
                                             "and the detector's precision, recall and mask IoU. grasp-preference: Table 5 (robot part, "
-                                            "human part, none). stability: Table 6 in physics (lift and hold; "
-                                            "trials logged to DIR/stability.trials.jsonl, an interrupted run "
-                                            "resumes).")
+                                            "human part, none). stability: Table 6 in physics (lift and hold). "
+                                            "e2e: whole handovers, 50 scenes x 2 requests, success and Table 7 "
+                                            "timing, plots. all: every protocol and DIR/report.md. stability and "
+                                            "e2e log each trial to DIR/<protocol>.trials.jsonl: an interrupted "
+                                            "run resumes where it stopped.")
     evaluate.add_argument("--protocol", required=True,
-                          choices=["gaze", "gaze-margin", "selection", "grasp-preference", "stability"])
+                          choices=["gaze", "gaze-margin", "selection", "grasp-preference", "stability", "e2e", "all"])
     evaluate.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the shipped one)")
     evaluate.add_argument("--seed", type=int, default=0, help="base seed of the scenes and participants")
-    evaluate.add_argument("--scenes", type=int, default=50, help="number of scenes (gaze; default 50)")
+    evaluate.add_argument("--scenes", type=int, default=50,
+                          help="number of scenes (gaze, selection, grasp-preference, e2e; default 50)")
     evaluate.add_argument("--trials", type=int, default=10,
                           help="trials per gap and participant (gaze-margin, default 10); per object and setting "
                                "(stability, default 3)")
     evaluate.add_argument("--classes", help="comma-separated object classes (stability; default: Table 6's 15)")
-    evaluate.add_argument("--workers", type=int, default=1, help="parallel processes (stability)")
+    evaluate.add_argument("--workers", type=int, default=1, help="parallel processes (stability, e2e)")
+    evaluate.add_argument("--requests", type=int, default=2, help="requests per scene (e2e; default 2)")
     evaluate.add_argument("--noise-deg", type=float, help="every participant's mean angular gaze error (deg)")
     evaluate.add_argument("--out", default="out/eval", help="output folder (default out/eval)")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -517,8 +586,9 @@ def build_parser() -> argparse.ArgumentParser:
                                          "median render time per frame. `gaze`: the face gaze estimator's "
                                          "ms per frame and the heatmap's ms per sample. `language`: median "
                                          "parse latency of a command. `selection`: latency of one object selection request. `grasp`: latency "
-                                         "of one grasp plan. `control`: the RMP controller's step time.")
-    bench.add_argument("target", choices=["station", "gaze", "language", "selection", "grasp", "control"],
+                                         "of one grasp plan. `control`: the RMP controller's step time. `all`: "
+                                         "every one of these and a whole handover, as the paper's Table 7.")
+    bench.add_argument("target", choices=["station", "gaze", "language", "selection", "grasp", "control", "all"],
                        help="what to measure")
     _add_scenario_flags(bench)
     bench.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")

@@ -165,7 +165,7 @@ class HandoverDiagram(MotionDiagram):
     view: object = None                 # the ground-truth camera view the person looked at (evaluation)
 
 
-DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power_drill", "hammer", "cup")
+DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power_drill", "hammer")
 
 
 def default_request(scenario: Scenario, view=None) -> HandoverRequest:
@@ -181,9 +181,11 @@ def default_request(scenario: Scenario, view=None) -> HandoverRequest:
     target = ranked[0]
     cls = catalog.get(target.class_name)
     name = cls.name.replace("_", " ")
-    others = [p for p in cls.parts if p != cls.standard_part]
-    hold = cls.standard_part if cls.standard_part != "body" or not others else others[0]
-    return HandoverRequest(f"Hand me the {name}, I want to hold the {hold}.", target.name, hold)
+    if target.class_name in DEMO_PREFERENCE:
+        others = [p for p in cls.parts if p != cls.standard_part]
+        hold = cls.standard_part if cls.standard_part != "body" or not others else others[0]
+        return HandoverRequest(f"Hand me the {name}, I want to hold the {hold}.", target.name, hold)
+    return HandoverRequest(f"Please give me the {name}.", target.name, cls.standard_part)
 
 
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,

@@ -76,7 +76,9 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     selected_correct = bool(selection.ok and selection.object_mask is not None
                             and (selection.object_mask & truth.mask).sum() > 0.5 * truth.mask.sum())
     part_free = None
-    if grasp.ok and grasp.grasp is not None and request.hold_part in truth.part_masks:
+    # The person's part must stay free, unless it is the whole object ("body" of a pear): nothing to leave.
+    constrained = request.hold_part in truth.part_masks and request.hold_part != "body"
+    if grasp.ok and grasp.grasp is not None and constrained:
         pixels = project(grasp_contacts(grasp.grasp), handover.view.X_WC, intrinsics(handover.station.scenario))
         part_free = not bool(touches(pixels, truth.part_masks[request.hold_part]).any())
     plant = handover.station.plant

@@ -33,7 +33,7 @@ def load_done(log_path: Path) -> dict[str, dict]:
 
 
 def run_trials(specs: list[dict], run_one: Callable[[dict], dict], log_path: Path, workers: int = 1,
-               progress: bool = True, desc: str = "trials") -> list[dict]:
+               progress: bool = True, desc: str = "trials", start_method: str = "spawn") -> list[dict]:
     from tqdm import tqdm
 
     log_path = Path(log_path)
@@ -41,6 +41,9 @@ def run_trials(specs: list[dict], run_one: Callable[[dict], dict], log_path: Pat
     done = load_done(log_path)
     todo = [s for s in specs if trial_key(s) not in done]
     bar = tqdm(total=len(specs), initial=len(specs) - len(todo), desc=desc, disable=not progress, unit="trial")
+    if log_path.exists() and log_path.stat().st_size and not log_path.read_bytes().endswith(b"\n"):
+        with log_path.open("a") as log:            # a line cut short by an interruption: close it off
+            log.write("\n")
     with log_path.open("a") as log:
         def record(spec: dict, result: dict) -> None:
             done[trial_key(spec)] = result
@@ -52,7 +55,7 @@ def run_trials(specs: list[dict], run_one: Callable[[dict], dict], log_path: Pat
             for spec in todo:
                 record(spec, run_one(spec))
         else:
-            context = multiprocessing.get_context("spawn")
+            context = multiprocessing.get_context(start_method)
             with context.Pool(workers) as pool:
                 for spec, result in zip(todo, pool.imap(run_one, todo)):
                     record(spec, result)

@@ -1,0 +1,66 @@
+"""The whole handover: one episode end to end, a request for an object that is not there, and the
+trial runner of the evaluations (resume without repeats or losses; workers give the same results)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from handover_drake.diagram import HandoverRequest
+from handover_drake.episode import run_episode
+from handover_drake.evaluation.trials import run_trials
+from handover_drake.scenario import with_overrides
+
+
+@pytest.fixture(scope="module")
+def small_scene(default_scenario):
+    return with_overrides(default_scenario, seed=3, count=6)
+
+
+def test_one_whole_handover_puts_the_requested_object_in_the_persons_hand(small_scene):
+    result, handover, _ = run_episode(small_scene)          # "Please give me the banana."
+    assert result.selected_correct and result.grasp_ok
+    assert result.success, result.outcome
+    assert result.in_hand and result.phase == "done"
+    assert result.clearance_ok and result.limits_held
+    assert result.stages_s["perception_planning_s"] > 0 and result.stages_s["pick_s"] > 0
+
+
+def test_an_object_that_is_not_there_ends_safely_with_the_reason(small_scene):
+    request = HandoverRequest("Hand me the teapot please.", "obj0_banana")
+    result, handover, simulator = run_episode(small_scene, request)
+    assert not result.success and result.phase == "failed"
+    assert "teapot" in result.outcome
+    state = handover.diagram.GetOutputPort("ur5e.state").Eval(simulator.get_context())
+    assert np.abs(state[:6] - np.asarray(small_scene.robot.observation_q)).max() < 0.01   # the arm never left
+    assert result.motion["pick_s"] == 0.0
+
+
+calls = []
+
+
+def square(spec: dict) -> dict:
+    calls.append(spec["k"])
+    return {"value": spec["k"] ** 2}
+
+
+def test_an_interrupted_evaluation_resumes_without_repeating_or_losing_trials(tmp_path):
+    specs = [{"k": k} for k in range(6)]
+    log = tmp_path / "t.trials.jsonl"
+    run_trials(specs[:3], square, log, progress=False)               # stopped after three
+    with log.open("a") as f:
+        f.write('{"spec": {"k": 3}, "res')                             # and a line cut short by the stop
+    calls.clear()
+    results = run_trials(specs, square, log, progress=False)
+    assert calls == [3, 4, 5]                                          # only what was missing
+    assert [r["value"] for r in results] == [0, 1, 4, 9, 16, 25]
+    lines = log.read_text().splitlines()
+    assert lines[3] == '{"spec": {"k": 3}, "res'                       # the cut line stays apart ...
+    assert sorted(json.loads(line)["spec"]["k"] for line in lines[:3] + lines[4:]) == list(range(6))   # ... all in
+
+
+def test_two_workers_give_the_same_results_as_one(tmp_path):
+    specs = [{"k": k} for k in range(8)]
+    one = run_trials(specs, square, tmp_path / "one.jsonl", workers=1, progress=False)
+    two = run_trials(specs, square, tmp_path / "two.jsonl", workers=2, progress=False, start_method="fork")
+    assert one == two
