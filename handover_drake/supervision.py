@@ -186,6 +186,14 @@ class HandoverSupervisor:
             return self._fail(s, t, f"the object slipped or dropped during {s.phase} (finger width "
                                     f"{width_m * 1000:.0f} mm, held at {s.grasp_width_m * 1000:.0f} mm)", holding=False,
                               X_WG=X_WG)
+        if (s.phase == "approach" and elapsed > c.phase_timeout_s and not s.placing_back
+                and s.grasp_index + 1 < len(s.grasps)):
+            note = f"grasp {s.grasp_index + 1}: approach timed out"
+            if s.waypoint == 0:
+                return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t, s.grasp_index + 1,
+                                            person_part_W)
+            back = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
+            return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back, waypoint=2)
         if s.phase in ("approach", "lift", "transport", "retreat") and elapsed > c.phase_timeout_s:
             return self._fail(s, t, f"could not reach the {s.phase} pose in {c.phase_timeout_s:.0f} s",
                               holding=carrying, X_WG=X_WG)
