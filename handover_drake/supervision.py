@@ -189,7 +189,7 @@ class HandoverSupervisor:
         if (s.phase == "approach" and elapsed > c.phase_timeout_s and not s.placing_back
                 and s.grasp_index + 1 < len(s.grasps)):
             note = f"grasp {s.grasp_index + 1}: approach timed out"
-            if s.waypoint == 0:
+            if s.waypoint != 1:                      # not at the object: straight on to the next pre-grasp
                 return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t, s.grasp_index + 1,
                                             person_part_W)
             back = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
