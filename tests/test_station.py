@@ -9,9 +9,9 @@ from pydrake.systems.analysis import Simulator
 from handover_drake.images import label_array
 from handover_drake.station import LABEL_OBJECT_BASE, build_holding_diagram, build_station
 
-INPUTS = ["ur5e.actuation", "gripper.command"]
+INPUTS = ["ur5e.actuation", "gripper.command", "applied_spatial_force"]
 OUTPUTS = ["ur5e.state", "gripper.state", "camera.rgb_image", "camera.depth_image", "camera.label_image",
-           "camera.X_WC", "body_poses", "contact_results"]
+           "camera.X_WC", "body_poses", "contact_results", "body_spatial_velocities"]
 
 
 def test_station_exposes_the_architecture_ports(small_scenario):
