@@ -174,7 +174,7 @@ class HandoverSupervisor:
         c = self.config
         angle = np.degrees(np.linalg.norm(rotation_error(X_WD[:3, :3], X_WG[:3, :3])))
         return (np.linalg.norm(X_WG[:3, 3] - X_WD[:3, 3]) <= tolerance_m
-                and angle <= c.goal_tolerance_deg * (3.0 if passing else 1.0)
+                and angle <= c.goal_tolerance_deg * (1.5 if passing else 1.0)
                 and speed <= (c.passing_speed_m_s if passing else c.settled_speed_m_s))
 
     def _decide(self, s: SupervisorState, t: float, X_WG: np.ndarray, speed_m_s: float, width_m: float,

@@ -65,21 +65,23 @@ def box_corners(box) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=512)
-def _gripper_geometry(width_mm: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(corners (8 B, 3), lows (B, 3), highs (B, 3)) of the gripper's B boxes at a width (cached per mm)."""
-    boxes = gripper_boxes(width_mm / 1000.0)
+def _gripper_geometry(width_mm: int, inflate_mm: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(corners (8 B, 3), lows (B, 3), highs (B, 3)) of the gripper's B boxes at a width, grown by a margin."""
+    grow = inflate_mm / 1000.0
+    boxes = [tuple((lo - grow, hi + grow) for lo, hi in box) for box in gripper_boxes(width_mm / 1000.0)]
     corners = np.vstack([box_corners(box) for box in boxes])
     return corners, np.array([[b[0] for b in box] for box in boxes]), np.array([[b[1] for b in box] for box in boxes])
 
 
 def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, table_normal: np.ndarray | None,
-                  table_offset: float, clearance_m: float = 0.0005, max_points: int = 2) -> np.ndarray:
+                  table_offset: float, clearance_m: float = 0.0005, max_points: int = 2,
+                  inflate_m: float = 0.0) -> np.ndarray:
     """(N,) True where a gripper pose (N, 4, 4) dips below the table (plus clearance) or holds scene points.
 
     Each box gathers only the scene points within its circumscribed sphere (one batched KD-tree query).
     """
     R, p = X_WGs[:, :3, :3], X_WGs[:, :3, 3]
-    corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)))
+    corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)), int(round(inflate_m * 1000.0)))
     hit = np.zeros(len(X_WGs), bool)
     if table_normal is not None:
         heights = (corners @ (R.transpose(0, 2, 1) @ table_normal).T).T + (p @ table_normal + table_offset)[:, None]
@@ -103,13 +105,14 @@ def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, tabl
 
 
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
-             table_offset: float, clearance_m: float = 0.0005, max_points: int = 2) -> bool:
+             table_offset: float, clearance_m: float = 0.0005, max_points: int = 2, inflate_m: float = 0.0) -> bool:
     """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
 
     `scene_W` may be a prebuilt cKDTree of the scene points (much faster over many poses).
     """
     scene = scene_W if isinstance(scene_W, cKDTree) else cKDTree(np.asarray(scene_W).reshape(-1, 3))
-    return bool(collides_many(X_WG[None], width_m, scene, table_normal, table_offset, clearance_m, max_points)[0])
+    return bool(collides_many(X_WG[None], width_m, scene, table_normal, table_offset, clearance_m, max_points,
+                              inflate_m)[0])
 
 
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, samples: int,

@@ -48,6 +48,7 @@ class PlannerConfig:
     runners_up: int = 4
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
+    approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
     timing: dict = field(default_factory=dict)
 
 
@@ -100,6 +101,15 @@ def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float 
     return np.minimum.reduceat(distances, starts)
 
 
+def extrude_to_table(points: np.ndarray, table: TablePlane, step_m: float = 0.01) -> np.ndarray:
+    """Each point and copies of it every `step_m` straight down to the table (a column per seen point)."""
+    heights = table.height(points)
+    counts = np.maximum(np.floor(heights / step_m).astype(int), 0)
+    index = np.repeat(np.arange(len(points)), counts + 1)
+    offsets = np.concatenate([np.arange(c + 1) for c in counts]) * step_m if len(points) else np.zeros(0)
+    return points[index] - offsets[:, None] * table.normal
+
+
 def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlane, cell_m: float = 0.04,
                     min_points: int = 8) -> tuple[Obstacle, ...]:
     """Everything on the table but the selected object, as spheres (one per occupied cell), for the motion."""
@@ -122,11 +132,12 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
 
 
 def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane, config: PlannerConfig) -> bool:
-    """The open gripper clears the table (1 cm) and the scene at the pre-grasp and halfway along the approach."""
-    for back in (config.pregrasp_m, 0.5 * config.pregrasp_m):
+    """The open gripper, grown by `approach_margin_m` (the arm follows the line only so closely), clears
+    the table (1 cm) and the scene along the approach, from the pre-grasp in."""
+    for back in config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]):
         X = candidate.X_WG.copy()
         X[:3, 3] -= back * candidate.approach_W
-        if collides(X, 0.085, scene_tree, table.normal, table.offset, 0.01):
+        if collides(X, 0.085, scene_tree, table.normal, table.offset, 0.01, inflate_m=config.approach_margin_m):
             return False
     return True
 
@@ -169,7 +180,11 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     frame_points = points_W[::2, ::2][np.all(np.isfinite(points_W[::2, ::2]), axis=-1)]
     near = frame_points[(np.linalg.norm(frame_points - cloud.points.mean(axis=0), axis=1) < 0.2)
                         & (table.height(frame_points) > 0.003)]          # the table itself is checked as a plane
-    scene = voxel_points(np.vstack([near, cloud.points[~cloud.observed]]), 0.005)
+    # The camera looks down: what it sees of the neighbours is their tops. Everything under a seen
+    # point, down to the table, is taken as solid (2.5D), so the gripper's housing cannot sweep
+    # through a neighbour's unseen side.
+    scene = voxel_points(np.vstack([extrude_to_table(voxel_points(near, 0.005), table),
+                                    cloud.points[~cloud.observed]]), 0.005)
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
                                samples=config.samples, approaches=config.approaches)
@@ -233,6 +248,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                            timing_s=timing, obstacles=obstacles)
     scene_tree = cKDTree(scene)
     feasible: list[Grasp] = []
+    blocked = 0
     for i in order[:config.max_ik_checks]:
         candidate = candidates[i]
         q = reach(candidate.X_WG, config)
@@ -240,7 +256,10 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             continue
         pre = candidate.X_WG.copy()
         pre[:3, 3] -= config.pregrasp_m * candidate.approach_W
-        if reach(pre, config) is None or not _approach_clear(candidate, scene_tree, table, config):
+        if reach(pre, config) is None:
+            continue
+        if not _approach_clear(candidate, scene_tree, table, config):
+            blocked += 1
             continue
         feasible.append(_to_grasp(candidate, scores[i], q))
         if len(feasible) > config.runners_up:
@@ -248,7 +267,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
     timing["total_s"] = time.perf_counter() - start
     if not feasible:
-        return GraspResult(False, "no preferred grasp is reachable by the arm", hands=tuple(hands), setting=setting,
+        why = "reachable by the arm" if not blocked else f"reachable with a clear approach ({blocked} blocked)"
+        return GraspResult(False, f"no preferred grasp is {why}", hands=tuple(hands), setting=setting,
                            candidates=len(candidates), timing_s=timing, obstacles=obstacles)
     return GraspResult(True, f"best of {len(order)} preferred grasps ({setting}); reachable", feasible[0],
                        tuple(feasible[1:]), tuple(hands), setting, len(candidates), len(order), timing,
