@@ -289,11 +289,9 @@ class HandoverSupervisor:
             return self._go(s, t, "retreat", X_WD=back)
 
         if s.phase == "retreat":
-            if s.waypoint == 0:
-                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-                    return dataclasses.replace(s, waypoint=1, X_WD=self.X_WG_observe.copy())
-                return s
-            if self._arrived(X_WG, speed_m_s, self.X_WG_observe, c.waypoint_tolerance_m):
-                return self._go(s, t, "failed" if s.reason else "done")
+            # Backed away from the person (or off the table after a failure): the episode is over; the arm
+            # goes on home in done / failed.
+            if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+                return self._go(s, t, "failed" if s.reason else "done", X_WD=self.X_WG_observe.copy())
             return s
         return s          # done / failed: hold the last set-point
