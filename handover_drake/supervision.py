@@ -41,6 +41,7 @@ class SupervisorConfig:
     retreat_m: float = 0.10
     waypoint_tolerance_m: float = 0.01
     goal_tolerance_m: float = 0.004
+    close_enough_m: float = 0.012            # a final approach stuck this close still closes (36 mm deep pads)
     goal_tolerance_deg: float = 3.0
     settled_speed_m_s: float = 0.01          # at a goal (grasp, hand-over, home)
     passing_speed_m_s: float = 0.08          # at a waypoint passed through (pre-grasp, lift, back-off)
@@ -52,8 +53,8 @@ class SupervisorConfig:
     patience_s: float = 12.0
     release_s: float = 0.6
     phase_timeout_s: float = 10.0
-    stall_s: float = 1.5                 # the final approach stopped short this long: blocked, try the next grasp
-    stall_speed_m_s: float = 0.005
+    stall_s: float = 1.5                 # no 3 mm of progress toward an approach set-point for this long:
+    stall_progress_m: float = 0.003      # blocked, try the next grasp
     stop_after: str = ""              # "lift": stay holding after the lift (the stability protocol)
 
 
@@ -73,6 +74,8 @@ class SupervisorState:
     grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
     grasp_index: int = 0
     waypoint_since_s: float = 0.0
+    best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
+    best_since_s: float = 0.0
     notes: tuple[str, ...] = ()
     pull_since_s: float | None = None
     settled_since_s: float | None = None
@@ -136,7 +139,7 @@ class HandoverSupervisor:
     def step(self, s: SupervisorState, t: float, q: np.ndarray, X_WG: np.ndarray, speed_m_s: float, width_m: float,
              grasp: GraspResult | None, person_part_W: np.ndarray | None = None) -> SupervisorState:
         """One decision; when the set-point moves, its IK solution nearest the last one becomes the route hint."""
-        new = self._decide(s, t, X_WG, speed_m_s, width_m, grasp, person_part_W)
+        new = self._decide(s, t, X_WG, speed_m_s, width_m, grasp, person_part_W, q)
         if new.X_WD is not s.X_WD and self.ik is not None:
             reference = s.q_D if s.q_D is not None else q
             if np.allclose(new.X_WD, self.X_WG_observe):
@@ -147,7 +150,8 @@ class HandoverSupervisor:
         return new
 
     def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
-        fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, **changes}
+        fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, "best_gap_m": np.inf,
+                  "best_since_s": t, **changes}
         return dataclasses.replace(state, phase=phase, since_s=t, transitions=state.transitions + ((t, phase),),
                                    **fields)
 
@@ -178,7 +182,7 @@ class HandoverSupervisor:
                 and speed <= (c.passing_speed_m_s if passing else c.settled_speed_m_s))
 
     def _decide(self, s: SupervisorState, t: float, X_WG: np.ndarray, speed_m_s: float, width_m: float,
-                grasp: GraspResult | None, person_part_W: np.ndarray | None) -> SupervisorState:
+                grasp: GraspResult | None, person_part_W: np.ndarray | None, q=None) -> SupervisorState:
         c = self.config
         elapsed = t - s.since_s
         carrying = s.phase in ("lift", "transport", "present") or (s.phase == "approach" and s.placing_back)
@@ -208,6 +212,14 @@ class HandoverSupervisor:
             return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":
+            # Progress: toward the set-point in space, or toward its arm configuration (a big turn of the
+            # wrist first may not bring the gripper any closer).
+            gap = float(np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]))
+            if s.q_D is not None and q is not None:
+                gap += 0.1 * float(np.linalg.norm(np.asarray(q) - s.q_D))
+            if gap < s.best_gap_m - c.stall_progress_m:
+                s = dataclasses.replace(s, best_gap_m=gap, best_since_s=t)
+            stalled = not s.placing_back and t - s.best_since_s > c.stall_s
             final = s.waypoint == 1
             target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
             if s.waypoint == 2:                  # backing out of a blocked approach, to its pre-grasp
@@ -217,25 +229,27 @@ class HandoverSupervisor:
             if not final:
                 if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
                                  passing=True):
-                    return dataclasses.replace(s, waypoint=1, X_WD=target, waypoint_since_s=t)
-                if (not s.placing_back and speed_m_s < c.stall_speed_m_s and elapsed > 2 * c.stall_s
-                        and s.grasp_index + 1 < len(s.grasps)):
+                    return dataclasses.replace(s, waypoint=1, X_WD=target, waypoint_since_s=t, best_gap_m=np.inf,
+                                               best_since_s=t)
+                if stalled and s.grasp_index + 1 < len(s.grasps):
                     note = f"pre-grasp {s.grasp_index + 1} not reached"
                     return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
                                                 s.grasp_index + 1, person_part_W)
                 return s
-            if self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
+            close_enough = stalled and self._arrived(X_WG, 0.0, target, c.close_enough_m)   # pads round it already
+            if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
                 if s.placing_back:
                     return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
                 return self._go(s, t, "grasp", width_command_m=0.0)
-            if (not s.placing_back and speed_m_s < c.stall_speed_m_s and t - s.waypoint_since_s > c.stall_s):
+            if stalled:
                 note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
                 if s.grasp_index + 1 >= len(s.grasps):
                     return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
                                       f"every grasp was blocked on the approach ({len(s.grasps)} tried)",
                                       holding=False, X_WG=X_WG)
                 back = _translated(target, -c.pregrasp_m * target[:3, 2])
-                return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,))
+                return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,), best_gap_m=np.inf,
+                                           best_since_s=t)
             return s
 
         if s.phase == "grasp":

@@ -78,11 +78,11 @@ class PolicyConfig:
                                         # (the last sphere of the arm model is the point between the pads)
     approach_corridor_m: float = 0.12   # ... within this of the goal (pre-grasp 10 cm + 2 cm)
     joint_limit_gain: float = 20.0
-    max_joint_speed_rad_s: float = 1.5
+    max_joint_speed_rad_s: float = 2.0
     max_joint_accel_rad_s2: float = 8.0
     # Joint-space attractor toward the arm configuration that reaches the goal (closed-form IK):
     # it picks the route (which elbow, which way round the wrist); the task-space leaves finish it.
-    configuration: GoalAttractor = GoalAttractor(gain=16.0, damping=12.0, softness_m=0.3, weight=1.0)
+    configuration: GoalAttractor = GoalAttractor(gain=24.0, damping=14.0, softness_m=0.3, weight=1.0)
     # The task-space attractors' metrics fade in as the arm nears that configuration (RMPflow's
     # blending): weight x max(floor, exp(-|q - q_goal|^2 / blend^2)).
     blend_rad: float = 0.4
