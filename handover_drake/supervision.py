@@ -199,8 +199,9 @@ class HandoverSupervisor:
             back = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
             return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back, waypoint=2)
         if s.phase in ("approach", "lift", "transport", "retreat") and elapsed > c.phase_timeout_s:
-            return self._fail(s, t, f"could not reach the {s.phase} pose in {c.phase_timeout_s:.0f} s",
-                              holding=carrying, X_WG=X_WG)
+            # Stuck: stop where it is (a stuck retreat too: backing off again would only repeat it).
+            return self._fail(s, t, s.reason or f"could not reach the {s.phase} pose in {c.phase_timeout_s:.0f} s",
+                              holding=carrying or s.phase == "retreat", X_WG=X_WG)
 
         if s.phase == "observe":
             if grasp is None:
