@@ -46,7 +46,7 @@ class SupervisorConfig:
     settled_speed_m_s: float = 0.01          # at a goal (grasp, hand-over, home)
     passing_speed_m_s: float = 0.08          # at a waypoint passed through (pre-grasp, lift, back-off)
     close_settle_s: float = 0.3
-    min_hold_width_m: float = 0.003
+    min_hold_width_m: float = 0.0015         # fingers closer than this hold nothing (a knife blade is 3 mm)
     slip_width_m: float = 0.006
     pull_threshold_m: float = 0.012
     pull_hold_s: float = 0.1
