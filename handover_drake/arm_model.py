@@ -69,10 +69,15 @@ class ArmModel:
         self._names = tuple(f"{s.frame}[{k}]" for k, s in enumerate(spheres))
         self._radii = np.array([s.radius_m for s in spheres])
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
-        moving = [k for k, s in enumerate(spheres) if s.gripper or s.frame in ("wrist_2_link", "wrist_3_link")]
-        fixed = [k for k, s in enumerate(spheres) if s.frame == "upper_arm_link"
-                 or (s.frame == "forearm_link" and s.p_F[0] > -0.25)]
-        self._self_pairs = (np.array(moving), np.array(fixed))
+        # Pairs that can meet when the arm folds: the gripper against the upper arm and the whole forearm;
+        # the wrist's own links against the upper arm and the forearm's elbow end.
+        gripper = [k for k, s in enumerate(spheres) if s.gripper and s.radius_m > 0]
+        wrist = [k for k, s in enumerate(spheres) if s.frame in ("wrist_2_link", "wrist_3_link")]
+        upper = [k for k, s in enumerate(spheres) if s.frame == "upper_arm_link"]
+        forearm = [k for k, s in enumerate(spheres) if s.frame == "forearm_link"]
+        elbow_end = [k for k in forearm if spheres[k].p_F[0] > -0.25]
+        pairs = [(a, b) for a in gripper for b in upper + forearm] + [(a, b) for a in wrist for b in upper + elbow_end]
+        self._self_pairs = (np.array([a for a, _ in pairs]), np.array([b for _, b in pairs]))
         actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
         self.effort_limits = np.array([a.effort_limit() for a in actuators])
         self.lower = plant.GetPositionLowerLimits()
@@ -114,14 +119,13 @@ class ArmModel:
         """No sphere of the gripper or the wrist comes within `margin_m` of the upper arm, the shoulder
         or the far end of the forearm (the UR5e folds its gripper into itself at large elbow angles)."""
         p = self.sphere_positions(q)
-        near, far = self._self_pairs
-        gaps = np.linalg.norm(p[near][:, None] - p[far][None], axis=2) - self._radii[near][:, None] \
-            - self._radii[far][None]
+        a, b = self._self_pairs
+        gaps = np.linalg.norm(p[a] - p[b], axis=1) - self._radii[a] - self._radii[b]
         if np.any(gaps < margin_m):
             return False
         shoulder = self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName("shoulder_link"),
                                                   np.zeros((3, 1)), self.world)[:, 0]
-        return bool(np.all(np.linalg.norm(p[near] - shoulder, axis=1) - self._radii[near] > 0.08 + margin_m))
+        return bool(np.all(np.linalg.norm(p[a] - shoulder, axis=1) - self._radii[a] > 0.08 + margin_m))
 
     def sphere_positions(self, q: np.ndarray) -> np.ndarray:
         """(P, 3) centres of the control spheres at joint angles q."""

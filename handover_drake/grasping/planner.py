@@ -45,7 +45,7 @@ class PlannerConfig:
     hands: int = 6
     pregrasp_m: float = 0.10
     max_ik_checks: int = 80
-    runners_up: int = 4
+    runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
