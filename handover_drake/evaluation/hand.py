@@ -28,9 +28,9 @@ class HandConfig:
     body_W: tuple[float, float, float] = (0.35, 1.10, 0.25)
     body_radius_m: float = 0.18
     willing: bool = True
-    reach_m: float = 0.45
-    min_height_m: float = 0.10               # presented: held up off the table, not lying on it
-    settled_speed_m_s: float = 0.02
+    reach_m: float = 0.6                     # how far from rest the part it wants may be
+    min_height_m: float = 0.10               # presented: the part it wants held up off the table
+    settled_speed_m_s: float = 0.05          # held out about still (a heavy object sways a little)
     settled_s: float = 0.4
     reach_speed_m_s: float = 0.35
     grip_tolerance_m: float = 0.012
@@ -103,7 +103,7 @@ class HandModel:
         if s.mode == "wait":
             near = np.linalg.norm(target - np.array(c.rest_W)) <= c.reach_m
             still = np.linalg.norm(v_WO) <= c.settled_speed_m_s
-            if not (c.willing and near and still and X_WO[2, 3] >= c.min_height_m):
+            if not (c.willing and near and still and target[2] >= c.min_height_m):
                 return dataclasses.replace(s, settled_since_s=None)
             since = s.settled_since_s if s.settled_since_s is not None else t
             if t - since < c.settled_s:
