@@ -86,7 +86,7 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     X_WO = handover.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
     hand = handover.hand.hand_state(handover.hand.GetMyContextFromRoot(context))
     in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and X_WO.translation()[2] > 0.08
-                   and np.linalg.norm((handover.hand._model.X_WH(hand) @ hand.X_HO)[:3, 3]
+                   and np.linalg.norm((handover.hand.model.X_WH(hand) @ hand.X_HO)[:3, 3]
                                       - X_WO.translation()) < 0.03)
     motion = report_from_loggers(handover, context)
     clearance_ok = motion.min_clearance_m["table"] > -0.002 and motion.min_clearance_m["person"] > 0.0

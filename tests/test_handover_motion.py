@@ -60,7 +60,7 @@ def test_a_whole_handover_ends_with_the_object_in_the_persons_hand(handover):
     X_WO = motion.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
     hand = motion.hand.hand_state(motion.hand.GetMyContextFromRoot(context))
     assert hand.mode == "hold"
-    assert np.linalg.norm((motion.hand._model.X_WH(hand) @ hand.X_HO)[:3, 3] - X_WO.translation()) < 0.02
+    assert np.linalg.norm((motion.hand.model.X_WH(hand) @ hand.X_HO)[:3, 3] - X_WO.translation()) < 0.02
     assert X_WO.translation()[2] > 0.1                                  # held up, not dropped
 
 

@@ -82,6 +82,6 @@ def report_from_loggers(motion, context) -> MotionReport:
     """The report of a `diagram.MotionDiagram` run, from its loggers in the root context."""
     logs = {k: logger.FindLog(context) for k, logger in motion.loggers.items()}
     state = logs["state"]
-    policy = motion.controller._policy
+    policy = motion.controller.policy
     return motion_report(state.sample_times(), state.data(), logs["phase"].data()[0], logs["clearance"].data(),
                          motion.arm.grasp_pose, motion.arm.lower, motion.arm.upper, float(policy.cap.max()))

@@ -76,6 +76,10 @@ class RmpController(LeafSystem):
         self.DeclareStateOutputPort("ur5e.actuation", self._torque)
         self.DeclareStateOutputPort("clearance", self._clearance)
 
+    @property
+    def policy(self) -> HandoverPolicy:
+        return self._policy
+
     def torques(self, x: np.ndarray, X_WD: np.ndarray, obstacles=(), q_goal=None,
                 integral: np.ndarray | None = None, last_qdd: np.ndarray | None = None):
         """The pure step: state, goal, integral and last acceleration in;

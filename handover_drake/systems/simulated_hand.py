@@ -41,6 +41,10 @@ class SimulatedHand(LeafSystem):
         self.DeclareAbstractOutputPort("person", lambda: AbstractValue.Make(()), self._calc_person,
                                        prerequisites_of_calc={self.all_state_ticket()})
 
+    @property
+    def model(self) -> HandModel:
+        return self._model
+
     def hand_state(self, context):
         return state_from_vector(context.get_discrete_state(self._state).get_value())
 
