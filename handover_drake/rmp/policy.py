@@ -32,6 +32,7 @@ from handover_drake.rmp.leaves import (
     VelocityCap,
     rotation_error,
 )
+from handover_drake.rmp.taskmaps import to_plane, to_sphere
 
 
 @dataclass(frozen=True)
@@ -163,10 +164,9 @@ class HandoverPolicy:
         if X_WD[:3, 3] @ normal > c.table_height_m:          # a goal under the table gets no lowered floor
             floor[gripper] = np.clip(at_goal[gripper] @ normal - points.radius_m[gripper] - c.table.influence_m,
                                      c.table_height_m - c.max_floor_drop_m, c.table_height_m)
-        d = points.p_W @ normal - floor - points.radius_m
-        f, a = c.table.batch(d, points.v_W @ normal)
-        J_d = np.einsum("i,pin->pn", normal, points.J)
-        dM, dh = _pull_scalars(J_d, points.bias @ normal, f, a)
+        table = to_plane(points.p_W, points.v_W, points.J, points.bias, normal, -floor, points.radius_m)
+        f, a = c.table.batch(table.d, table.d_dot)
+        dM, dh = _pull_scalars(table.J, table.Jdot_qdot, f, a)
         M, h = M + dM, h + dh
         robot = points.radius_m > 0            # the point between the pads is the object's, not the robot's
         clearance = {"table": float((points.p_W[robot] @ normal - c.table_height_m - points.radius_m[robot]).min()),
@@ -176,9 +176,8 @@ class HandoverPolicy:
         centres = np.array([o.centre_W for o in obstacles], float)
         radii = np.array([o.radius_m for o in obstacles], float)
         is_person = np.array([o.kind == "person" for o in obstacles], bool)
-        r = points.p_W[:, None, :] - centres[None]                        # (P, K, 3)
-        length = np.maximum(np.linalg.norm(r, axis=2), 1e-9)
-        gaps = length - radii[None] - points.radius_m[:, None]
+        gaps = np.linalg.norm(points.p_W[:, None, :] - centres[None], axis=2) - radii[None] \
+            - points.radius_m[:, None]                                    # (P, K), to pick the pairs
         considered = np.ones_like(gaps, bool)
         # A gripper sphere ignores the objects its goal itself sits next to (the grasp was checked
         # against the scene cloud); it keeps clear of the rest on the way.
@@ -198,12 +197,9 @@ class HandoverPolicy:
             if not len(pairs):
                 continue
             p, k = pairs[:, 0], pairs[:, 1]
-            u = r[p, k] / length[p, k, None]
-            pdot = points.v_W[p]
-            d_dot = np.einsum("ij,ij->i", u, pdot)
-            curvature = (np.einsum("ij,ij->i", pdot, pdot) - d_dot ** 2) / length[p, k]
-            J_d = np.einsum("ki,kin->kn", u, points.J[p])
-            f, a = leaf.batch(gaps[p, k], d_dot)
-            dM, dh = _pull_scalars(J_d, np.einsum("ij,ij->i", u, points.bias[p]) + curvature, f, a)
+            m = to_sphere(points.p_W[p], points.v_W[p], points.J[p], points.bias[p], centres[k],
+                          radii[k] + points.radius_m[p])
+            f, a = leaf.batch(m.d, m.d_dot)
+            dM, dh = _pull_scalars(m.J, m.Jdot_qdot, f, a)
             M, h = M + dM, h + dh
         return M, h, clearance
