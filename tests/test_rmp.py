@@ -119,3 +119,18 @@ def test_distance_task_maps_predict_the_distance_acceleration(map_name):
     d = [distance_map(q + k * qd * dt + 0.5 * (k * dt) ** 2 * qdd, qd + k * qdd * dt).d for k in (-1, 0, 1)]
     assert np.isclose(m.d_dot, (d[2] - d[0]) / (2 * dt), atol=1e-6)
     assert np.isclose((m.J @ qdd + m.Jdot_qdot)[0], (d[2] - 2 * d[1] + d[0]) / dt ** 2, atol=1e-3)
+
+
+def test_jerk_limit_and_integral_action():
+    from handover_drake.rmp.command import GoalIntegrator, limit_jerk
+
+    assert np.allclose(limit_jerk(np.array([1.0, -1.0, 0.1]), np.zeros(3), 150.0, 0.002), [0.3, -0.3, 0.1])
+    integrator = GoalIntegrator(gain=300.0, radius_m=0.03)
+    X_WD, X_WG = np.eye(4), np.eye(4)
+    X_WD[:3, 3] = [0.5, 0.0, 0.2]
+    X_WG[:3, 3] = [0.49, 0.0, 0.2]                       # 1 cm short in x
+    state = integrator.step(np.zeros(12), X_WG, X_WD, 0.002)   # a new goal: reset, then integrate
+    assert np.allclose(state[3:6], [0.01 * 0.002, 0, 0]) and np.allclose(state[6:9], X_WD[:3, 3])
+    assert np.allclose(integrator.bias(state)[3], 300.0 * 0.01 * 0.002)
+    X_WG[:3, 3] = [0.40, 0.0, 0.2]                       # 10 cm away: outside its radius, no integration
+    assert np.allclose(integrator.step(state, X_WG, X_WD, 0.002), state)

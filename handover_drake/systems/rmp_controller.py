@@ -17,39 +17,11 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 from handover_drake.arm_model import ArmModel
-from handover_drake.rmp.leaves import rotation_error
+from handover_drake.rmp.command import GoalIntegrator, limit_jerk
 from handover_drake.rmp.policy import HandoverPolicy
 from handover_drake.systems.ports import OptionalInputs
 
 CLEARANCE_KINDS = ("table", "person", "object")
-
-
-class GoalIntegrator:
-    """Integral action on the grasp frame's pose error near a goal (pure; state is a 12-vector).
-
-    state = [integral of (rotation error, position error) (6), goal position (3), unused (3)].
-    It integrates only within `radius_m` / `angle_rad` of the goal, resets when the goal moves,
-    and its acceleration k_i * integral is clipped to `max_accel`.
-    """
-
-    def __init__(self, gain: float = 300.0, radius_m: float = 0.03, angle_rad: float = 0.15,
-                 max_accel: float = 8.0):
-        self.gain, self.radius_m, self.angle_rad, self.max_accel = gain, radius_m, angle_rad, max_accel
-
-    def bias(self, state: np.ndarray) -> np.ndarray:
-        return np.clip(self.gain * state[:6], -self.max_accel, self.max_accel)
-
-    def step(self, state: np.ndarray, X_WG: np.ndarray, X_WD: np.ndarray, dt: float) -> np.ndarray:
-        new = state.copy()
-        if np.linalg.norm(X_WD[:3, 3] - state[6:9]) > 1e-6:
-            new[:6] = 0.0
-            new[6:9] = X_WD[:3, 3]
-        e_p = X_WD[:3, 3] - X_WG[:3, 3]
-        e_r = rotation_error(X_WD[:3, :3], X_WG[:3, :3])
-        if np.linalg.norm(e_p) < self.radius_m and np.linalg.norm(e_r) < self.angle_rad:
-            limit = self.max_accel / self.gain
-            new[:6] = np.clip(new[:6] + np.concatenate([e_r, e_p]) * dt, -limit, limit)
-        return new
 
 
 class RmpController(LeafSystem):
@@ -89,10 +61,7 @@ class RmpController(LeafSystem):
         snapshot = self._arm.snapshot(q, v)
         integral = np.zeros(12) if integral is None else integral
         out = self._policy(snapshot, X_WD, tuple(obstacles), q_goal, self._integrator.bias(integral))
-        qdd = out.qdd
-        if last_qdd is not None:             # jerk limit: the acceleration changes by at most max_jerk dt a step
-            step = self._max_jerk * self._period
-            qdd = last_qdd + np.clip(qdd - last_qdd, -step, step)
+        qdd = out.qdd if last_qdd is None else limit_jerk(out.qdd, last_qdd, self._max_jerk, self._period)
         tau = self._arm.inverse_dynamics(q, v, qdd)
         limits = self._arm.effort_limits
         integral = self._integrator.step(integral, snapshot.X_WG, X_WD, self._period)
