@@ -107,6 +107,16 @@ class ArmModel:
         points = ControlPoints(self._names, p_W, J_all @ v, J_all, bias_all, self._radii, self._p_G)
         return ArmSnapshot(np.asarray(q, float), np.asarray(v, float), X_WG, J_G @ v, J_G, bias_G, points)
 
+    def grasp_frame_motion(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(X_WG 4 x 4, spatial velocity [w, v] of the grasp frame): what the supervisor needs, without
+        the Jacobians and spheres of a full `snapshot`."""
+        plant, world = self.plant, self.world
+        plant.SetPositions(self.context, q)
+        plant.SetVelocities(self.context, v)
+        X_WG = plant.CalcRelativeTransform(self.context, world, self.grasp_frame).GetAsMatrix4()
+        V = self.grasp_frame.CalcSpatialVelocityInWorld(self.context)
+        return X_WG, np.concatenate([V.rotational(), V.translational()])
+
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, vdot: np.ndarray) -> np.ndarray:
         """tau = M(q) vdot + C(q, v) v - tau_g(q), unclipped."""
         self.plant.SetPositions(self.context, q)

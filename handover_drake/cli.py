@@ -460,12 +460,10 @@ ALL_PROTOCOLS = ("gaze", "gaze-margin", "selection", "grasp-preference", "stabil
 
 def _evaluate_all(args, scenario: Scenario, out: Path) -> int:
     """Every protocol in turn (each resumable where it logs trials), then one report beside the paper."""
-    import argparse as _argparse
-
     sections = []
     for protocol in ALL_PROTOCOLS:
         print(f"== {protocol} ==")
-        sub = _argparse.Namespace(**{**vars(args), "protocol": protocol})
+        sub = argparse.Namespace(**{**vars(args), "protocol": protocol})
         cmd_evaluate(sub)
         sections.append((out / f"{protocol}.md").read_text())
     report = "# handover_drake: the paper's experiments in simulation\n\n" + "\n".join(sections)

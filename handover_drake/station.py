@@ -48,6 +48,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
+from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
 from handover_drake.models.catalog import MODELS_DIR, PACKAGE_NAME, load_catalog, object_sdf
 from handover_drake.scenario import ObjectPlacement, Scenario
 from handover_drake.scenes import resolve_objects
@@ -59,7 +60,6 @@ WRIST_LINKS = ("wrist_1_link", "wrist_2_link", "wrist_3_link")
 GRIPPER_BODIES = ("gripper_base", "left_finger", "right_finger")
 MAX_WIDTH_M = 0.085                            # the gripper's stroke
 GRIPPER_MASS_KG, GRIPPER_COM_Z_M = 0.9, 0.0533  # the gripper as one payload (base 0.8 kg at 45 mm, fingers at 120 mm)
-GRASP_FRAME_Z_M = 0.135                        # the gripper's grasp_frame along tool0's z
 
 # Render labels: fixed ones for the robot and table, then one per object part.
 LABEL_TABLE, LABEL_ROBOT, LABEL_GRIPPER = 1, 2, 3
@@ -296,7 +296,7 @@ def make_arm_control_plant(scenario: Scenario) -> MultibodyPlant:
     plant.WeldFrames(plant.GetFrameByName("tool0", ur5e), payload.body_frame(),
                      RigidTransform([0.0, 0.0, GRIPPER_COM_Z_M]))
     plant.AddFrame(FixedOffsetFrame("grasp_frame", plant.GetFrameByName("tool0", ur5e),
-                                    RigidTransform([0.0, 0.0, GRASP_FRAME_Z_M]), ur5e))
+                                    RigidTransform([0.0, 0.0, GRASP_FRAME_IN_TOOL0_M]), ur5e))
     plant.Finalize()
     return plant
 

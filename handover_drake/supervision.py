@@ -73,14 +73,12 @@ class SupervisorState:
     placing_back: bool = False
     grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
     grasp_index: int = 0
-    waypoint_since_s: float = 0.0
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
     best_since_s: float = 0.0
     notes: tuple[str, ...] = ()
     pull_since_s: float | None = None
     settled_since_s: float | None = None
     reason: str = ""
-    transitions: tuple[tuple[float, str], ...] = ()
 
 
 def _translated(X: np.ndarray, offset_W: np.ndarray) -> np.ndarray:
@@ -133,8 +131,7 @@ class HandoverSupervisor:
         self.ik = ik
 
     def initial_state(self) -> SupervisorState:
-        return SupervisorState(X_WD=self.X_WG_observe.copy(), q_D=self.q_observe.copy(),
-                               transitions=((0.0, "observe"),))
+        return SupervisorState(X_WD=self.X_WG_observe.copy(), q_D=self.q_observe.copy())
 
     def step(self, s: SupervisorState, t: float, q: np.ndarray, X_WG: np.ndarray, speed_m_s: float, width_m: float,
              grasp: GraspResult | None, person_part_W: np.ndarray | None = None) -> SupervisorState:
@@ -152,8 +149,7 @@ class HandoverSupervisor:
     def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
         fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, "best_gap_m": np.inf,
                   "best_since_s": t, **changes}
-        return dataclasses.replace(state, phase=phase, since_s=t, transitions=state.transitions + ((t, phase),),
-                                   **fields)
+        return dataclasses.replace(state, phase=phase, since_s=t, **fields)
 
     def _fail(self, state: SupervisorState, t: float, reason: str, holding: bool, X_WG: np.ndarray) -> SupervisorState:
         """Stop safely: holding the object, stay where the arm is; otherwise open, rise 5 cm and go home."""
@@ -230,7 +226,7 @@ class HandoverSupervisor:
             if not final:
                 if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
                                  passing=True):
-                    return dataclasses.replace(s, waypoint=1, X_WD=target, waypoint_since_s=t, best_gap_m=np.inf,
+                    return dataclasses.replace(s, waypoint=1, X_WD=target, best_gap_m=np.inf,
                                                best_since_s=t)
                 if stalled and s.grasp_index + 1 < len(s.grasps):
                     note = f"pre-grasp {s.grasp_index + 1} not reached"

@@ -52,7 +52,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     from handover_drake.evaluation.motion import report_from_loggers
     from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
     from handover_drake.evaluation.train_detector import intrinsics
-    from handover_drake.grasping.planner import plan_grasp
+    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M, plan_grasp
     from handover_drake.messages import ParsedCommand
     from handover_drake.models.catalog import load_catalog
     from handover_drake.perception.detector import CatalogDetector
@@ -81,15 +81,15 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     if not grasp.ok:
         return {**result, "reason": f"no grasp: {grasp.reason}"}
     motion = build_motion_diagram(scenario, grasp, supervisor=supervisor_config(scenario, stop_after="lift"))
-    plant = station_plant = motion.station.plant
+    plant = motion.station.plant
     body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target.name))
-    gripper_body = station_plant.GetBodyByName("gripper_base", motion.station.gripper)
+    gripper_body = plant.GetBodyByName("gripper_base", motion.station.gripper)
     simulator = Simulator(motion.diagram)
     simulator.Initialize()
     context = simulator.get_context()
     sup_context = motion.supervisor.GetMyContextFromRoot(context)
     poses_port = motion.diagram.GetOutputPort("body_poses")
-    X_GO_closed, still_since, t = None, None, 0.0
+    X_BO_closed, still_since, t = None, None, 0.0
     previous = None
     while t < max_s:
         t = round(t + 0.05, 3)
@@ -98,14 +98,15 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
         if state.phase in ("failed", "done", "retreat"):
             break
         poses = poses_port.Eval(context)
-        X_WO, X_WG = poses[int(body.index())], poses[int(gripper_body.index())]
-        if state.phase == "lift" and X_GO_closed is None:
-            X_GO_closed = X_WG.inverse() @ X_WO
+        X_WO, X_WB = poses[int(body.index())], poses[int(gripper_body.index())]
+        if state.phase == "lift" and X_BO_closed is None:
+            X_BO_closed = X_WB.inverse() @ X_WO
         if state.phase == "lift":
             p = X_WO.translation()
             moving = previous is not None and np.linalg.norm(p - previous) / 0.05 > 0.002
             previous = p
-            arrived = np.linalg.norm(X_WG.translation() - (state.X_WD[:3, 3] - 0.135 * state.X_WD[:3, 2])) < 0.02
+            tool0_D = state.X_WD[:3, 3] - GRASP_FRAME_IN_TOOL0_M * state.X_WD[:3, 2]
+            arrived = np.linalg.norm(X_WB.translation() - tool0_D) < 0.02
             if moving or not arrived:
                 still_since = None
             elif still_since is None:
@@ -118,14 +119,15 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
                    "pick_s": report.pick_s, "grasp_width_mm": round(state.grasp_width_m * 1000, 1),
                    "min_table_clearance_m": report.min_clearance_m["table"],
                    "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
-    if X_GO_closed is None or state.phase != "lift":
+    if X_BO_closed is None or state.phase != "lift":
         return {**result, "reason": state.reason or f"stopped in {state.phase}"}
     poses = poses_port.Eval(context)
-    X_WO, X_WG = poses[int(body.index())], poses[int(gripper_body.index())]
+    X_WO, X_WB = poses[int(body.index())], poses[int(gripper_body.index())]
     # Slip: how far the object's material point that sat between the pads at closing has moved in the
     # gripper (a swing about the pads' contact is not slip; sliding out of them is).
-    p_O = X_GO_closed.inverse() @ np.array([0.0, 0.0, 0.135])             # grasp frame origin, in O
-    slip = float(np.linalg.norm((X_WG.inverse() @ X_WO) @ p_O - X_GO_closed @ p_O))
+    # B is the gripper base (tool0); the grasp frame sits GRASP_FRAME_IN_TOOL0_M along its z.
+    p_O = X_BO_closed.inverse() @ np.array([0.0, 0.0, GRASP_FRAME_IN_TOOL0_M])
+    slip = float(np.linalg.norm((X_WB.inverse() @ X_WO) @ p_O - X_BO_closed @ p_O))
     lifted = X_WO.translation()[2] > 0.05
     width = motion.diagram.GetOutputPort("gripper.state").Eval(context)[0]
     result.update({"slip_m": round(slip, 4), "lifted": bool(lifted), "final_width_mm": round(width * 1000, 1)})

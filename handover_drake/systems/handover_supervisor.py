@@ -50,7 +50,8 @@ class HandoverSupervisor(LeafSystem):
         self.DeclareVectorOutputPort("phase", 1, lambda c, o: o.SetFromVector([PHASES.index(self.state(c).phase)]),
                                      prerequisites_of_calc=tickets)
         self.DeclareAbstractOutputPort("obstacles", lambda: AbstractValue.Make(()), self._calc_obstacles,
-                                       prerequisites_of_calc={self.all_state_ticket(), self.all_input_ports_ticket()})
+                                       prerequisites_of_calc={self.all_state_ticket(),
+                                                              self._grasp.ticket(), self._person.ticket()})
 
     def state(self, context):
         return context.get_abstract_state(self._state).get_value()
@@ -62,12 +63,11 @@ class HandoverSupervisor(LeafSystem):
     def _update(self, context, state) -> None:
         n = len(self._arm.effort_limits)
         x = self._arm_state.Eval(context)
-        snapshot = self._arm.snapshot(x[:n], x[n:])
+        X_WG, V_WG = self._arm.grasp_frame_motion(x[:n], x[n:])
         result = self._grasp_result(context)
         person_point = None if result is None else result.person_point_W
-        new = self._core.step(self.state(context), context.get_time(), x[:n], snapshot.X_WG,
-                              float(np.linalg.norm(snapshot.V_WG[3:])), float(self._gripper.Eval(context)[0]),
-                              result, person_point)
+        new = self._core.step(self.state(context), context.get_time(), x[:n], X_WG, float(np.linalg.norm(V_WG[3:])),
+                              float(self._gripper.Eval(context)[0]), result, person_point)
         state.get_mutable_abstract_state(0).set_value(new)
 
     def _calc_q_desired(self, context, output) -> None:
