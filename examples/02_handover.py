@@ -10,7 +10,7 @@ the replay and the summary picture.
 
 import argparse
 
-from handover_drake.diagram import HandoverRequest, default_request
+from handover_drake.diagram import default_request, request_for_target
 from handover_drake.episode import run_episode
 from handover_drake.evaluation.scene_truth import render_view
 from handover_drake.scenario import load_scenario, with_overrides
@@ -25,8 +25,7 @@ def main() -> None:
     view = render_view(scenario)                      # what the monitor shows
     request = default_request(scenario, view)
     if args.target:
-        target = next(o for o in view.objects if o.class_name == args.target)
-        request = HandoverRequest(f"Please give me the {args.target.replace('_', ' ')}.", target.name)
+        request = request_for_target(view, args.target)
     print(f'The person says "{request.command}" looking at {request.target}.')
     result, handover, _ = run_episode(scenario, request)
     print(f"selected {result.selected} (correct: {result.selected_correct}); grasp found: {result.grasp_ok}")

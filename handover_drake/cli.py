@@ -105,23 +105,20 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     """The whole handover (the demo): stage by stage results and times, a replay and a summary picture."""
     from tqdm import tqdm
 
-    from handover_drake.diagram import HandoverRequest, build_handover_diagram, default_request
+    from handover_drake.diagram import HandoverRequest, build_handover_diagram, default_request, request_for_target
     from handover_drake.episode import MAX_EPISODE_S, judge, simulate_episode
     from handover_drake.evaluation.scene_truth import render_view
     from handover_drake.evaluation.summary_figure import save_summary
-    from handover_drake.models.catalog import load_catalog
 
     start = time.perf_counter()
     view = render_view(scenario)
     request = default_request(scenario, view)
     if args.target:
-        names = [o.name for o in view.objects]
-        match = [n for n in names if n == args.target or n.split("_", 1)[1] == args.target.replace(" ", "_")]
-        if not match:
-            print(f"error: --target {args.target!r} is not in view; in view: {', '.join(names)}", file=sys.stderr)
+        try:
+            request = request_for_target(view, args.target)
+        except ValueError as error:
+            print(f"error: --target {error}", file=sys.stderr)
             return 2
-        cls = load_catalog().get(match[0].split("_", 1)[1])
-        request = HandoverRequest(f"Please give me the {cls.name.replace('_', ' ')}.", match[0], cls.standard_part)
     if args.command is not None:
         request = HandoverRequest(args.command, request.target, args.hold_part or request.hold_part)
     elif args.hold_part:

@@ -188,6 +188,19 @@ def default_request(scenario: Scenario, view=None) -> HandoverRequest:
     return HandoverRequest(f"Please give me the {name}.", target.name, cls.standard_part)
 
 
+def request_for_target(view, target: str) -> HandoverRequest:
+    """"Please give me the X." for the object in view named `target`: a class ("banana") or an instance
+    ("obj0_banana"). Raises ValueError naming what is in view when it is not there."""
+    from handover_drake.models.catalog import load_catalog
+
+    names = [o.name for o in view.objects]
+    match = [n for n in names if n == target or n.split("_", 1)[1] == target.replace(" ", "_")]
+    if not match:
+        raise ValueError(f"{target!r} is not in view; in view: {', '.join(names)}")
+    cls = load_catalog().get(match[0].split("_", 1)[1])
+    return HandoverRequest(f"Please give me the {cls.name.replace('_', ' ')}.", match[0], cls.standard_part)
+
+
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
                            meshcat: Meshcat | None = None) -> HandoverDiagram:
     """Station + SimulatedUser + GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner +
