@@ -64,9 +64,9 @@ def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: flo
 
 
 def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
-    from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, touches
+    from handover_drake.evaluation.grasp_protocol import grasp_contacts
+    from handover_drake.evaluation.part_truth import PartSurfaces
     from handover_drake.evaluation.motion import report_from_loggers
-    from handover_drake.evaluation.train_detector import intrinsics
 
     request = handover.request
     state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
@@ -79,8 +79,9 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     # The person's part must stay free, unless it is the whole object ("body" of a pear): nothing to leave.
     constrained = request.hold_part in truth.part_masks and request.hold_part != "body"
     if grasp.ok and grasp.grasp is not None and constrained:
-        pixels = project(grasp_contacts(grasp.grasp), handover.view.X_WC, intrinsics(handover.station.scenario))
-        part_free = not bool(touches(pixels, truth.part_masks[request.hold_part]).any())
+        tried = (grasp.grasp, *grasp.runners_up)[min(state.grasp_index, len(grasp.runners_up))]
+        placed = next(o for o in handover.station.objects if o.name == request.target)
+        part_free = PartSurfaces.of(placed).part_left_free(grasp_contacts(tried), request.hold_part)
     plant = handover.station.plant
     body = plant.GetBodyByName("body", plant.GetModelInstanceByName(request.target))
     X_WO = handover.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]

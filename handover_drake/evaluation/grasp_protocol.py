@@ -14,14 +14,18 @@ handle, a trigger, a rim): for a pear or a strawberry no part can be stated, and
 the paper leaves them out of the part settings too.
 
 The pipeline runs as in the Diagram (Algorithm 1 with the person's gaze on the
-target, then Algorithm 2); success is judged on the ground-truth part labels by
-projecting the grasp's contacts and pad centres into the label image.
+target, then Algorithm 2); success is judged on the ground-truth parts in 3D
+(`part_truth.py`): the contacts' nearest true part surface for the robot's part,
+no contact or pad centre within 1 cm of the person's (or the standard) part. The
+image judge (contacts projected into the label image) is reported beside it: it
+misjudges contacts the camera cannot see.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from handover_drake.evaluation.part_truth import PartSurfaces
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.grasping.planner import PlannerConfig, plan_grasp
@@ -98,6 +102,7 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
         base = with_overrides(scenario, seed=scene_seed, count=9)
         rgb, depth, labels, X_WC, station = camera_frame(base)
         truth = objects_in_view(station, labels)
+        placed = {o.name: o for o in station.objects}
         segmentation = segment(rgb, depth, K, X_WC)
         descriptions = detector.describe(segmentation)
         rng = np.random.default_rng(scene_seed)
@@ -117,21 +122,28 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
                 trial = {"scene": s, "object": target.name, "class": cls.name, "setting": setting,
                          "part": command.part, "planned": result.ok, "reason": result.reason,
                          "latency_s": round(result.timing_s.get("total_s", 0.0), 4)}
+                success = image_success = False
                 if result.ok:
-                    pixels = project(grasp_contacts(result.grasp), X_WC, K)
+                    points = grasp_contacts(result.grasp)
+                    pixels = project(points, X_WC, K)
+                    surfaces = PartSurfaces.of(placed[target.name])
                     if setting == "robot_part":
-                        on = touches(pixels[:2], target.part_masks[robot_part])
-                        success = bool(on.all())
+                        success = surfaces.grasp_on_part(points[:2], robot_part)
+                        image_success = bool(touches(pixels[:2], target.part_masks[robot_part]).all())
                     else:
                         part = human_part if setting == "human_part" else cls.standard_part
-                        success = not bool(touches(pixels, target.part_masks[part]).any())
-                else:
-                    success = False
+                        success = surfaces.part_left_free(points, part)
+                        image_success = not bool(touches(pixels, target.part_masks[part]).any())
                 trial["success"] = success
+                trial["image_judge_success"] = image_success
                 trials.append(trial)
-    success = {k: round(float(np.mean([t["success"] for t in trials if t["setting"] == k])), 4) for k in SETTINGS}
+    def rate(key: str, setting: str) -> float:
+        return round(float(np.mean([t[key] for t in trials if t["setting"] == setting])), 4)
+
+    success = {k: rate("success", k) for k in SETTINGS}
     latencies = [t["latency_s"] for t in trials if t["planned"]]
-    return {"success": success, "paper": PAPER, "trials": len(trials),
+    return {"success": success, "image_judge_success": {k: rate("image_judge_success", k) for k in SETTINGS},
+            "paper": PAPER, "trials": len(trials),
             "planned": {k: round(float(np.mean([t["planned"] for t in trials if t["setting"] == k])), 4) for k in SETTINGS},
             "latency_s": {"median": round(float(np.median(latencies)), 4) if latencies else None,
                           "p95": round(float(np.percentile(latencies, 95)), 4) if latencies else None},
@@ -140,11 +152,16 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
 
 def grasp_markdown(report: dict) -> str:
     s, p, planned = report["success"], PAPER, report["planned"]
+    image = report.get("image_judge_success", {})
+    names = {"robot_part": "robot part stated", "human_part": "human part stated",
+             "none": "none (standard area left free)"}
+    rows = [f"| {names[k]} | {100 * s[k]:.0f}% | {100 * image.get(k, float('nan')):.0f}% | "
+            f"{100 * planned[k]:.0f}% | {100 * p[k]:.0f}% |" for k in SETTINGS]
     return "\n".join([
         "# Grasp generation (paper Table 5), simulated", "",
-        f"{report['settings']['scenes']} scenes x 2 objects x 3 settings = {report['trials']} plans.", "",
-        "| setting | success | planned | paper |", "|---|---|---|---|",
-        f"| robot part stated | {100 * s['robot_part']:.0f}% | {100 * planned['robot_part']:.0f}% | {100 * p['robot_part']:.0f}% |",
-        f"| human part stated | {100 * s['human_part']:.0f}% | {100 * planned['human_part']:.0f}% | {100 * p['human_part']:.0f}% |",
-        f"| none (standard area left free) | {100 * s['none']:.0f}% | {100 * planned['none']:.0f}% | {100 * p['none']:.0f}% |",
+        f"{report['settings']['scenes']} scenes x 2 objects x 3 settings = {report['trials']} plans. "
+        "Success is judged on the true part surfaces in 3D (contacts on the robot's part; no contact or pad "
+        "centre within 1 cm of the person's or the standard part); the image judge projects the contacts into "
+        "the label image instead.", "",
+        "| setting | success | image judge | planned | paper |", "|---|---|---|---|---|", *rows,
         "", f"Planning latency: median {report['latency_s']['median']} s, p95 {report['latency_s']['p95']} s.", ""])

@@ -18,7 +18,7 @@ import functools
 
 import numpy as np
 
-from handover_drake.grasping.antipodal import gripper_boxes
+from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M, gripper_boxes
 
 
 def _box_surface(box, step: float = 0.01) -> np.ndarray:
@@ -43,6 +43,16 @@ def gripper_points(X_WG: np.ndarray, width_m: float) -> np.ndarray:
     positive, negative, *housing = _gripper_surface_parts()
     shift = np.array([width_m / 2, 0.0, 0.0])
     local = np.vstack([positive + shift, negative - shift, *housing])
+    return local @ X_WG[:3, :3].T + X_WG[:3, 3]
+
+
+def pad_points(X_WG: np.ndarray, width_m: float, step_m: float = 0.006) -> np.ndarray:
+    """Points on the two pad faces (where the fingers touch the object), in W."""
+    y = np.linspace(-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M, 5)
+    z = np.arange(-PAD_HALF_DEPTH_M, PAD_HALF_DEPTH_M + 1e-9, step_m)
+    yy, zz = np.meshgrid(y, z)
+    face = np.column_stack([np.zeros(yy.size), yy.ravel(), zz.ravel()])
+    local = np.vstack([face + [width_m / 2, 0.0, 0.0], face - [width_m / 2, 0.0, 0.0]])
     return local @ X_WG[:3, :3].T + X_WG[:3, 3]
 
 

@@ -1,11 +1,14 @@
 """Human-aware grasp planning (paper, Algorithm 2) on the selected object's point cloud.
 
 1. The object's cloud from the latched depth frame and its mask, cleaned, with
-   normals; the unseen back completed (`cloud.py`).
+   normals; the unseen back completed by the class's fitted template when it fits
+   (`shape_prior.py`, which also labels the parts in 3D), else by extrusion
+   (`cloud.py`).
 2. Antipodal candidates with collision checks against the scene cloud and the
    table (`antipodal.py`).
 3. Preferences: holder robot: both contacts on the robot's part; holder human:
-   every gripper point at least `human_clearance_m` (2 cm) from the person's part;
+   the pads at least `human_clearance_m` (2 cm) and every other gripper point
+   `human_body_clearance_m` (1 cm) from the person's part;
    none: CoGrasp (`cograsp.py`) against predicted hands (`hands.py`).
 4. Reachability: closed-form UR5e IK within the joint limits, nearest the
    observation pose, for the grasp and a pre-grasp `pregrasp_m` back along the
@@ -22,13 +25,16 @@ from scipy.spatial import cKDTree
 
 from handover_drake.grasping.antipodal import GraspCandidate, collides, sample_grasps
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
-from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points
+from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
 from handover_drake.grasping.hands import predict_hands
+from handover_drake.grasping.shape_prior import fit_shape_prior, instance_from_mask
 from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
-from handover_drake.perception.segmentation import CameraIntrinsics, Instance, TablePlane, mask_box
+from handover_drake.models.catalog import load_catalog
+from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
 
 GRASP_FRAME_IN_TOOL0_M = 0.135      # grasp_frame of the gripper model, along tool0's z
+FLAT_M = 0.03                       # objects lower than this are completed by extrusion
 
 
 @dataclass
@@ -39,7 +45,8 @@ class PlannerConfig:
     q_reference: np.ndarray               # the observation pose: IK picks the solution nearest it
     samples: int = 90
     approaches: int = 8
-    human_clearance_m: float = 0.02
+    human_clearance_m: float = 0.02       # the pads (where the robot holds it) from the person's part
+    human_body_clearance_m: float = 0.01  # the rest of the gripper from the person's part
     standard_clearance_m: float = 0.01     # with no preference stated: off the class's standard grasp area
     contact_tolerance_m: float = 0.008
     hands: int = 6
@@ -70,32 +77,24 @@ def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:
     return points[np.sort(first)]
 
 
-def _instance_from_mask(points_W: np.ndarray, mask: np.ndarray, table: TablePlane) -> Instance:
-    selected = points_W[mask]
-    valid = np.all(np.isfinite(selected), axis=1)
-    v, u = np.nonzero(mask)
-    keep = np.zeros(mask.shape, bool)
-    keep[v[valid], u[valid]] = True
-    points = selected[valid]
-    return Instance(0, keep, mask_box(keep), points, table.height(points), np.zeros((len(points), 3), np.uint8))
-
-
 def standard_area(selection: Selection, points_W: np.ndarray, table: TablePlane) -> np.ndarray | None:
     """The image mask of where people usually hold the selected class (its standard part), if found."""
-    from handover_drake.models.catalog import load_catalog
     from handover_drake.perception.parts import locate_part
 
     cls = load_catalog().classes.get(selection.object_label or "")
     if cls is None:
         return None
-    region = locate_part(_instance_from_mask(points_W, selection.object_mask, table), table, cls.name,
+    region = locate_part(instance_from_mask(points_W, selection.object_mask, table), table, cls.name,
                          cls.standard_part)
     return region.mask
 
 
-def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float = 0.05) -> np.ndarray:
-    """Each candidate's smallest distance from its gripper surface to the tree's points, capped at `up_to_m`."""
-    clouds = [gripper_points(c.X_WG, c.width_m) for c in candidates]
+def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float = 0.05,
+                pads_only: bool = False) -> np.ndarray:
+    """Each candidate's smallest distance from its gripper surface (or its pads) to the tree's points,
+    capped at `up_to_m`."""
+    points = pad_points if pads_only else gripper_points
+    clouds = [points(c.X_WG, c.width_m) for c in candidates]
     distances = np.minimum(tree.query(np.vstack(clouds), distance_upper_bound=up_to_m)[0], up_to_m)
     starts = np.cumsum([0] + [len(c) for c in clouds[:-1]])
     return np.minimum.reduceat(distances, starts)
@@ -167,8 +166,15 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     if len(visible) < 30:
         return GraspResult(False, "too few depth points on the object (depth holes?)")
     points, normals = clean_cloud(visible, camera)
-    cloud = complete_by_extrusion(points, normals, table) if completion is None \
-        else completion(points, normals, camera)
+    prior = None
+    if completion is not None:
+        cloud = completion(points, normals, camera)
+    else:
+        prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table)
+        # Flat objects are prisms seen from above: extrusion is exact for them. Taller ones overhang
+        # (a drill's barrel, a bowl's wall) and take the template's hidden surfaces.
+        cloud = prior.complete(points, normals, table) if prior is not None and prior.height_m > FLAT_M else \
+            complete_by_extrusion(points, normals, table)
     timing["cloud_s"] = time.perf_counter() - start
 
     # Which object points belong to the part (labelled from the nearest observed pixel's mask).
@@ -177,14 +183,21 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     if selection.part_mask is not None and selection.part_mask.any() and selection.holder is not None:
         setting = "robot part" if selection.holder == "robot" else "human part"
         part_points = masked_points(points_W, selection.part_mask & selection.object_mask)
-    frame_points = points_W[::2, ::2][np.all(np.isfinite(points_W[::2, ::2]), axis=-1)]
+    by_prior = prior is not None and selection.part in prior.parts
+    if by_prior:
+        part_points = prior.part_points(selection.part)         # seen or not: the template knows where it is
+    step = (slice(None, None, 2), slice(None, None, 2))
+    valid = np.all(np.isfinite(points_W[step]), axis=-1)
+    if prior is not None:
+        valid &= ~selection.object_mask[step]                 # the object itself: its completed cloud below
+    frame_points = points_W[step][valid]
     near = frame_points[(np.linalg.norm(frame_points - cloud.points.mean(axis=0), axis=1) < 0.2)
                         & (table.height(frame_points) > 0.003)]          # the table itself is checked as a plane
     # The camera looks down: what it sees of the neighbours is their tops. Everything under a seen
     # point, down to the table, is taken as solid (2.5D), so the gripper's housing cannot sweep
     # through a neighbour's unseen side.
-    scene = voxel_points(np.vstack([extrude_to_table(voxel_points(near, 0.005), table),
-                                    cloud.points[~cloud.observed]]), 0.005)
+    own = cloud.points if prior is not None else cloud.points[~cloud.observed]
+    scene = voxel_points(np.vstack([extrude_to_table(voxel_points(near, 0.005), table), own]), 0.005)
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
                                samples=config.samples, approaches=config.approaches)
@@ -195,36 +208,48 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     hands: list[np.ndarray] = []
     scores = np.array([c.quality for c in candidates]) if grasp_scorer is None \
         else np.asarray(grasp_scorer(candidates, cloud.points), float)
+    centres = np.array([c.X_WG[:3, 3] for c in candidates])
     if setting == "robot part":
-        # Part membership seen from above (completed walls lie under the part's outline).
-        flat = table.flatten
-        tree = cKDTree(flat(part_points))
-        far_side = [c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates]
-        keep = [tree.query(flat(c.contact_W[None])[0])[0] <= config.contact_tolerance_m
-                and tree.query(flat(p2[None])[0])[0] <= config.contact_tolerance_m
-                for c, p2 in zip(candidates, far_side)]
+        far_side = np.array([c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates])
+        near_side = np.array([c.contact_W for c in candidates])
+        if by_prior:
+            keep = list(prior.on_part(near_side, selection.part) & prior.on_part(far_side, selection.part))
+            others = prior.points_W[prior.part_index != prior.parts.index(selection.part)]
+            depth_in_part = cKDTree(others).query(centres)[0] if len(others) else np.full(len(centres), 0.02)
+        else:
+            # Part membership seen from above (completed walls lie under the part's outline).
+            flat = table.flatten
+            tree = cKDTree(flat(part_points))
+            keep = list((tree.query(flat(near_side))[0] <= config.contact_tolerance_m)
+                        & (tree.query(flat(far_side))[0] <= config.contact_tolerance_m))
+            others = masked_points(points_W, selection.object_mask & ~selection.part_mask)
+            depth_in_part = cKDTree(flat(others)).query(flat(centres))[0] if len(others) \
+                else np.full(len(centres), 0.02)
         # Deep inside the part beats its edge (the part's outline is an estimate).
-        others = masked_points(points_W, selection.object_mask & ~selection.part_mask)
-        if len(others):
-            depth_in_part = cKDTree(flat(others)).query(flat(np.array([c.X_WG[:3, 3] for c in candidates])))[0]
-            scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
+        scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
         reason_none = "no grasp with both fingers on the robot's part"
         person_point = others.mean(axis=0) if len(others) else None
     elif setting == "human part":
         tree = cKDTree(part_points)
-        clearance = _clearances(tree, candidates)
-        keep = list(clearance >= config.human_clearance_m)
+        clearance = _clearances(tree, candidates, pads_only=True)
+        keep = list((clearance >= config.human_clearance_m)
+                    & (_clearances(tree, candidates) >= config.human_body_clearance_m))
         scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
-        reason_none = f"no grasp keeps {config.human_clearance_m * 100:.0f} cm off the person's part"
+        reason_none = (f"no grasp keeps its pads {config.human_clearance_m * 100:.0f} cm and the gripper "
+                       f"{config.human_body_clearance_m * 100:.0f} cm off the person's part")
         person_point = part_points.mean(axis=0)
     else:
         region = None
-        if standard_part_mask is None:
-            standard_part_mask = standard_area(selection, points_W, table)
-        if standard_part_mask is not None and standard_part_mask.any():
-            standard = masked_points(points_W, standard_part_mask & selection.object_mask)
-            if len(standard):
-                region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
+        cls = load_catalog().classes.get(selection.object_label or "")
+        if standard_part_mask is None and prior is not None and cls is not None:
+            region = prior.on_part(cloud.points, cls.standard_part)
+        else:
+            if standard_part_mask is None:
+                standard_part_mask = standard_area(selection, points_W, table)
+            if standard_part_mask is not None and standard_part_mask.any():
+                standard = masked_points(points_W, standard_part_mask & selection.object_mask)
+                if len(standard):
+                    region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
         predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, rng, config.hands, region)
         hands = [h.X_WH for h in predicted]
         c = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],

@@ -1,11 +1,11 @@
 """Object parts in the image: fit the class's part template to a detected instance.
 
-The catalog knows each part's box in the object frame O (z up, z = 0 the resting
-plane). For an instance detected as class c, O is estimated from the instance's
-points: the table plane gives z, the footprint's principal axis gives the yaw up
-to a flip, the flip and scale are chosen by overlap of the class footprint with
-the instance's; then a point belongs to part p if it falls in p's box (grown by
-3 mm). When the class has no such part, words that name a region of any object
+For an instance detected as class c, the class's surface template (its part
+meshes, in the object frame O: z up, z = 0 the resting plane) is fitted to the
+instance's points: the table plane gives z, yaw, position and scale come from
+ICP in the plane started at the footprint's principal axis and a coarse yaw
+search (`template_fit.py`); a point belongs to part p when its nearest template
+point does. When the class has no such part, words that name a region of any object
 ("tip", "end", "top", "bottom", "middle") fall back to geometry along the main
 axis or the height; otherwise the part is absent, a defined outcome.
 """
@@ -15,12 +15,12 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from handover_drake.models.catalog import ObjectClass, load_catalog
 from handover_drake.perception.detector import footprint_2d, principal_axes
-from handover_drake.perception.segmentation import Instance, TablePlane, mask_box
+from handover_drake.perception.segmentation import Instance, Segmentation, TablePlane, mask_box
+from handover_drake.perception.template_fit import PlanarPose, fit_template, label_points, start_pose, surface_template
 
 PART_SYNONYMS = {
     "grip": "handle", "handles": "handles", "hilt": "handle", "stock": "handle", "edge": "blade",
@@ -30,8 +30,6 @@ PART_SYNONYMS = {
     "bowl": "pan", "container": "body", "barrel": "body", "trigger": "trigger", "button": "trigger",
 }
 GEOMETRIC_PARTS = {"tip", "end", "point", "front", "back", "top", "bottom", "base", "middle", "center", "centre"}
-MARGIN_M = 0.003
-COVERAGE_WEIGHT = 0.1
 
 
 @dataclass(frozen=True)
@@ -57,88 +55,116 @@ class ObjectFrameFit:
     z_W: np.ndarray
     scale: float
     table: TablePlane
-    overlap: float
+    error_m: float                 # mean distance of the instance's points to the fitted surface
+    pose: PlanarPose
 
     def to_object(self, points_W: np.ndarray) -> np.ndarray:
         d = points_W - self.origin_W
         return np.column_stack([d @ self.x_W, d @ self.y_W, d @ self.z_W]) / self.scale
 
+    def to_world(self, points_O: np.ndarray, normals_O: np.ndarray | None = None):
+        """Template points (scale 1, O) placed in W; with normals, (points, normals)."""
+        R = np.column_stack([self.x_W, self.y_W, self.z_W])
+        points_W = self.origin_W + self.scale * points_O @ R.T
+        return points_W if normals_O is None else (points_W, normals_O @ R.T)
 
-def _rasterize(polygon: np.ndarray, lo: np.ndarray, cell: float, shape: tuple[int, int]) -> np.ndarray:
-    image = np.zeros(shape, np.uint8)
-    cv2.fillPoly(image, [np.round((polygon - lo) / cell).astype(np.int32)], 1)
-    return image.astype(bool)
 
-
-def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass, cell: float = 0.003) -> ObjectFrameFit:
-    """Yaw (with flip) and scale of the class template that best overlaps the instance's footprint."""
-    e1, e2 = table.basis()
-    xy = footprint_2d(instance, table)
-    centre, major, minor = principal_axes(xy)
+def _initial_scale(xy: np.ndarray, heights: np.ndarray, cls: ObjectClass, major: np.ndarray) -> float:
+    """Scale from the instance's length along its main axis and (for tall classes) its height."""
     template = cls.footprint
-    t_centre, t_major, _ = principal_axes(template)
-    t_minor = np.array([-t_major[1], t_major[0]])
-    t_along = (template - t_centre) @ t_major
-    along = (xy - centre) @ major
-    by_length = (along.max() - along.min()) / max(t_along.max() - t_along.min(), 1e-6)
+    _, t_major, _ = principal_axes(template)
+    t_along = template @ t_major
+    along = xy @ major
+    scale = (along.max() - along.min()) / max(t_along.max() - t_along.min(), 1e-6)
     template_height = float(cls.aabb_max[2])
     if template_height > 0.012:       # tall enough for its height to tell the scale too
-        by_height = float(np.percentile(instance.heights, 99.5)) / template_height
-        scale = 0.5 * (by_length + by_height)
-    else:
-        scale = by_length
-    scale = float(np.clip(scale, *cls.size_range))
-    lo = xy.min(axis=0) - 0.05
-    shape = tuple((np.ceil((xy.max(axis=0) + 0.05 - lo) / cell)).astype(int)[::-1])
-    occupied = np.zeros(shape, bool)
-    cells = np.floor((xy - lo) / cell).astype(int)
-    occupied[cells[:, 1], cells[:, 0]] = True
-    occupied = cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    boxes_lo = np.array([info.aabb_min for info in cls.parts.values()]) - MARGIN_M / scale
-    boxes_hi = np.array([info.aabb_max for info in cls.parts.values()]) + MARGIN_M / scale
-    heights_O = instance.heights / scale
-    part_grids = []
-    for info in cls.parts.values():
-        gx = np.arange(info.aabb_min[0], info.aabb_max[0] + 1e-9, 0.004)
-        gy = np.arange(info.aabb_min[1], info.aabb_max[1] + 1e-9, 0.004)
-        part_grids.append(np.stack(np.meshgrid(gx, gy), axis=-1).reshape(-1, 2))
+        scale = 0.5 * (scale + float(np.percentile(heights, 99.5)) / template_height)
+    return float(np.clip(scale, *cls.size_range))
+
+
+def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass) -> ObjectFrameFit:
+    """Yaw, position and scale of the class's surface template that best explain the instance's points.
+
+    Starting guesses: the footprint's principal axis matched to the template's (both ways), then
+    every 30 degrees (for shapes whose principal axis misleads); each is refined by ICP in the
+    table plane (`template_fit.py`).
+    """
+    e1, e2 = table.basis()
+    xy = footprint_2d(instance, table)
+    heights = instance.heights
+    centre, major, _ = principal_axes(xy)
+    _, t_major, _ = principal_axes(cls.footprint)
+    t_minor = np.array([-t_major[1], t_major[0]])
+    scale = _initial_scale(xy, heights, cls, major)
+    template = surface_template(cls)
     base = np.arctan2(major[1], major[0])
-    candidates = [base, base + np.pi] + list(np.radians(np.arange(0.0, 360.0, 15.0)))
-    best, fits = None, []
-    for yaw in candidates:            # the principal axis and its half turn first, then a coarse search
+    starts = []
+    for yaw in [base, base + np.pi] + list(np.radians(np.arange(0.0, 360.0, 30.0))):
         a = np.array([np.cos(yaw), np.sin(yaw)])
         R = np.column_stack([a, [-a[1], a[0]]]) @ np.array([t_major, t_minor])   # template xy -> plane xy
-        origin_xy = centre - (t_centre * scale) @ R.T
-        polygon = (template - t_centre) * scale @ R.T + centre
-        mask = _rasterize(polygon, lo, cell, shape)
-        overlap = (mask & occupied).sum() / max((mask | occupied).sum(), 1)
-        # How many of the instance's points the part boxes explain in this pose: a mug's handle
-        # or a knife's thick handle only lands in a box when the object is turned the right way.
-        p_O = np.column_stack([((xy - origin_xy) @ R) / scale, heights_O])
-        inside = np.zeros(len(p_O), bool)
-        for box_lo, box_hi in zip(boxes_lo, boxes_hi):
-            inside |= np.all((p_O >= box_lo) & (p_O <= box_hi), axis=1)
-        # A light tie-breaker: how much of each part's box the instance fills seen from above
-        # (turned wrong, a frying pan's handle box lies over bare table).
-        coverage = []
-        for grid in part_grids:
-            cells_xy = np.floor(((grid * scale) @ R.T + origin_xy - lo) / cell).astype(int)
-            valid = (cells_xy[:, 0] >= 0) & (cells_xy[:, 0] < shape[1]) & (cells_xy[:, 1] >= 0) & (cells_xy[:, 1] < shape[0])
-            hits = np.zeros(len(grid), bool)
-            hits[valid] = occupied[cells_xy[valid, 1], cells_xy[valid, 0]]
-            coverage.append(hits.mean())
-        score = float(inside.mean()) + 0.5 * overlap + COVERAGE_WEIGHT * float(np.min(coverage))
-        # The coarse search must beat the principal-axis fits clearly: it is for shapes whose
-        # principal axis misleads (a cross-shaped toy plane), not for fine-tuning.
-        margin = 0.0 if len(fits) < 2 else 0.1
-        if best is None or score > best[0] + margin:
-            best = (score, R, origin_xy, overlap)
-        fits.append(score)
-    _, R, origin_xy, overlap = best
+        starts.append(start_pose(template, R, centre, scale))
+    pose = fit_template(template, xy, heights, starts, cls.size_range)
+    R = pose.R
     x_W = R[0, 0] * e1 + R[1, 0] * e2
     y_W = R[0, 1] * e1 + R[1, 1] * e2
-    origin_W = origin_xy[0] * e1 + origin_xy[1] * e2 - table.offset * table.normal
-    return ObjectFrameFit(origin_W, x_W, y_W, table.normal.copy(), scale, table, float(overlap))
+    origin_W = pose.origin[0] * e1 + pose.origin[1] * e2 - table.offset * table.normal
+    return ObjectFrameFit(origin_W, x_W, y_W, table.normal.copy(), pose.scale, table, pose.error_m, pose)
+
+
+def _touching(a: np.ndarray, b: np.ndarray, pixels: int = 3) -> bool:
+    import cv2
+    grown = cv2.dilate(a.astype(np.uint8), np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)).astype(bool)
+    return bool((grown & b).any())
+
+
+def _joined(instance: Instance, pieces: list[Instance], segmentation: Segmentation) -> Instance:
+    mask = instance.mask.copy()
+    for piece in pieces:
+        mask |= piece.mask
+    points = segmentation.points_W[mask]
+    rgb = segmentation.image[mask] if segmentation.image is not None else np.zeros((len(points), 3), np.uint8)
+    return Instance(instance.index, mask, mask_box(mask), points, segmentation.table.height(points), rgb)
+
+
+def complete_instance(instance: Instance, segmentation: Segmentation, class_name: str | None,
+                      on_surface_m: float = 0.006, fraction: float = 0.8,
+                      candidate_fraction: float = 0.5) -> tuple[Instance, tuple[int, ...], ObjectFrameFit | None]:
+    """The instance joined with touching instances that lie on its fitted template's surface.
+
+    Segmentation splits an object where its colour changes (a screwdriver's grey shaft, a drill's
+    black battery). A touching piece of which at least `candidate_fraction` of the points lie within
+    `on_surface_m` of the class's surface fitted to the instance is a candidate; the candidates are
+    joined when, fitted again together, each has at least `fraction` of its points on the surface.
+    Returns the joined instance, the indices of the pieces joined and the template fit of the
+    joined instance (None without a catalog class).
+    """
+    cls = load_catalog().classes.get(class_name) if class_name else None
+    table = segmentation.table
+    if cls is None or table is None:
+        return instance, (), None
+    template = surface_template(cls)
+    fit = fit_object_frame(instance, table, cls)
+
+    def on_surface(piece: Instance, pose) -> float:
+        labels = label_points(template, footprint_2d(piece, table), piece.heights, pose, within_m=on_surface_m)
+        return float(np.mean(labels >= 0))
+
+    candidates = [other for other in segmentation.instances
+                  if other.index != instance.index and len(other.points_W) and _touching(instance.mask, other.mask)
+                  and on_surface(other, fit.pose) >= candidate_fraction]
+    if not candidates:
+        return instance, (), fit
+    whole = _joined(instance, candidates, segmentation)
+    whole_fit = fit_object_frame(whole, table, cls)
+    kept = [piece for piece in candidates if on_surface(piece, whole_fit.pose) >= fraction]
+    if not kept:       # the joint fit went astray: keep the pieces the first fit already explains well
+        kept = [piece for piece in candidates if on_surface(piece, fit.pose) >= fraction]
+    if not kept:
+        return instance, (), fit
+    if len(kept) < len(candidates):
+        whole = _joined(instance, kept, segmentation)
+        whole_fit = fit_object_frame(whole, table, cls)
+    return whole, tuple(piece.index for piece in kept), whole_fit
 
 
 def map_part_name(cls: ObjectClass, name: str) -> str | None:
@@ -197,21 +223,21 @@ def geometric_part(instance: Instance, table: TablePlane, word: str) -> np.ndarr
     return low_end if narrow_low < narrow_high else high_end
 
 
-def locate_part(instance: Instance, table: TablePlane, class_name: str | None, name: str) -> PartRegion:
-    """The region of part `name` on an instance detected as `class_name`."""
+def locate_part(instance: Instance, table: TablePlane, class_name: str | None, name: str,
+                fit: ObjectFrameFit | None = None) -> PartRegion:
+    """The region of part `name` on an instance detected as `class_name` (`fit`: its template fit, if made)."""
     word = name.lower().strip()
     cls = load_catalog().classes.get(class_name) if class_name else None
     part = map_part_name(cls, word) if cls is not None else None
     if cls is not None and part is not None:
-        fit = fit_object_frame(instance, table, cls)
-        p_O = fit.to_object(instance.points_W)
-        info = cls.parts[part]
-        lo, hi = np.array(info.aabb_min) - MARGIN_M / fit.scale, np.array(info.aabb_max) + MARGIN_M / fit.scale
-        keep = np.all((p_O >= lo) & (p_O <= hi), axis=1)
+        fit = fit or fit_object_frame(instance, table, cls)
+        template = surface_template(cls)
+        labels = label_points(template, footprint_2d(instance, table), instance.heights, fit.pose)
+        keep = labels == template.parts.index(part)
         region = _region(instance, keep)
         if region is not None:
             return PartRegion(name, part, region[0], region[1], instance.points_W[keep], "template",
-                              f"template fit (overlap {fit.overlap:.2f})")
+                              f"template fit (surface error {1000 * fit.error_m:.1f} mm)")
     if word in GEOMETRIC_PARTS or PART_SYNONYMS.get(word) in GEOMETRIC_PARTS:
         keep = geometric_part(instance, table, word)
         region = _region(instance, keep)

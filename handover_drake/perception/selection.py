@@ -4,7 +4,8 @@
    name is given: gaze alone).
 2. Each candidate is scored by the gaze heatmap's mass inside it (its mask; the
    box mass, as the paper computes it, is reported too).
-3. The best is the object. With a part: the part's region on that object; the
+3. The best is the object, joined with touching pieces that lie on its class's fitted
+   surface (segmentation splits objects where their colour changes). With a part: the part's region on that object; the
    robot may grasp the part (holder robot) or the object minus the part (holder
    human), as masks, with boxes too.
 
@@ -19,7 +20,7 @@ import numpy as np
 from handover_drake.messages import Candidate, ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import is_flat, mass_in_box
-from handover_drake.perception.parts import locate_part
+from handover_drake.perception.parts import complete_instance, locate_part
 from handover_drake.perception.segmentation import Segmentation, mask_box
 
 MASK_MARGIN_PX = 3     # gaze near the object's outline still counts for it
@@ -65,13 +66,15 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
         best = max(candidates, key=lambda c: c.detector_score)
         flags.append("heatmap flat: words alone")
         reason = f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
-    instance = instances[best.instance]
+    instance, joined, fit = complete_instance(instances[best.instance], segmentation, best.label)
+    if joined:
+        flags.append(f"joined {len(joined)} touching piece(s) on the {best.label}'s surface")
     selection = dict(ok=True, reason=reason, object_label=best.label, object_instance=best.instance,
                      object_mask=instance.mask, object_box=instance.box, candidates=tuple(candidates),
                      used_gaze=gaze_ok, used_words=bool(command.object), allowed_mask=instance.mask,
                      allowed_box=instance.box)
     if command.part:
-        region = locate_part(instance, segmentation.table, best.label, command.part)
+        region = locate_part(instance, segmentation.table, best.label, command.part, fit)
         if region.mask is None:
             flags.append(f"part not found: {region.reason}")
             selection.update(reason=reason + f"; {region.reason}, so the whole object is allowed")
