@@ -27,6 +27,7 @@ PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in th
 CAMERA_BOX = ((-0.045, 0.045), (0.025, 0.065), (-0.1175, -0.0925))   # the wrist camera's mount
 WRIST_BOX = ((-0.045, 0.045), (-0.045, 0.045), (-0.235, -0.135))       # the arm's wrist behind tool0
 WIDTH_MARGIN_M = 0.004
+APPROACH_ROOM_M = 0.008         # a grasp whose open fingers pass closer than this to the object ranks lower
 SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach for a low object
 
 
@@ -39,7 +40,7 @@ class GraspCandidate:
     baseline_W: np.ndarray      # unit, the gripper's x (closing direction, p1 -> p2)
     width_m: float              # opening needed (contact distance plus a margin)
     X_WG: np.ndarray            # 4 x 4
-    quality: float              # antipodal alignment x centring, in [0, 1]
+    quality: float              # antipodal alignment x centring x room for the open fingers, in [0, 1]
 
 
 def grasp_pose(centre: np.ndarray, baseline: np.ndarray, approach: np.ndarray) -> np.ndarray:
@@ -163,6 +164,9 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         u /= np.linalg.norm(u)
         v = np.cross(baseline, u)
         centring = float(np.exp(-np.linalg.norm(centre - centroid) / (0.5 * extent)))
+        # The open fingers pass the object with (stroke - width) / 2 to spare on each side: a few
+        # millimetres of tracking error knock a light object over before the fingers close.
+        room = float(np.clip((MAX_WIDTH_M - width) / 2 / APPROACH_ROOM_M, 0.25, 1.0))
         thetas = 2 * np.pi * np.arange(approaches) / approaches
         directions = np.cos(thetas)[:, None] * u + np.sin(thetas)[:, None] * v
         directions = directions[directions @ up <= 0.2]           # never from below the object
@@ -175,7 +179,7 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
             free = ~collides_many(poses, width, scene_W, table_normal, table_offset)
             for X_WG in poses[free]:
                 candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
-                                                 float(alignment * centring * (1.0 - shift / 0.05))))
+                                                 float(alignment * centring * (1.0 - shift / 0.05) * room)))
             directions = directions[~free]
             if not len(directions):
                 break

@@ -48,6 +48,7 @@ class PlannerConfig:
     human_clearance_m: float = 0.02       # the pads (where the robot holds it) from the person's part
     human_body_clearance_m: float = 0.01  # the rest of the gripper from the person's part
     standard_clearance_m: float = 0.01     # with no preference stated: off the class's standard grasp area
+    standard_area_max_fraction: float = 0.6   # ... when that area is not most of the object
     contact_tolerance_m: float = 0.008
     hands: int = 6
     pregrasp_m: float = 0.10
@@ -257,8 +258,9 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                            [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
         scores = c["C"] + 0.5 * scores          # quality breaks near ties
         keep = [True] * len(candidates)
-        if region is not None and region.any():
-            # Where people usually hold it stays free when some grasp can leave it free.
+        if region is not None and region.any() and region.mean() <= config.standard_area_max_fraction:
+            # Where people usually hold it stays free when some grasp can leave it free (unless that
+            # area is most of the object, an apple's body: then the robot would hold it by its stem).
             tree = cKDTree(cloud.points[region])
             clear = list(_clearances(tree, candidates) >= config.standard_clearance_m)
             keep = clear if any(clear) else keep

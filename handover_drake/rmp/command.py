@@ -22,7 +22,7 @@ class GoalIntegrator:
     and its acceleration k_i * integral is clipped to `max_accel`.
     """
 
-    def __init__(self, gain: float = 300.0, radius_m: float = 0.03, angle_rad: float = 0.15,
+    def __init__(self, gain: float = 300.0, radius_m: float = 0.06, angle_rad: float = 0.3,
                  max_accel: float = 8.0):
         self.gain, self.radius_m, self.angle_rad, self.max_accel = gain, radius_m, angle_rad, max_accel
 
