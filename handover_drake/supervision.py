@@ -41,7 +41,9 @@ class SupervisorConfig:
     retreat_m: float = 0.10
     waypoint_tolerance_m: float = 0.01
     goal_tolerance_m: float = 0.004
-    close_enough_m: float = 0.012            # a final approach stuck this close still closes (36 mm deep pads)
+    close_short_m: float = 0.018             # a final approach stuck this far short along the approach (fingers
+    close_lateral_m: float = 0.006           # on the table or the object) and this close across it still closes:
+                                             # the 36 mm deep pads are round the object already
     goal_tolerance_deg: float = 3.0
     settled_speed_m_s: float = 0.01          # at a goal (grasp, hand-over, home)
     passing_speed_m_s: float = 0.08          # at a waypoint passed through (pre-grasp, lift, back-off)
@@ -55,6 +57,7 @@ class SupervisorConfig:
     phase_timeout_s: float = 10.0
     stall_s: float = 1.5                 # no 3 mm of progress toward an approach set-point for this long:
     stall_progress_m: float = 0.003      # blocked, try the next grasp
+    stall_speed_m_s: float = 0.03        # ... unless the gripper is moving faster than this
     stop_after: str = ""              # "lift": stay holding after the lift (the stability protocol)
 
 
@@ -177,6 +180,15 @@ class HandoverSupervisor:
                 and angle <= c.goal_tolerance_deg * (1.5 if passing else 1.0)
                 and speed <= (c.passing_speed_m_s if passing else c.settled_speed_m_s))
 
+    def _short_on_approach(self, X_WG: np.ndarray, X_WD: np.ndarray) -> bool:
+        """Stopped just short of the grasp along its approach and on its line (the pads round the object)."""
+        c = self.config
+        error = X_WD[:3, 3] - X_WG[:3, 3]
+        along = float(error @ X_WD[:3, 2])
+        across = float(np.linalg.norm(error - along * X_WD[:3, 2]))
+        angle = np.degrees(np.linalg.norm(rotation_error(X_WD[:3, :3], X_WG[:3, :3])))
+        return -0.005 <= along <= c.close_short_m and across <= c.close_lateral_m and angle <= c.goal_tolerance_deg
+
     def _decide(self, s: SupervisorState, t: float, X_WG: np.ndarray, speed_m_s: float, width_m: float,
                 grasp: GraspResult | None, person_part_W: np.ndarray | None, q=None) -> SupervisorState:
         c = self.config
@@ -216,6 +228,8 @@ class HandoverSupervisor:
                 gap += 0.1 * float(np.linalg.norm(np.asarray(q) - s.q_D))
             if gap < s.best_gap_m - c.stall_progress_m:
                 s = dataclasses.replace(s, best_gap_m=gap, best_since_s=t)
+            elif speed_m_s > c.stall_speed_m_s:      # on its way round something: not stuck (the phase timeout bounds it)
+                s = dataclasses.replace(s, best_since_s=t)
             stalled = not s.placing_back and t - s.best_since_s > c.stall_s
             final = s.waypoint == 1
             target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
@@ -233,7 +247,7 @@ class HandoverSupervisor:
                     return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
                                                 s.grasp_index + 1, person_part_W)
                 return s
-            close_enough = stalled and self._arrived(X_WG, 0.0, target, c.close_enough_m)   # pads round it already
+            close_enough = stalled and self._short_on_approach(X_WG, target)
             if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
                 if s.placing_back:
                     return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)

@@ -132,5 +132,7 @@ def test_jerk_limit_and_integral_action():
     state = integrator.step(np.zeros(12), X_WG, X_WD, 0.002)   # a new goal: reset, then integrate
     assert np.allclose(state[3:6], [0.01 * 0.002, 0, 0]) and np.allclose(state[6:9], X_WD[:3, 3])
     assert np.allclose(integrator.bias(state)[3], 300.0 * 0.01 * 0.002)
-    X_WG[:3, 3] = [0.40, 0.0, 0.2]                       # 10 cm away: outside its radius, no integration
+    X_WG[:3, 3] = [0.455, 0.0, 0.2]                      # 4.5 cm away: outside its radius, no integration
     assert np.allclose(integrator.step(state, X_WG, X_WD, 0.002), state)
+    X_WG[:3, 3] = [0.40, 0.0, 0.2]                       # 10 cm off (pushed away): the integral lets go
+    assert np.allclose(integrator.step(state, X_WG, X_WD, 0.002)[:6], 0.0)

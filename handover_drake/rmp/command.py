@@ -18,8 +18,9 @@ class GoalIntegrator:
     """Integral action on the grasp frame's pose error near a goal (pure; state is a 12-vector).
 
     state = [integral of (rotation error, position error) (6), goal position (3), unused (3)].
-    It integrates only within `radius_m` / `angle_rad` of the goal, resets when the goal moves,
-    and its acceleration k_i * integral is clipped to `max_accel`.
+    It integrates only within `radius_m` / `angle_rad` of the goal, resets when the goal moves or
+    the frame is pushed twice that far off, and its acceleration k_i * integral is clipped to
+    `max_accel`.
     """
 
     def __init__(self, gain: float = 300.0, radius_m: float = 0.06, angle_rad: float = 0.3,
@@ -39,4 +40,7 @@ class GoalIntegrator:
         if np.linalg.norm(e_p) < self.radius_m and np.linalg.norm(e_r) < self.angle_rad:
             limit = self.max_accel / self.gain
             new[:6] = np.clip(new[:6] + np.concatenate([e_r, e_p]) * dt, -limit, limit)
+        elif np.linalg.norm(e_p) > 2 * self.radius_m or np.linalg.norm(e_r) > 2 * self.angle_rad:
+            new[:6] = 0.0            # pushed far off (a detour, a collision): no stale integral to wind up
         return new
+
