@@ -8,7 +8,8 @@
    table (`antipodal.py`).
 3. Preferences: holder robot: both contacts on the robot's part; holder human:
    the pads at least `human_clearance_m` (2 cm) and every other gripper point
-   `human_body_clearance_m` (1 cm) from the person's part;
+   `human_body_clearance_m` (1 cm) from the person's part (when no grasp can, 1.2 cm
+   and 0.6 cm, said in the result);
    none: CoGrasp (`cograsp.py`) against predicted hands (`hands.py`).
 4. Reachability: closed-form UR5e IK within the joint limits, nearest the
    observation pose, for the grasp and a pre-grasp `pregrasp_m` back along the
@@ -47,8 +48,9 @@ class PlannerConfig:
     approaches: int = 8
     human_clearance_m: float = 0.02       # the pads (where the robot holds it) from the person's part
     human_body_clearance_m: float = 0.01  # the rest of the gripper from the person's part
+    human_min_clearance_m: float = 0.012  # when no grasp keeps those: the smallest margins accepted
+    human_min_body_clearance_m: float = 0.006
     standard_clearance_m: float = 0.01     # with no preference stated: off the class's standard grasp area
-    standard_area_max_fraction: float = 0.6   # ... when that area is not most of the object
     contact_tolerance_m: float = 0.008
     hands: int = 6
     pregrasp_m: float = 0.10
@@ -207,6 +209,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
 
     hands: list[np.ndarray] = []
+    margin_note = ""
     scores = np.array([c.quality for c in candidates]) if grasp_scorer is None \
         else np.asarray(grasp_scorer(candidates, cloud.points), float)
     centres = np.array([c.X_WG[:3, 3] for c in candidates])
@@ -233,11 +236,19 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     elif setting == "human part":
         tree = cKDTree(part_points)
         clearance = _clearances(tree, candidates, pads_only=True)
-        keep = list((clearance >= config.human_clearance_m)
-                    & (_clearances(tree, candidates) >= config.human_body_clearance_m))
+        body = _clearances(tree, candidates)
+        keep = (clearance >= config.human_clearance_m) & (body >= config.human_body_clearance_m)
+        if not keep.any():
+            # A small object (a clamp's short jaws) leaves no room for the full margin: the smaller
+            # one, said in the result, rather than no handover.
+            keep = (clearance >= config.human_min_clearance_m) & (body >= config.human_min_body_clearance_m)
+            if keep.any():
+                margin_note = (f"; margin relaxed: the pads keep {config.human_min_clearance_m * 100:.1f} cm "
+                               f"off the person's part (no grasp keeps {config.human_clearance_m * 100:.0f} cm)")
+        keep = list(keep)
         scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
-        reason_none = (f"no grasp keeps its pads {config.human_clearance_m * 100:.0f} cm and the gripper "
-                       f"{config.human_body_clearance_m * 100:.0f} cm off the person's part")
+        reason_none = (f"no grasp keeps its pads {config.human_min_clearance_m * 100:.1f} cm and the gripper "
+                       f"{config.human_min_body_clearance_m * 100:.1f} cm off the person's part")
         person_point = part_points.mean(axis=0)
     else:
         region = None
@@ -258,9 +269,9 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                            [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
         scores = c["C"] + 0.5 * scores          # quality breaks near ties
         keep = [True] * len(candidates)
-        if region is not None and region.any() and region.mean() <= config.standard_area_max_fraction:
+        if region is not None and region.any() and (cls is None or cls.standard_part != "body"):
             # Where people usually hold it stays free when some grasp can leave it free (unless that
-            # area is most of the object, an apple's body: then the robot would hold it by its stem).
+            # is the object's body, an apple's: the robot would hold it by its stem).
             tree = cKDTree(cloud.points[region])
             clear = list(_clearances(tree, candidates) >= config.standard_clearance_m)
             keep = clear if any(clear) else keep
@@ -297,6 +308,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         why = "reachable by the arm" if not blocked else f"reachable with a clear approach ({blocked} blocked)"
         return GraspResult(False, f"no preferred grasp is {why}", hands=tuple(hands), setting=setting,
                            candidates=len(candidates), timing_s=timing, obstacles=obstacles)
-    return GraspResult(True, f"best of {len(order)} preferred grasps ({setting}); reachable", feasible[0],
+    reason = f"best of {len(order)} preferred grasps ({setting}); reachable{margin_note}"
+    return GraspResult(True, reason, feasible[0],
                        tuple(feasible[1:]), tuple(hands), setting, len(candidates), len(order), timing,
                        person_point, obstacles)
