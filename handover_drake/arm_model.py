@@ -117,6 +117,10 @@ class ArmModel:
         V = self.grasp_frame.CalcSpatialVelocityInWorld(self.context)
         return X_WG, np.concatenate([V.rotational(), V.translational()])
 
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        self.plant.SetPositions(self.context, q)
+        return self.plant.CalcMassMatrix(self.context)
+
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, vdot: np.ndarray) -> np.ndarray:
         """tau = M(q) vdot + C(q, v) v - tau_g(q), unclipped."""
         self.plant.SetPositions(self.context, q)

@@ -292,7 +292,7 @@ def cmd_bench(args) -> int:
     if args.target == "control":
         result = bench_control(scenario)
         print(f"control bench (RmpController step: arm kinematics, RMP tree with {result['obstacles']} obstacle "
-              f"spheres, inverse dynamics; {result['steps']} steps)")
+              f"spheres, inverse dynamics, payload observer; {result['steps']} steps)")
         print(f"  step time   {result['median_ms']:.3f} ms median, {result['p95_ms']:.3f} ms p95   (goal < 1 ms; "
               "runs at 500 Hz)")
         if args.json:

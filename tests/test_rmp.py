@@ -136,3 +136,28 @@ def test_jerk_limit_and_integral_action():
     assert np.allclose(integrator.step(state, X_WG, X_WD, 0.002), state)
     X_WG[:3, 3] = [0.40, 0.0, 0.2]                       # 10 cm off (pushed away): the integral lets go
     assert np.allclose(integrator.step(state, X_WG, X_WD, 0.002)[:6], 0.0)
+
+
+def test_payload_observer_learns_a_held_weight_and_its_moment_and_lets_go_on_support_from_below():
+    from handover_drake.rmp.command import PayloadObserver
+
+    observer = PayloadObserver(time_constant_s=0.15)
+    rng = np.random.default_rng(1)
+    M = np.diag([3.0, 3.0, 1.5, 0.2, 0.2, 0.1])
+    J_G = rng.normal(size=(6, 6))
+    qdd_cmd = rng.normal(size=6)
+
+    def run(true_support, seconds=1.0, state=None):
+        state = observer.initial_state() if state is None else state
+        for _ in range(int(seconds / 0.002)):
+            missing = true_support - observer.support_wrench_W(state)
+            qdd = qdd_cmd - np.linalg.solve(M, J_G.T @ missing)          # the arm falls short by the missing support
+            state = observer.step(state, M, J_G, qdd_cmd, qdd, 0.002)
+        return state
+
+    drill = np.array([0.3, -0.2, 0.0, 0.0, 0.0, 0.9 * 9.81])          # 0.9 kg, 3-4 cm off the grasp frame
+    state = run(drill)
+    assert np.allclose(state, [0.9, 0.3, -0.2], atol=0.01)
+    assert np.allclose(run(np.zeros(6), state=state), 0.0, atol=0.01)   # the person takes its weight: back to 0
+    table = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -20.0])                   # pressed on the table: pushes up
+    assert np.allclose(run(table), 0.0)                                   # never a negative payload

@@ -177,11 +177,12 @@ def bench_control(scenario: Scenario, steps: int = 2000) -> dict:
     obstacles = tuple(Obstacle(np.array([0.45, 0.0, 0.05]) + rng.uniform(-0.2, 0.2, 3) * [1, 1, 0.2], 0.04)
                       for _ in range(30)) + (Obstacle(np.array([0.35, 0.7, 0.15]), 0.06, "person", "hand"),
                                              Obstacle(np.array([0.35, 1.1, 0.25]), 0.18, "person", "body"))
-    q, v, integral, qdd = q0.copy(), np.zeros(6), np.zeros(12), np.zeros(6)
+    q, v, integral, qdd, observer = q0.copy(), np.zeros(6), np.zeros(12), np.zeros(6), None
     times = []
     for _ in range(steps):
         start = time.perf_counter()
-        _, _, integral, qdd = controller.torques(np.concatenate([q, v]), X_WD, obstacles, None, integral, qdd)
+        _, _, integral, qdd, observer = controller.torques(np.concatenate([q, v]), X_WD, obstacles, None, integral,
+                                                           qdd, observer)
         times.append(time.perf_counter() - start)
         v = v + qdd * 0.002
         q = q + v * 0.002

@@ -1,5 +1,5 @@
 """What happens to the resolved acceleration before it is commanded (pure numpy): integral action
-near a goal against model error (an unknown payload), and a jerk limit."""
+near a goal against model error, an observer of the payload's weight, and a jerk limit."""
 
 from __future__ import annotations
 
@@ -44,3 +44,41 @@ class GoalIntegrator:
             new[:6] = 0.0            # pushed far off (a detour, a collision): no stale integral to wind up
         return new
 
+
+
+
+class PayloadObserver:
+    """The payload's weight and its moment at the grasp frame, from how far the arm falls short of
+    its commanded acceleration (pure; state is [m kg, support torque about W's x and y (N m)]).
+
+    Inverse dynamics on the arm model commands tau = M qdd_cmd + C v - tau_g + J_G^T w (w: the
+    estimated support wrench [torque; force] at the grasp frame, in W). An unmodelled load makes
+    the arm accelerate at qdd with M (qdd_cmd - qdd) = J_G^T r, r the support still missing; a
+    first-order filter (`time_constant_s`) adds r's weight-like part to the estimate: the vertical
+    force (m in [0, `max_kg`]) and the horizontal torque an off-centre weight makes (at most
+    m g `max_offset_m`). Contact from below (the table) only lowers m, to zero; the person taking
+    the object's weight brings it back to zero. A held drill's 0.9 kg sagged the wrist by
+    centimetres: through the wrist's small inertia the task-space integral cannot balance it.
+    """
+
+    def __init__(self, time_constant_s: float = 0.15, max_kg: float = 1.5, max_offset_m: float = 0.15,
+                 gravity: float = 9.81):
+        self.time_constant_s, self.max_kg, self.max_offset_m = time_constant_s, max_kg, max_offset_m
+        self.gravity = gravity
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(3)
+
+    def support_wrench_W(self, state: np.ndarray) -> np.ndarray:
+        """[torque; force] (6) the arm adds at the grasp frame to carry the estimated payload."""
+        return np.array([state[1], state[2], 0.0, 0.0, 0.0, state[0] * self.gravity])
+
+    def step(self, state: np.ndarray, M: np.ndarray, J_G: np.ndarray, qdd_commanded: np.ndarray,
+             qdd_measured: np.ndarray, dt: float) -> np.ndarray:
+        residual = M @ (np.asarray(qdd_commanded) - np.asarray(qdd_measured))       # = J_G^T r
+        r = np.linalg.lstsq(J_G.T, residual, rcond=None)[0]
+        alpha = min(dt / self.time_constant_s, 1.0)
+        mass = float(np.clip(state[0] + alpha * r[5] / self.gravity, 0.0, self.max_kg))
+        limit = mass * self.gravity * self.max_offset_m
+        torque = np.clip(state[1:3] + alpha * r[:2], -limit, limit)
+        return np.array([mass, torque[0], torque[1]])

@@ -70,7 +70,7 @@ class PolicyConfig:
     goal: GoalAttractor = GoalAttractor()
     orientation: OrientationAttractor = OrientationAttractor()
     table: DistanceAvoidance = DistanceAvoidance(influence_m=0.04, gain=4.0, length_scale_m=0.015, weight=20.0)
-    person: DistanceAvoidance = DistanceAvoidance(influence_m=0.15, gain=8.0, length_scale_m=0.05, weight=30.0)
+    person: DistanceAvoidance = DistanceAvoidance(influence_m=0.12, gain=8.0, length_scale_m=0.05, weight=30.0)
     objects: DistanceAvoidance = DistanceAvoidance(influence_m=0.05, gain=3.0, length_scale_m=0.02, weight=5.0)
     table_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
     table_height_m: float = 0.0

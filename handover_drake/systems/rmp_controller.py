@@ -3,7 +3,8 @@
 Reads ``ur5e.state`` and ``X_WG_desired`` (and, when connected, ``obstacles``: a tuple of
 `messages.Obstacle`, and ``q_desired``: the IK solution of the goal, which picks the
 route), resolves the policy to joint accelerations (jerk-limited), and writes
-tau = clip(M qdd + C v - tau_g, effort limits) on ``ur5e.actuation``. The torque is held
+tau = clip(M qdd + C v - tau_g + J_G^T w, effort limits) on ``ur5e.actuation`` (w: the
+payload's support wrench as `PayloadObserver` estimates it). The torque is held
 in discrete state between updates (a periodic event), so the controller costs one
 policy evaluation per period, not per integrator step. ``clearance`` reports the
 smallest distance of the robot's spheres to the table, the person and the objects.
@@ -17,7 +18,7 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 from handover_drake.arm_model import ArmModel
-from handover_drake.rmp.command import GoalIntegrator, limit_jerk
+from handover_drake.rmp.command import GoalIntegrator, PayloadObserver, limit_jerk
 from handover_drake.rmp.policy import HandoverPolicy
 from handover_drake.systems.ports import OptionalInputs
 
@@ -28,11 +29,13 @@ class RmpController(LeafSystem):
     """ur5e.state + X_WG_desired (+ obstacles, q_desired) -> ur5e.actuation, at `period_s`."""
 
     def __init__(self, arm: ArmModel, policy: HandoverPolicy, period_s: float = 0.002,
-                 integrator: GoalIntegrator | None = None, max_jerk_rad_s3: float = 150.0):
+                 integrator: GoalIntegrator | None = None, max_jerk_rad_s3: float = 150.0,
+                 payload: PayloadObserver | None = None):
         super().__init__()
         self._arm, self._policy, self._period = arm, policy, period_s
         self._max_jerk = max_jerk_rad_s3
         self._integrator = integrator or GoalIntegrator()
+        self._payload = payload or PayloadObserver()
         self._optional = OptionalInputs()
         n = len(arm.effort_limits)
         self._state_in = self.DeclareVectorInputPort("ur5e.state", 2 * n)
@@ -43,6 +46,7 @@ class RmpController(LeafSystem):
         self._clearance = self.DeclareDiscreteState(np.full(len(CLEARANCE_KINDS), 10.0))
         self._integral = self.DeclareDiscreteState(np.zeros(12))
         self._qdd = self.DeclareDiscreteState(n)         # the last commanded acceleration (jerk limit)
+        self._observer = self.DeclareDiscreteState(np.full(n + 3, np.nan))   # last velocity, payload
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         self.DeclareStateOutputPort("ur5e.actuation", self._torque)
@@ -53,26 +57,35 @@ class RmpController(LeafSystem):
         return self._policy
 
     def torques(self, x: np.ndarray, X_WD: np.ndarray, obstacles=(), q_goal=None,
-                integral: np.ndarray | None = None, last_qdd: np.ndarray | None = None):
-        """The pure step: state, goal, integral and last acceleration in;
-        (clipped torques, clearances, new integral, commanded acceleration) out."""
+                integral: np.ndarray | None = None, last_qdd: np.ndarray | None = None,
+                observer: np.ndarray | None = None):
+        """The pure step: state, goal, integral, last acceleration and observer state (last velocity,
+        payload state) in; (clipped torques, clearances, new integral, commanded acceleration, new observer
+        state) out."""
         n = len(self._arm.effort_limits)
         q, v = x[:n], x[n:]
         snapshot = self._arm.snapshot(q, v)
         integral = np.zeros(12) if integral is None else integral
+        payload = self._payload.initial_state()
+        if observer is not None and last_qdd is not None and np.all(np.isfinite(observer)):
+            payload = self._payload.step(observer[n:], self._arm.mass_matrix(q), snapshot.J_G, last_qdd,
+                                         (v - observer[:n]) / self._period, self._period)
         out = self._policy(snapshot, X_WD, tuple(obstacles), q_goal, self._integrator.bias(integral))
         qdd = out.qdd if last_qdd is None else limit_jerk(out.qdd, last_qdd, self._max_jerk, self._period)
-        tau = self._arm.inverse_dynamics(q, v, qdd)
+        tau = self._arm.inverse_dynamics(q, v, qdd) + snapshot.J_G.T @ self._payload.support_wrench_W(payload)
         limits = self._arm.effort_limits
         integral = self._integrator.step(integral, snapshot.X_WG, X_WD, self._period)
-        return np.clip(tau, -limits, limits), out.clearance_m, integral, qdd
+        return (np.clip(tau, -limits, limits), out.clearance_m, integral, qdd,
+                np.concatenate([v, payload]))
 
     def _update(self, context, discrete_state) -> None:
         obstacles = self._optional.eval(self._obstacles_in, context, ())
         q_goal = self._optional.eval(self._q_goal_in, context, None)
-        tau, clearance, integral, qdd = self.torques(
+        tau, clearance, integral, qdd, observer = self.torques(
             self._state_in.Eval(context), self._goal_in.Eval(context).GetAsMatrix4(), obstacles, q_goal,
-            context.get_discrete_state(self._integral).get_value(), context.get_discrete_state(self._qdd).get_value())
+            context.get_discrete_state(self._integral).get_value(), context.get_discrete_state(self._qdd).get_value(),
+            context.get_discrete_state(self._observer).get_value())
+        discrete_state.get_mutable_vector(self._observer).SetFromVector(observer)
         discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
         discrete_state.get_mutable_vector(self._qdd).SetFromVector(qdd)
         discrete_state.get_mutable_vector(self._torque).SetFromVector(tau)
