@@ -228,7 +228,8 @@ class HandoverSupervisor:
                 gap += 0.1 * float(np.linalg.norm(np.asarray(q) - s.q_D))
             if gap < s.best_gap_m - c.stall_progress_m:
                 s = dataclasses.replace(s, best_gap_m=gap, best_since_s=t)
-            elif speed_m_s > c.stall_speed_m_s:      # on its way round something: not stuck (the phase timeout bounds it)
+            elif speed_m_s > c.stall_speed_m_s:
+                # On its way round something: not stuck (the phase timeout bounds it).
                 s = dataclasses.replace(s, best_since_s=t)
             stalled = not s.placing_back and t - s.best_since_s > c.stall_s
             final = s.waypoint == 1

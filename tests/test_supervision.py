@@ -18,14 +18,17 @@ def a_grasp(x=0.45, y=0.05, z=0.03) -> GraspResult:
     return GraspResult(True, "test", g, runners_up=(g,), person_point_W=np.array([x + 0.05, y, z]))
 
 
-def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None):
-    """A perfect arm (it is where it is told) and a scripted gripper and person."""
+def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, stuck_G=None):
+    """A perfect arm (it is where it is told; `stuck_G`: stopped this far short of the final approach's
+    set-point, in the grasp frame) and a scripted gripper and person."""
     core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(patience_s=5.0))
     s = core.initial_state()
     phases = [s.phase]
     for k in range(steps):
         t = k * dt
         X_WG = s.X_WD.copy()
+        if stuck_G is not None and s.phase == "approach" and s.waypoint == 1:
+            X_WG[:3, 3] -= X_WG[:3, :3] @ np.asarray(stuck_G)
         if pull_at_s is not None and s.phase == "present" and t - s.since_s > pull_at_s:
             X_WG[:3, 3] += [0.0, 0.02, 0.0]                 # the person pulls 2 cm
         width = width_of(s, t)
@@ -111,3 +114,11 @@ def test_an_unwilling_person_never_reaches_and_objects_on_the_table_are_left_alo
         for k in range(1000):
             s = model.step(s, k * 0.002, 0.002, pose, np.zeros(3))
         assert s.mode == "wait"
+
+
+def test_a_final_approach_stopped_short_on_its_line_closes_and_one_stopped_beside_it_moves_on():
+    phases, s = run(a_grasp(), holding, pull_at_s=1.0, stuck_G=[0.0, 0.0, 0.015])   # fingers on the table
+    assert phases[:3] == ["observe", "approach", "grasp"] and phases[-1] == "done"
+    phases, s = run(a_grasp(), holding, pull_at_s=1.0, stuck_G=[0.015, 0.0, 0.0])   # 1.5 cm beside the grasp
+    assert "grasp" not in phases and phases[-1] == "failed"          # backs off; never closes beside it
+    assert "every grasp was blocked" in s.reason and "grasp 1 blocked 1.5 cm short" in s.notes

@@ -144,7 +144,7 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
     latencies = [t["latency_s"] for t in trials if t["planned"]]
     return {"success": success, "image_judge_success": {k: rate("image_judge_success", k) for k in SETTINGS},
             "paper": PAPER, "trials": len(trials),
-            "planned": {k: round(float(np.mean([t["planned"] for t in trials if t["setting"] == k])), 4) for k in SETTINGS},
+            "planned": {k: rate("planned", k) for k in SETTINGS},
             "latency_s": {"median": round(float(np.median(latencies)), 4) if latencies else None,
                           "p95": round(float(np.percentile(latencies, 95)), 4) if latencies else None},
             "settings": {"scenes": scenes, "seed": seed}, "per_trial": trials}

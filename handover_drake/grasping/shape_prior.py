@@ -23,8 +23,8 @@ from handover_drake.perception.template_fit import dense_surface
 
 MAX_FIT_ERROR_M = 0.005     # mean distance of the points to the fitted surface for the prior to be trusted
 UNSEEN_M = 0.004            # template points farther than this from every observed point complete the cloud
-LABEL_WITHIN_M = 0.012
-SUPPORT_M = 0.005          # downward faces this low are the ones the object stands on      # a cloud point takes the part of the nearest template point within this
+LABEL_WITHIN_M = 0.012      # a cloud point takes the part of the nearest template point within this
+SUPPORT_M = 0.005           # downward faces this low are the ones the object stands on
 
 
 @dataclass(frozen=True)
@@ -41,9 +41,11 @@ class ShapePrior:
 
     @property
     def height_m(self) -> float:
+        """How tall the fitted template stands (m)."""
         return float(self.points_W[:, 2].max() - self.points_W[:, 2].min())
 
     def part_points(self, part: str) -> np.ndarray:
+        """The template's points on `part`, seen or not (W)."""
         return self.points_W[self.part_index == self.parts.index(part)]
 
     def labels(self, points_W: np.ndarray) -> np.ndarray:
@@ -54,6 +56,7 @@ class ShapePrior:
         return labels
 
     def on_part(self, points_W: np.ndarray, part: str) -> np.ndarray:
+        """(N,) whether each point lies on `part` (see `labels`)."""
         return self.labels(points_W) == self.parts.index(part)
 
     def complete(self, points: np.ndarray, normals: np.ndarray, table: TablePlane) -> ObjectCloud:

@@ -117,6 +117,7 @@ def _procrustes_2d(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def surface_error(template: SurfaceTemplate, xy: np.ndarray, heights: np.ndarray, pose: PlanarPose) -> float:
+    """Mean distance of the points to the posed surface, each capped at SCORE_CAP_M (m)."""
     distances = template.tree.query(_to_template(xy, heights, pose))[0] * pose.scale
     return float(np.mean(np.minimum(distances, SCORE_CAP_M)))
 
