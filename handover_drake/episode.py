@@ -17,6 +17,8 @@ from handover_drake.diagram import HandoverDiagram, HandoverRequest, build_hando
 from handover_drake.scenario import Scenario
 
 MAX_EPISODE_S = 45.0
+OFF_TABLE_M = 0.03        # the object's resting plane this far above the table top: not standing on it
+IN_HAND_M = 0.03          # the object this close to where the hand holds it
 
 
 @dataclass
@@ -86,9 +88,11 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     body = plant.GetBodyByName("body", plant.GetModelInstanceByName(request.target))
     X_WO = handover.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
     hand = handover.hand.hand_state(handover.hand.GetMyContextFromRoot(context))
-    in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and X_WO.translation()[2] > 0.08
+    # Held: the hand holds it where it took hold of it, and its resting plane is off the table (a tall
+    # bottle held at its middle has its base a few centimetres up, not 8).
+    in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and X_WO.translation()[2] > OFF_TABLE_M
                    and np.linalg.norm((handover.hand.model.X_WH(hand) @ hand.X_HO)[:3, 3]
-                                      - X_WO.translation()) < 0.03)
+                                      - X_WO.translation()) < IN_HAND_M)
     motion = report_from_loggers(handover, context)
     clearance_ok = motion.min_clearance_m["table"] > -0.002 and motion.min_clearance_m["person"] > 0.0
     limits = motion.joint_limits_held and motion.speed_cap_held
