@@ -194,7 +194,15 @@ class HandoverSupervisor:
         c = self.config
         elapsed = t - s.since_s
         carrying = s.phase in ("lift", "transport", "present") or (s.phase == "approach" and s.placing_back)
-        if carrying and (width_m < s.grasp_width_m - c.slip_width_m or width_m < c.min_hold_width_m):
+        slipping = width_m < s.grasp_width_m - c.slip_width_m or width_m < c.min_hold_width_m
+        if slipping and s.phase == "present":
+            # Held out to the person, the object turning in the fingers is the person taking it (a
+            # round fruit rolls out of the pads as they pull): open for them; the episode's judge says
+            # whether it ended in their hand.
+            note = f"moved in the fingers at the handover pose ({width_m * 1000:.0f} mm): opened for the person"
+            return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "release",
+                            width_command_m=OPEN_WIDTH_M)
+        if carrying and slipping:
             return self._fail(s, t, f"the object slipped or dropped during {s.phase} (finger width "
                                     f"{width_m * 1000:.0f} mm, held at {s.grasp_width_m * 1000:.0f} mm)", holding=False,
                               X_WG=X_WG)

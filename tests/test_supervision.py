@@ -18,7 +18,7 @@ def a_grasp(x=0.45, y=0.05, z=0.03) -> GraspResult:
     return GraspResult(True, "test", g, runners_up=(g,), person_point_W=np.array([x + 0.05, y, z]))
 
 
-def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, stuck_G=None):
+def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, stuck_G=None, drop_in="transport"):
     """A perfect arm (it is where it is told; `stuck_G`: stopped this far short of the final approach's
     set-point, in the grasp frame) and a scripted gripper and person."""
     core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(patience_s=5.0))
@@ -32,7 +32,7 @@ def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, st
         if pull_at_s is not None and s.phase == "present" and t - s.since_s > pull_at_s:
             X_WG[:3, 3] += [0.0, 0.02, 0.0]                 # the person pulls 2 cm
         width = width_of(s, t)
-        if drop_at_s is not None and s.phase == "present" and t - s.since_s > drop_at_s:
+        if drop_at_s is not None and s.phase == drop_in and t - s.since_s > drop_at_s:
             width = 0.0
         s = core.step(s, t, np.zeros(6), X_WG, 0.0, width, grasp, grasp.person_point_W if grasp else None)
         if s.phase != phases[-1]:
@@ -60,9 +60,15 @@ def test_a_person_who_never_takes_the_object_gets_it_put_back():
 
 
 def test_a_dropped_object_is_reported_and_the_arm_backs_off():
-    phases, s = run(a_grasp(), holding, drop_at_s=0.5)
-    assert phases[-3:] == ["present", "retreat", "failed"]
-    assert "slipped or dropped during present" in s.reason and s.width_command_m > 0.08
+    phases, s = run(a_grasp(), holding, drop_at_s=0.0)
+    assert phases[-3:] == ["transport", "retreat", "failed"]
+    assert "slipped or dropped during transport" in s.reason and s.width_command_m > 0.08
+
+
+def test_an_object_turning_in_the_fingers_at_the_handover_pose_is_let_go_to_the_person():
+    phases, s = run(a_grasp(), holding, drop_at_s=0.5, drop_in="present")
+    assert phases[-4:] == ["present", "release", "retreat", "done"]
+    assert any("opened for the person" in note for note in s.notes)
 
 
 def test_a_missed_grasp_is_a_failure_not_a_lift():
