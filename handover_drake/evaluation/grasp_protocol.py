@@ -33,7 +33,7 @@ from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
-from handover_drake.perception.segmentation import segment
+from handover_drake.perception.segmentation import grown, segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import Scenario, with_overrides
 
@@ -59,11 +59,10 @@ def project(points_W: np.ndarray, X_WC: np.ndarray, K) -> np.ndarray:
 
 def touches(pixels: np.ndarray, mask: np.ndarray, grow: int = 2) -> np.ndarray:
     """Per pixel: is it on the mask (within `grow` pixels)?"""
-    import cv2
-    grown = cv2.dilate(mask.astype(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)).astype(bool)
+    near = grown(mask, grow)
     u = np.clip(np.round(pixels[:, 0]).astype(int), 0, mask.shape[1] - 1)
     v = np.clip(np.round(pixels[:, 1]).astype(int), 0, mask.shape[0] - 1)
-    return grown[v, u]
+    return near[v, u]
 
 
 def grasp_contacts(grasp) -> np.ndarray:
@@ -111,6 +110,7 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
             target = eligible[pick]
             cls = catalog.get(target.class_name)
             robot_part, human_part = choose_parts(cls)
+            surfaces = PartSurfaces.of(placed[target.name])
             heatmap = gaussian_heatmap(tuple(target.centroid), (K.width, K.height))
             name = cls.name.replace("_", " ")
             commands = {"robot_part": ParsedCommand("", name, robot_part, "robot"),
@@ -126,7 +126,6 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
                 if result.ok:
                     points = grasp_contacts(result.grasp)
                     pixels = project(points, X_WC, K)
-                    surfaces = PartSurfaces.of(placed[target.name])
                     if setting == "robot_part":
                         success = surfaces.grasp_on_part(points[:2], robot_part)
                         image_success = bool(touches(pixels[:2], target.part_masks[robot_part]).all())

@@ -46,12 +46,20 @@ def gripper_points(X_WG: np.ndarray, width_m: float) -> np.ndarray:
     return local @ X_WG[:3, :3].T + X_WG[:3, 3]
 
 
-def pad_points(X_WG: np.ndarray, width_m: float, step_m: float = 0.006) -> np.ndarray:
-    """Points on the two pad faces (where the fingers touch the object), in W."""
+@functools.lru_cache(maxsize=1)
+def _pad_face(step_m: float = 0.006) -> np.ndarray:
+    """Points on one pad face at x = 0 in the grasp frame (the fingers shift it by +-width/2)."""
     y = np.linspace(-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M, 5)
     z = np.arange(-PAD_HALF_DEPTH_M, PAD_HALF_DEPTH_M + 1e-9, step_m)
     yy, zz = np.meshgrid(y, z)
     face = np.column_stack([np.zeros(yy.size), yy.ravel(), zz.ravel()])
+    face.setflags(write=False)
+    return face
+
+
+def pad_points(X_WG: np.ndarray, width_m: float) -> np.ndarray:
+    """Points on the two pad faces (where the fingers touch the object), in W."""
+    face = _pad_face()
     local = np.vstack([face + [width_m / 2, 0.0, 0.0], face - [width_m / 2, 0.0, 0.0]])
     return local @ X_WG[:3, :3].T + X_WG[:3, 3]
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from handover_drake.models.catalog import ObjectClass, load_catalog
 from handover_drake.perception.detector import footprint_2d, principal_axes
-from handover_drake.perception.segmentation import Instance, Segmentation, TablePlane, mask_box
+from handover_drake.perception.segmentation import Instance, Segmentation, TablePlane, grown, mask_box
 from handover_drake.perception.template_fit import PlanarPose, fit_template, label_points, start_pose, surface_template
 
 PART_SYNONYMS = {
@@ -29,6 +29,7 @@ PART_SYNONYMS = {
     "point": "tip", "shank": "shaft", "rod": "shaft", "face": "head", "pan": "pan", "bottle": "bottle",
     "bowl": "pan", "container": "body", "barrel": "body", "trigger": "trigger", "button": "trigger",
 }
+TOUCH_PX = 3           # pieces of one object touch within this many pixels
 GEOMETRIC_PARTS = {"tip", "end", "point", "front", "back", "top", "bottom", "base", "middle", "center", "centre"}
 
 
@@ -111,12 +112,6 @@ def fit_object_frame(instance: Instance, table: TablePlane, cls: ObjectClass) ->
     return ObjectFrameFit(origin_W, x_W, y_W, table.normal.copy(), pose.scale, table, pose.error_m, pose)
 
 
-def _touching(a: np.ndarray, b: np.ndarray, pixels: int = 3) -> bool:
-    import cv2
-    grown = cv2.dilate(a.astype(np.uint8), np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)).astype(bool)
-    return bool((grown & b).any())
-
-
 def _joined(instance: Instance, pieces: list[Instance], segmentation: Segmentation) -> Instance:
     mask = instance.mask.copy()
     for piece in pieces:
@@ -149,8 +144,9 @@ def complete_instance(instance: Instance, segmentation: Segmentation, class_name
         labels = label_points(template, footprint_2d(piece, table), piece.heights, pose, within_m=on_surface_m)
         return float(np.mean(labels >= 0))
 
+    around = grown(instance.mask, TOUCH_PX)
     candidates = [other for other in segmentation.instances
-                  if other.index != instance.index and len(other.points_W) and _touching(instance.mask, other.mask)
+                  if other.index != instance.index and len(other.points_W) and (around & other.mask).any()
                   and on_surface(other, fit.pose) >= candidate_fraction]
     if not candidates:
         return instance, (), fit

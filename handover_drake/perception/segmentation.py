@@ -296,6 +296,11 @@ def _split_by_colour(component: np.ndarray, edges: np.ndarray, min_piece_px: int
     return [component & (nearest == n) for n in range(1, len(groups) + 1)]
 
 
+def grown(mask: np.ndarray, pixels: int) -> np.ndarray:
+    """The mask dilated by `pixels` in every direction (a square neighbourhood)."""
+    return cv2.dilate(mask.astype(np.uint8), np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)).astype(bool)
+
+
 def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
     v, u = np.nonzero(mask)
     return int(u.min()), int(v.min()), int(u.max()) + 1, int(v.max()) + 1

@@ -21,14 +21,9 @@ from handover_drake.messages import Candidate, ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import is_flat, mass_in_box
 from handover_drake.perception.parts import complete_instance, locate_part
-from handover_drake.perception.segmentation import Segmentation, mask_box
+from handover_drake.perception.segmentation import Segmentation, grown, mask_box
 
 MASK_MARGIN_PX = 3     # gaze near the object's outline still counts for it
-
-
-def _grown(mask: np.ndarray, pixels: int) -> np.ndarray:
-    import cv2
-    return cv2.dilate(mask.astype(np.uint8), np.ones((2 * pixels + 1, 2 * pixels + 1), np.uint8)).astype(bool)
 
 
 def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, command: ParsedCommand,
@@ -52,7 +47,7 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
     candidates = []
     for index, label, score in pool:
         instance = instances[index]
-        mass = float(heatmap[_grown(instance.mask, MASK_MARGIN_PX)].sum()) if gaze_ok else 0.0
+        mass = float(heatmap[grown(instance.mask, MASK_MARGIN_PX)].sum()) if gaze_ok else 0.0
         box_mass = mass_in_box(heatmap, instance.box) if gaze_ok else 0.0
         candidates.append(Candidate(index, instance.box, label, float(score),
                                     mass, box_mass))
