@@ -116,14 +116,31 @@ def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, ta
                               inflate_m)[0])
 
 
+def seed_indices(count: int, rng: np.random.Generator, samples: int, seeds: np.ndarray | None = None) -> np.ndarray:
+    """Which points start a contact pair: `samples` of them, most from the `seeds` mask when given.
+
+    A preference leaves only part of the object to the robot (Algorithm 2 feeds that region to the
+    grasp network): `samples` first contacts come from it, and a third as many from anywhere, so a
+    pair may still start on the far side of a thin region.
+    """
+    if seeds is None or not seeds.any():
+        return rng.choice(count, size=min(samples, count), replace=False)
+    inside = np.flatnonzero(seeds)
+    chosen = rng.choice(inside, size=min(samples, len(inside)), replace=False)
+    rest = np.setdiff1d(np.arange(count), chosen)
+    extra = rng.choice(rest, size=min(samples // 3, len(rest)), replace=False) if len(rest) else rest
+    return np.concatenate([chosen, extra])
+
+
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, samples: int,
-                    friction: float = 0.8, line_radius_m: float = 0.003) -> list[tuple[int, int, float]]:
+                    friction: float = 0.8, line_radius_m: float = 0.003,
+                    seeds: np.ndarray | None = None) -> list[tuple[int, int, float]]:
     """(i, j, alignment) contact pairs inside both friction cones, width within the stroke."""
     tree = cKDTree(points)
     cone = np.cos(np.arctan(friction))
     steps = np.arange(0.004, MAX_WIDTH_M - WIDTH_MARGIN_M, 0.003)
     pairs = []
-    for i in rng.choice(len(points), size=min(samples, len(points)), replace=False):
+    for i in seed_indices(len(points), rng, samples, seeds):
         p1, n1 = points[i], normals[i]
         along = p1[None, :] - steps[:, None] * n1[None, :]
         groups = tree.query_ball_point(along, line_radius_m)
@@ -145,14 +162,17 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,
                   table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 8,
                   friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
-                  max_candidates: int = 2000) -> list[GraspCandidate]:
-    """Collision-free antipodal candidates (at most `max_candidates`), best quality first."""
+                  max_candidates: int = 2000, seeds: np.ndarray | None = None) -> list[GraspCandidate]:
+    """Collision-free antipodal candidates (at most `max_candidates`), best quality first.
+
+    `seeds`: (N,) mask of the points the robot may hold (see `seed_indices`); None: all of them.
+    """
     centroid = points.mean(axis=0)
     # Only the scene near the object can touch the gripper (fingers and palm reach about 0.2 m).
     scene_W = cKDTree(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
     extent = max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 1e-3)
     candidates = []
-    for i, j, alignment in antipodal_pairs(points, normals, rng, samples, friction):
+    for i, j, alignment in antipodal_pairs(points, normals, rng, samples, friction, seeds=seeds):
         if len(candidates) >= max_candidates:
             break
         p1, p2 = points[i], points[j]

@@ -201,9 +201,35 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     # through a neighbour's unseen side.
     own = cloud.points if prior is not None else cloud.points[~cloud.observed]
     scene = voxel_points(np.vstack([extrude_to_table(voxel_points(near, 0.005), table), own]), 0.005)
+    # The region the preference leaves to the robot (where the first contacts are sampled).
+    region = None
+    cls = load_catalog().classes.get(selection.object_label or "")
+    seeds = None
+    if setting != "none" and not len(part_points):
+        pass                                   # no part points seen: the preference below says so
+    elif setting == "robot part":
+        if by_prior:
+            seeds = prior.on_part(cloud.points, selection.part)
+        else:
+            seeds = cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] \
+                <= config.contact_tolerance_m
+    elif setting == "human part":
+        seeds = cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
+    else:
+        if standard_part_mask is None and prior is not None and cls is not None:
+            region = prior.on_part(cloud.points, cls.standard_part)
+        else:
+            if standard_part_mask is None:
+                standard_part_mask = standard_area(selection, points_W, table)
+            if standard_part_mask is not None and standard_part_mask.any():
+                standard = masked_points(points_W, standard_part_mask & selection.object_mask)
+                if len(standard):
+                    region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
+        enforced = region is not None and region.any() and (cls is None or cls.standard_part != "body")
+        seeds = ~region if enforced else None
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                               samples=config.samples, approaches=config.approaches)
+                               samples=config.samples, approaches=config.approaches, seeds=seeds)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
@@ -251,17 +277,6 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                        f"{config.human_min_body_clearance_m * 100:.1f} cm off the person's part")
         person_point = part_points.mean(axis=0)
     else:
-        region = None
-        cls = load_catalog().classes.get(selection.object_label or "")
-        if standard_part_mask is None and prior is not None and cls is not None:
-            region = prior.on_part(cloud.points, cls.standard_part)
-        else:
-            if standard_part_mask is None:
-                standard_part_mask = standard_area(selection, points_W, table)
-            if standard_part_mask is not None and standard_part_mask.any():
-                standard = masked_points(points_W, standard_part_mask & selection.object_mask)
-                if len(standard):
-                    region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
         predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, rng, config.hands, region)
         hands = [h.X_WH for h in predicted]
         c = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],
@@ -269,7 +284,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                            [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
         scores = c["C"] + 0.5 * scores          # quality breaks near ties
         keep = [True] * len(candidates)
-        if region is not None and region.any() and (cls is None or cls.standard_part != "body"):
+        if enforced:
             # Where people usually hold it stays free when some grasp can leave it free (unless that
             # is the object's body, an apple's: the robot would hold it by its stem).
             tree = cKDTree(cloud.points[region])
