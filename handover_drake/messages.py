@@ -85,7 +85,6 @@ class Grasp:
     baseline_W: np.ndarray
     score: float                # the score it won by (quality, or CoGrasp's C)
     q: np.ndarray | None = None  # the arm configuration that reaches it (closed-form IK)
-    approach_width_m: float | None = None  # the fingers' opening on the way in (None: the full stroke)
 
 
 @dataclass(frozen=True)

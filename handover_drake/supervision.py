@@ -30,7 +30,6 @@ from handover_drake.rmp.leaves import rotation_error
 
 PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "release", "retreat", "done", "failed")
 OPEN_WIDTH_M = 0.085
-PRESHAPE_MARGIN_M = 0.03      # on the approach the fingers open this much wider than the grasp (15 mm a side)
 
 
 @dataclass(frozen=True)
@@ -60,7 +59,6 @@ class SupervisorConfig:
     stall_progress_m: float = 0.003      # blocked, try the next grasp
     stall_speed_m_s: float = 0.03        # ... unless the gripper is moving faster than this
     stop_after: str = ""              # "lift": stay holding after the lift (the stability protocol)
-    preshape_margin_m: float = PRESHAPE_MARGIN_M   # not the full stroke: the fingers pass neighbours by more
 
 
 @dataclass(frozen=True)
@@ -77,7 +75,6 @@ class SupervisorState:
     X_WG_handover: np.ndarray | None = None
     placing_back: bool = False
     grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
-    grasp_widths_m: tuple[float, ...] = ()   # the fingers' opening on the way in to each
     grasp_index: int = 0
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
     best_since_s: float = 0.0
@@ -85,11 +82,6 @@ class SupervisorState:
     pull_since_s: float | None = None
     settled_since_s: float | None = None
     reason: str = ""
-
-
-def preshape_width(grasp_width_m: float, margin_m: float) -> float:
-    """The fingers' opening on the approach to a grasp of `grasp_width_m`: wider by `margin_m`, within the stroke."""
-    return float(min(OPEN_WIDTH_M, grasp_width_m + margin_m))
 
 
 def _translated(X: np.ndarray, offset_W: np.ndarray) -> np.ndarray:
@@ -177,9 +169,8 @@ class HandoverSupervisor:
         lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
         reachable = None if self.ik is None else (lambda Y: self.ik(Y, self.q_observe) is not None)
         handover = handover_pose(X, person_part_W, c.handover_xyz, c.person_xyz, reachable)
-        width = s.grasp_widths_m[index] if index < len(s.grasp_widths_m) else OPEN_WIDTH_M
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
-                        grasp_index=index, width_command_m=width)
+                        grasp_index=index)
 
     def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float,
                  passing: bool = False) -> bool:
@@ -233,11 +224,8 @@ class HandoverSupervisor:
                 return s
             if not grasp.ok or grasp.grasp is None:
                 return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
-            chosen = (grasp.grasp, *grasp.runners_up)
-            s = dataclasses.replace(s, grasps=tuple(g.X_WG for g in chosen),
-                                    grasp_widths_m=tuple(g.approach_width_m or preshape_width(g.width_m,
-                                                                                   c.preshape_margin_m)
-                                                         for g in chosen))
+            grasps = tuple(g.X_WG for g in (grasp.grasp, *grasp.runners_up))
+            s = dataclasses.replace(s, grasps=grasps)
             return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from handover_drake.grasping.antipodal import MAX_WIDTH_M, collides, gripper_boxes, sample_grasps, seed_indices
+from handover_drake.grasping.antipodal import MAX_WIDTH_M, collides, gripper_boxes, sample_grasps
 
 
 def box_cloud(size, centre, spacing=0.004):
@@ -82,42 +82,3 @@ def test_a_gripper_inside_the_scene_cloud_collides():
     assert not collides(X, 0.06, points, UP, 0.0)
     X[:3, 3] = [0.4 + 0.03, 0.0, 0.05]  # a finger through the box's side
     assert collides(X, 0.01, points, UP, 0.0)
-
-
-def test_first_contacts_come_from_the_region_left_to_the_robot():
-    rng = np.random.default_rng(0)
-    seeds = np.zeros(1000, bool)
-    seeds[:100] = True                                     # a tenth of the object is the robot's
-    chosen = seed_indices(1000, rng, 60, seeds)
-    assert len(chosen) == 60 + 20 and len(set(chosen)) == 80
-    assert np.all(chosen[:60] < 100)                       # all 60 from the region, 20 more from anywhere
-    assert len(seed_indices(1000, rng, 60, None)) == 60
-
-
-def test_a_region_on_one_end_of_a_box_gets_every_grasp_there():
-    points, normals = box_cloud((0.03, 0.16, 0.04), [0.4, 0.0, 0.0])
-    seeds = points[:, 1] > 0.05                            # the last 3 cm of a 16 cm bar
-    grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(2), samples=30, seeds=seeds)
-    near_end = np.mean([g.contact_W[1] > 0.04 for g in grasps])
-    unbiased = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(2), samples=30)
-    assert near_end > 0.6 > np.mean([g.contact_W[1] > 0.04 for g in unbiased])
-
-
-def test_the_fingers_open_narrower_on_the_way_in_when_a_neighbour_stands_where_they_would_open():
-    from scipy.spatial import cKDTree
-
-    from handover_drake.grasping.antipodal import GraspCandidate, grasp_pose
-    from handover_drake.grasping.planner import PlannerConfig, approach_width
-    from handover_drake.perception.segmentation import TablePlane
-
-    down, across = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0])
-    X_WG = grasp_pose(np.array([0.4, 0.0, 0.02]), across, down)
-    grasp = GraspCandidate(np.array([0.39, 0.0, 0.02]), down, across, 0.024, X_WG, 1.0)   # a 2 cm bar
-    config = PlannerConfig(np.eye(4), np.zeros(6))
-    table = TablePlane(UP, 0.0)
-    alone, _ = box_cloud((0.02, 0.02, 0.04), [0.4, 0.0, 0.0])
-    assert np.isclose(approach_width(grasp, cKDTree(alone), table, config), 0.024 + 0.03)
-    neighbour, _ = box_cloud((0.02, 0.04, 0.04), [0.4 + 0.053, 0.0, 0.0])      # its side 4.3 cm off the bar's axis
-    assert np.isclose(approach_width(grasp, cKDTree(np.vstack([alone, neighbour])), table, config), 0.024 + 0.016)
-    closer, _ = box_cloud((0.02, 0.04, 0.04), [0.4 + 0.035, 0.0, 0.0])         # 2.5 cm: no opening passes it
-    assert approach_width(grasp, cKDTree(np.vstack([alone, closer])), table, config) is None

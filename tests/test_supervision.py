@@ -1,7 +1,5 @@
 """The handover supervisor's phases (pure core) on scripted runs, and the simulated hand."""
 
-import dataclasses
-
 import numpy as np
 
 from handover_drake.evaluation.hand import HandConfig, HandModel, state_from_vector, state_to_vector
@@ -130,19 +128,3 @@ def test_a_final_approach_stopped_short_on_its_line_closes_and_one_stopped_besid
     phases, s = run(a_grasp(), holding, pull_at_s=1.0, stuck_G=[0.015, 0.0, 0.0])   # 1.5 cm beside the grasp
     assert "grasp" not in phases and phases[-1] == "failed"          # backs off; never closes beside it
     assert "every grasp was blocked" in s.reason and "grasp 1 blocked 1.5 cm short" in s.notes
-
-
-def test_the_fingers_open_on_the_approach_only_as_wide_as_planned():
-    grasp = a_grasp()
-    narrow = dataclasses.replace(grasp.grasp, approach_width_m=0.066)
-    widths = []
-
-    def record(s, t):
-        if s.phase == "approach":
-            widths.append(s.width_command_m)
-        return holding(s, t)
-    phases, s = run(dataclasses.replace(grasp, grasp=narrow, runners_up=()), record, pull_at_s=1.0)
-    assert phases[-1] == "done" and widths and np.allclose(widths, 0.066)
-    widths.clear()
-    run(grasp, record, pull_at_s=1.0)                      # no opening planned: the grasp's width + 3 cm
-    assert np.allclose(widths, 0.05 + 0.03)

@@ -33,7 +33,6 @@ from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
-from handover_drake.supervision import PRESHAPE_MARGIN_M, preshape_width
 
 GRASP_FRAME_IN_TOOL0_M = 0.135      # grasp_frame of the gripper model, along tool0's z
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
@@ -60,8 +59,6 @@ class PlannerConfig:
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
-    preshape_margins_m: tuple[float, ...] = (PRESHAPE_MARGIN_M, 0.016)  # the fingers' opening on the approach
-                                          # over the grasp width: the first that clears the scene
     timing: dict = field(default_factory=dict)
 
 
@@ -136,36 +133,20 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
     return tuple(spheres)
 
 
-def approach_width(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane,
-                    config: PlannerConfig) -> float | None:
-    """The widest opening (of the grasp width plus each of `preshape_margins_m`) with which the gripper,
-    grown by `approach_margin_m` (the arm follows the line only so closely), clears the table (1 cm) and
-    the scene from the pre-grasp in, and over the last centimetre the scene with the fingers round the
-    object; None: no opening does (the approach is blocked)."""
-    for margin in config.preshape_margins_m:
-        width = preshape_width(candidate.width_m, margin)
-        clear = True
-        for back in config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]):
-            X = candidate.X_WG.copy()
-            X[:3, 3] -= back * candidate.approach_W
-            if collides(X, width, scene_tree, table.normal, table.offset, 0.01, inflate_m=config.approach_margin_m):
-                clear = False
-                break
-        for back in (0.01, 0.0) if clear else ():
-            X = candidate.X_WG.copy()
-            X[:3, 3] -= back * candidate.approach_W
-            if collides(X, width, scene_tree, table.normal, table.offset):
-                clear = False
-                break
-        if clear:
-            return width
-    return None
+def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane, config: PlannerConfig) -> bool:
+    """The open gripper, grown by `approach_margin_m` (the arm follows the line only so closely), clears
+    the table (1 cm) and the scene along the approach, from the pre-grasp in."""
+    for back in config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]):
+        X = candidate.X_WG.copy()
+        X[:3, 3] -= back * candidate.approach_W
+        if collides(X, 0.085, scene_tree, table.normal, table.offset, 0.01, inflate_m=config.approach_margin_m):
+            return False
+    return True
 
 
-def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None,
-              approach_width_m: float | None = None) -> Grasp:
+def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
-                 float(score), q, approach_width_m)
+                 float(score), q)
 
 
 def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
@@ -330,11 +311,10 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         pre[:3, 3] -= config.pregrasp_m * candidate.approach_W
         if reach(pre, config) is None:
             continue
-        opening = approach_width(candidate, scene_tree, table, config)
-        if opening is None:
+        if not _approach_clear(candidate, scene_tree, table, config):
             blocked += 1
             continue
-        feasible.append(_to_grasp(candidate, scores[i], q, opening))
+        feasible.append(_to_grasp(candidate, scores[i], q))
         if len(feasible) > config.runners_up:
             break
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
