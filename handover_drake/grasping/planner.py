@@ -56,6 +56,7 @@ class PlannerConfig:
     pregrasp_m: float = 0.10
     max_ik_checks: int = 80
     runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
+    travel_cost_per_rad: float = 0.25     # score lost per radian of joint travel from q_reference to the grasp
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
@@ -68,10 +69,29 @@ def X_tool0_G() -> np.ndarray:
     return X
 
 
-def reach(X_WG: np.ndarray, config: PlannerConfig) -> np.ndarray | None:
-    """Joint angles putting the grasp frame at X_WG, or None (out of reach or limits)."""
+def reach(X_WG: np.ndarray, config: PlannerConfig, q_near: np.ndarray | None = None) -> np.ndarray | None:
+    """Joint angles putting the grasp frame at X_WG nearest `q_near` (default the reference), or None
+    (out of reach or limits)."""
     X_base_tool0 = np.linalg.inv(config.X_W_base) @ X_WG @ np.linalg.inv(X_tool0_G())
-    return closest_solution(X_base_tool0, config.q_reference, PLANNING_LIMITS, config.accept_q)
+    reference = config.q_reference if q_near is None else q_near
+    return closest_solution(X_base_tool0, reference, PLANNING_LIMITS, config.accept_q)
+
+
+def straight_approach(X_WG: np.ndarray, config: PlannerConfig, steps: int = 4,
+                      max_step_rad: float = 0.6) -> np.ndarray | None:
+    """The grasp's joint angles at the end of a straight approach from the pre-grasp on one IK branch:
+    each point of the line solved nearest the last one, no joint jumping more than `max_step_rad`
+    between points (a jump is a change of branch the arm cannot make on the line); None if not."""
+    approach = X_WG[:3, 2]
+    q_last = None
+    for back in np.linspace(config.pregrasp_m, 0.0, steps + 1):
+        X = X_WG.copy()
+        X[:3, 3] -= back * approach
+        q = reach(X, config, q_last)
+        if q is None or (q_last is not None and np.max(np.abs(q - q_last)) > max_step_rad):
+            return None
+        q_last = q
+    return q_last
 
 
 def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:
@@ -304,19 +324,20 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     blocked = 0
     for i in order[:config.max_ik_checks]:
         candidate = candidates[i]
-        q = reach(candidate.X_WG, config)
+        q = straight_approach(candidate.X_WG, config)
         if q is None:
-            continue
-        pre = candidate.X_WG.copy()
-        pre[:3, 3] -= config.pregrasp_m * candidate.approach_W
-        if reach(pre, config) is None:
             continue
         if not _approach_clear(candidate, scene_tree, table, config):
             blocked += 1
             continue
-        feasible.append(_to_grasp(candidate, scores[i], q))
-        if len(feasible) > config.runners_up:
+        # Among the feasible, a grasp the arm reaches with less joint travel from the observation pose
+        # ranks higher (the paper weighs the approach; a far-flung arm configuration is where the motion
+        # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
+        travel = float(np.linalg.norm(q - config.q_reference))
+        feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q))
+        if len(feasible) >= 2 * (config.runners_up + 1):
             break
+    feasible = sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1]
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
     timing["total_s"] = time.perf_counter() - start
     if not feasible:
