@@ -38,3 +38,19 @@ def test_closest_solution_respects_limits_and_stays_near_the_reference():
     assert np.allclose(forward(q), target, atol=1e-6)
     assert np.abs(q - q_ref).max() < 0.1
     assert abs(q[2]) <= np.pi
+
+
+def test_an_approach_that_would_fold_the_elbow_past_its_limit_is_not_straight():
+    from handover_drake.grasping.planner import PlannerConfig, X_tool0_G, reach, straight_approach
+    config = PlannerConfig(np.eye(4), np.array([-0.27, -1.32, 0.5, -0.76, -1.58, -0.26]))
+    for elbow, straight in ((2.5, True), (2.9, False)):          # the planning limit is 2.75 rad
+        q = np.array([-0.27, -2.2, elbow, -2.1, -1.57, -0.26])
+        X_WG = forward(q) @ X_tool0_G()                          # approach roughly straight down
+        pre = X_WG.copy()
+        pre[:3, 3] -= config.pregrasp_m * X_WG[:3, 2]
+        assert reach(pre, config) is not None and reach(X_WG, config) is not None   # each alone reachable
+        q_end = straight_approach(X_WG, config)
+        if straight:
+            assert np.allclose(q_end, q, atol=1e-6)
+        else:
+            assert q_end is None          # only on another branch: the arm would have to turn over mid-line
