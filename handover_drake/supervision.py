@@ -122,6 +122,36 @@ def handover_pose(X_WG: np.ndarray, p_W_person_part: np.ndarray | None, handover
     return candidates[0]
 
 
+def same_branch(q_a: np.ndarray, q_b: np.ndarray, max_rad: float = 1.5) -> bool:
+    """No joint but the base and the last wrist turns more than `max_rad` between the two configurations
+    (more is the arm turning over: elbow up to down, the wrist flipped)."""
+    return bool(np.all(np.abs(np.asarray(q_a) - np.asarray(q_b))[1:5] <= max_rad))
+
+
+def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part, ik,
+                   config: SupervisorConfig) -> tuple[np.ndarray, bool]:
+    """G_U for a grasp, and whether the arm reaches it from the lift pose without turning over.
+
+    The turn of `handover_pose` nearest the ideal that the arm reaches from the lift (on the grasp's
+    IK branch, `same_branch`); when none does, the nearest any IK solution reaches (False).
+    """
+    if ik is None:
+        return handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz), True
+    lift = _translated(X_WG, np.array([0.0, 0.0, config.lift_m]))
+    q_lift = ik(lift, q_grasp) if q_grasp is not None else None
+    if q_lift is not None:
+        def on_branch(Y):
+            q = ik(Y, q_lift)
+            return q is not None and same_branch(q, q_lift)
+        X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, on_branch)
+        if on_branch(X):
+            return X, True
+    reference = q_lift if q_lift is not None else q_grasp
+    X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,
+                      None if reference is None else (lambda Y: ik(Y, reference) is not None))
+    return X, False
+
+
 class HandoverSupervisor:
     """step(state, t, X_WG, speed, width, grasp) -> the next state; outputs are in the state."""
 
@@ -167,8 +197,12 @@ class HandoverSupervisor:
         X = s.grasps[index]
         pre = _translated(X, -c.pregrasp_m * X[:3, 2])
         lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
-        reachable = None if self.ik is None else (lambda Y: self.ik(Y, self.q_observe) is not None)
-        handover = handover_pose(X, person_part_W, c.handover_xyz, c.person_xyz, reachable)
+        q_grasp = None
+        if self.ik is not None:             # the route the set-points will take: pre-grasp, grasp (then lift)
+            q_pre = self.ik(pre, self.q_observe)
+            q_grasp = self.ik(X, q_pre) if q_pre is not None else None
+        handover, _ = presented_pose(X, q_grasp if q_grasp is not None else self.q_observe, person_part_W,
+                                     self.ik, c)
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
                         grasp_index=index)
 
@@ -298,7 +332,9 @@ class HandoverSupervisor:
             return s
 
         if s.phase == "transport":
-            if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
+            # At the hand-over pose, moving or not: a person who takes hold early (their pull keeps the
+            # arm from settling) is felt from here on.
+            if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m, passing=True):
                 return self._go(s, t, "present")
             return s
 

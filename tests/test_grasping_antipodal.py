@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from handover_drake.grasping.antipodal import MAX_WIDTH_M, collides, gripper_boxes, sample_grasps
+from handover_drake.grasping.antipodal import MAX_WIDTH_M, collides, gripper_boxes, sample_grasps, seed_indices
 
 
 def box_cloud(size, centre, spacing=0.004):
@@ -82,3 +82,23 @@ def test_a_gripper_inside_the_scene_cloud_collides():
     assert not collides(X, 0.06, points, UP, 0.0)
     X[:3, 3] = [0.4 + 0.03, 0.0, 0.05]  # a finger through the box's side
     assert collides(X, 0.01, points, UP, 0.0)
+
+
+def test_first_contacts_come_from_the_region_left_to_the_robot():
+    rng = np.random.default_rng(0)
+    seeds = np.zeros(1000, bool)
+    seeds[:100] = True                                     # a tenth of the object is the robot's
+    chosen = seed_indices(1000, rng, 60, seeds)
+    assert len(chosen) == 60 + 20 and len(set(chosen)) == 80
+    assert np.all(chosen[:60] < 100)                       # all 60 from the region, 20 more from anywhere
+    assert len(seed_indices(1000, rng, 60, None)) == 60
+
+
+def test_a_region_on_one_end_of_a_box_gets_every_grasp_there():
+    points, normals = box_cloud((0.03, 0.16, 0.04), [0.4, 0.0, 0.0])
+    seeds = points[:, 1] > 0.05                            # the last 3 cm of a 16 cm bar
+    grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(2), samples=30, seeds=seeds)
+    near_end = np.mean([g.contact_W[1] > 0.04 for g in grasps])
+    unbiased = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(2), samples=30)
+    assert near_end > 0.6 > np.mean([g.contact_W[1] > 0.04 for g in unbiased])
+

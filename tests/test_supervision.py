@@ -1,5 +1,7 @@
 """The handover supervisor's phases (pure core) on scripted runs, and the simulated hand."""
 
+import dataclasses
+
 import numpy as np
 
 from handover_drake.evaluation.hand import HandConfig, HandModel, state_from_vector, state_to_vector
@@ -128,3 +130,36 @@ def test_a_final_approach_stopped_short_on_its_line_closes_and_one_stopped_besid
     phases, s = run(a_grasp(), holding, pull_at_s=1.0, stuck_G=[0.015, 0.0, 0.0])   # 1.5 cm beside the grasp
     assert "grasp" not in phases and phases[-1] == "failed"          # backs off; never closes beside it
     assert "every grasp was blocked" in s.reason and "grasp 1 blocked 1.5 cm short" in s.notes
+
+
+def test_arriving_at_the_handover_pose_while_still_moving_presents():
+    """A person who takes hold early keeps the arm from settling: it presents as soon as it is there."""
+    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    s = core.initial_state()
+    grasp = a_grasp()
+    s = core.step(s, 0.0, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
+    s = dataclasses.replace(s, phase="transport", X_WD=s.X_WG_handover)
+    moving = core.step(s, 1.0, np.zeros(6), s.X_WD.copy(), 0.05, 0.03, grasp, grasp.person_point_W)
+    assert moving.phase == "present"
+    away = s.X_WD.copy()
+    away[:3, 3] += [0.0, 0.0, 0.03]                                   # 3 cm off: still on its way
+    assert core.step(s, 1.0, np.zeros(6), away, 0.05, 0.03, grasp, grasp.person_point_W).phase == "transport"
+
+
+def test_the_handover_turn_keeps_the_arm_on_its_branch():
+    from handover_drake.supervision import presented_pose, same_branch
+    config = SupervisorConfig()
+    X_WG = X_OBSERVE.copy()
+    X_WG[:3, 3] = [0.45, 0.05, 0.03]
+    flips = {0: np.array([0.0, -1.0, 2.0, -1.0, -1.5, 0.0])}        # the ideal turn only on the other branch
+
+    def ik(X, q_reference):
+        turned = abs(np.arctan2(X[1, 0], X[0, 0]) - np.arctan2(X_WG[1, 0], X_WG[0, 0])) > 1e-3
+        at_handover = np.allclose(X[:3, 3], config.handover_xyz)
+        if at_handover and not turned:
+            return flips[0]
+        return np.asarray(q_reference, float) + 0.1
+    q_grasp = np.array([0.0, -1.0, -2.0, -1.0, 1.5, 0.0])
+    X_U, on_branch = presented_pose(X_WG, q_grasp, None, ik, config)
+    assert on_branch and not np.allclose(X_U[:3, :3], X_WG[:3, :3])      # a turned pose on the branch
+    assert not same_branch(flips[0], q_grasp) and same_branch(q_grasp + 0.2, q_grasp)

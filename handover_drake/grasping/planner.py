@@ -59,6 +59,8 @@ class PlannerConfig:
     travel_cost_per_rad: float = 0.25     # score lost per radian of joint travel from q_reference to the grasp
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
+    presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
+                                          # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
     timing: dict = field(default_factory=dict)
 
@@ -326,6 +328,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         candidate = candidates[i]
         q = straight_approach(candidate.X_WG, config)
         if q is None:
+            continue
+        if config.presentable is not None and not config.presentable(candidate.X_WG, q, person_point):
             continue
         if not _approach_clear(candidate, scene_tree, table, config):
             blocked += 1
