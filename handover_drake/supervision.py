@@ -140,11 +140,16 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
     lift = _translated(X_WG, np.array([0.0, 0.0, config.lift_m]))
     q_lift = ik(lift, q_grasp) if q_grasp is not None else None
     if q_lift is not None:
+        found = []
+
         def on_branch(Y):
             q = ik(Y, q_lift)
-            return q is not None and same_branch(q, q_lift)
+            if q is not None and same_branch(q, q_lift):
+                found.append(Y)
+                return True
+            return False
         X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, on_branch)
-        if on_branch(X):
+        if found:
             return X, True
     reference = q_lift if q_lift is not None else q_grasp
     X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,

@@ -79,7 +79,7 @@ def reach(X_WG: np.ndarray, config: PlannerConfig, q_near: np.ndarray | None = N
     return closest_solution(X_base_tool0, reference, PLANNING_LIMITS, config.accept_q)
 
 
-def straight_approach(X_WG: np.ndarray, config: PlannerConfig, steps: int = 4,
+def straight_approach(X_WG: np.ndarray, config: PlannerConfig, steps: int = 2,
                       max_step_rad: float = 0.6) -> np.ndarray | None:
     """The grasp's joint angles at the end of a straight approach from the pre-grasp on one IK branch:
     each point of the line solved nearest the last one, no joint jumping more than `max_step_rad`

@@ -4,7 +4,7 @@ The published DH table (d1 0.1625, a2 -0.425, a3 -0.3922, d4 0.1333, d5 0.0997,
 d6 0.0996), frames as UR's controller: the `base` frame to `tool0`. The inverse
 follows the standard geometric solution for this arm family (shoulder from the
 wrist centre, wrist 2 and 3 from the tool axes, the elbow as a planar two-link
-problem): pure numpy, a few microseconds per pose.
+problem): pure numpy, about a millisecond per pose (all solutions, each checked by forward kinematics).
 """
 
 from __future__ import annotations
@@ -20,12 +20,23 @@ JOINT_LIMITS = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * 
 PLANNING_LIMITS = np.array([2 * np.pi, 2 * np.pi, 2.75, 2 * np.pi, 2 * np.pi, 2 * np.pi])
 
 
+_CA, _SA = np.cos(ALPHA), np.sin(ALPHA)
+
+
 def dh(i: int, theta: float) -> np.ndarray:
     """Transform of DH frame i in frame i-1."""
     c, s = np.cos(theta), np.sin(theta)
-    ca, sa = np.cos(ALPHA[i]), np.sin(ALPHA[i])
+    ca, sa = _CA[i], _SA[i]
     return np.array([[c, -s * ca, s * sa, A[i] * c], [s, c * ca, -c * sa, A[i] * s],
                      [0.0, sa, ca, D[i]], [0.0, 0.0, 0.0, 1.0]])
+
+
+def _rigid_inverse(X: np.ndarray) -> np.ndarray:
+    """The inverse of a rigid transform (rotation transposed), without a general 4 x 4 inversion."""
+    inv = np.eye(4)
+    inv[:3, :3] = X[:3, :3].T
+    inv[:3, 3] = -X[:3, :3].T @ X[:3, 3]
+    return inv
 
 
 def forward(q) -> np.ndarray:
@@ -61,7 +72,7 @@ def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
                 q6 = 0.0                     # wrist singularity: q6 is free; pick 0
             else:
                 q6 = np.arctan2((-X[0, 1] * s1 + X[1, 1] * c1) / s5, (X[0, 0] * s1 - X[1, 0] * c1) / s5)
-            X14 = np.linalg.inv(dh(0, q1)) @ X @ np.linalg.inv(dh(4, q5) @ dh(5, q6))
+            X14 = _rigid_inverse(dh(0, q1)) @ X @ _rigid_inverse(dh(4, q5) @ dh(5, q6))
             p13 = X14 @ np.array([0.0, -D[3], 0.0, 1.0])
             x, y = p13[0], p13[1]
             cos3 = (x * x + y * y - A[1] ** 2 - A[2] ** 2) / (2 * A[1] * A[2])
@@ -69,7 +80,7 @@ def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
                 continue
             for q3 in (np.arccos(np.clip(cos3, -1, 1)), -np.arccos(np.clip(cos3, -1, 1))):
                 q2 = np.arctan2(y, x) - np.arctan2(A[2] * np.sin(q3), A[1] + A[2] * np.cos(q3))
-                X34 = np.linalg.inv(dh(1, q2) @ dh(2, q3)) @ X14
+                X34 = _rigid_inverse(dh(1, q2) @ dh(2, q3)) @ X14
                 q4 = np.arctan2(X34[1, 0], X34[0, 0])
                 q = np.array([_wrap(v) for v in (q1, q2, q3, q4, q5, q6)])
                 if np.allclose(forward(q), X, atol=1e-6):
