@@ -361,6 +361,11 @@ class HandoverSupervisor:
                 return s
             back = _translated(X_WG, -c.retreat_m * X_WG[:3, 2])
             back[:3, :3] = s.X_WD[:3, :3]
+            if self.ik is not None and q is not None and self.ik(back, q) is None:
+                # Backing out along the fingers is out of the arm's reach here: straight up instead,
+                # or else home (a retreat with no arm configuration to aim for wandered off).
+                up = _translated(s.X_WD, np.array([0.0, 0.0, c.retreat_m]))
+                back = up if self.ik(up, q) is not None else self.X_WG_observe.copy()
             return self._go(s, t, "retreat", X_WD=back)
 
         if s.phase == "retreat":
