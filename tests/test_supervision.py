@@ -163,3 +163,22 @@ def test_the_handover_turn_keeps_the_arm_on_its_branch():
     X_U, on_branch = presented_pose(X_WG, q_grasp, None, ik, config)
     assert on_branch and not np.allclose(X_U[:3, :3], X_WG[:3, :3])      # a turned pose on the branch
     assert not same_branch(flips[0], q_grasp) and same_branch(q_grasp + 0.2, q_grasp)
+
+
+def test_a_retreat_out_of_reach_along_the_fingers_goes_straight_up():
+    grasp = a_grasp()
+    X_U = X_OBSERVE.copy()
+    X_U[:3, 3] = [0.35, 0.45, 0.25]
+
+    def ik(X, q_reference):                 # only what is above 30 cm is reachable
+        return None if X[2, 3] < 0.3 else np.zeros(6)
+    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(), ik=ik)
+    s = dataclasses.replace(core.initial_state(), phase="release", since_s=0.0, X_WD=X_U)
+    s = core.step(s, 1.0, np.zeros(6), X_U, 0.0, 0.085, grasp, None)
+    assert s.phase == "retreat"
+    assert np.allclose(s.X_WD[:3, 3], [0.35, 0.45, 0.35])    # the fingers point down: backing out is up
+    X_side = X_U.copy()
+    X_side[:3, :3] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])   # fingers along +x
+    s = dataclasses.replace(core.initial_state(), phase="release", since_s=0.0, X_WD=X_side)
+    s = core.step(s, 1.0, np.zeros(6), X_side, 0.0, 0.085, grasp, None)
+    assert np.allclose(s.X_WD[:3, 3], [0.35, 0.45, 0.35])    # not 10 cm back along x: up instead
