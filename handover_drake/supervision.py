@@ -219,6 +219,11 @@ class HandoverSupervisor:
                 and angle <= c.goal_tolerance_deg * (1.5 if passing else 1.0)
                 and speed <= (c.passing_speed_m_s if passing else c.settled_speed_m_s))
 
+    def _on_branch(self, X_WD: np.ndarray, q: np.ndarray) -> bool:
+        """The arm reaches X_WD from q without turning over."""
+        q_D = self.ik(X_WD, q)
+        return q_D is not None and same_branch(q_D, q)
+
     def _short_on_approach(self, X_WG: np.ndarray, X_WD: np.ndarray) -> bool:
         """Stopped just short of the grasp along its approach and on its line (the pads round the object)."""
         c = self.config
@@ -361,11 +366,11 @@ class HandoverSupervisor:
                 return s
             back = _translated(X_WG, -c.retreat_m * X_WG[:3, 2])
             back[:3, :3] = s.X_WD[:3, :3]
-            if self.ik is not None and q is not None and self.ik(back, q) is None:
-                # Backing out along the fingers is out of the arm's reach here: straight up instead,
-                # or else home (a retreat with no arm configuration to aim for wandered off).
+            if self.ik is not None and q is not None and not self._on_branch(back, q):
+                # Backing out along the fingers is out of the arm's reach here, or only by turning the arm
+                # over (a swing through the person): straight up instead, or else home.
                 up = _translated(s.X_WD, np.array([0.0, 0.0, c.retreat_m]))
-                back = up if self.ik(up, q) is not None else self.X_WG_observe.copy()
+                back = up if self._on_branch(up, q) else self.X_WG_observe.copy()
             return self._go(s, t, "retreat", X_WD=back)
 
         if s.phase == "retreat":

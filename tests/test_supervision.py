@@ -182,3 +182,16 @@ def test_a_retreat_out_of_reach_along_the_fingers_goes_straight_up():
     s = dataclasses.replace(core.initial_state(), phase="release", since_s=0.0, X_WD=X_side)
     s = core.step(s, 1.0, np.zeros(6), X_side, 0.0, 0.085, grasp, None)
     assert np.allclose(s.X_WD[:3, 3], [0.35, 0.45, 0.35])    # not 10 cm back along x: up instead
+
+
+def test_a_retreat_reached_only_by_turning_the_arm_over_goes_home_instead():
+    X_U = X_OBSERVE.copy()
+    X_U[:3, 3] = [0.35, 0.45, 0.25]
+    flipped = np.array([-2.2, -3.3, 0.5, -0.4, -2.0, -3.1])
+
+    def ik(X, q_reference):                 # every pose but home only on the far branch
+        return np.zeros(6) if np.allclose(X, X_OBSERVE) else flipped
+    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(), ik=ik)
+    s = dataclasses.replace(core.initial_state(), phase="release", since_s=0.0, X_WD=X_U)
+    s = core.step(s, 1.0, np.zeros(6), X_U, 0.0, 0.085, a_grasp(), None)
+    assert s.phase == "retreat" and np.allclose(s.X_WD, X_OBSERVE)
