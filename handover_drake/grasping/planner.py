@@ -57,6 +57,8 @@ class PlannerConfig:
     max_ik_checks: int = 80
     runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
     travel_cost_per_rad: float = 0.25     # score lost per radian of joint travel from q_reference to the grasp
+    region_seeds: bool = False            # first contacts sampled where the preference leaves the robot
+                                          # (Algorithm 2's region): Table 5 +2 points, Table 6 -15 (measured)
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
@@ -251,7 +253,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         seeds = ~region if enforced else None
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                               samples=config.samples, approaches=config.approaches, seeds=seeds)
+                               samples=config.samples, approaches=config.approaches,
+                               seeds=seeds if config.region_seeds else None)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
