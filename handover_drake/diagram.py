@@ -62,13 +62,9 @@ def supervisor_config(scenario: Scenario, **changes) -> SupervisorConfig:
 def make_ik(scenario: Scenario):
     """(X_WG, q_reference) -> q or None: closed-form IK of the grasp frame within the joint limits."""
     from handover_drake.evaluation.grasp_protocol import planner_config
-    from handover_drake.grasping.planner import X_tool0_G
-    from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution
+    from handover_drake.grasping.planner import reach
     config = planner_config(scenario)
-    X_base_W = np.linalg.inv(config.X_W_base)
-    X_G_tool0 = np.linalg.inv(X_tool0_G())
-    return lambda X_WG, q_reference: closest_solution(X_base_W @ X_WG @ X_G_tool0, q_reference, PLANNING_LIMITS,
-                                                      config.accept_q)
+    return lambda X_WG, q_reference: reach(X_WG, config, q_reference)
 
 
 def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, grasp_port,

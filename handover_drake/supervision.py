@@ -128,6 +128,12 @@ def same_branch(q_a: np.ndarray, q_b: np.ndarray, max_rad: float = 1.5) -> bool:
     return bool(np.all(np.abs(np.asarray(q_a) - np.asarray(q_b))[1:5] <= max_rad))
 
 
+def on_branch(ik, X_WD: np.ndarray, q: np.ndarray) -> bool:
+    """`ik` reaches X_WD from q without the arm turning over."""
+    q_D = ik(X_WD, q)
+    return q_D is not None and same_branch(q_D, q)
+
+
 def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part, ik,
                    config: SupervisorConfig) -> tuple[np.ndarray, bool]:
     """G_U for a grasp, and whether the arm reaches it from the lift pose without turning over.
@@ -140,15 +146,14 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
     lift = _translated(X_WG, np.array([0.0, 0.0, config.lift_m]))
     q_lift = ik(lift, q_grasp) if q_grasp is not None else None
     if q_lift is not None:
-        found = []
+        found = []                          # the turn that passed (handover_pose falls back to the ideal)
 
-        def on_branch(Y):
-            q = ik(Y, q_lift)
-            if q is not None and same_branch(q, q_lift):
+        def from_lift(Y):
+            ok = on_branch(ik, Y, q_lift)
+            if ok:
                 found.append(Y)
-                return True
-            return False
-        X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, on_branch)
+            return ok
+        X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, from_lift)
         if found:
             return X, True
     reference = q_lift if q_lift is not None else q_grasp
@@ -218,11 +223,6 @@ class HandoverSupervisor:
         return (np.linalg.norm(X_WG[:3, 3] - X_WD[:3, 3]) <= tolerance_m
                 and angle <= c.goal_tolerance_deg * (1.5 if passing else 1.0)
                 and speed <= (c.passing_speed_m_s if passing else c.settled_speed_m_s))
-
-    def _on_branch(self, X_WD: np.ndarray, q: np.ndarray) -> bool:
-        """The arm reaches X_WD from q without turning over."""
-        q_D = self.ik(X_WD, q)
-        return q_D is not None and same_branch(q_D, q)
 
     def _short_on_approach(self, X_WG: np.ndarray, X_WD: np.ndarray) -> bool:
         """Stopped just short of the grasp along its approach and on its line (the pads round the object)."""
@@ -366,11 +366,11 @@ class HandoverSupervisor:
                 return s
             back = _translated(X_WG, -c.retreat_m * X_WG[:3, 2])
             back[:3, :3] = s.X_WD[:3, :3]
-            if self.ik is not None and q is not None and not self._on_branch(back, q):
+            if self.ik is not None and q is not None and not on_branch(self.ik, back, q):
                 # Backing out along the fingers is out of the arm's reach here, or only by turning the arm
                 # over (a swing through the person): straight up instead, or else home.
                 up = _translated(s.X_WD, np.array([0.0, 0.0, c.retreat_m]))
-                back = up if self._on_branch(up, q) else self.X_WG_observe.copy()
+                back = up if on_branch(self.ik, up, q) else self.X_WG_observe.copy()
             return self._go(s, t, "retreat", X_WD=back)
 
         if s.phase == "retreat":

@@ -48,20 +48,17 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     from handover_drake.arm_model import ArmModel
     X_W_base = (robot_base_pose(scenario) @ RigidTransform(RotationMatrix.MakeZRotation(np.pi))).GetAsMatrix4()
     from handover_drake.diagram import supervisor_config
-    from handover_drake.grasping.planner import X_tool0_G
-    from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution
+    from handover_drake.grasping.planner import reach
     from handover_drake.supervision import presented_pose
     arm = ArmModel.for_scenario(scenario)
-    X_base_W, X_G_tool0 = np.linalg.inv(X_W_base), np.linalg.inv(X_tool0_G())
     supervision = supervisor_config(scenario)
-
-    def ik(X_WG, q_reference):
-        return closest_solution(X_base_W @ X_WG @ X_G_tool0, q_reference, PLANNING_LIMITS, arm.self_collision_free)
+    config = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
+                           accept_q=arm.self_collision_free)
 
     def presentable(X_WG, q, p_W_person_part):
-        return presented_pose(X_WG, q, p_W_person_part, ik, supervision)[1]
-    return PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
-                         accept_q=arm.self_collision_free, presentable=presentable)
+        return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, config, q_near), supervision)[1]
+    config.presentable = presentable
+    return config
 
 
 def project(points_W: np.ndarray, X_WC: np.ndarray, K) -> np.ndarray:

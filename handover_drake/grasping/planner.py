@@ -225,21 +225,10 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     # through a neighbour's unseen side.
     own = cloud.points if prior is not None else cloud.points[~cloud.observed]
     scene = voxel_points(np.vstack([extrude_to_table(voxel_points(near, 0.005), table), own]), 0.005)
-    # The region the preference leaves to the robot (where the first contacts are sampled).
+    # With no preference: where people usually hold this class (kept free when some grasp can).
     region = None
     cls = load_catalog().classes.get(selection.object_label or "")
-    seeds = None
-    if setting != "none" and not len(part_points):
-        pass                                   # no part points seen: the preference below says so
-    elif setting == "robot part":
-        if by_prior:
-            seeds = prior.on_part(cloud.points, selection.part)
-        else:
-            seeds = cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] \
-                <= config.contact_tolerance_m
-    elif setting == "human part":
-        seeds = cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
-    else:
+    if setting == "none":
         if standard_part_mask is None and prior is not None and cls is not None:
             region = prior.on_part(cloud.points, cls.standard_part)
         else:
@@ -249,12 +238,19 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 standard = masked_points(points_W, standard_part_mask & selection.object_mask)
                 if len(standard):
                     region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
-        enforced = region is not None and region.any() and (cls is None or cls.standard_part != "body")
-        seeds = ~region if enforced else None
+    enforced = region is not None and region.any() and (cls is None or cls.standard_part != "body")
+    seeds = None
+    if config.region_seeds:          # the region the preference leaves to the robot: first contacts there
+        if setting == "robot part" and len(part_points):
+            seeds = prior.on_part(cloud.points, selection.part) if by_prior else \
+                cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] <= config.contact_tolerance_m
+        elif setting == "human part" and len(part_points):
+            seeds = cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
+        elif enforced:
+            seeds = ~region
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                               samples=config.samples, approaches=config.approaches,
-                               seeds=seeds if config.region_seeds else None)
+                               samples=config.samples, approaches=config.approaches, seeds=seeds)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
