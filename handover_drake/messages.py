@@ -85,6 +85,7 @@ class Grasp:
     baseline_W: np.ndarray
     score: float                # the score it won by (quality, or CoGrasp's C)
     q: np.ndarray | None = None  # the arm configuration that reaches it (closed-form IK)
+    grip_force_n: float | None = None  # each pad's squeeze (`grasping/grip_force.py`); None: the gripper's limit
 
 
 @dataclass(frozen=True)

@@ -59,6 +59,8 @@ class SupervisorConfig:
     stall_progress_m: float = 0.003      # blocked, try the next grasp
     stall_speed_m_s: float = 0.03        # ... unless the gripper is moving faster than this
     stop_after: str = ""              # "lift": stay holding after the lift (the stability protocol)
+    finger_kp_n_per_m: float = 20000.0   # the gripper's position gain (station): the width command sets the force
+    grip_force_limit_n: float = 60.0     # the gripper's own limit on each pad's squeeze
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,8 @@ class SupervisorState:
     X_WG_handover: np.ndarray | None = None
     placing_back: bool = False
     grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
+    grip_forces_n: tuple[float | None, ...] = ()   # each one's squeeze (None: the gripper's limit)
+    width_m: float = OPEN_WIDTH_M           # the fingers' opening at the last step
     grasp_index: int = 0
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
     best_since_s: float = 0.0
@@ -187,7 +191,23 @@ class HandoverSupervisor:
             else:
                 q_D = self.ik(new.X_WD, reference)
             new = dataclasses.replace(new, q_D=q_D)
-        return new
+        return dataclasses.replace(new, width_m=width_m)
+
+    def grip_force_n(self, s: SupervisorState) -> float:
+        """Each pad's squeeze for the grasp being tried: the planner's, within the gripper's limit."""
+        limit = self.config.grip_force_limit_n
+        force = s.grip_forces_n[s.grasp_index] if s.grasp_index < len(s.grip_forces_n) else None
+        return limit if force is None else float(min(force, limit))
+
+    def gripper_command(self, s: SupervisorState) -> float:
+        """The opening to command. Closing, never more than the grip force's worth inside the last
+        measured opening: the fingers' PD squeezes each pad with kp (commanded - actual) / 4 (the coupled
+        fingers share the actuator's force), so the squeeze stays within `grip_force_n` whatever the
+        target (a real 2F-85 takes the same number as its force setting)."""
+        target = s.width_command_m
+        if target >= s.width_m:
+            return target
+        return float(max(target, s.width_m - 4.0 * self.grip_force_n(s) / self.config.finger_kp_n_per_m))
 
     def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
         fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, "best_gap_m": np.inf,
@@ -268,8 +288,9 @@ class HandoverSupervisor:
                 return s
             if not grasp.ok or grasp.grasp is None:
                 return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
-            grasps = tuple(g.X_WG for g in (grasp.grasp, *grasp.runners_up))
-            s = dataclasses.replace(s, grasps=grasps)
+            chosen = (grasp.grasp, *grasp.runners_up)
+            s = dataclasses.replace(s, grasps=tuple(g.X_WG for g in chosen),
+                                    grip_forces_n=tuple(g.grip_force_n for g in chosen))
             return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":

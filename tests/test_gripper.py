@@ -75,3 +75,50 @@ def test_gripper_squeezes_with_its_force_limit(default_scenario, force_limit_n):
     assert len(forces) == 2                          # both pads touch the block
     assert forces == pytest.approx([force_limit_n, force_limit_n], rel=0.05)
     assert diagram.GetOutputPort("width").Eval(context)[0] == pytest.approx(0.04, abs=1.5e-3)
+
+
+def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
+    """A 40 mm block between the pads; the supervisor's width command, refreshed every 10 ms, closes on it."""
+    from handover_drake.supervision import (
+        HandoverSupervisor,
+        SupervisorConfig,
+        SupervisorState,
+    )
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
+                                                      discrete_contact_approximation="lagged"), builder)
+    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
+    gripper = add_gripper(plant, plant.world_frame(), RigidTransform([0.0, 0.0, 0.5]))
+    configure_gripper_actuator(plant, gripper, scenario)
+    block = make_parser(plant).AddModelsFromString(BLOCK_SDF.format(w=0.04), "sdf")[0]
+    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("block", block), RigidTransform([0.0, 0.0, 0.635]))
+    plant.Finalize()
+    command, width = add_gripper_interface(builder, plant, gripper)
+    builder.ExportInput(command.get_input_port(), "command")
+    builder.ExportOutput(width.get_output_port(), "width")
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = simulator.get_mutable_context()
+    core = HandoverSupervisor(np.eye(4), np.zeros(6), SupervisorConfig(
+        finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
+    state = SupervisorState(phase="grasp", width_command_m=0.0, grip_forces_n=(grip_force_n,))
+    commands = []
+    for k in range(150):
+        measured = float(diagram.GetOutputPort("width").Eval(context)[0])
+        commands.append(core.gripper_command(dataclasses.replace(state, width_m=measured)))
+        diagram.GetInputPort("command").FixValue(context, [commands[-1]])
+        simulator.AdvanceTo(0.01 * (k + 1))
+    contacts = plant.get_contact_results_output_port().Eval(plant.GetMyContextFromRoot(context))
+    forces = [np.linalg.norm(contacts.hydroelastic_contact_info(i).F_Ac_W().translational())
+              for i in range(contacts.num_hydroelastic_contacts())]
+    return forces, commands, float(diagram.GetOutputPort("width").Eval(context)[0])
+
+
+@pytest.mark.parametrize("grip_force_n, expected_n", [(15.0, 15.0), (None, 60.0), (500.0, 60.0)])
+def test_the_supervisor_squeezes_with_the_grasps_force(default_scenario, grip_force_n, expected_n):
+    forces, commands, width = _block_squeezed_by_the_supervisor(default_scenario, grip_force_n)
+    assert len(forces) == 2
+    assert forces == pytest.approx([expected_n, expected_n], rel=0.1)
+    assert width == pytest.approx(0.04, abs=1.5e-3)          # closed on the block either way
+    assert commands[0] > 0.0 and min(commands) >= 0.0         # a staircase, not a jump to zero

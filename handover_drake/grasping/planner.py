@@ -27,6 +27,7 @@ from scipy.spatial import cKDTree
 from handover_drake.grasping.antipodal import GraspCandidate, collides, sample_grasps
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
+from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force
 from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.shape_prior import fit_shape_prior, instance_from_mask
 from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution
@@ -58,6 +59,8 @@ class PlannerConfig:
     runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
     travel_cost_per_rad: float = 0.25     # score lost per radian of joint travel from q_reference to the grasp
     region_seeds: bool = False            # first contacts sampled where the preference leaves the robot
+    region_fallback: bool = True          # ... only when the plain sample leaves fewer than runners_up + 1
+    max_pad_pressure_pa: float = MAX_PAD_PRESSURE_PA  # the grip force: this over the contact patch
                                           # (Algorithm 2's region): Table 5 +2 points, Table 6 -15 (measured)
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
@@ -168,9 +171,9 @@ def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: Table
     return True
 
 
-def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None) -> Grasp:
+def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None = None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
-                 float(score), q)
+                 float(score), q, force_n)
 
 
 def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
@@ -239,110 +242,135 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 if len(standard):
                     region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
     enforced = region is not None and region.any() and (cls is None or cls.standard_part != "body")
-    seeds = None
-    if config.region_seeds:          # the region the preference leaves to the robot: first contacts there
-        if setting == "robot part" and len(part_points):
-            seeds = prior.on_part(cloud.points, selection.part) if by_prior else \
-                cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] <= config.contact_tolerance_m
-        elif setting == "human part" and len(part_points):
-            seeds = cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
-        elif enforced:
-            seeds = ~region
+    # The region the preference leaves to the robot (Algorithm 2 feeds it to the grasp network).
+    allowed = None
+    if setting == "robot part" and len(part_points):
+        allowed = prior.on_part(cloud.points, selection.part) if by_prior else \
+            cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] <= config.contact_tolerance_m
+    elif setting == "human part" and len(part_points):
+        allowed = cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
+    elif enforced:
+        allowed = ~region
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                               samples=config.samples, approaches=config.approaches, seeds=seeds)
+                               samples=config.samples, approaches=config.approaches,
+                               seeds=allowed if config.region_seeds else None)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
 
     hands: list[np.ndarray] = []
-    margin_note = ""
-    scores = np.array([c.quality for c in candidates]) if grasp_scorer is None \
-        else np.asarray(grasp_scorer(candidates, cloud.points), float)
-    centres = np.array([c.X_WG[:3, 3] for c in candidates])
-    if setting == "robot part":
-        far_side = np.array([c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates])
-        near_side = np.array([c.contact_W for c in candidates])
-        if by_prior:
-            keep = list(prior.on_part(near_side, selection.part) & prior.on_part(far_side, selection.part))
-            others = prior.points_W[prior.part_index != prior.parts.index(selection.part)]
-            depth_in_part = cKDTree(others).query(centres)[0] if len(others) else np.full(len(centres), 0.02)
-        else:
-            # Part membership seen from above (completed walls lie under the part's outline).
-            flat = table.flatten
-            tree = cKDTree(flat(part_points))
-            keep = list((tree.query(flat(near_side))[0] <= config.contact_tolerance_m)
-                        & (tree.query(flat(far_side))[0] <= config.contact_tolerance_m))
-            others = masked_points(points_W, selection.object_mask & ~selection.part_mask)
-            depth_in_part = cKDTree(flat(others)).query(flat(centres))[0] if len(others) \
-                else np.full(len(centres), 0.02)
-        # Deep inside the part beats its edge (the part's outline is an estimate).
-        scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
-        reason_none = "no grasp with both fingers on the robot's part"
-        person_point = others.mean(axis=0) if len(others) else None
-    elif setting == "human part":
-        tree = cKDTree(part_points)
-        clearance = _clearances(tree, candidates, pads_only=True)
-        body = _clearances(tree, candidates)
-        keep = (clearance >= config.human_clearance_m) & (body >= config.human_body_clearance_m)
-        if not keep.any():
-            # A small object (a clamp's short jaws) leaves no room for the full margin: the smaller
-            # one, said in the result, rather than no handover.
-            keep = (clearance >= config.human_min_clearance_m) & (body >= config.human_min_body_clearance_m)
-            if keep.any():
-                margin_note = (f"; margin relaxed: the pads keep {config.human_min_clearance_m * 100:.1f} cm "
-                               f"off the person's part (no grasp keeps {config.human_clearance_m * 100:.0f} cm)")
-        keep = list(keep)
-        scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
-        reason_none = (f"no grasp keeps its pads {config.human_min_clearance_m * 100:.1f} cm and the gripper "
-                       f"{config.human_min_body_clearance_m * 100:.1f} cm off the person's part")
-        person_point = part_points.mean(axis=0)
-    else:
+    if setting == "none":
         predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, rng, config.hands, region)
         hands = [h.X_WH for h in predicted]
-        c = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],
-                           np.array([g.approach_W for g in candidates]),
-                           [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
-        scores = c["C"] + 0.5 * scores          # quality breaks near ties
-        keep = [True] * len(candidates)
-        if enforced:
-            # Where people usually hold it stays free when some grasp can leave it free (unless that
-            # is the object's body, an apple's: the robot would hold it by its stem).
-            tree = cKDTree(cloud.points[region])
-            clear = list(_clearances(tree, candidates) >= config.standard_clearance_m)
-            keep = clear if any(clear) else keep
-        reason_none = "no grasp"
-        person_point = cloud.points[region].mean(axis=0) if region is not None and region.any() else \
-            (hands[0][:3, 3] if hands else None)
+    standard_tree = cKDTree(cloud.points[region]) if setting == "none" and enforced else None
+
+    def rank(candidates: list[GraspCandidate]):
+        """(scores, keep, reason when none kept, the person's point, a note on relaxed margins)."""
+        margin_note = ""
+        scores = np.array([c.quality for c in candidates]) if grasp_scorer is None \
+            else np.asarray(grasp_scorer(candidates, cloud.points), float)
+        centres = np.array([c.X_WG[:3, 3] for c in candidates])
+        if setting == "robot part":
+            far_side = np.array([c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates])
+            near_side = np.array([c.contact_W for c in candidates])
+            if by_prior:
+                keep = list(prior.on_part(near_side, selection.part) & prior.on_part(far_side, selection.part))
+                others = prior.points_W[prior.part_index != prior.parts.index(selection.part)]
+                depth_in_part = cKDTree(others).query(centres)[0] if len(others) else np.full(len(centres), 0.02)
+            else:
+                # Part membership seen from above (completed walls lie under the part's outline).
+                flat = table.flatten
+                tree = cKDTree(flat(part_points))
+                keep = list((tree.query(flat(near_side))[0] <= config.contact_tolerance_m)
+                            & (tree.query(flat(far_side))[0] <= config.contact_tolerance_m))
+                others = masked_points(points_W, selection.object_mask & ~selection.part_mask)
+                depth_in_part = cKDTree(flat(others)).query(flat(centres))[0] if len(others) \
+                    else np.full(len(centres), 0.02)
+            # Deep inside the part beats its edge (the part's outline is an estimate).
+            scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
+            reason_none = "no grasp with both fingers on the robot's part"
+            person_point = others.mean(axis=0) if len(others) else None
+        elif setting == "human part":
+            tree = cKDTree(part_points)
+            clearance = _clearances(tree, candidates, pads_only=True)
+            body = _clearances(tree, candidates)
+            keep = (clearance >= config.human_clearance_m) & (body >= config.human_body_clearance_m)
+            if not keep.any():
+                # A small object (a clamp's short jaws) leaves no room for the full margin: the smaller
+                # one, said in the result, rather than no handover.
+                keep = (clearance >= config.human_min_clearance_m) & (body >= config.human_min_body_clearance_m)
+                if keep.any():
+                    margin_note = (f"; margin relaxed: the pads keep {config.human_min_clearance_m * 100:.1f} cm "
+                                   f"off the person's part (no grasp keeps {config.human_clearance_m * 100:.0f} cm)")
+            keep = list(keep)
+            scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
+            reason_none = (f"no grasp keeps its pads {config.human_min_clearance_m * 100:.1f} cm and the gripper "
+                           f"{config.human_min_body_clearance_m * 100:.1f} cm off the person's part")
+            person_point = part_points.mean(axis=0)
+        else:
+            c = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],
+                               np.array([g.approach_W for g in candidates]),
+                               [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
+            scores = c["C"] + 0.5 * scores          # quality breaks near ties
+            keep = [True] * len(candidates)
+            if standard_tree is not None:
+                # Where people usually hold it stays free when some grasp can leave it free (unless that
+                # is the object's body, an apple's: the robot would hold it by its stem).
+                clear = list(_clearances(standard_tree, candidates) >= config.standard_clearance_m)
+                keep = clear if any(clear) else keep
+            reason_none = "no grasp"
+            person_point = cloud.points[region].mean(axis=0) if region is not None and region.any() else \
+                (hands[0][:3, 3] if hands else None)
+        return scores, keep, reason_none, person_point, margin_note
+
+    scene_tree = cKDTree(scene)
+
+    def reachable(candidates: list[GraspCandidate], scores: np.ndarray, order: list[int], person_point):
+        """The best `runners_up + 1` feasible grasps in `order`, and how many were blocked on the approach."""
+        feasible: list[Grasp] = []
+        blocked = 0
+        for i in order[:config.max_ik_checks]:
+            candidate = candidates[i]
+            q = straight_approach(candidate.X_WG, config)
+            if q is None:
+                continue
+            if config.presentable is not None and not config.presentable(candidate.X_WG, q, person_point):
+                continue
+            if not _approach_clear(candidate, scene_tree, table, config):
+                blocked += 1
+                continue
+            # Among the feasible, a grasp the arm reaches with less joint travel from the observation pose
+            # ranks higher (the paper weighs the approach; a far-flung arm configuration is where the motion
+            # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
+            travel = float(np.linalg.norm(q - config.q_reference))
+            force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
+            feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q, force))
+            if len(feasible) >= 2 * (config.runners_up + 1):
+                break
+        return sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1], blocked
+
+    scores, keep, reason_none, person_point, margin_note = rank(candidates)
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
     obstacles = scene_obstacles(selection, points_W, table)
     order = [i for i in np.argsort(-scores) if keep[i]]
+    feasible, blocked = reachable(candidates, scores, order, person_point)
+    if (config.region_fallback and len(feasible) < config.runners_up + 1 and allowed is not None
+            and allowed.any() and not config.region_seeds):
+        # Few grasps where the preference leaves the robot (a screwdriver's short shaft, a knife's blade):
+        # sample again, every first contact there, and rank the two samples together.
+        more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
+                             samples=config.samples, approaches=config.approaches, seeds=allowed)
+        if more:
+            candidates = candidates + more
+            scores, keep, reason_none, person_point, margin_note = rank(candidates)
+            order = [i for i in np.argsort(-scores) if keep[i]]
+            feasible, blocked = reachable(candidates, scores, order, person_point)
+    timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
+    timing["total_s"] = time.perf_counter() - start
     if not order:
         return GraspResult(False, reason_none, hands=tuple(hands), setting=setting, candidates=len(candidates),
                            timing_s=timing, obstacles=obstacles)
-    scene_tree = cKDTree(scene)
-    feasible: list[Grasp] = []
-    blocked = 0
-    for i in order[:config.max_ik_checks]:
-        candidate = candidates[i]
-        q = straight_approach(candidate.X_WG, config)
-        if q is None:
-            continue
-        if config.presentable is not None and not config.presentable(candidate.X_WG, q, person_point):
-            continue
-        if not _approach_clear(candidate, scene_tree, table, config):
-            blocked += 1
-            continue
-        # Among the feasible, a grasp the arm reaches with less joint travel from the observation pose
-        # ranks higher (the paper weighs the approach; a far-flung arm configuration is where the motion
-        # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
-        travel = float(np.linalg.norm(q - config.q_reference))
-        feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q))
-        if len(feasible) >= 2 * (config.runners_up + 1):
-            break
-    feasible = sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1]
-    timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
-    timing["total_s"] = time.perf_counter() - start
     if not feasible:
         why = "reachable by the arm" if not blocked else f"reachable with a clear approach ({blocked} blocked)"
         return GraspResult(False, f"no preferred grasp is {why}", hands=tuple(hands), setting=setting,

@@ -44,7 +44,7 @@ class HandoverSupervisor(LeafSystem):
                                        lambda c, o: o.set_value(RigidTransform(self.state(c).X_WD)),
                                        prerequisites_of_calc=tickets)
         self.DeclareVectorOutputPort("gripper.command", 1,
-                                     lambda c, o: o.SetFromVector([self.state(c).width_command_m]),
+                                     lambda c, o: o.SetFromVector([core.gripper_command(self.state(c))]),
                                      prerequisites_of_calc=tickets)
         self.DeclareVectorOutputPort("q_desired", n, self._calc_q_desired, prerequisites_of_calc=tickets)
         self.DeclareVectorOutputPort("phase", 1, lambda c, o: o.SetFromVector([PHASES.index(self.state(c).phase)]),
