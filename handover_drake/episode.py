@@ -39,6 +39,7 @@ class EpisodeResult:
     wall_s: float = 0.0
     sim_s: float = 0.0
     notes: list = field(default_factory=list)
+    grip_force_n: float | None = None  # each pad's squeeze on the grasp tried last
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -116,7 +117,8 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
     return EpisodeResult(asdict(request), success, outcome, state.phase, selection.object_label, selected_correct,
                          bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
-                         motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes))
+                         motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes),
+                         round(handover.supervisor.core.grip_force_n(state), 1) if state.grasps else None)
 
 
 def run_episode(scenario: Scenario, request: HandoverRequest | None = None, meshcat=None,

@@ -46,14 +46,23 @@ def test_a_blade_lying_flat_is_squeezed_with_its_strips_worth():
     assert MIN_GRIP_FORCE_N <= force < 15.0
 
 
-def test_a_tall_box_gets_the_whole_pad_and_more_than_the_gripper_gives():
+def test_a_tall_box_gets_the_whole_pad_and_the_grippers_force():
     points = box_cloud((0.04, 0.05, 0.08), (0.0, 0.0, 0.0))
     X_WG = grasp_pose(np.array([0.0, 0.0, 0.04]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
     height, _ = contact_patch(X_WG, 0.044, points, TABLE)
     assert height == pytest.approx(2 * PAD_HALF_DEPTH_M, abs=1e-9)
-    assert grip_force(X_WG, 0.044, points, TABLE) > 60.0          # the gripper's 60 N limit governs
+    assert grip_force(X_WG, 0.044, points, TABLE) is None          # the gripper's own limit
+
+
+def test_scissors_thick_handles_are_not_an_edge():
+    # 7 mm tall, seen from above, pads' lower edge 1 mm above the table: 6 mm of contact.
+    points = box_cloud((0.012, 0.05, 0.007), (0.0, 0.0, 0.0), spacing=0.002)
+    top = points[points[:, 2] > 0.0069]
+    assert contact_patch(top_down_grasp(), 0.016, top, TABLE)[0] == pytest.approx(0.006, abs=3e-4)
+    assert grip_force(top_down_grasp(), 0.016, top, TABLE) is None
 
 
 def test_nothing_between_the_pads_gets_the_floor():
     points = box_cloud((0.02, 0.02, 0.02), (0.3, 0.0, 0.0))
     assert grip_force(top_down_grasp(), 0.03, points, TABLE) == MIN_GRIP_FORCE_N
+    assert grip_force(top_down_grasp(), 0.03, points, None) == MIN_GRIP_FORCE_N

@@ -117,6 +117,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     report = report_from_loggers(motion, context)
     result.update({"final_phase": state.phase, "reason": state.reason, "sim_s": t,
                    "pick_s": report.pick_s, "grasp_width_mm": round(state.grasp_width_m * 1000, 1),
+                   "grip_force_n": round(motion.supervisor.core.grip_force_n(state), 1),
                    "min_table_clearance_m": report.min_clearance_m["table"],
                    "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
     if X_BO_closed is None or state.phase != "lift":

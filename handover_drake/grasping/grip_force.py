@@ -1,10 +1,13 @@
-"""How hard to squeeze: a grip force that bounds the pads' pressure on what they hold.
+"""How hard to squeeze: the gripper's full force, but gently on a thin edge.
 
 A 3 mm knife blade lying on the table meets the 36 mm pads on a 2-3 mm strip at
 their lower edge. Squeezed with the gripper's full 60 N the soft pads sink into
-that strip and the blade pops out as it is lifted (measured: the blade slipped in
-5 of 7 knife requests); at 15 N it stays. So the force is the pressure the pads
-may put on the contact patch times the patch's area, between a floor and the
+that strip and the blade pops out as it is lifted (measured: the blade slipped
+in 5 of 7 knife requests; one of them held at 15 N, slipped at 30 N and 45 N).
+A thicker contact needs the full force: scissors (7 mm) squeezed with 40 N turn
+out of the pads under their own weight (Table 6: 6 / 6 at 60 N, 4 / 6 at 40 N).
+So a contact patch thinner than `THIN_EDGE_M` is squeezed with a bounded
+pressure over its area (at least `MIN_GRIP_FORCE_N`), anything else with the
 gripper's limit. The patch is estimated from the object's (completed) cloud: its
 extent along the approach inside the pads' depth (the table counts as the far
 side of an object resting on it) times its extent along the pads' width.
@@ -17,7 +20,8 @@ import numpy as np
 from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M
 from handover_drake.perception.segmentation import TablePlane
 
-MAX_PAD_PRESSURE_PA = 2.7e5      # 60 N on a 10 mm x 22 mm patch
+THIN_EDGE_M = 0.004              # a contact patch thinner than this (along the approach) is an edge
+MAX_PAD_PRESSURE_PA = 2.7e5      # on an edge: 14 N on a 2.4 mm x 22 mm strip
 MIN_GRIP_FORCE_N = 8.0           # never less: a light object still needs some squeeze
 
 
@@ -46,12 +50,14 @@ def contact_patch(X_WG: np.ndarray, width_m: float, points_W: np.ndarray,
 
 
 def grip_force(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane | None = None,
-               max_pressure_pa: float = MAX_PAD_PRESSURE_PA, min_force_n: float = MIN_GRIP_FORCE_N) -> float:
-    """The squeeze of each pad, N: `max_pressure_pa` over the contact patch, at least `min_force_n`.
-
-    The gripper clips it at its own limit.
+               max_pressure_pa: float = MAX_PAD_PRESSURE_PA, min_force_n: float = MIN_GRIP_FORCE_N,
+               thin_edge_m: float = THIN_EDGE_M) -> float | None:
+    """The squeeze of each pad, N, on a thin edge: `max_pressure_pa` over the contact patch, at least
+    `min_force_n`. None (the gripper's own limit) for any thicker contact.
     """
     height, length = contact_patch(X_WG, width_m, points_W, table)
+    if height >= thin_edge_m:
+        return None
     # The cloud's spacing (a few mm) makes a lone row of points look like no length at all.
     length = max(length, 0.5 * 2 * FINGER_HALF_WIDTH_M)
     return float(max(min_force_n, max_pressure_pa * height * length))

@@ -53,6 +53,11 @@ class HandoverSupervisor(LeafSystem):
                                        prerequisites_of_calc={self.all_state_ticket(),
                                                               self._grasp.ticket(), self._person.ticket()})
 
+    @property
+    def core(self) -> SupervisorCore:
+        """The pure decision code this system wraps."""
+        return self._core
+
     def state(self, context):
         return context.get_abstract_state(self._state).get_value()
 
