@@ -171,14 +171,6 @@ def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: Table
     return True
 
 
-def _both(a: np.ndarray | None, b: np.ndarray | None) -> np.ndarray | None:
-    """The intersection of two optional masks (None: everything), or the first when it is empty."""
-    if a is None or b is None:
-        return a if b is None else b
-    both = a & b
-    return both if both.any() else a
-
-
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None = None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
                  float(score), q, force_n)
@@ -213,10 +205,6 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         # (a drill's barrel, a bowl's wall) and take the template's hidden surfaces.
         cloud = prior.complete(points, normals, table) if prior is not None and prior.height_m > FLAT_M else \
             complete_by_extrusion(points, normals, table)
-    # A contact pair closes across the object, not through the table: on an object lying flat (a knife,
-    # a spatula) a point of the top face pairs with nothing, so first contacts come from its sides.
-    low = float(np.max(table.height(cloud.points))) <= FLAT_M
-    sides = np.abs(cloud.normals @ table.normal) < 0.7 if low else None
     timing["cloud_s"] = time.perf_counter() - start
 
     # Which object points belong to the part (labelled from the nearest observed pixel's mask).
@@ -266,7 +254,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
                                samples=config.samples, approaches=config.approaches,
-                               seeds=_both(allowed, sides) if config.region_seeds else sides)
+                               seeds=allowed if config.region_seeds else None)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
@@ -372,7 +360,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         # Few grasps where the preference leaves the robot (a screwdriver's short shaft, a knife's blade):
         # sample again, every first contact there, and rank the two samples together.
         more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                             samples=config.samples, approaches=config.approaches, seeds=_both(allowed, sides))
+                             samples=config.samples, approaches=config.approaches, seeds=allowed)
         if more:
             candidates = candidates + more
             scores, keep, reason_none, person_point, margin_note = rank(candidates)
