@@ -88,6 +88,27 @@ def test_human_part_grasps_keep_off_the_part(scene):
     assert clearance >= scene["config"].human_clearance_m - 1e-6
 
 
+def test_a_thin_first_sample_is_topped_up_where_the_preference_leaves_the_robot(scene):
+    # Ten first contacts over the whole mug find few grasps off its handle; a second sample, every
+    # first contact off the handle, fills the list of alternatives. Without it the list stays short.
+    from handover_drake.grasping.cograsp import pad_points
+
+    selection = selection_for(scene, "mug", "handle", "human")
+    handle = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].part_masks["handle"])
+    counts = {}
+    for fallback in (False, True):
+        config = dataclasses.replace(scene["config"], samples=10, region_fallback=fallback)
+        result = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
+                            scene["segmentation"].table, config)
+        grasps = (result.grasp, *result.runners_up) if result.ok else ()
+        counts[fallback] = len(grasps)
+        for grasp in grasps:
+            clearance = cKDTree(handle).query(pad_points(grasp.X_WG, grasp.width_m))[0].min()
+            assert clearance >= config.human_min_clearance_m - 1e-6
+    assert counts[False] < scene["config"].runners_up + 1
+    assert counts[True] > counts[False]
+
+
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
     result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
                         scene["X_WC"], scene["segmentation"].table, scene["config"])

@@ -90,7 +90,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     sup_context = motion.supervisor.GetMyContextFromRoot(context)
     poses_port = motion.diagram.GetOutputPort("body_poses")
     X_BO_closed, still_since, t = None, None, 0.0
-    previous = None
+    previous, ever_arrived = None, False
     while t < max_s:
         t = round(t + 0.05, 3)
         simulator.AdvanceTo(t)
@@ -107,6 +107,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
             previous = p
             tool0_D = state.X_WD[:3, 3] - GRASP_FRAME_IN_TOOL0_M * state.X_WD[:3, 2]
             arrived = np.linalg.norm(X_WB.translation() - tool0_D) < 0.02
+            ever_arrived |= bool(arrived)
             if moving or not arrived:
                 still_since = None
             elif still_since is None:
@@ -121,7 +122,11 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
                    "min_table_clearance_m": report.min_clearance_m["table"],
                    "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
     if X_BO_closed is None or state.phase != "lift":
-        return {**result, "reason": state.reason or f"stopped in {state.phase}"}
+        reason = state.reason or f"stopped in {state.phase}"
+        if state.phase == "failed" and ever_arrived and X_BO_closed is not None and "lift pose" in reason:
+            # The arm was there; what never stopped was the object turning or creeping in the pads.
+            reason = f"still moving in the gripper after {t:.0f} s (a slow slip)"
+        return {**result, "reason": reason}
     poses = poses_port.Eval(context)
     X_WO, X_WB = poses[int(body.index())], poses[int(gripper_body.index())]
     # Slip: how far the object's material point that sat between the pads at closing has moved in the
