@@ -205,9 +205,10 @@ class HandoverSupervisor:
         fingers share the actuator's force), so the squeeze stays within `grip_force_n` whatever the
         target (a real 2F-85 takes the same number as its force setting)."""
         target = s.width_command_m
-        if target >= s.width_m:
-            return target
-        return float(max(target, s.width_m - 4.0 * self.grip_force_n(s) / self.config.finger_kp_n_per_m))
+        force = self.grip_force_n(s)
+        if target >= s.width_m or force >= self.config.grip_force_limit_n:
+            return target                      # opening, or the gripper's own limit does it
+        return float(max(target, s.width_m - 4.0 * force / self.config.finger_kp_n_per_m))
 
     def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
         fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, "best_gap_m": np.inf,

@@ -9,6 +9,7 @@ from handover_drake.grasping.grip_force import (
     MIN_GRIP_FORCE_N,
     contact_patch,
     grip_force,
+    plate_thickness,
 )
 from handover_drake.perception.segmentation import TablePlane
 
@@ -54,15 +55,18 @@ def test_a_tall_box_gets_the_whole_pad_and_the_grippers_force():
     assert grip_force(X_WG, 0.044, points, TABLE) is None          # the gripper's own limit
 
 
-def test_scissors_thick_handles_are_not_an_edge():
-    # 7 mm tall, seen from above, pads' lower edge 1 mm above the table: 6 mm of contact.
-    points = box_cloud((0.012, 0.05, 0.007), (0.0, 0.0, 0.0), spacing=0.002)
-    top = points[points[:, 2] > 0.0069]
-    assert contact_patch(top_down_grasp(), 0.016, top, TABLE)[0] == pytest.approx(0.006, abs=3e-4)
-    assert grip_force(top_down_grasp(), 0.016, top, TABLE) is None
+@pytest.mark.parametrize("pad_bottom_m, contact_m", [(0.001, 0.007), (0.006, 0.002)])
+def test_scissors_8_mm_high_are_no_plate_however_little_the_pads_cover(pad_bottom_m, contact_m):
+    points = box_cloud((0.012, 0.05, 0.008), (0.0, 0.0, 0.0), spacing=0.002)
+    top = points[points[:, 2] > 0.0079]
+    X_WG = top_down_grasp(pad_bottom_m)
+    assert contact_patch(X_WG, 0.016, top, TABLE)[0] == pytest.approx(contact_m, abs=3e-4)
+    assert plate_thickness(X_WG, 0.016, top, TABLE) == pytest.approx(0.008, abs=1e-4)
+    assert grip_force(X_WG, 0.016, top, TABLE) is None
 
 
-def test_nothing_between_the_pads_gets_the_floor():
-    points = box_cloud((0.02, 0.02, 0.02), (0.3, 0.0, 0.0))
-    assert grip_force(top_down_grasp(), 0.03, points, TABLE) == MIN_GRIP_FORCE_N
-    assert grip_force(top_down_grasp(), 0.03, points, None) == MIN_GRIP_FORCE_N
+def test_from_the_side_or_without_a_table_it_is_the_grippers_force():
+    points = box_cloud((0.022, 0.06, 0.003), (0.0, 0.0, 0.0), spacing=0.002)
+    side = grasp_pose(np.array([0.0, 0.0, 0.0015]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    assert grip_force(side, 0.026, points, TABLE) is None
+    assert grip_force(top_down_grasp(), 0.026, points, None) is None

@@ -4,13 +4,16 @@ A 3 mm knife blade lying on the table meets the 36 mm pads on a 2-3 mm strip at
 their lower edge. Squeezed with the gripper's full 60 N the soft pads sink into
 that strip and the blade pops out as it is lifted (measured: the blade slipped
 in 5 of 7 knife requests; one of them held at 15 N, slipped at 30 N and 45 N).
-A thicker contact needs the full force: scissors (7 mm) squeezed with 40 N turn
-out of the pads under their own weight (Table 6: 6 / 6 at 60 N, 4 / 6 at 40 N).
-So a contact patch thinner than `THIN_EDGE_M` is squeezed with a bounded
-pressure over its area (at least `MIN_GRIP_FORCE_N`), anything else with the
-gripper's limit. The patch is estimated from the object's (completed) cloud: its
-extent along the approach inside the pads' depth (the table counts as the far
-side of an object resting on it) times its extent along the pads' width.
+Anything thicker needs the full force: scissors (8 mm) squeezed with 40 N turn
+out of the pads under their own weight (Table 6: 6 / 6 at 60 N, 4 / 6 at 40 N),
+and held by their tips with the pads over only 2 mm of them, 11 N drops them
+while 60 N holds. So a plate thinner than `THIN_PLATE_M` lying on the table,
+taken from above, is squeezed with a bounded pressure over the contact patch (at
+least `MIN_GRIP_FORCE_N`); anything else with the gripper's limit. Both come from
+the object's (completed) cloud between the pads: the plate's thickness is how
+high above the table it reaches there, the patch is its extent along the approach
+inside the pads' depth (the table the far side) times its extent along the pads'
+width.
 """
 
 from __future__ import annotations
@@ -20,9 +23,27 @@ import numpy as np
 from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M
 from handover_drake.perception.segmentation import TablePlane
 
-THIN_EDGE_M = 0.004              # a contact patch thinner than this (along the approach) is an edge
-MAX_PAD_PRESSURE_PA = 2.7e5      # on an edge: 14 N on a 2.4 mm x 22 mm strip
+THIN_PLATE_M = 0.005             # an object between the pads no higher than this above the table
+MAX_PAD_PRESSURE_PA = 2.7e5      # on such a plate: 14 N on a 2.4 mm x 22 mm strip
 MIN_GRIP_FORCE_N = 8.0           # never less: a light object still needs some squeeze
+
+
+def _between_pads(X_WG: np.ndarray, width_m: float, points_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the points between the pad faces (plus 2 mm), within the pads' width and near their depth; them
+    in the grasp frame)."""
+    points_W = np.asarray(points_W, float).reshape(-1, 3)
+    local = (points_W - X_WG[:3, 3]) @ X_WG[:3, :3]
+    inside = ((np.abs(local[:, 0]) <= width_m / 2 + 0.002) & (np.abs(local[:, 1]) <= FINGER_HALF_WIDTH_M)
+              & (np.abs(local[:, 2]) <= PAD_HALF_DEPTH_M + 0.01))
+    return points_W[inside], local[inside]
+
+
+def plate_thickness(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane) -> float | None:
+    """How high above the table the object between the pads reaches, m; None unless taken from above."""
+    if float(X_WG[:3, 2] @ table.normal) >= -0.5:
+        return None
+    inside, _ = _between_pads(X_WG, width_m, points_W)
+    return float(np.max(table.height(inside))) if len(inside) else 0.0
 
 
 def contact_patch(X_WG: np.ndarray, width_m: float, points_W: np.ndarray,
@@ -33,12 +54,10 @@ def contact_patch(X_WG: np.ndarray, width_m: float, points_W: np.ndarray,
     approach clipped to the pads' depth. `table`: an object resting on the table reaches down
     to it, seen or not.
     """
-    local = (np.asarray(points_W, float).reshape(-1, 3) - X_WG[:3, 3]) @ X_WG[:3, :3]
-    inside = ((np.abs(local[:, 0]) <= width_m / 2 + 0.002) & (np.abs(local[:, 1]) <= FINGER_HALF_WIDTH_M)
-              & (np.abs(local[:, 2]) <= PAD_HALF_DEPTH_M + 0.01))
-    if not inside.any():
+    _, local = _between_pads(X_WG, width_m, points_W)
+    if not len(local):
         return 0.0, 0.0
-    z, y = local[inside, 2], local[inside, 1]
+    z, y = local[:, 2], local[:, 1]
     near, far = float(z.min()), float(z.max())
     if table is not None:
         toward = float(X_WG[:3, 2] @ table.normal)
@@ -49,15 +68,16 @@ def contact_patch(X_WG: np.ndarray, width_m: float, points_W: np.ndarray,
     return float(np.clip(height, 0.0, 2 * PAD_HALF_DEPTH_M)), float(np.clip(length, 0.0, 2 * FINGER_HALF_WIDTH_M))
 
 
-def grip_force(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane | None = None,
+def grip_force(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane | None,
                max_pressure_pa: float = MAX_PAD_PRESSURE_PA, min_force_n: float = MIN_GRIP_FORCE_N,
-               thin_edge_m: float = THIN_EDGE_M) -> float | None:
-    """The squeeze of each pad, N, on a thin edge: `max_pressure_pa` over the contact patch, at least
-    `min_force_n`. None (the gripper's own limit) for any thicker contact.
+               thin_plate_m: float = THIN_PLATE_M) -> float | None:
+    """The squeeze of each pad, N, on a thin plate lying on the table: `max_pressure_pa` over the contact
+    patch, at least `min_force_n`. None (the gripper's own limit) for anything else.
     """
-    height, length = contact_patch(X_WG, width_m, points_W, table)
-    if height >= thin_edge_m:
+    thickness = None if table is None else plate_thickness(X_WG, width_m, points_W, table)
+    if thickness is None or thickness >= thin_plate_m:
         return None
+    height, length = contact_patch(X_WG, width_m, points_W, table)
     # The cloud's spacing (a few mm) makes a lone row of points look like no length at all.
     length = max(length, 0.5 * 2 * FINGER_HALF_WIDTH_M)
     return float(max(min_force_n, max_pressure_pa * height * length))
