@@ -109,6 +109,24 @@ def test_a_thin_first_sample_is_topped_up_where_the_preference_leaves_the_robot(
     assert counts[True] > counts[False]
 
 
+def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
+    # A 2 cm block grasped from above; a 1 cm high neighbour 3 cm beside it across the closing
+    # direction: the closed fingers clear it, the open ones (85 mm) come down on it.
+    from handover_drake.grasping.antipodal import GraspCandidate, grasp_pose
+    from handover_drake.grasping.planner import _approach_clear
+
+    table = TablePlane(np.array([0.0, 0.0, 1.0]), 0.0)
+    X_WG = grasp_pose(np.array([0.5, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
+    candidate = GraspCandidate(np.array([0.49, 0.0, 0.01]), X_WG[:3, 2], X_WG[:3, 0], 0.024, X_WG, 1.0)
+    xs, ys, zs = np.meshgrid(np.arange(0.535, 0.555, 0.003), np.arange(-0.01, 0.01, 0.003), np.arange(0.0, 0.01, 0.003))
+    neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
+    config = scene["config"]
+    assert _approach_clear(candidate, neighbour, table, dataclasses.replace(config, open_fingers_at_grasp=False))
+    assert not _approach_clear(candidate, neighbour, table, config)
+    far = cKDTree(neighbour.data + [0.05, 0.0, 0.0])                  # 8 cm away: clear either way
+    assert _approach_clear(candidate, far, table, config)
+
+
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
     result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
                         scene["X_WC"], scene["segmentation"].table, scene["config"])

@@ -67,6 +67,7 @@ class PlannerConfig:
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
+    open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
     timing: dict = field(default_factory=dict)
 
 
@@ -162,12 +163,19 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
 
 def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane, config: PlannerConfig) -> bool:
     """The open gripper, grown by `approach_margin_m` (the arm follows the line only so closely), clears
-    the table (1 cm) and the scene along the approach, from the pre-grasp in."""
+    the table (1 cm) and the scene along the approach, from the pre-grasp in; and, when
+    `open_fingers_at_grasp`, still open at the grasp (the fingers close only there)."""
     for back in config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]):
         X = candidate.X_WG.copy()
         X[:3, 3] -= back * candidate.approach_W
         if collides(X, 0.085, scene_tree, table.normal, table.offset, 0.01, inflate_m=config.approach_margin_m):
             return False
+    if config.open_fingers_at_grasp:
+        for back in (0.015, 0.0):
+            X = candidate.X_WG.copy()
+            X[:3, 3] -= back * candidate.approach_W
+            if collides(X, 0.085, scene_tree, table.normal, table.offset):
+                return False
     return True
 
 
