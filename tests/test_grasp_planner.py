@@ -120,7 +120,7 @@ def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
     candidate = GraspCandidate(np.array([0.49, 0.0, 0.01]), X_WG[:3, 2], X_WG[:3, 0], 0.024, X_WG, 1.0)
     xs, ys, zs = np.meshgrid(np.arange(0.535, 0.555, 0.003), np.arange(-0.01, 0.01, 0.003), np.arange(0.0, 0.01, 0.003))
     neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
-    config = scene["config"]
+    config = dataclasses.replace(scene["config"], open_fingers_at_grasp=True)
     assert _approach_clear(candidate, neighbour, table, dataclasses.replace(config, open_fingers_at_grasp=False))
     assert not _approach_clear(candidate, neighbour, table, config)
     far = cKDTree(neighbour.data + [0.05, 0.0, 0.0])                  # 8 cm away: clear either way

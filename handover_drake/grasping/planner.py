@@ -67,7 +67,8 @@ class PlannerConfig:
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
-    open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
+    open_fingers_at_grasp: bool = False   # the open fingers must clear the scene down to the grasp, too
+                                          # (measured: e2e 40 -> 37 of the first 52; off)
     timing: dict = field(default_factory=dict)
 
 
