@@ -88,25 +88,30 @@ def test_human_part_grasps_keep_off_the_part(scene):
     assert clearance >= scene["config"].human_clearance_m - 1e-6
 
 
-def test_a_thin_first_sample_is_topped_up_where_the_preference_leaves_the_robot(scene):
-    # Ten first contacts over the whole mug find few grasps off its handle; a second sample, every
-    # first contact off the handle, fills the list of alternatives. Without it the list stays short.
+@pytest.mark.parametrize("samples, seed", [(3, 4), (5, 4)])
+def test_a_second_sample_where_the_preference_leaves_the_robot_only_when_the_first_found_nothing(
+        scene, samples, seed):
+    # Three first contacts over the whole mug (seed 4) find no grasp off its handle; a second sample,
+    # every first contact off the handle, finds some. Five find grasps: the plan stays as it was.
     from handover_drake.grasping.cograsp import pad_points
 
     selection = selection_for(scene, "mug", "handle", "human")
     handle = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].part_masks["handle"])
-    counts = {}
+    plans = {}
     for fallback in (False, True):
-        config = dataclasses.replace(scene["config"], samples=10, region_fallback=fallback)
+        config = dataclasses.replace(scene["config"], samples=samples, seed=seed, region_fallback=fallback)
         result = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
                             scene["segmentation"].table, config)
-        grasps = (result.grasp, *result.runners_up) if result.ok else ()
-        counts[fallback] = len(grasps)
-        for grasp in grasps:
+        plans[fallback] = (result.grasp, *result.runners_up) if result.ok else ()
+        for grasp in plans[fallback]:
             clearance = cKDTree(handle).query(pad_points(grasp.X_WG, grasp.width_m))[0].min()
             assert clearance >= config.human_min_clearance_m - 1e-6
-    assert counts[False] < scene["config"].runners_up + 1
-    assert counts[True] > counts[False]
+    if not plans[False]:
+        assert len(plans[True]) >= 1
+    else:
+        assert len(plans[True]) == len(plans[False])
+        assert np.allclose(plans[True][0].X_WG, plans[False][0].X_WG)
+    assert (samples, bool(plans[False])) in ((3, False), (5, True))       # the two cases are both tested
 
 
 def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):

@@ -59,7 +59,7 @@ class PlannerConfig:
     runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
     travel_cost_per_rad: float = 0.25     # score lost per radian of joint travel from q_reference to the grasp
     region_seeds: bool = False            # first contacts sampled where the preference leaves the robot
-    region_fallback: bool = True          # ... only when the plain sample leaves fewer than runners_up + 1
+    region_fallback: bool = True          # ... only when the plain sample leaves no feasible grasp
     max_pad_pressure_pa: float = MAX_PAD_PRESSURE_PA  # the grip force: this over the contact patch
                                           # (Algorithm 2's region): Table 5 +2 points, Table 6 -15 (measured)
     seed: int = 0
@@ -364,10 +364,11 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     obstacles = scene_obstacles(selection, points_W, table)
     order = [i for i in np.argsort(-scores) if keep[i]]
     feasible, blocked = reachable(candidates, scores, order, person_point)
-    if (config.region_fallback and len(feasible) < config.runners_up + 1 and allowed is not None
-            and allowed.any() and not config.region_seeds):
-        # Few grasps where the preference leaves the robot (a screwdriver's short shaft, a knife's blade):
-        # sample again, every first contact there, and rank the two samples together.
+    if (config.region_fallback and not feasible and allowed is not None and allowed.any()
+            and not config.region_seeds):
+        # No grasp where the preference leaves the robot (a clamp's short jaws, a knife's blade): sample
+        # again, every first contact there, and rank the two samples together. Only then: a plan that
+        # had a grasp stays as it was (topping up short lists too changed Table 6's grasps for the worse).
         more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
                              samples=config.samples, approaches=config.approaches, seeds=allowed)
         if more:
