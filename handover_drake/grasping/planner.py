@@ -251,19 +251,21 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 if len(standard):
                     region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
     enforced = region is not None and region.any() and (cls is None or cls.standard_part != "body")
-    # The region the preference leaves to the robot (Algorithm 2 feeds it to the grasp network).
-    allowed = None
-    if setting == "robot part" and len(part_points):
-        allowed = prior.on_part(cloud.points, selection.part) if by_prior else \
-            cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] <= config.contact_tolerance_m
-    elif setting == "human part" and len(part_points):
-        allowed = cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
-    elif enforced:
-        allowed = ~region
+
+    def allowed_region() -> np.ndarray | None:
+        """The cloud points the preference leaves to the robot (Algorithm 2 feeds them to the grasp
+        network); None: no preference. Computed only when sampling needs it."""
+        if setting == "robot part" and len(part_points):
+            return prior.on_part(cloud.points, selection.part) if by_prior else \
+                cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] <= config.contact_tolerance_m
+        if setting == "human part" and len(part_points):
+            return cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
+        return ~region if enforced else None
+
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
                                samples=config.samples, approaches=config.approaches,
-                               seeds=allowed if config.region_seeds else None)
+                               seeds=allowed_region() if config.region_seeds else None)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
@@ -364,8 +366,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     obstacles = scene_obstacles(selection, points_W, table)
     order = [i for i in np.argsort(-scores) if keep[i]]
     feasible, blocked = reachable(candidates, scores, order, person_point)
-    if (config.region_fallback and not feasible and allowed is not None and allowed.any()
-            and not config.region_seeds):
+    allowed = allowed_region() if config.region_fallback and not feasible and not config.region_seeds else None
+    if allowed is not None and allowed.any():
         # No grasp where the preference leaves the robot (a clamp's short jaws, a knife's blade): sample
         # again, every first contact there, and rank the two samples together. Only then: a plan that
         # had a grasp stays as it was (topping up short lists too changed Table 6's grasps for the worse).
