@@ -48,10 +48,9 @@ def test_gripper_reaches_commanded_widths(small_scenario):
         assert abs(rate) < 1e-2
 
 
-@pytest.mark.parametrize("force_limit_n", [20.0, 60.0])
-def test_gripper_squeezes_with_its_force_limit(default_scenario, force_limit_n):
-    scenario = dataclasses.replace(default_scenario, gripper=dataclasses.replace(
-        default_scenario.gripper, force_limit_n=force_limit_n))
+def _gripper_round_a_block(scenario):
+    """(diagram, plant, simulator): the gripper alone, no gravity, open round a welded 40 mm block;
+    the diagram's input `command` is the opening, its output `width` the measured one."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
                                                       discrete_contact_approximation="lagged"), builder)
@@ -65,13 +64,25 @@ def test_gripper_squeezes_with_its_force_limit(default_scenario, force_limit_n):
     builder.ExportInput(command.get_input_port(), "command")
     builder.ExportOutput(width.get_output_port(), "width")
     diagram = builder.Build()
-    simulator = Simulator(diagram)
+    return diagram, plant, Simulator(diagram)
+
+
+def _pad_forces(plant, context) -> list[float]:
+    """The magnitude of each hydroelastic contact force (one per pad on the block)."""
+    contacts = plant.get_contact_results_output_port().Eval(plant.GetMyContextFromRoot(context))
+    return [np.linalg.norm(contacts.hydroelastic_contact_info(i).F_Ac_W().translational())
+            for i in range(contacts.num_hydroelastic_contacts())]
+
+
+@pytest.mark.parametrize("force_limit_n", [20.0, 60.0])
+def test_gripper_squeezes_with_its_force_limit(default_scenario, force_limit_n):
+    scenario = dataclasses.replace(default_scenario, gripper=dataclasses.replace(
+        default_scenario.gripper, force_limit_n=force_limit_n))
+    diagram, plant, simulator = _gripper_round_a_block(scenario)
     context = simulator.get_mutable_context()
     diagram.GetInputPort("command").FixValue(context, [0.0])
     simulator.AdvanceTo(1.5)
-    contacts = plant.get_contact_results_output_port().Eval(plant.GetMyContextFromRoot(context))
-    forces = [np.linalg.norm(contacts.hydroelastic_contact_info(i).F_Ac_W().translational())
-              for i in range(contacts.num_hydroelastic_contacts())]
+    forces = _pad_forces(plant, context)
     assert len(forces) == 2                          # both pads touch the block
     assert forces == pytest.approx([force_limit_n, force_limit_n], rel=0.05)
     assert diagram.GetOutputPort("width").Eval(context)[0] == pytest.approx(0.04, abs=1.5e-3)
@@ -85,20 +96,7 @@ def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
         SupervisorState,
     )
 
-    builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
-                                                      discrete_contact_approximation="lagged"), builder)
-    plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    gripper = add_gripper(plant, plant.world_frame(), RigidTransform([0.0, 0.0, 0.5]))
-    configure_gripper_actuator(plant, gripper, scenario)
-    block = make_parser(plant).AddModelsFromString(BLOCK_SDF.format(w=0.04), "sdf")[0]
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("block", block), RigidTransform([0.0, 0.0, 0.635]))
-    plant.Finalize()
-    command, width = add_gripper_interface(builder, plant, gripper)
-    builder.ExportInput(command.get_input_port(), "command")
-    builder.ExportOutput(width.get_output_port(), "width")
-    diagram = builder.Build()
-    simulator = Simulator(diagram)
+    diagram, plant, simulator = _gripper_round_a_block(scenario)
     context = simulator.get_mutable_context()
     core = HandoverSupervisor(np.eye(4), np.zeros(6), SupervisorConfig(
         finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
@@ -109,9 +107,7 @@ def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
         commands.append(core.gripper_command(dataclasses.replace(state, width_m=measured)))
         diagram.GetInputPort("command").FixValue(context, [commands[-1]])
         simulator.AdvanceTo(0.01 * (k + 1))
-    contacts = plant.get_contact_results_output_port().Eval(plant.GetMyContextFromRoot(context))
-    forces = [np.linalg.norm(contacts.hydroelastic_contact_info(i).F_Ac_W().translational())
-              for i in range(contacts.num_hydroelastic_contacts())]
+    forces = _pad_forces(plant, context)
     return forces, commands, float(diagram.GetOutputPort("width").Eval(context)[0])
 
 

@@ -38,9 +38,15 @@ def _between_pads(X_WG: np.ndarray, width_m: float, points_W: np.ndarray) -> tup
     return points_W[inside], local[inside]
 
 
+def _from_above(X_WG: np.ndarray, table: TablePlane) -> float | None:
+    """How steeply the approach points down at the table (-approach . normal), or None if not from above."""
+    toward = -float(X_WG[:3, 2] @ table.normal)
+    return toward if toward > 0.5 else None
+
+
 def plate_thickness(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane) -> float | None:
     """How high above the table the object between the pads reaches, m; None unless taken from above."""
-    if float(X_WG[:3, 2] @ table.normal) >= -0.5:
+    if _from_above(X_WG, table) is None:
         return None
     inside, _ = _between_pads(X_WG, width_m, points_W)
     return float(np.max(table.height(inside))) if len(inside) else 0.0
@@ -59,10 +65,9 @@ def contact_patch(X_WG: np.ndarray, width_m: float, points_W: np.ndarray,
         return 0.0, 0.0
     z, y = local[:, 2], local[:, 1]
     near, far = float(z.min()), float(z.max())
-    if table is not None:
-        toward = float(X_WG[:3, 2] @ table.normal)
-        if toward < -0.5:                      # from above: the table lies ahead of the pads
-            far = max(far, float(table.height(X_WG[:3, 3])) / -toward)
+    down = None if table is None else _from_above(X_WG, table)
+    if down is not None:                       # from above: the table lies ahead of the pads
+        far = max(far, float(table.height(X_WG[:3, 3])) / down)
     height = min(far, PAD_HALF_DEPTH_M) - max(near, -PAD_HALF_DEPTH_M)
     length = float(y.max() - y.min())
     return float(np.clip(height, 0.0, 2 * PAD_HALF_DEPTH_M)), float(np.clip(length, 0.0, 2 * FINGER_HALF_WIDTH_M))

@@ -59,9 +59,9 @@ class PlannerConfig:
     runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
     travel_cost_per_rad: float = 0.25     # score lost per radian of joint travel from q_reference to the grasp
     region_seeds: bool = False            # first contacts sampled where the preference leaves the robot
-    region_fallback: bool = True          # ... only when the plain sample leaves no feasible grasp
-    max_pad_pressure_pa: float = MAX_PAD_PRESSURE_PA  # the grip force: this over the contact patch
                                           # (Algorithm 2's region): Table 5 +2 points, Table 6 -15 (measured)
+    region_fallback: bool = True          # ... only when the plain sample leaves no feasible grasp
+    max_pad_pressure_pa: float = MAX_PAD_PRESSURE_PA  # the grip force on a thin plate: this over the patch
     seed: int = 0
     accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
