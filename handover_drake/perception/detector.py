@@ -71,8 +71,9 @@ def instance_features(instance: Instance, table: TablePlane) -> np.ndarray:
     along, across = (xy - centre) @ major, (xy - centre) @ minor
     length = float(np.percentile(along, 99) - np.percentile(along, 1))
     width = float(np.percentile(across, 99) - np.percentile(across, 1))
-    grid = np.unique(np.floor(xy / 0.004).astype(int), axis=0)        # 4 mm cells covered from above
-    area = len(grid) * 0.004 ** 2
+    cells = np.floor(xy / 0.004).astype(np.int64)                      # 4 mm cells covered from above
+    cells -= cells.min(axis=0) if len(cells) else 0
+    area = len(np.unique(cells[:, 0] * (cells[:, 1].max(initial=0) + 1) + cells[:, 1])) * 0.004 ** 2
     height_max = float(np.percentile(heights, 98))
     lab = lab_pixels(instance.rgb)
     chroma = np.hypot(lab[:, 1], lab[:, 2])
@@ -211,8 +212,8 @@ def colour_fractions(instance: Instance) -> dict[str, float]:
     centres = np.array([named_colours_lab()[n] for n in names])
     lab = lab_pixels(instance.rgb)
     weights = np.array([0.5, 1.0, 1.0])          # shading changes lightness more than hue
-    distance = np.linalg.norm((lab[:, None, :] - centres[None]) * weights, axis=2)
-    counts = np.bincount(np.argmin(distance, axis=1), minlength=len(names))
+    step = (lab[:, None, :] - centres[None]) * weights
+    counts = np.bincount(np.argmin(np.einsum("ijk,ijk->ij", step, step), axis=1), minlength=len(names))
     total = max(counts.sum(), 1)
     return {n: counts[k] / total for k, n in enumerate(names)}
 

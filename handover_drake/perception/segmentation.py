@@ -131,7 +131,8 @@ def _grid_components(valid: np.ndarray, points: np.ndarray, join_m: float) -> np
         a = (slice(0, height - dv), slice(max(0, -du), width - max(0, du)))
         b = (slice(dv, height), slice(max(0, du), width - max(0, -du)))
         both = valid[a] & valid[b]
-        close = np.linalg.norm(points[a] - points[b], axis=-1) < join_m
+        step = points[a] - points[b]
+        close = np.einsum("ijk,ijk->ij", step, step) < join_m ** 2
         keep = both & close
         rows.append(index[a][keep])
         cols.append(index[b][keep])
@@ -155,8 +156,9 @@ def _merge_enclosed(labels: np.ndarray, enclosed_share: float = 0.45) -> np.ndar
     a separate object is rarely ringed by another, so a cluster whose outline
     lies mostly (`enclosed_share`) on one other cluster joins it.
     """
-    ids = [k for k in np.unique(labels) if k >= 0]
-    sizes = {k: int(np.count_nonzero(labels == k)) for k in ids}
+    counts = np.bincount(labels[labels >= 0])
+    ids = [int(k) for k in np.flatnonzero(counts)]
+    sizes = {k: int(counts[k]) for k in ids}
     for k in sorted(ids, key=sizes.get):
         mask = labels == k
         if not mask.any():
@@ -302,8 +304,9 @@ def grown(mask: np.ndarray, pixels: int) -> np.ndarray:
 
 
 def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
-    v, u = np.nonzero(mask)
-    return int(u.min()), int(v.min()), int(u.max()) + 1, int(v.max()) + 1
+    """(u0, v0, u1, v1) of a non-empty mask, exclusive at the far end."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    return int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1
 
 
 def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray,
@@ -331,7 +334,7 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
     labels = _merge_end_to_end(_merge_enclosed(_grid_components(foreground, points, join_m)), heights)
     edges = colour_edges(rgb, colour_threshold)
     instances: list[Instance] = []
-    for label in np.unique(labels[labels >= 0]):
+    for label in np.flatnonzero(np.bincount(labels[labels >= 0])):
         component = labels == label
         if component.sum() < MIN_INSTANCE_PX:
             continue
@@ -343,6 +346,9 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
                 continue
             piece = np.zeros_like(component)
             piece[v0:v1, u0:u1] = piece_crop
-            instances.append(Instance(len(instances), piece, mask_box(piece), points[piece], heights[piece],
-                                      rgb[piece]))
+            a0, b0, a1, b1 = mask_box(piece_crop)
+            window = (slice(v0, v1), slice(u0, u1))       # every pixel of the piece is in it, in the same order
+            instances.append(Instance(len(instances), piece, (u0 + a0, v0 + b0, u0 + a1, v0 + b1),
+                                      points[window][piece_crop], heights[window][piece_crop],
+                                      rgb[window][piece_crop]))
     return Segmentation(instances, table, points, foreground, image=rgb)
