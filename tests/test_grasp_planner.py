@@ -99,7 +99,8 @@ def test_a_second_sample_where_the_preference_leaves_the_robot_only_when_the_fir
     handle = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].part_masks["handle"])
     plans = {}
     for fallback in (False, True):
-        config = dataclasses.replace(scene["config"], samples=samples, seed=seed, region_fallback=fallback)
+        config = dataclasses.replace(scene["config"], samples=samples, seed=seed, region_fallback=fallback,
+                                     human_hold_clearance_m=1.0)     # no last resort: the second sample alone
         result = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
                             scene["segmentation"].table, config)
         plans[fallback] = (result.grasp, *result.runners_up) if result.ok else ()
@@ -112,6 +113,38 @@ def test_a_second_sample_where_the_preference_leaves_the_robot_only_when_the_fir
         assert len(plans[True]) == len(plans[False])
         assert np.allclose(plans[True][0].X_WG, plans[False][0].X_WG)
     assert (samples, bool(plans[False])) in ((3, False), (5, True))       # the two cases are both tested
+
+
+@pytest.fixture(scope="module")
+def bowl_scene(default_scenario):
+    objects = [ObjectPlacement("bowl", "blue", 1.0, [-0.03, 0.04], 0.0)]
+    scenario = dataclasses.replace(default_scenario, objects=objects).validate()
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    K = intrinsics(scenario)
+    segmentation = segment(rgb, depth, K, X_WC)
+    return dict(depth=depth, X_WC=X_WC, K=K, segmentation=segmentation, station=station,
+                truth={o.class_name: o for o in objects_in_view(station, labels)}, detector=CatalogDetector(),
+                config=planner_config(scenario))
+
+
+@pytest.mark.parametrize("part, holder", [("rim", "human"), (None, None)])
+def test_a_bowl_whose_rim_is_the_persons_is_held_low_on_its_wall(bowl_scene, part, holder):
+    # The rim runs all round: no finger reaches the wall below it without passing it, so no grasp keeps
+    # the whole gripper 6 mm off it. Last resort: where the pads hold it (contacts, pad centres) keeps
+    # 1.2 cm off the rim, the fingers pass it without touching it. Judged on the true part surfaces.
+    from handover_drake.evaluation.part_truth import PartSurfaces
+
+    result = plan_grasp(selection_for(bowl_scene, "bowl", part, holder), bowl_scene["segmentation"].points_W,
+                        bowl_scene["depth"], bowl_scene["K"], bowl_scene["X_WC"], bowl_scene["segmentation"].table,
+                        bowl_scene["config"])
+    assert result.ok, result.reason
+    surfaces = PartSurfaces.of(bowl_scene["station"].objects[0])
+    for grasp in (result.grasp, *result.runners_up):
+        rim = surfaces.distances(grasp_contacts(grasp))["rim"]
+        print(f"rim {rim.min() * 100:.1f} cm from where the pads hold it")
+        assert rim.min() >= 0.01
+    if holder == "human":
+        assert "the pads hold it 1.2 cm off the person's part" in result.reason
 
 
 def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):

@@ -52,6 +52,17 @@ def grasp_pose(centre: np.ndarray, baseline: np.ndarray, approach: np.ndarray) -
     return X
 
 
+def grasp_poses(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarray) -> np.ndarray:
+    """`grasp_pose` for N centres and approaches about one baseline, at once (N x 4 x 4)."""
+    x = baseline / np.linalg.norm(baseline)
+    z = approaches - (approaches @ x)[:, None] * x
+    z /= np.linalg.norm(z, axis=1)[:, None]
+    X = np.zeros((len(z), 4, 4))
+    X[:, :3, 0], X[:, :3, 2], X[:, :3, 3], X[:, 3, 3] = x, z, centres, 1.0
+    X[:, :3, 1] = np.cross(z, x)
+    return X
+
+
 def gripper_boxes(width_m: float) -> list[tuple[tuple[float, float], ...]]:
     """Axis-aligned boxes of the fingers and palm in the grasp frame, for an opening width."""
     half = width_m / 2
@@ -102,6 +113,15 @@ def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, tabl
             if np.count_nonzero(np.all((local >= lows[b]) & (local <= highs[b]), axis=1)) > max_points:
                 hit[index] = True
                 break
+    return hit
+    near = np.concatenate([np.asarray(groups[k], np.intp) for k in crowded])
+    pair = np.repeat(crowded, lengths[crowded])
+    pose, box = check[pair // len(radii)], pair % len(radii)
+    # Each near point in its pose's gripper frame, all at once: local = (x - p) @ R.
+    local = np.einsum("ni,nij->nj", scene.data[near] - p[pose], R[pose])
+    inside = np.all((local >= lows[box]) & (local <= highs[box]), axis=1)
+    counts = np.bincount(pair[inside], minlength=len(groups))
+    hit[check[np.unique(np.flatnonzero(counts > max_points) // len(radii))]] = True
     return hit
 
 
@@ -195,7 +215,7 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         # A low object: slide the pads back along the approach (the contact stays on the pads)
         # until the finger tips clear the table; each shift tests the approaches still blocked, at once.
         for shift in SHIFTS_M:
-            poses = np.array([grasp_pose(centre - shift * a, baseline, a) for a in directions])
+            poses = grasp_poses(centre - shift * directions, baseline, directions)
             free = ~collides_many(poses, width, scene_W, table_normal, table_offset)
             for X_WG in poses[free]:
                 candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,

@@ -9,8 +9,11 @@
 3. Preferences: holder robot: both contacts on the robot's part; holder human:
    the pads at least `human_clearance_m` (2 cm) and every other gripper point
    `human_body_clearance_m` (1 cm) from the person's part (when no grasp can, 1.2 cm
-   and 0.6 cm, said in the result);
-   none: CoGrasp (`cograsp.py`) against predicted hands (`hands.py`).
+   and 0.6 cm, said in the result; when none can even then, a part all round the
+   object such as a bowl's rim, last: the contacts and pad centres 1.2 cm off it,
+   the fingers passing it untouched, with a third sample far from it);
+   none: CoGrasp (`cograsp.py`) against predicted hands (`hands.py`), off the class's
+   standard area when some grasp can be (or, the same way, where the pads hold it).
 4. Reachability: closed-form UR5e IK within the joint limits, nearest the
    observation pose, for the grasp and a pre-grasp `pregrasp_m` back along the
    approach, which must also clear the table. The best feasible grasp wins.
@@ -51,6 +54,8 @@ class PlannerConfig:
     human_body_clearance_m: float = 0.01  # the rest of the gripper from the person's part
     human_min_clearance_m: float = 0.012  # when no grasp keeps those: the smallest margins accepted
     human_min_body_clearance_m: float = 0.006
+    human_hold_clearance_m: float = 0.012  # when no grasp keeps even those (a bowl held by its rim): the two
+    human_hold_body_clearance_m: float = 0.001  # contacts and pad centres this far, the gripper not touching it
     standard_clearance_m: float = 0.01     # with no preference stated: off the class's standard grasp area
     contact_tolerance_m: float = 0.008
     hands: int = 6
@@ -130,6 +135,23 @@ def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float 
     distances = np.minimum(tree.query(np.vstack(clouds), distance_upper_bound=up_to_m)[0], up_to_m)
     starts = np.cumsum([0] + [len(c) for c in clouds[:-1]])
     return np.minimum.reduceat(distances, starts)
+
+
+def hold_points(candidates: list[GraspCandidate]) -> np.ndarray:
+    """Where each candidate holds the object: its two contacts and its two pad centres (n x 4 x 3, W)."""
+    if not candidates:
+        return np.zeros((0, 4, 3))
+    p1 = np.array([c.contact_W for c in candidates])
+    p2 = p1 + np.array([c.baseline_W * (c.width_m - 0.004) for c in candidates])
+    x = np.array([c.X_WG[:3, 0] * (0.5 * c.width_m) for c in candidates])
+    centre = np.array([c.X_WG[:3, 3] for c in candidates])
+    return np.stack([p1, p2, centre + x, centre - x], axis=1)
+
+
+def _hold_clearances(tree: cKDTree, candidates: list[GraspCandidate]) -> np.ndarray:
+    """Each candidate's smallest distance from where it holds the object (`hold_points`) to the tree."""
+    points = hold_points(candidates)
+    return tree.query(points.reshape(-1, 3))[0].reshape(len(candidates), 4).min(axis=1)
 
 
 def extrude_to_table(points: np.ndarray, table: TablePlane, step_m: float = 0.01) -> np.ndarray:
@@ -262,6 +284,13 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             return cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
         return ~region if enforced else None
 
+    def far_from_part() -> np.ndarray | None:
+        """The cloud points at least `human_clearance_m` from the person's part (or the standard area)."""
+        part = part_points if setting == "human part" else cloud.points[region] if enforced else None
+        if part is None or not len(part):
+            return None
+        return cKDTree(part).query(cloud.points)[0] >= config.human_clearance_m
+
     rng = np.random.default_rng(config.seed)
     candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
                                samples=config.samples, approaches=config.approaches,
@@ -277,8 +306,11 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     standard_tree = cKDTree(cloud.points[region]) if setting == "none" and enforced else None
 
     def rank(candidates: list[GraspCandidate]):
-        """(scores, keep, reason when none kept, the person's point, a note on relaxed margins)."""
-        margin_note = ""
+        """(scores, tiers, reason when no tier keeps one, the person's point). Tiers (keep, a note on
+        relaxed margins, stage) are tried in order for a feasible grasp, stage by stage: 0 on the first
+        sample and with the second; 1 (where the pads hold it, for a part all round the object) then,
+        and with a third sample far from the part; 2 (anything) last."""
+        tiers = []
         scores = np.array([c.quality for c in candidates]) if grasp_scorer is None \
             else np.asarray(grasp_scorer(candidates, cloud.points), float)
         centres = np.array([c.X_WG[:3, 3] for c in candidates])
@@ -286,20 +318,21 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             far_side = np.array([c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates])
             near_side = np.array([c.contact_W for c in candidates])
             if by_prior:
-                keep = list(prior.on_part(near_side, selection.part) & prior.on_part(far_side, selection.part))
+                keep = prior.on_part(near_side, selection.part) & prior.on_part(far_side, selection.part)
                 others = prior.points_W[prior.part_index != prior.parts.index(selection.part)]
                 depth_in_part = cKDTree(others).query(centres)[0] if len(others) else np.full(len(centres), 0.02)
             else:
                 # Part membership seen from above (completed walls lie under the part's outline).
                 flat = table.flatten
                 tree = cKDTree(flat(part_points))
-                keep = list((tree.query(flat(near_side))[0] <= config.contact_tolerance_m)
-                            & (tree.query(flat(far_side))[0] <= config.contact_tolerance_m))
+                keep = ((tree.query(flat(near_side))[0] <= config.contact_tolerance_m)
+                        & (tree.query(flat(far_side))[0] <= config.contact_tolerance_m))
                 others = masked_points(points_W, selection.object_mask & ~selection.part_mask)
                 depth_in_part = cKDTree(flat(others)).query(flat(centres))[0] if len(others) \
                     else np.full(len(centres), 0.02)
             # Deep inside the part beats its edge (the part's outline is an estimate).
             scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
+            tiers.append((keep, "", 0))
             reason_none = "no grasp with both fingers on the robot's part"
             person_point = others.mean(axis=0) if len(others) else None
         elif setting == "human part":
@@ -307,14 +340,22 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             clearance = _clearances(tree, candidates, pads_only=True)
             body = _clearances(tree, candidates)
             keep = (clearance >= config.human_clearance_m) & (body >= config.human_body_clearance_m)
-            if not keep.any():
+            if keep.any():
+                tiers.append((keep, "", 0))
+            else:
                 # A small object (a clamp's short jaws) leaves no room for the full margin: the smaller
                 # one, said in the result, rather than no handover.
                 keep = (clearance >= config.human_min_clearance_m) & (body >= config.human_min_body_clearance_m)
-                if keep.any():
-                    margin_note = (f"; margin relaxed: the pads keep {config.human_min_clearance_m * 100:.1f} cm "
-                                   f"off the person's part (no grasp keeps {config.human_clearance_m * 100:.0f} cm)")
-            keep = list(keep)
+                note = (f"; margin relaxed: the pads keep {config.human_min_clearance_m * 100:.1f} cm "
+                        f"off the person's part (no grasp keeps {config.human_clearance_m * 100:.0f} cm)")
+                tiers.append((keep, note, 0))
+            # A part all round the object (a bowl's rim): the fingers cannot reach the rest without passing
+            # it. Last: where the pads hold it keeps off the part; the fingers may pass it, not touch it.
+            hold = (_hold_clearances(tree, candidates) >= config.human_hold_clearance_m) \
+                & (body >= config.human_hold_body_clearance_m)
+            note = (f"; margin relaxed: the pads hold it {config.human_hold_clearance_m * 100:.1f} cm off the "
+                    f"person's part, the fingers pass it {config.human_hold_body_clearance_m * 100:.1f} cm away")
+            tiers.append((hold, note, 1))
             scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
             reason_none = (f"no grasp keeps its pads {config.human_min_clearance_m * 100:.1f} cm and the gripper "
                            f"{config.human_min_body_clearance_m * 100:.1f} cm off the person's part")
@@ -324,16 +365,28 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                                np.array([g.approach_W for g in candidates]),
                                [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
             scores = c["C"] + 0.5 * scores          # quality breaks near ties
-            keep = [True] * len(candidates)
+            everything = np.ones(len(candidates), bool)
             if standard_tree is not None:
                 # Where people usually hold it stays free when some grasp can leave it free (unless that
                 # is the object's body, an apple's: the robot would hold it by its stem).
-                clear = list(_clearances(standard_tree, candidates) >= config.standard_clearance_m)
-                keep = clear if any(clear) else keep
+                standard = _clearances(standard_tree, candidates)
+                clear = standard >= config.standard_clearance_m
+                if clear.any():
+                    tiers.append((clear, "", 0))
+                else:
+                    # All round the object (a bowl's rim): where the pads hold it, at least; anything last.
+                    hold = (_hold_clearances(standard_tree, candidates) >= config.human_hold_clearance_m) \
+                        & (standard >= config.human_hold_body_clearance_m)
+                    note = (f"; where people hold it is kept {config.human_hold_clearance_m * 100:.1f} cm from where "
+                            f"the pads hold it, the fingers pass it")
+                    tiers.append((hold, note, 1))
+                    tiers.append((everything, "", 2))
+            else:
+                tiers.append((everything, "", 0))
             reason_none = "no grasp"
             person_point = cloud.points[region].mean(axis=0) if region is not None and region.any() else \
                 (hands[0][:3, 3] if hands else None)
-        return scores, keep, reason_none, person_point, margin_note
+        return scores, tiers, reason_none, person_point
 
     scene_tree = cKDTree(scene)
 
@@ -361,11 +414,25 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 break
         return sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1], blocked
 
-    scores, keep, reason_none, person_point, margin_note = rank(candidates)
+    def search(candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int, person_point):
+        """The first tier of `stage` with a feasible grasp: (feasible, how many it kept, its note, how
+        many were blocked on the approach, whether any tier kept one)."""
+        blocked, kept_any = 0, False
+        for keep, note, tier_stage in tiers:
+            if tier_stage != stage or not np.any(keep):
+                continue
+            order = [i for i in np.argsort(-scores) if keep[i]]
+            kept_any = True
+            feasible, b = reachable(candidates, scores, order, person_point)
+            blocked += b
+            if feasible:
+                return feasible, len(order), note, blocked, True
+        return [], 0, "", blocked, kept_any
+
+    scores, tiers, reason_none, person_point = rank(candidates)
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
     obstacles = scene_obstacles(selection, points_W, table)
-    order = [i for i in np.argsort(-scores) if keep[i]]
-    feasible, blocked = reachable(candidates, scores, order, person_point)
+    feasible, kept, margin_note, blocked, kept_any = search(candidates, scores, tiers, 0, person_point)
     allowed = allowed_region() if config.region_fallback and not feasible and not config.region_seeds else None
     if allowed is not None and allowed.any():
         # No grasp where the preference leaves the robot (a clamp's short jaws, a knife's blade): sample
@@ -375,19 +442,38 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                              samples=config.samples, approaches=config.approaches, seeds=allowed)
         if more:
             candidates = candidates + more
-            scores, keep, reason_none, person_point, margin_note = rank(candidates)
-            order = [i for i in np.argsort(-scores) if keep[i]]
-            feasible, blocked = reachable(candidates, scores, order, person_point)
+            scores, tiers, reason_none, person_point = rank(candidates)
+            feasible, kept, margin_note, blocked, kept_any = search(candidates, scores, tiers, 0, person_point)
+    if not feasible and any(t[2] == 1 for t in tiers):
+        # A part all round the object (a bowl's rim is the person's, or where people hold it): where the
+        # pads hold it keeps off the part; then a third sample, every first contact far below it.
+        found = [search(candidates, scores, tiers, 1, person_point)]
+        far = far_from_part() if config.region_fallback and not found[0][0] else None
+        more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
+                             samples=config.samples, approaches=config.approaches, seeds=far) \
+            if far is not None and far.any() else []
+        if more:
+            candidates = candidates + more
+            scores, tiers, reason_none, person_point = rank(candidates)
+            for stage in (0, 1):                  # the new sample may keep the whole gripper off it, too
+                found.append(search(candidates, scores, tiers, stage, person_point))
+                if found[-1][0]:
+                    break
+        feasible, kept, margin_note = next((f[:3] for f in found if f[0]), ([], 0, ""))
+        blocked, kept_any = blocked + sum(f[3] for f in found), kept_any or any(f[4] for f in found)
+    if not feasible and any(t[2] == 2 for t in tiers):
+        feasible, kept, margin_note, more_blocked, more_kept = search(candidates, scores, tiers, 2, person_point)
+        blocked, kept_any = blocked + more_blocked, kept_any or more_kept
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
     timing["total_s"] = time.perf_counter() - start
-    if not order:
+    if not kept_any:
         return GraspResult(False, reason_none, hands=tuple(hands), setting=setting, candidates=len(candidates),
                            timing_s=timing, obstacles=obstacles)
     if not feasible:
         why = "reachable by the arm" if not blocked else f"reachable with a clear approach ({blocked} blocked)"
         return GraspResult(False, f"no preferred grasp is {why}", hands=tuple(hands), setting=setting,
                            candidates=len(candidates), timing_s=timing, obstacles=obstacles)
-    reason = f"best of {len(order)} preferred grasps ({setting}); reachable{margin_note}"
+    reason = f"best of {kept} preferred grasps ({setting}); reachable{margin_note}"
     return GraspResult(True, reason, feasible[0],
-                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), len(order), timing,
+                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), kept, timing,
                        person_point, obstacles)
