@@ -82,8 +82,8 @@ def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
                 q2 = np.arctan2(y, x) - np.arctan2(A[2] * np.sin(q3), A[1] + A[2] * np.cos(q3))
                 X34 = _rigid_inverse(dh(1, q2) @ dh(2, q3)) @ X14
                 q4 = np.arctan2(X34[1, 0], X34[0, 0])
-                q = np.array([_wrap(v) for v in (q1, q2, q3, q4, q5, q6)])
-                if np.allclose(forward(q), X, atol=1e-6):
+                q = (np.array([q1, q2, q3, q4, q5, q6]) + np.pi) % (2 * np.pi) - np.pi
+                if np.all(np.abs(forward(q) - X) <= 1e-6 + 1e-5 * np.abs(X)):      # np.allclose(atol=1e-6)
                     solutions.append(q)
     return solutions
 
