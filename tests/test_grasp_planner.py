@@ -115,6 +115,26 @@ def test_a_second_sample_where_the_preference_leaves_the_robot_only_when_the_fir
     assert (samples, bool(plans[False])) in ((3, False), (5, True))       # the two cases are both tested
 
 
+def test_a_plan_with_one_grasp_gets_alternatives_from_another_sample_and_keeps_its_grasp(scene):
+    # Four first contacts (seed 4) leave one feasible grasp off the mug's handle: nothing to try if
+    # its approach is blocked. Another sample adds alternatives of the same margins; the grasp stays.
+    from handover_drake.grasping.cograsp import pad_points
+
+    selection = selection_for(scene, "mug", "handle", "human")
+    handle = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].part_masks["handle"])
+    plans = {}
+    for least in (0, 3):
+        config = dataclasses.replace(scene["config"], samples=4, seed=4, min_alternatives=least)
+        result = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
+                            scene["segmentation"].table, config)
+        assert result.ok, result.reason
+        plans[least] = (result.grasp, *result.runners_up)
+    assert len(plans[0]) == 1 and len(plans[3]) >= 3
+    assert np.allclose(plans[3][0].X_WG, plans[0][0].X_WG)
+    for grasp in plans[3]:
+        assert cKDTree(handle).query(pad_points(grasp.X_WG, grasp.width_m))[0].min() >= config.human_clearance_m - 1e-6
+
+
 @pytest.fixture(scope="module")
 def bowl_scene(default_scenario):
     objects = [ObjectPlacement("bowl", "blue", 1.0, [-0.03, 0.04], 0.0)]

@@ -62,6 +62,7 @@ class PlannerConfig:
     pregrasp_m: float = 0.10
     max_ik_checks: int = 80
     runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
+    min_alternatives: int = 3             # fewer feasible grasps than this: more from another sample
     travel_cost_per_rad: float = 0.25     # score lost per radian of joint travel from q_reference to the grasp
     region_seeds: bool = False            # first contacts sampled where the preference leaves the robot
                                           # (Algorithm 2's region): Table 5 +2 points, Table 6 -15 (measured)
@@ -426,9 +427,11 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             feasible, b = reachable(candidates, scores, order, person_point)
             blocked += b
             if feasible:
+                chosen_tier[:] = [(note, tier_stage)]
                 return feasible, len(order), note, blocked, True
         return [], 0, "", blocked, kept_any
 
+    chosen_tier: list[tuple[str, int]] = []        # (note, stage) of the tier the plan's grasp came from
     scores, tiers, reason_none, person_point = rank(candidates)
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
     obstacles = scene_obstacles(selection, points_W, table)
@@ -464,6 +467,20 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     if not feasible and any(t[2] == 2 for t in tiers):
         feasible, kept, margin_note, more_blocked, more_kept = search(candidates, scores, tiers, 2, person_point)
         blocked, kept_any = blocked + more_blocked, kept_any or more_kept
+    if feasible and len(feasible) < config.min_alternatives and config.region_fallback and chosen_tier:
+        # One or two grasps and nothing to try if the approach is blocked (a screwdriver beside a
+        # neighbour): more alternatives from another sample, of the same tier. The plan's grasp stays
+        # first (ranking both samples together changed Table 6's grasps for the worse).
+        allowed = allowed_region()
+        more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
+                             samples=config.samples, approaches=config.approaches,
+                             seeds=allowed if allowed is not None and allowed.any() else None)
+        if more:
+            more_scores, more_tiers, _, _ = rank(more)
+            same = [t for t in more_tiers if (t[1], t[2]) == chosen_tier[0]]
+            if same:
+                extra, _, _, _, _ = search(more, more_scores, same, chosen_tier[0][1], person_point)
+                feasible = feasible + extra[:config.runners_up + 1 - len(feasible)]
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
     timing["total_s"] = time.perf_counter() - start
     if not kept_any:
