@@ -62,6 +62,8 @@ class Selection:
     used_words: bool = False
     flags: tuple[str, ...] = ()          # e.g. "heatmap flat: words alone", "part not found"
     compute_s: float = 0.0               # wall time of Algorithm 1 on this request
+    object_fit: object | None = None     # the class template fitted to the object (perception.parts.
+                                         # ObjectFrameFit): the planner reuses it rather than fit again
 
 
 @dataclass(frozen=True)

@@ -232,7 +232,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     if completion is not None:
         cloud = completion(points, normals, camera)
     else:
-        prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table)
+        prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table,
+                                selection.object_fit)
         # Flat objects are prisms seen from above: extrusion is exact for them. Taller ones overhang
         # (a drill's barrel, a bowl's wall) and take the template's hidden surfaces.
         cloud = prior.complete(points, normals, table) if prior is not None and prior.height_m > FLAT_M else \

@@ -87,8 +87,11 @@ def instance_from_mask(points_W: np.ndarray, mask: np.ndarray, table: TablePlane
 
 
 def fit_shape_prior(class_name: str | None, points_W: np.ndarray, mask: np.ndarray,
-                    table: TablePlane) -> ShapePrior | None:
-    """The fitted template of the selected object, or None (no catalog class, or a loose fit)."""
+                    table: TablePlane, fit=None) -> ShapePrior | None:
+    """The fitted template of the selected object, or None (no catalog class, or a loose fit).
+
+    `fit`: the template already fitted to these points (the selection's `object_fit`), else fitted here.
+    """
     from handover_drake.perception.parts import fit_object_frame
 
     cls = load_catalog().classes.get(class_name or "")
@@ -97,7 +100,9 @@ def fit_shape_prior(class_name: str | None, points_W: np.ndarray, mask: np.ndarr
     instance = instance_from_mask(points_W, mask, table)
     if len(instance.points_W) < 30:
         return None
-    fit = fit_object_frame(instance, table, cls)
+    same_table = fit is not None and np.allclose(fit.table.normal, table.normal, atol=1e-9) \
+        and abs(fit.table.offset - table.offset) < 1e-9
+    fit = fit if same_table else fit_object_frame(instance, table, cls)
     if fit.error_m > MAX_FIT_ERROR_M:
         return None
     template = dense_surface(cls)

@@ -67,7 +67,7 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
     selection = dict(ok=True, reason=reason, object_label=best.label, object_instance=best.instance,
                      object_mask=instance.mask, object_box=instance.box, candidates=tuple(candidates),
                      used_gaze=gaze_ok, used_words=bool(command.object), allowed_mask=instance.mask,
-                     allowed_box=instance.box)
+                     allowed_box=instance.box, object_fit=fit)
     if command.part:
         region = locate_part(instance, segmentation.table, best.label, command.part, fit)
         if region.mask is None:
