@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from handover_drake.models.catalog import OBJECTS_DIR, ObjectClass
+from handover_drake.models.catalog import OBJECTS_DIR, ObjectClass, load_catalog
 
 TEMPLATE_POINTS_PER_PART = 1500
 COARSE_POINTS = 300                   # points used to compare the starting guesses
@@ -63,6 +63,20 @@ def surface_template(cls: ObjectClass) -> SurfaceTemplate:
 def dense_surface(cls: ObjectClass) -> SurfaceTemplate:
     """The same surface about one point per 3 mm x 3 mm (for completing a cloud; cached per class)."""
     return _surface_template(cls.name, tuple(cls.parts), DENSE_SPACING_M)
+
+
+def warm_up() -> float:
+    """Build every catalog class's templates (both spacings) and import Open3D now, so that the first
+    request for each class does not pay for them (about 4 s once per process). Returns the seconds taken."""
+    import time
+
+    import open3d  # noqa: F401  (the table fit's RANSAC; its import alone takes about a second)
+
+    start = time.perf_counter()
+    for cls in load_catalog().classes.values():
+        surface_template(cls)
+        dense_surface(cls)
+    return time.perf_counter() - start
 
 
 @functools.lru_cache(maxsize=64)

@@ -14,6 +14,7 @@ from handover_drake.perception.segmentation import (
     depth_to_points,
     fit_table_plane,
 )
+from handover_drake.perception.template_fit import warm_up as warm_up_templates
 
 WAITING = GraspResult(False, "waiting for a selection", pending=True)
 WAITING_SELECTION = "waiting for a command"
@@ -27,8 +28,12 @@ class GraspPlanner(LeafSystem):
     A failed selection is passed on as a failed `GraspResult` with its reason.
     """
 
-    def __init__(self, intrinsics: CameraIntrinsics, config: PlannerConfig, period_s: float = 0.1):
+    def __init__(self, intrinsics: CameraIntrinsics, config: PlannerConfig, period_s: float = 0.1,
+                 warm_up: bool = True):
+        """`warm_up`: build the class templates now, not in the first request for each class."""
         super().__init__()
+        if warm_up:
+            warm_up_templates()
         self._K, self._config = intrinsics, config
         self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
         self._selection = self.DeclareAbstractInputPort("selection", AbstractValue.Make(Selection(False, "")))

@@ -15,6 +15,7 @@ from handover_drake.messages import ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.segmentation import CameraIntrinsics, segment
 from handover_drake.perception.selection import select_object
+from handover_drake.perception.template_fit import warm_up as warm_up_templates
 
 WAITING = Selection(False, "waiting for a command")
 
@@ -29,8 +30,11 @@ class ObjectSelector(LeafSystem):
     """
 
     def __init__(self, intrinsics: CameraIntrinsics, detector: CatalogDetector | None = None,
-                 period_s: float = 0.1):
+                 period_s: float = 0.1, warm_up: bool = True):
+        """`warm_up`: build the class templates now, not in the first request for each class."""
         super().__init__()
+        if warm_up:
+            warm_up_templates()
         self._intrinsics = intrinsics
         self._detector = detector or CatalogDetector()
         self._rgb = self.DeclareAbstractInputPort("rgb_image", AbstractValue.Make(ImageRgba8U()))
