@@ -470,7 +470,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         blocked, kept_any = blocked + more_blocked, kept_any or more_kept
     if feasible and len(feasible) < config.min_alternatives and config.region_fallback and chosen_tier:
         # One or two grasps and nothing to try if the approach is blocked (a screwdriver beside a
-        # neighbour): more alternatives from another sample, of the same tier. The plan's grasp stays
+        # neighbour): more alternatives from another sample, of the same stage. The plan's grasp stays
         # first (ranking both samples together changed Table 6's grasps for the worse).
         allowed = allowed_region()
         more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
@@ -478,9 +478,10 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                              seeds=allowed if allowed is not None and allowed.any() else None)
         if more:
             more_scores, more_tiers, _, _ = rank(more)
-            same = [t for t in more_tiers if (t[1], t[2]) == chosen_tier[0]]
+            note, stage = chosen_tier[0]
+            same = [t for t in more_tiers if t[2] == stage and t[1] in (note, "")]   # margins as strict, or more
             if same:
-                extra, _, _, _, _ = search(more, more_scores, same, chosen_tier[0][1], person_point)
+                extra, _, _, _, _ = search(more, more_scores, same, stage, person_point)
                 feasible = feasible + extra[:config.runners_up + 1 - len(feasible)]
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
     timing["total_s"] = time.perf_counter() - start
