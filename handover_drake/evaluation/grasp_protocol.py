@@ -28,7 +28,7 @@ import numpy as np
 from handover_drake.evaluation.part_truth import PartSurfaces
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.evaluation.train_detector import intrinsics
-from handover_drake.grasping.planner import PlannerConfig, plan_grasp
+from handover_drake.grasping.planner import PlannerConfig, hold_points, plan_grasp
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
@@ -75,11 +75,8 @@ def touches(pixels: np.ndarray, mask: np.ndarray, grow: int = 2) -> np.ndarray:
 
 
 def grasp_contacts(grasp) -> np.ndarray:
-    """The two finger contact points and the two pad centres of a grasp (W)."""
-    p1 = grasp.contact_W
-    p2 = p1 + grasp.baseline_W * (grasp.width_m - 0.004)
-    x, p = grasp.X_WG[:3, 0], grasp.X_WG[:3, 3]
-    return np.array([p1, p2, p + 0.5 * grasp.width_m * x, p - 0.5 * grasp.width_m * x])
+    """The two finger contact points and the two pad centres of a grasp (W): `planner.hold_points`."""
+    return hold_points([grasp])[0]
 
 
 def choose_parts(cls) -> tuple[str, str]:

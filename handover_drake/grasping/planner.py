@@ -138,8 +138,9 @@ def _clearances(tree: cKDTree, candidates: list[GraspCandidate], up_to_m: float 
     return np.minimum.reduceat(distances, starts)
 
 
-def hold_points(candidates: list[GraspCandidate]) -> np.ndarray:
-    """Where each candidate holds the object: its two contacts and its two pad centres (n x 4 x 3, W)."""
+def hold_points(candidates) -> np.ndarray:
+    """Where each grasp (`GraspCandidate` or `Grasp`) holds the object: its two contacts and its two pad
+    centres (n x 4 x 3, W); what the evaluation judges a part by."""
     if not candidates:
         return np.zeros((0, 4, 3))
     p1 = np.array([c.contact_W for c in candidates])

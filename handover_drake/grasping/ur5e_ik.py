@@ -47,10 +47,6 @@ def forward(q) -> np.ndarray:
     return X
 
 
-def _wrap(angle: float) -> float:
-    return (angle + np.pi) % (2 * np.pi) - np.pi
-
-
 def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
     """All joint solutions (angles wrapped to [-pi, pi)) reaching X_base_tool0; empty if out of reach."""
     X = np.asarray(X_BT, float)
