@@ -22,7 +22,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -76,6 +76,25 @@ class PlannerConfig:
     open_fingers_at_grasp: bool = False   # the open fingers must clear the scene down to the grasp, too
                                           # (measured: e2e 40 -> 37 of the first 52; off)
     timing: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class _Found:
+    """What a search over the preference tiers of one stage found."""
+
+    feasible: list                # the best feasible grasps of the winning tier, best first; [] if none
+    kept: int = 0                 # how many candidates the winning tier kept
+    note: str = ""                # its note on relaxed margins
+    stage: int = 0
+    blocked: int = 0              # candidates blocked on the approach, over every tier tried
+    kept_any: bool = False        # whether any tier tried kept a candidate
+
+
+def _combined(before: _Found, tried: list[_Found]) -> _Found:
+    """The first of `tried` with a feasible grasp (or nothing), counting what all of them and `before` met."""
+    won = next((f for f in tried if f.feasible), _Found([]))
+    return replace(won, blocked=before.blocked + sum(f.blocked for f in tried),
+                   kept_any=before.kept_any or any(f.kept_any for f in tried))
 
 
 def X_tool0_G() -> np.ndarray:
@@ -295,9 +314,13 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         return cKDTree(part).query(cloud.points)[0] >= config.human_clearance_m
 
     rng = np.random.default_rng(config.seed)
-    candidates = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                               samples=config.samples, approaches=config.approaches,
-                               seeds=allowed_region() if config.region_seeds else None)
+
+    def sample(seeds: np.ndarray | None) -> list[GraspCandidate]:
+        """Antipodal candidates on the cloud, first contacts from `seeds` (None: anywhere)."""
+        return sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
+                             samples=config.samples, approaches=config.approaches, seeds=seeds)
+
+    candidates = sample(allowed_region() if config.region_seeds else None)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
@@ -318,8 +341,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             else np.asarray(grasp_scorer(candidates, cloud.points), float)
         centres = np.array([c.X_WG[:3, 3] for c in candidates])
         if setting == "robot part":
-            far_side = np.array([c.contact_W + c.baseline_W * (c.width_m - 0.004) for c in candidates])
-            near_side = np.array([c.contact_W for c in candidates])
+            held = hold_points(candidates)
+            near_side, far_side = held[:, 0], held[:, 1]
             if by_prior:
                 keep = prior.on_part(near_side, selection.part) & prior.on_part(far_side, selection.part)
                 others = prior.points_W[prior.part_index != prior.parts.index(selection.part)]
@@ -417,9 +440,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 break
         return sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1], blocked
 
-    def search(candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int, person_point):
-        """The first tier of `stage` with a feasible grasp: (feasible, how many it kept, its note, how
-        many were blocked on the approach, whether any tier kept one)."""
+    def search(candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int, person_point) -> _Found:
+        """The first tier of `stage` with a feasible grasp."""
         blocked, kept_any = 0, False
         for keep, note, tier_stage in tiers:
             if tier_stage != stage or not np.any(keep):
@@ -429,71 +451,63 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             feasible, b = reachable(candidates, scores, order, person_point)
             blocked += b
             if feasible:
-                chosen_tier[:] = [(note, tier_stage)]
-                return feasible, len(order), note, blocked, True
-        return [], 0, "", blocked, kept_any
+                return _Found(feasible, len(order), note, stage, blocked, True)
+        return _Found([], blocked=blocked, kept_any=kept_any)
 
-    chosen_tier: list[tuple[str, int]] = []        # (note, stage) of the tier the plan's grasp came from
     scores, tiers, reason_none, person_point = rank(candidates)
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
     obstacles = scene_obstacles(selection, points_W, table)
-    feasible, kept, margin_note, blocked, kept_any = search(candidates, scores, tiers, 0, person_point)
-    allowed = allowed_region() if config.region_fallback and not feasible and not config.region_seeds else None
+    found = search(candidates, scores, tiers, 0, person_point)
+    allowed = allowed_region() if config.region_fallback and not found.feasible and not config.region_seeds else None
     if allowed is not None and allowed.any():
         # No grasp where the preference leaves the robot (a clamp's short jaws, a knife's blade): sample
         # again, every first contact there, and rank the two samples together. Only then: a plan that
         # had a grasp stays as it was (topping up short lists too changed Table 6's grasps for the worse).
-        more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                             samples=config.samples, approaches=config.approaches, seeds=allowed)
+        more = sample(allowed)
         if more:
             candidates = candidates + more
             scores, tiers, reason_none, person_point = rank(candidates)
-            feasible, kept, margin_note, blocked, kept_any = search(candidates, scores, tiers, 0, person_point)
-    if not feasible and any(t[2] == 1 for t in tiers):
+            found = search(candidates, scores, tiers, 0, person_point)
+    if not found.feasible and any(t[2] == 1 for t in tiers):
         # A part all round the object (a bowl's rim is the person's, or where people hold it): where the
         # pads hold it keeps off the part; then a third sample, every first contact far below it.
-        found = [search(candidates, scores, tiers, 1, person_point)]
-        far = far_from_part() if config.region_fallback and not found[0][0] else None
-        more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                             samples=config.samples, approaches=config.approaches, seeds=far) \
-            if far is not None and far.any() else []
+        tried = [search(candidates, scores, tiers, 1, person_point)]
+        far = far_from_part() if config.region_fallback and not tried[0].feasible else None
+        more = sample(far) if far is not None and far.any() else []
         if more:
             candidates = candidates + more
             scores, tiers, reason_none, person_point = rank(candidates)
             for stage in (0, 1):                  # the new sample may keep the whole gripper off it, too
-                found.append(search(candidates, scores, tiers, stage, person_point))
-                if found[-1][0]:
+                tried.append(search(candidates, scores, tiers, stage, person_point))
+                if tried[-1].feasible:
                     break
-        feasible, kept, margin_note = next((f[:3] for f in found if f[0]), ([], 0, ""))
-        blocked, kept_any = blocked + sum(f[3] for f in found), kept_any or any(f[4] for f in found)
-    if not feasible and any(t[2] == 2 for t in tiers):
-        feasible, kept, margin_note, more_blocked, more_kept = search(candidates, scores, tiers, 2, person_point)
-        blocked, kept_any = blocked + more_blocked, kept_any or more_kept
-    if feasible and len(feasible) < config.min_alternatives and config.region_fallback and chosen_tier:
+        found = _combined(found, tried)
+    if not found.feasible and any(t[2] == 2 for t in tiers):
+        found = _combined(found, [search(candidates, scores, tiers, 2, person_point)])
+    feasible = found.feasible
+    if feasible and len(feasible) < config.min_alternatives and config.region_fallback:
         # One or two grasps and nothing to try if the approach is blocked (a screwdriver beside a
         # neighbour): more alternatives from another sample, of the same stage. The plan's grasp stays
         # first (ranking both samples together changed Table 6's grasps for the worse).
         allowed = allowed_region()
-        more = sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                             samples=config.samples, approaches=config.approaches,
-                             seeds=allowed if allowed is not None and allowed.any() else None)
+        more = sample(allowed if allowed is not None and allowed.any() else None)
         if more:
             more_scores, more_tiers, _, _ = rank(more)
-            note, stage = chosen_tier[0]
-            same = [t for t in more_tiers if t[2] == stage and t[1] in (note, "")]   # margins as strict, or more
+            same = [t for t in more_tiers if t[2] == found.stage and t[1] in (found.note, "")]  # as strict, or more
             if same:
-                extra, _, _, _, _ = search(more, more_scores, same, stage, person_point)
+                extra = search(more, more_scores, same, found.stage, person_point).feasible
                 feasible = feasible + extra[:config.runners_up + 1 - len(feasible)]
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
     timing["total_s"] = time.perf_counter() - start
-    if not kept_any:
+    if not found.kept_any:
         return GraspResult(False, reason_none, hands=tuple(hands), setting=setting, candidates=len(candidates),
                            timing_s=timing, obstacles=obstacles)
     if not feasible:
-        why = "reachable by the arm" if not blocked else f"reachable with a clear approach ({blocked} blocked)"
+        why = "reachable by the arm" if not found.blocked else \
+            f"reachable with a clear approach ({found.blocked} blocked)"
         return GraspResult(False, f"no preferred grasp is {why}", hands=tuple(hands), setting=setting,
                            candidates=len(candidates), timing_s=timing, obstacles=obstacles)
-    reason = f"best of {kept} preferred grasps ({setting}); reachable{margin_note}"
+    reason = f"best of {found.kept} preferred grasps ({setting}); reachable{found.note}"
     return GraspResult(True, reason, feasible[0],
-                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), kept, timing,
+                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), found.kept, timing,
                        person_point, obstacles)
