@@ -68,6 +68,7 @@ class ArmModel:
                         for name, (frame, points, index) in self._groups.items()}
         self._names = tuple(f"{s.frame}[{k}]" for k, s in enumerate(spheres))
         self._radii = np.array([s.radius_m for s in spheres])
+        self._long_links = np.array([s.frame in ("upper_arm_link", "forearm_link") for s in spheres])
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
         # Pairs that can meet when the arm folds: the gripper against the upper arm and the whole forearm;
         # the wrist's own links against the upper arm and the forearm's elbow end.
@@ -140,6 +141,12 @@ class ArmModel:
         shoulder = self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName("shoulder_link"),
                                                   np.zeros((3, 1)), self.world)[:, 0]
         return bool(np.all(np.linalg.norm(p[a] - shoulder, axis=1) - self._radii[a] > 0.08 + margin_m))
+
+    def links_above(self, q: np.ndarray, z_m: float) -> bool:
+        """The upper arm's and forearm's spheres above the plane z = `z_m` (the surface the base stands
+        on): the UR5e reaches some poses with its upper arm swung down behind the base, through it."""
+        p = self.sphere_positions(q)
+        return bool(np.all(p[self._long_links, 2] - self._radii[self._long_links] >= z_m))
 
     def sphere_positions(self, q: np.ndarray) -> np.ndarray:
         """(P, 3) centres of the control spheres at joint angles q."""

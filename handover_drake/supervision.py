@@ -78,6 +78,7 @@ class SupervisorState:
     placing_back: bool = False
     grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
     grip_forces_n: tuple[float | None, ...] = ()   # each one's squeeze (None: the gripper's limit)
+    grasp_qs: tuple[np.ndarray | None, ...] = ()   # each one's planned arm configuration (its IK branch)
     width_m: float = OPEN_WIDTH_M           # the fingers' opening at the last step
     grasp_index: int = 0
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
@@ -185,7 +186,9 @@ class HandoverSupervisor:
         """One decision; when the set-point moves, its IK solution nearest the last one becomes the route hint."""
         new = self._decide(s, t, X_WG, speed_m_s, width_m, grasp, person_part_W, q)
         if new.X_WD is not s.X_WD and self.ik is not None:
-            reference = s.q_D if s.q_D is not None else q
+            # The decision may name the branch (a grasp's pre-grasp on its planned branch).
+            reference = new.q_D if new.q_D is not s.q_D and new.q_D is not None else s.q_D
+            reference = reference if reference is not None else q
             if np.allclose(new.X_WD, self.X_WG_observe):
                 q_D = self.q_observe.copy()
             else:
@@ -229,13 +232,17 @@ class HandoverSupervisor:
         pre = _translated(X, -c.pregrasp_m * X[:3, 2])
         lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
         q_grasp = None
+        q_planned = s.grasp_qs[index] if index < len(s.grasp_qs) else None
+        q_pre = None
         if self.ik is not None:             # the route the set-points will take: pre-grasp, grasp (then lift)
-            q_pre = self.ik(pre, self.q_observe)
+            # On the planner's branch when it says which (an object by the base is reached wrist over).
+            q_pre = self.ik(pre, self.q_observe if q_planned is None else q_planned)
             q_grasp = self.ik(X, q_pre) if q_pre is not None else None
         handover, _ = presented_pose(X, q_grasp if q_grasp is not None else self.q_observe, person_part_W,
                                      self.ik, c)
+        hint = {} if q_planned is None or q_pre is None else {"q_D": q_pre}
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
-                        grasp_index=index)
+                        grasp_index=index, **hint)
 
     def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float,
                  passing: bool = False) -> bool:
@@ -291,7 +298,8 @@ class HandoverSupervisor:
                 return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
             chosen = (grasp.grasp, *grasp.runners_up)
             s = dataclasses.replace(s, grasps=tuple(g.X_WG for g in chosen),
-                                    grip_forces_n=tuple(g.grip_force_n for g in chosen))
+                                    grip_forces_n=tuple(g.grip_force_n for g in chosen),
+                                    grasp_qs=tuple(g.q for g in chosen))
             return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":

@@ -116,7 +116,7 @@ def test_a_second_sample_where_the_preference_leaves_the_robot_only_when_the_fir
 
 
 def test_a_plan_with_one_grasp_gets_alternatives_from_another_sample_and_keeps_its_grasp(scene):
-    # Four first contacts (seed 4) leave one feasible grasp off the mug's handle: nothing to try if
+    # Five first contacts (seed 7) leave one feasible grasp off the mug's handle: nothing to try if
     # its approach is blocked. Another sample adds alternatives of the same margins; the grasp stays.
     from handover_drake.grasping.cograsp import pad_points
 
@@ -124,7 +124,7 @@ def test_a_plan_with_one_grasp_gets_alternatives_from_another_sample_and_keeps_i
     handle = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].part_masks["handle"])
     plans = {}
     for least in (0, 3):
-        config = dataclasses.replace(scene["config"], samples=4, seed=4, min_alternatives=least)
+        config = dataclasses.replace(scene["config"], samples=5, seed=7, min_alternatives=least)
         result = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
                             scene["segmentation"].table, config)
         assert result.ok, result.reason

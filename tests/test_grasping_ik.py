@@ -1,6 +1,9 @@
 """UR5e closed-form inverse kinematics: round trips, reach, limits."""
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from handover_drake.grasping.ur5e_ik import closest_solution, forward, inverse
 
@@ -40,17 +43,45 @@ def test_closest_solution_respects_limits_and_stays_near_the_reference():
     assert abs(q[2]) <= np.pi
 
 
-def test_an_approach_that_would_fold_the_elbow_past_its_limit_is_not_straight():
+def test_an_approach_that_would_fold_the_elbow_past_its_limit_is_taken_on_another_branch():
     from handover_drake.grasping.planner import PlannerConfig, X_tool0_G, reach, straight_approach
+    from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS
     config = PlannerConfig(np.eye(4), np.array([-0.27, -1.32, 0.5, -0.76, -1.58, -0.26]))
-    for elbow, straight in ((2.5, True), (2.9, False)):          # the planning limit is 2.75 rad
+    for elbow in (2.5, 2.9):                                     # the planning limit is 2.75 rad
         q = np.array([-0.27, -2.2, elbow, -2.1, -1.57, -0.26])
         X_WG = forward(q) @ X_tool0_G()                          # approach roughly straight down
         pre = X_WG.copy()
         pre[:3, 3] -= config.pregrasp_m * X_WG[:3, 2]
-        assert reach(pre, config) is not None and reach(X_WG, config) is not None   # each alone reachable
+        q_pre = reach(pre, config)
+        assert q_pre is not None and reach(X_WG, config) is not None   # each alone reachable
         q_end = straight_approach(X_WG, config)
-        if straight:
-            assert np.allclose(q_end, q, atol=1e-6)
-        else:
-            assert q_end is None          # only on another branch: the arm would have to turn over mid-line
+        if elbow < PLANNING_LIMITS[2]:
+            assert np.allclose(q_end, q, atol=1e-6)              # the nearest branch, all the way
+            continue
+        # The nearest branch at the pre-grasp folds the elbow past the limit on the way down (it would
+        # turn over mid-line); another branch reaches the whole line.
+        assert abs(reach(X_WG, config, q_pre)[2] - q_pre[2]) > 0.6 or abs(q_pre[2]) > 2.6
+        assert q_end is not None and abs(q_end[2]) <= PLANNING_LIMITS[2]
+        assert np.allclose(forward(q_end) @ X_tool0_G(), X_WG, atol=1e-6)
+        q_start = reach(pre, config, q_end)
+        assert np.max(np.abs(q_start - q_end)) < 1.2              # the same branch at both ends
+        refused = dataclasses.replace(config, accept_q=lambda q_: np.linalg.norm(q_ - q_end) > 1.0)
+        other = straight_approach(X_WG, refused)                  # that branch ruled out: another or none
+        assert other is None or np.linalg.norm(other - q_end) > 1.0
+
+
+def test_a_route_that_folds_the_wrist_into_the_forearm_turns_it_the_other_way(default_scenario):
+    # Measured: from the observation pose to a knife by the base, the wrist turned the short way round
+    # (-1.58 -> -4.71 rad) ran the gripper into the forearm; +1.57 (the same pose) passes clear.
+    from handover_drake.arm_model import ArmModel
+    from handover_drake.grasping.planner import free_route_turn
+    arm = ArmModel.for_scenario(default_scenario)
+    q_observe = np.array([-0.27, -1.32, 0.5, -0.76, -1.58, -0.26])
+    q_short = np.array([-0.97, -1.57, 2.21, 0.93, -4.71, 0.6])
+    route = [arm.self_collision_free(q_observe + s * (q_short - q_observe)) for s in np.linspace(0, 1, 21)]
+    assert route[0] and route[-1] and not all(route)
+    q = free_route_turn(q_observe, q_short, arm.self_collision_free)
+    assert q is not None and np.allclose(np.delete(q, 4), np.delete(q_short, 4))
+    assert q[4] == pytest.approx(q_short[4] + 2 * np.pi)
+    assert all(arm.self_collision_free(q_observe + s * (q - q_observe)) for s in np.linspace(0, 1, 41))
+    assert free_route_turn(q_observe, q_short, lambda q_: False) is None

@@ -52,8 +52,9 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     from handover_drake.supervision import presented_pose
     arm = ArmModel.for_scenario(scenario)
     supervision = supervisor_config(scenario)
+    z_mount = float(X_W_base[2, 3])
     config = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
-                           accept_q=arm.self_collision_free)
+                           accept_q=lambda q: arm.self_collision_free(q) and arm.links_above(q, z_mount))
 
     def presentable(X_WG, q, p_W_person_part):
         return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, config, q_near), supervision)[1]

@@ -33,7 +33,7 @@ from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force
 from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.shape_prior import fit_shape_prior, instance_from_mask
-from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution
+from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution, inverse, within_limits
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
@@ -115,17 +115,62 @@ def straight_approach(X_WG: np.ndarray, config: PlannerConfig, steps: int = 2,
                       max_step_rad: float = 0.6) -> np.ndarray | None:
     """The grasp's joint angles at the end of a straight approach from the pre-grasp on one IK branch:
     each point of the line solved nearest the last one, no joint jumping more than `max_step_rad`
-    between points (a jump is a change of branch the arm cannot make on the line); None if not."""
-    approach = X_WG[:3, 2]
-    q_last = None
+    between points (a jump is a change of branch the arm cannot make on the line); None if not.
+
+    The line starts from the pre-grasp's solution nearest the reference pose; when that branch leaves
+    the limits on the way down (an object by the robot's base folds the elbow past its limit), from the
+    next nearest, and so on: the wrist turned over may reach it all the way.
+    """
+    lines = []
     for back in np.linspace(config.pregrasp_m, 0.0, steps + 1):
         X = X_WG.copy()
-        X[:3, 3] -= back * approach
-        q = reach(X, config, q_last)
-        if q is None or (q_last is not None and np.max(np.abs(q - q_last)) > max_step_rad):
-            return None
-        q_last = q
-    return q_last
+        X[:3, 3] -= back * X_WG[:3, 2]
+        lines.append(inverse(np.linalg.inv(config.X_W_base) @ X @ np.linalg.inv(X_tool0_G())))
+    accept = config.accept_q
+    for q_start in within_limits(lines[0], config.q_reference, PLANNING_LIMITS):
+        if accept is not None:
+            q_start = free_route_turn(config.q_reference, q_start, accept)
+            if q_start is None:
+                continue
+        q_last = q_start
+        for solutions in lines[1:]:
+            q = next((q for q in within_limits(solutions, q_last, PLANNING_LIMITS) if accept is None or accept(q)),
+                     None)
+            if q is None or np.max(np.abs(q - q_last)) > max_step_rad:
+                break
+            q_last = q
+        else:
+            return q_last
+    return None
+
+
+def free_route_turn(q_from: np.ndarray, q_to: np.ndarray, accept, checks: int = 20,
+                    tries: int = 8) -> np.ndarray | None:
+    """`q_to` with each joint turned by 0 or 2 pi (within the planning limits) so that the straight
+    joint-space route from `q_from` passes `accept` at `checks` points along it: of the `tries` nearest
+    turns, the nearest that does; None if none does (or `q_to` itself fails).
+
+    The RMP controller's configuration attractor leads the arm about that route: turning the wrist the
+    short way round may fold the gripper into the forearm when the other way is clear (measured: a
+    knife by the base, the wrist stuck against the arm for 10 s).
+    """
+    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+    if not accept(q_to):
+        return None
+    other = q_to - np.sign(q_to) * 2 * np.pi
+    free = np.abs(other) <= PLANNING_LIMITS + 1e-9
+    joints = np.flatnonzero(free)
+    options = []
+    for bits in range(2 ** len(joints)):
+        q = q_to.copy()
+        for k, j in enumerate(joints):
+            if bits >> k & 1:
+                q[j] = other[j]
+        options.append((float(np.sum((q - q_from) ** 2)), bits, q))
+    for _, _, q in sorted(options, key=lambda item: item[:2])[:tries]:
+        if all(accept(q_from + s * (q - q_from)) for s in np.linspace(0.0, 1.0, checks)[1:-1]):
+            return q
+    return None
 
 
 def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:

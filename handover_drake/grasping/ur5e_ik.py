@@ -84,16 +84,12 @@ def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
     return solutions
 
 
-def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_LIMITS,
-                     accept=None) -> np.ndarray | None:
-    """The inverse solution within the joint limits nearest `q_reference` (each joint may add 2 pi turns).
-
-    `accept(q) -> bool` (e.g. a self-collision check) rules solutions out; the nearest accepted one wins.
-    """
+def within_limits(solutions: list[np.ndarray], q_reference, limits: np.ndarray = JOINT_LIMITS) -> list[np.ndarray]:
+    """Each solution turned to the one nearest `q_reference` that respects the limits (each joint may add
+    2 pi turns), nearest first; solutions no turn brings within the limits are left out."""
     reference = np.asarray(q_reference, float)
     choices = []
-    for q in inverse(X_BT):
-        # Of q and q +- 2 pi per joint, the one nearest the reference that respects the limits.
+    for q in solutions:
         options = np.stack([q - 2 * np.pi, q, q + 2 * np.pi])
         options = np.where(np.abs(options) <= limits + 1e-9, options, np.nan)
         if np.all(np.isnan(options), axis=0).any():
@@ -102,7 +98,13 @@ def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_L
         if np.any(np.isnan(choice)):
             continue
         choices.append((float(np.sum((choice - reference) ** 2)), choice))
-    for _, choice in sorted(choices, key=lambda item: item[0]):
-        if accept is None or accept(choice):
-            return choice
-    return None
+    return [choice for _, choice in sorted(choices, key=lambda item: item[0])]
+
+
+def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_LIMITS,
+                     accept=None) -> np.ndarray | None:
+    """The inverse solution within the joint limits nearest `q_reference` (each joint may add 2 pi turns).
+
+    `accept(q) -> bool` (e.g. a self-collision check) rules solutions out; the nearest accepted one wins.
+    """
+    return next((q for q in within_limits(inverse(X_BT), q_reference, limits) if accept is None or accept(q)), None)
