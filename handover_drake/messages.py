@@ -88,6 +88,7 @@ class Grasp:
     score: float                # the score it won by (quality, or CoGrasp's C)
     q: np.ndarray | None = None  # the arm configuration that reaches it (closed-form IK)
     grip_force_n: float | None = None  # each pad's squeeze (`grasping/grip_force.py`); None: the gripper's limit
+    opening_m: float | None = None     # how far the fingers open for the approach; None: fully (85 mm)
 
 
 @dataclass(frozen=True)

@@ -79,6 +79,7 @@ class SupervisorState:
     grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
     grip_forces_n: tuple[float | None, ...] = ()   # each one's squeeze (None: the gripper's limit)
     grasp_qs: tuple[np.ndarray | None, ...] = ()   # each one's planned arm configuration (its IK branch)
+    openings_m: tuple[float | None, ...] = ()      # each one's opening for the approach (None: fully open)
     width_m: float = OPEN_WIDTH_M           # the fingers' opening at the last step
     grasp_index: int = 0
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
@@ -241,8 +242,9 @@ class HandoverSupervisor:
         handover, _ = presented_pose(X, q_grasp if q_grasp is not None else self.q_observe, person_part_W,
                                      self.ik, c)
         hint = {} if q_planned is None or q_pre is None else {"q_D": q_pre}
+        opening = s.openings_m[index] if index < len(s.openings_m) else None
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
-                        grasp_index=index, **hint)
+                        grasp_index=index, width_command_m=OPEN_WIDTH_M if opening is None else opening, **hint)
 
     def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float,
                  passing: bool = False) -> bool:
@@ -299,7 +301,8 @@ class HandoverSupervisor:
             chosen = (grasp.grasp, *grasp.runners_up)
             s = dataclasses.replace(s, grasps=tuple(g.X_WG for g in chosen),
                                     grip_forces_n=tuple(g.grip_force_n for g in chosen),
-                                    grasp_qs=tuple(g.q for g in chosen))
+                                    grasp_qs=tuple(g.q for g in chosen),
+                                    openings_m=tuple(g.opening_m for g in chosen))
             return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from handover_drake.grasping.antipodal import GraspCandidate, collides, sample_grasps
+from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides, sample_grasps
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force
@@ -73,6 +73,8 @@ class PlannerConfig:
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
+    opening_margin_m: float = 0.03        # the fingers approach opened to the grasp's width plus this (within
+                                          # the stroke), not spread 85 mm over a narrow object's neighbours
     open_fingers_at_grasp: bool = False   # the open fingers must clear the scene down to the grasp, too
                                           # (measured: e2e 40 -> 37 of the first 52; off)
     timing: dict = field(default_factory=dict)
@@ -250,27 +252,34 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
     return tuple(spheres)
 
 
+def approach_opening(candidate: GraspCandidate, config: PlannerConfig) -> float:
+    """How far the fingers open for the approach: the grasp's width plus `opening_margin_m`, within the stroke."""
+    return float(min(MAX_WIDTH_M, candidate.width_m + config.opening_margin_m))
+
+
 def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane, config: PlannerConfig) -> bool:
-    """The open gripper, grown by `approach_margin_m` (the arm follows the line only so closely), clears
-    the table (1 cm) and the scene along the approach, from the pre-grasp in; and, when
+    """The gripper opened for the approach, grown by `approach_margin_m` (the arm follows the line only so
+    closely), clears the table (1 cm) and the scene along the approach, from the pre-grasp in; and, when
     `open_fingers_at_grasp`, still open at the grasp (the fingers close only there)."""
+    opening = approach_opening(candidate, config)
     for back in config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]):
         X = candidate.X_WG.copy()
         X[:3, 3] -= back * candidate.approach_W
-        if collides(X, 0.085, scene_tree, table.normal, table.offset, 0.01, inflate_m=config.approach_margin_m):
+        if collides(X, opening, scene_tree, table.normal, table.offset, 0.01, inflate_m=config.approach_margin_m):
             return False
     if config.open_fingers_at_grasp:
         for back in (0.015, 0.0):
             X = candidate.X_WG.copy()
             X[:3, 3] -= back * candidate.approach_W
-            if collides(X, 0.085, scene_tree, table.normal, table.offset):
+            if collides(X, opening, scene_tree, table.normal, table.offset):
                 return False
     return True
 
 
-def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None = None) -> Grasp:
+def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None,
+              config: PlannerConfig) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
-                 float(score), q, force_n)
+                 float(score), q, force_n, approach_opening(candidate, config))
 
 
 def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
@@ -480,7 +489,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
             travel = float(np.linalg.norm(q - config.q_reference))
             force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
-            feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q, force))
+            feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, config))
             if len(feasible) >= 2 * (config.runners_up + 1):
                 break
         return sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1], blocked
