@@ -185,6 +185,25 @@ def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
     assert _approach_clear(candidate, far, table, config)
 
 
+def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(scene):
+    # Table 5's scene 42: a knife between a bowl, a pan's handle and a toy plane was blocked on every
+    # approach with the fingers spread 85 mm. A 2.4 cm grasp, a 4 cm tall neighbour 5-6 cm beside it.
+    from handover_drake.grasping.antipodal import GraspCandidate, grasp_pose
+    from handover_drake.grasping.planner import _approach_clear, approach_opening
+
+    table = TablePlane(np.array([0.0, 0.0, 1.0]), 0.0)
+    X_WG = grasp_pose(np.array([0.5, 0.0, 0.01]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
+    candidate = GraspCandidate(np.array([0.49, 0.0, 0.01]), X_WG[:3, 2], X_WG[:3, 0], 0.024, X_WG, 1.0)
+    xs, ys, zs = np.meshgrid(np.arange(0.55, 0.56, 0.003), np.arange(-0.01, 0.01, 0.003), np.arange(0.0, 0.04, 0.003))
+    neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
+    config = scene["config"]
+    assert approach_opening(candidate, config) == pytest.approx(0.024 + config.opening_margin_m)
+    assert _approach_clear(candidate, neighbour, table, config)
+    full = dataclasses.replace(config, opening_margin_m=1.0)          # opened to the stroke: 85 mm
+    assert approach_opening(candidate, full) == pytest.approx(0.085)
+    assert not _approach_clear(candidate, neighbour, table, full)
+
+
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
     result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
                         scene["X_WC"], scene["segmentation"].table, scene["config"])

@@ -65,7 +65,7 @@ def test_an_approach_that_would_fold_the_elbow_past_its_limit_is_taken_on_anothe
         assert np.allclose(forward(q_end) @ X_tool0_G(), X_WG, atol=1e-6)
         q_start = reach(pre, config, q_end)
         assert np.max(np.abs(q_start - q_end)) < 1.2              # the same branch at both ends
-        refused = dataclasses.replace(config, accept_q=lambda q_: np.linalg.norm(q_ - q_end) > 1.0)
+        refused = dataclasses.replace(config, accept_q=lambda q_, q_end=q_end: np.linalg.norm(q_ - q_end) > 1.0)
         other = straight_approach(X_WG, refused)                  # that branch ruled out: another or none
         assert other is None or np.linalg.norm(other - q_end) > 1.0
 

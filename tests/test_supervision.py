@@ -195,3 +195,23 @@ def test_a_retreat_reached_only_by_turning_the_arm_over_goes_home_instead():
     s = dataclasses.replace(core.initial_state(), phase="release", since_s=0.0, X_WD=X_U)
     s = core.step(s, 1.0, np.zeros(6), X_U, 0.0, 0.085, a_grasp(), None)
     assert s.phase == "retreat" and np.allclose(s.X_WD, X_OBSERVE)
+
+
+def test_the_approach_follows_the_planned_branch_with_the_fingers_opened_for_the_grasp():
+    # Two IK branches reach every pose; the planner's grasp is on the far one (the arm's nearest from
+    # the observation pose folds past a limit on the way down). The route hint goes to that branch,
+    # and the fingers open to the planner's opening, not the full stroke.
+    near, far = np.zeros(6), np.array([-0.9, -1.6, 2.2, 0.9, 1.57, 0.6])
+
+    def ik(X, q_reference):
+        q_reference = np.asarray(q_reference, float)
+        return min((near, far), key=lambda q: np.linalg.norm(q - q_reference)) + 0.01 * X[2, 3]
+    result = a_grasp()
+    planned = dataclasses.replace(result.grasp, q=far, opening_m=0.047)
+    result = dataclasses.replace(result, grasp=planned, runners_up=())
+    core = HandoverSupervisor(X_OBSERVE, near, SupervisorConfig(), ik=ik)
+    s = core.step(core.initial_state(), 0.0, near, X_OBSERVE, 0.0, 0.085, result, result.person_point_W)
+    assert s.phase == "approach" and np.allclose(s.q_D, far, atol=0.01)
+    assert s.width_command_m == 0.047
+    plain = core.step(core.initial_state(), 0.0, near, X_OBSERVE, 0.0, 0.085, a_grasp(), None)
+    assert np.allclose(plain.q_D, near, atol=0.01) and plain.width_command_m == 0.085   # none named

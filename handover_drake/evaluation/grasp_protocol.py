@@ -44,8 +44,8 @@ SETTINGS = ("robot_part", "human_part", "none")
 def planner_config(scenario: Scenario) -> PlannerConfig:
     from pydrake.math import RigidTransform, RotationMatrix
 
-    from handover_drake.station import robot_base_pose
     from handover_drake.arm_model import ArmModel
+    from handover_drake.station import robot_base_pose
     X_W_base = (robot_base_pose(scenario) @ RigidTransform(RotationMatrix.MakeZRotation(np.pi))).GetAsMatrix4()
     from handover_drake.diagram import supervisor_config
     from handover_drake.grasping.planner import reach

@@ -240,12 +240,12 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
     points = points[table.height(points) > 0.01]
     if not len(points):
         return ()
-    cells, inverse, counts = np.unique(np.floor(points / cell_m).astype(np.int64), axis=0, return_inverse=True,
-                                       return_counts=True)
-    inverse = inverse.ravel()
+    _, cell_of, counts = np.unique(np.floor(points / cell_m).astype(np.int64), axis=0, return_inverse=True,
+                                   return_counts=True)
+    cell_of = cell_of.ravel()
     spheres = []
     for k in np.flatnonzero(counts >= min_points):
-        members = points[inverse == k]
+        members = points[cell_of == k]
         centre = members.mean(axis=0)
         radius = float(np.linalg.norm(members - centre, axis=1).max())
         spheres.append(Obstacle(centre, radius, "object", f"scene cell {k}"))
@@ -253,7 +253,7 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
 
 
 def approach_opening(candidate: GraspCandidate, config: PlannerConfig) -> float:
-    """How far the fingers open for the approach: the grasp's width plus `opening_margin_m`, within the stroke."""
+    """The fingers' opening for the approach: the grasp's width plus `opening_margin_m`, within the stroke."""
     return float(min(MAX_WIDTH_M, candidate.width_m + config.opening_margin_m))
 
 
