@@ -45,6 +45,23 @@ def test_objects_rest_on_the_table_and_the_arm_holds_its_pose(small_scenario):
     assert np.abs(q - small_scenario.robot.observation_q).max() < 1e-3
 
 
+def test_an_object_knocked_off_the_table_comes_to_rest_on_the_floor(small_scenario):
+    # Measured: a clamp knocked off the table fell, spinning ever faster, until the simulation hit NaN.
+    from pydrake.math import RigidTransform
+    diagram, station = build_holding_diagram(small_scenario)
+    simulator = Simulator(diagram)
+    context = simulator.get_context()
+    plant = station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(station.objects[0].name))
+    plant.SetFreeBodyPose(plant.GetMyMutableContextFromRoot(context), body, RigidTransform([0.45, 0.6, 0.05]))
+    simulator.Initialize()
+    simulator.AdvanceTo(1.5)
+    plant_context = plant.GetMyContextFromRoot(context)
+    z = plant.EvalBodyPoseInWorld(plant_context, body).translation()[2]
+    speed = np.linalg.norm(plant.EvalBodySpatialVelocityInWorld(plant_context, body).get_coeffs())
+    assert -0.74 < z < -0.6 and speed < 0.05            # on the floor 73 cm under the table top, still
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_every_placed_object_appears_in_the_label_image(default_scenario, seed):
     scenario = dataclasses.replace(default_scenario, scene=dataclasses.replace(default_scenario.scene, seed=seed))

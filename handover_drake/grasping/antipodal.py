@@ -114,15 +114,6 @@ def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, tabl
                 hit[index] = True
                 break
     return hit
-    near = np.concatenate([np.asarray(groups[k], np.intp) for k in crowded])
-    pair = np.repeat(crowded, lengths[crowded])
-    pose, box = check[pair // len(radii)], pair % len(radii)
-    # Each near point in its pose's gripper frame, all at once: local = (x - p) @ R.
-    local = np.einsum("ni,nij->nj", scene.data[near] - p[pose], R[pose])
-    inside = np.all((local >= lows[box]) & (local <= highs[box]), axis=1)
-    counts = np.bincount(pair[inside], minlength=len(groups))
-    hit[check[np.unique(np.flatnonzero(counts > max_points) // len(radii))]] = True
-    return hit
 
 
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides, sample_grasps
+from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides, collides_many, sample_grasps
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force
@@ -259,14 +259,17 @@ def approach_opening(candidate: GraspCandidate, config: PlannerConfig) -> float:
 
 def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane, config: PlannerConfig) -> bool:
     """The gripper opened for the approach, grown by `approach_margin_m` (the arm follows the line only so
-    closely), clears the table (1 cm) and the scene along the approach, from the pre-grasp in; and, when
+    closely), clears the scene along the approach, from the pre-grasp in, and fully open it clears the
+    table by 1 cm (the controller keeps its spheres for the open fingers off the table); and, when
     `open_fingers_at_grasp`, still open at the grasp (the fingers close only there)."""
     opening = approach_opening(candidate, config)
-    for back in config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]):
-        X = candidate.X_WG.copy()
-        X[:3, 3] -= back * candidate.approach_W
-        if collides(X, opening, scene_tree, table.normal, table.offset, 0.01, inflate_m=config.approach_margin_m):
-            return False
+    line = np.repeat(candidate.X_WG[None], 4, axis=0)
+    line[:, :3, 3] -= np.outer(config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]), candidate.approach_W)
+    if np.any(collides_many(line, MAX_WIDTH_M, None, table.normal, table.offset, 0.01,
+                            inflate_m=config.approach_margin_m)):
+        return False
+    if np.any(collides_many(line, opening, scene_tree, None, 0.0, inflate_m=config.approach_margin_m)):
+        return False
     if config.open_fingers_at_grasp:
         for back in (0.015, 0.0):
             X = candidate.X_WG.copy()
