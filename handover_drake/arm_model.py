@@ -27,7 +27,10 @@ class SphereOnLink:
     p_F: tuple[float, float, float]
     radius_m: float
     gripper: bool = False        # on the gripper (its place at the goal is known from the grasp frame)
+    finger: bool = False         # on a finger: it moves across with the opening (at x = opening / 2 + 1.25 cm)
 
+
+FULLY_OPEN_M = 0.085             # the opening the finger spheres' places are written for
 
 # Spheres covering the UR5e's capsules and the gripper housing (ur5e.urdf, parallel_gripper.sdf).
 CONTROL_SPHERES = (
@@ -43,8 +46,8 @@ CONTROL_SPHERES = (
     SphereOnLink("grasp_frame", (0.035, 0.0, -0.075), 0.04, gripper=True),     # housing, both halves
     SphereOnLink("grasp_frame", (-0.035, 0.0, -0.075), 0.04, gripper=True),
     SphereOnLink("grasp_frame", (0.0, 0.045, -0.105), 0.03, gripper=True),     # the wrist camera
-    SphereOnLink("grasp_frame", (0.055, 0.0, -0.02), 0.02, gripper=True),      # the fingers, open
-    SphereOnLink("grasp_frame", (-0.055, 0.0, -0.02), 0.02, gripper=True),
+    SphereOnLink("grasp_frame", (0.055, 0.0, -0.02), 0.02, gripper=True, finger=True),   # the fingers (open)
+    SphereOnLink("grasp_frame", (-0.055, 0.0, -0.02), 0.02, gripper=True, finger=True),
     SphereOnLink("grasp_frame", (0.0, 0.0, 0.0), 0.0, gripper=True),           # between the pads (the object)
 )
 
@@ -68,6 +71,13 @@ class ArmModel:
                         for name, (frame, points, index) in self._groups.items()}
         self._names = tuple(f"{s.frame}[{k}]" for k, s in enumerate(spheres))
         self._radii = np.array([s.radius_m for s in spheres])
+        # The finger spheres: their row, their column in the grasp frame's group, which side, how far out.
+        self._finger_rows = np.array([k for k, s in enumerate(spheres) if s.finger], dtype=int)
+        self._finger_sides = np.array([np.sign(spheres[k].p_F[0]) for k in self._finger_rows])
+        self._finger_outside = np.array([spheres[k].p_F[0] for k in self._finger_rows]) \
+            - self._finger_sides * FULLY_OPEN_M / 2
+        self._fingers = [(self._groups[spheres[k].frame][2].index(k), side, outside)
+                         for k, side, outside in zip(self._finger_rows, self._finger_sides, self._finger_outside)]
         self._long_links = np.array([s.frame in ("upper_arm_link", "forearm_link") for s in spheres])
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
         # Pairs that can meet when the arm folds: the gripper against the upper arm and the whole forearm;
@@ -90,7 +100,8 @@ class ArmModel:
         from handover_drake.station import make_arm_control_plant
         return cls(make_arm_control_plant(scenario))
 
-    def snapshot(self, q: np.ndarray, v: np.ndarray) -> ArmSnapshot:
+    def snapshot(self, q: np.ndarray, v: np.ndarray, opening_m: float | None = None) -> ArmSnapshot:
+        """Everything the policy needs at (q, v); `opening_m`: the fingers' opening (None: fully open)."""
         plant, context, world, kV = self.plant, self.context, self.world, JacobianWrtVariable.kV
         plant.SetPositions(context, q)
         plant.SetVelocities(context, v)
@@ -100,12 +111,21 @@ class ArmModel:
         bias_G = np.concatenate([bias.rotational(), bias.translational()])
         P, n = len(self.spheres), len(q)
         p_W, J_all, bias_all = np.zeros((P, 3)), np.zeros((P, 3, n)), np.zeros((P, 3))
-        for frame, p_F, index in self._groups.values():
+        for name, (frame, p_F, index) in self._groups.items():
+            if opening_m is not None and name == self.grasp_frame.name():
+                p_F = p_F.copy()
+                for column, side, outside in self._fingers:
+                    p_F[0, column] = side * min(opening_m, FULLY_OPEN_M) / 2 + outside
             p_W[index] = plant.CalcPointsPositions(context, frame, p_F, world).T
             J_all[index] = plant.CalcJacobianTranslationalVelocity(context, kV, frame, p_F, world, world).reshape(
                 len(index), 3, n)
             bias_all[index] = plant.CalcBiasTranslationalAcceleration(context, kV, frame, p_F, world, world).T
-        points = ControlPoints(self._names, p_W, J_all @ v, J_all, bias_all, self._radii, self._p_G)
+        p_G = self._p_G
+        if opening_m is not None:
+            p_G = p_G.copy()
+            half = min(opening_m, FULLY_OPEN_M) / 2
+            p_G[self._finger_rows, 0] = self._finger_sides * half + self._finger_outside
+        points = ControlPoints(self._names, p_W, J_all @ v, J_all, bias_all, self._radii, p_G)
         return ArmSnapshot(np.asarray(q, float), np.asarray(v, float), X_WG, J_G @ v, J_G, bias_G, points)
 
     def grasp_frame_motion(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

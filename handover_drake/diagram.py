@@ -86,6 +86,7 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
     builder.Connect(sup.GetOutputPort("X_WG_desired"), ctrl.GetInputPort("X_WG_desired"))
     builder.Connect(sup.GetOutputPort("obstacles"), ctrl.GetInputPort("obstacles"))
     builder.Connect(sup.GetOutputPort("q_desired"), ctrl.GetInputPort("q_desired"))
+    builder.Connect(d.GetOutputPort("gripper.state"), ctrl.GetInputPort("gripper.state"))
     builder.Connect(ctrl.GetOutputPort("ur5e.actuation"), d.GetInputPort("ur5e.actuation"))
     builder.Connect(sup.GetOutputPort("gripper.command"), d.GetInputPort("gripper.command"))
     builder.Connect(d.GetOutputPort("ur5e.state"), sup.GetInputPort("ur5e.state"))

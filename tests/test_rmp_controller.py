@@ -95,3 +95,24 @@ def test_the_arm_keeps_clear_of_the_table_when_the_goal_is_through_it(scenario, 
     assert lowest > -0.003                              # no robot sphere went into the table
     assert points.p_W[-1, 2] > -0.003                   # nor the point between the pads
     assert np.abs(v).max() < 0.05                       # and it came to rest there
+
+
+def test_the_finger_spheres_follow_the_opening(arm, scenario):
+    # Opened for a narrow grasp (3 cm), the fingers pass a neighbour the fully open ones would touch:
+    # the controller reads gripper.state, so its spheres (and the clearance it reports) are where the
+    # fingers are.
+    from handover_drake.messages import Obstacle
+    q = np.asarray(scenario.robot.observation_q, float)
+    x = np.concatenate([q, np.zeros(6)])
+    X_WG = arm.grasp_pose(q)
+    beside = Obstacle(X_WG[:3, 3] + X_WG[:3, :3] @ [0.07, 0.0, -0.02], 0.01, "object", "neighbour")
+    controller = RmpController(arm, HandoverPolicy(arm.lower, arm.upper, posture_q=q))
+    X_far = X_WG.copy()
+    X_far[:3, 3] += [0.0, 0.0, 0.2]                 # a goal away from it: the neighbour is avoided
+    open_clearance = controller.torques(x, X_far, (beside,))[1]["object"]
+    narrow_clearance = controller.torques(x, X_far, (beside,), opening_m=0.03)[1]["object"]
+    assert open_clearance == pytest.approx(0.07 - 0.055 - 0.02 - 0.01, abs=1e-6)     # touching: -1.5 cm
+    assert narrow_clearance == pytest.approx(0.07 - 0.0275 - 0.02 - 0.01, abs=1e-6)  # 1.25 cm clear
+    snapshot = arm.snapshot(q, np.zeros(6), 0.03)
+    fingers = snapshot.points.p_G[[k for k, name in enumerate(snapshot.points.names) if "grasp_frame" in name]]
+    assert np.allclose(np.sort(np.abs(fingers[:, 0])), [0.0, 0.0, 0.0275, 0.0275, 0.035, 0.035])   # housing at 3.5

@@ -20,9 +20,9 @@ from scipy.spatial import cKDTree
 
 MAX_WIDTH_M = 0.085
 PAD_HALF_DEPTH_M = 0.018        # pads span +-18 mm along the approach about the grasp frame
-FINGER_THICKNESS_M = 0.0195     # pad (6 mm) plus finger (13.5 mm) outside the pad face
+FINGER_THICKNESS_M = 0.021      # pad (6 mm) plus finger (15 mm) outside the pad face (parallel_gripper.sdf)
 FINGER_HALF_WIDTH_M = 0.011
-FINGER_BACK_M = 0.048           # the fingers reach back this far toward the palm
+FINGER_BACK_M = 0.051           # the fingers reach back this far toward the palm
 PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
 CAMERA_BOX = ((-0.045, 0.045), (0.025, 0.065), (-0.1175, -0.0925))   # the wrist camera's mount
 WRIST_BOX = ((-0.045, 0.045), (-0.045, 0.045), (-0.235, -0.135))       # the arm's wrist behind tool0

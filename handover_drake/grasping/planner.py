@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides, collides_many, sample_grasps
+from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides_many, sample_grasps
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force
@@ -73,10 +73,10 @@ class PlannerConfig:
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
-    opening_margin_m: float = 0.03        # the fingers approach opened to the grasp's width plus this (within
-                                          # the stroke), not spread 85 mm over a narrow object's neighbours
-    open_fingers_at_grasp: bool = False   # the open fingers must clear the scene down to the grasp, too
-                                          # (measured: e2e 40 -> 37 of the first 52; off)
+    opening_margins_m: tuple[float, ...] = (0.03, 0.01)  # the fingers approach fully open or, where that
+                                          # meets a neighbour, opened to the grasp's width plus one of these
+    open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
+                                          # (with only the full stroke: e2e 40 -> 37 of the first 52)
     timing: dict = field(default_factory=dict)
 
 
@@ -252,37 +252,42 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
     return tuple(spheres)
 
 
-def approach_opening(candidate: GraspCandidate, config: PlannerConfig) -> float:
-    """The fingers' opening for the approach: the grasp's width plus `opening_margin_m`, within the stroke."""
-    return float(min(MAX_WIDTH_M, candidate.width_m + config.opening_margin_m))
+def approach_openings(candidate: GraspCandidate, config: PlannerConfig) -> list[float]:
+    """The openings the fingers may approach with, widest first: the full stroke, then the grasp's width
+    plus each of `opening_margins_m` (narrower than the stroke only)."""
+    narrower = [candidate.width_m + margin for margin in config.opening_margins_m
+                if candidate.width_m + margin < MAX_WIDTH_M]
+    return [MAX_WIDTH_M, *sorted(narrower, reverse=True)]
 
 
-def _approach_clear(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane, config: PlannerConfig) -> bool:
-    """The gripper opened for the approach, grown by `approach_margin_m` (the arm follows the line only so
-    closely), clears the scene along the approach, from the pre-grasp in, and fully open it clears the
-    table by 1 cm (the controller keeps its spheres for the open fingers off the table); and, when
-    `open_fingers_at_grasp`, still open at the grasp (the fingers close only there)."""
-    opening = approach_opening(candidate, config)
+def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane,
+                     config: PlannerConfig) -> float | None:
+    """The widest opening (`approach_openings`) with which the gripper, grown by `approach_margin_m` (the
+    arm follows the line only so closely), clears the scene along the approach from the pre-grasp in and,
+    when `open_fingers_at_grasp`, still open down to the grasp (the fingers close only there); None if
+    none does, or if the gripper fully open comes within 1 cm of the table on the approach (the
+    controller keeps its spheres for the fingers off the table, and they start fully open)."""
     line = np.repeat(candidate.X_WG[None], 4, axis=0)
     line[:, :3, 3] -= np.outer(config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]), candidate.approach_W)
     if np.any(collides_many(line, MAX_WIDTH_M, None, table.normal, table.offset, 0.01,
                             inflate_m=config.approach_margin_m)):
-        return False
-    if np.any(collides_many(line, opening, scene_tree, None, 0.0, inflate_m=config.approach_margin_m)):
-        return False
-    if config.open_fingers_at_grasp:
-        for back in (0.015, 0.0):
-            X = candidate.X_WG.copy()
-            X[:3, 3] -= back * candidate.approach_W
-            if collides(X, opening, scene_tree, table.normal, table.offset):
-                return False
-    return True
+        return None
+    down = np.repeat(candidate.X_WG[None], 2, axis=0)
+    down[0, :3, 3] -= 0.015 * candidate.approach_W
+    for opening in approach_openings(candidate, config):
+        if np.any(collides_many(line, opening, scene_tree, None, 0.0, inflate_m=config.approach_margin_m)):
+            continue
+        if config.open_fingers_at_grasp and np.any(collides_many(down, opening, scene_tree, table.normal,
+                                                                 table.offset)):
+            continue
+        return float(opening)
+    return None
 
 
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None,
-              config: PlannerConfig) -> Grasp:
+              opening_m: float | None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
-                 float(score), q, force_n, approach_opening(candidate, config))
+                 float(score), q, force_n, opening_m)
 
 
 def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
@@ -484,7 +489,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 continue
             if config.presentable is not None and not config.presentable(candidate.X_WG, q, person_point):
                 continue
-            if not _approach_clear(candidate, scene_tree, table, config):
+            opening = approach_opening(candidate, scene_tree, table, config)
+            if opening is None:
                 blocked += 1
                 continue
             # Among the feasible, a grasp the arm reaches with less joint travel from the observation pose
@@ -492,7 +498,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
             travel = float(np.linalg.norm(q - config.q_reference))
             force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
-            feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, config))
+            feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, opening))
             if len(feasible) >= 2 * (config.runners_up + 1):
                 break
         return sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1], blocked

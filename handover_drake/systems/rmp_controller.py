@@ -1,8 +1,8 @@
 """`RmpController`: the RMP tree resolved at 500 Hz, torques by inverse dynamics.
 
 Reads ``ur5e.state`` and ``X_WG_desired`` (and, when connected, ``obstacles``: a tuple of
-`messages.Obstacle`, and ``q_desired``: the IK solution of the goal, which picks the
-route), resolves the policy to joint accelerations (jerk-limited), and writes
+`messages.Obstacle`, ``q_desired``: the IK solution of the goal, which picks the
+route, and ``gripper.state``: the fingers' opening, where their spheres are), resolves the policy to joint accelerations (jerk-limited), and writes
 tau = clip(M qdd + C v - tau_g + J_G^T w, effort limits) on ``ur5e.actuation`` (w: the
 payload's support wrench as `PayloadObserver` estimates it). The torque is held
 in discrete state between updates (a periodic event), so the controller costs one
@@ -42,6 +42,7 @@ class RmpController(LeafSystem):
         self._goal_in = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(RigidTransform()))
         self._obstacles_in = self.DeclareAbstractInputPort("obstacles", AbstractValue.Make(()))
         self._q_goal_in = self.DeclareVectorInputPort("q_desired", n)
+        self._gripper_in = self.DeclareVectorInputPort("gripper.state", 2)
         self._torque = self.DeclareDiscreteState(n)
         self._clearance = self.DeclareDiscreteState(np.full(len(CLEARANCE_KINDS), 10.0))
         self._integral = self.DeclareDiscreteState(np.zeros(12))
@@ -58,13 +59,13 @@ class RmpController(LeafSystem):
 
     def torques(self, x: np.ndarray, X_WD: np.ndarray, obstacles=(), q_goal=None,
                 integral: np.ndarray | None = None, last_qdd: np.ndarray | None = None,
-                observer: np.ndarray | None = None):
+                observer: np.ndarray | None = None, opening_m: float | None = None):
         """The pure step: state, goal, integral, last acceleration and observer state (last velocity,
-        payload state) in; (clipped torques, clearances, new integral, commanded acceleration, new observer
-        state) out."""
+        payload state), the fingers' opening (None: fully open) in; (clipped torques, clearances, new
+        integral, commanded acceleration, new observer state) out."""
         n = len(self._arm.effort_limits)
         q, v = x[:n], x[n:]
-        snapshot = self._arm.snapshot(q, v)
+        snapshot = self._arm.snapshot(q, v, opening_m)
         integral = np.zeros(12) if integral is None else integral
         payload = self._payload.initial_state()
         if observer is not None and last_qdd is not None and np.all(np.isfinite(observer)):
@@ -81,10 +82,11 @@ class RmpController(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         obstacles = self._optional.eval(self._obstacles_in, context, ())
         q_goal = self._optional.eval(self._q_goal_in, context, None)
+        gripper = self._optional.eval(self._gripper_in, context, None)
         tau, clearance, integral, qdd, observer = self.torques(
             self._state_in.Eval(context), self._goal_in.Eval(context).GetAsMatrix4(), obstacles, q_goal,
             context.get_discrete_state(self._integral).get_value(), context.get_discrete_state(self._qdd).get_value(),
-            context.get_discrete_state(self._observer).get_value())
+            context.get_discrete_state(self._observer).get_value(), None if gripper is None else float(gripper[0]))
         discrete_state.get_mutable_vector(self._observer).SetFromVector(observer)
         discrete_state.get_mutable_vector(self._integral).SetFromVector(integral)
         discrete_state.get_mutable_vector(self._qdd).SetFromVector(qdd)
