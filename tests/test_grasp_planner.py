@@ -180,11 +180,12 @@ def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
     neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
     config = scene["config"]
     assert config.open_fingers_at_grasp
-    assert approach_opening(candidate, neighbour, table, dataclasses.replace(config, open_fingers_at_grasp=False)) \
-        == pytest.approx(0.085)                                     # only checked down to 3 cm above it
-    assert approach_opening(candidate, neighbour, table, config) is None
+    unchecked = dataclasses.replace(config, open_fingers_at_grasp=False)     # only down to 3 cm above it
+    assert approach_opening(candidate, neighbour, neighbour, table, unchecked) == (pytest.approx(0.085), True)
+    # Checked down to the grasp, no opening clears it: the narrowest, ranked after every clear grasp.
+    assert approach_opening(candidate, neighbour, neighbour, table, config) == (pytest.approx(0.034), False)
     far = cKDTree(neighbour.data + [0.05, 0.0, 0.0])                  # 8.5 cm away: clear fully open
-    assert approach_opening(candidate, far, table, config) == pytest.approx(0.085)
+    assert approach_opening(candidate, far, far, table, config) == (pytest.approx(0.085), True)
 
 
 def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(scene):
@@ -198,12 +199,12 @@ def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(
     X_WG = grasp_pose(np.array([0.5, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
     candidate = GraspCandidate(np.array([0.49, 0.0, 0.01]), X_WG[:3, 2], X_WG[:3, 0], 0.024, X_WG, 1.0)
     config = scene["config"]
-    for near_m, opening in ((0.05, 0.054), (0.04, 0.034), (0.034, None)):
+    for near_m, opening in ((0.05, 0.054), (0.04, 0.034), (0.034, None)):     # None: blocked on the way down
         xs, ys, zs = np.meshgrid(np.arange(0.5 + near_m, 0.51 + near_m, 0.003), np.arange(-0.01, 0.01, 0.003),
                                  np.arange(0.0, 0.04, 0.003))
         neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
-        found = approach_opening(candidate, neighbour, table, config)
-        assert found == (None if opening is None else pytest.approx(opening)), near_m
+        found = approach_opening(candidate, neighbour, neighbour, table, config)
+        assert found == ((None, False) if opening is None else (pytest.approx(opening), True)), near_m
 
 
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):

@@ -260,28 +260,32 @@ def approach_openings(candidate: GraspCandidate, config: PlannerConfig) -> list[
     return [MAX_WIDTH_M, *sorted(narrower, reverse=True)]
 
 
-def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, table: TablePlane,
-                     config: PlannerConfig) -> float | None:
-    """The widest opening (`approach_openings`) with which the gripper, grown by `approach_margin_m` (the
-    arm follows the line only so closely), clears the scene along the approach from the pre-grasp in and,
-    when `open_fingers_at_grasp`, still open down to the grasp (the fingers close only there); None if
-    none does, or if the gripper fully open comes within 1 cm of the table on the approach (the
+def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, neighbour_tree: cKDTree | None,
+                     table: TablePlane, config: PlannerConfig) -> tuple[float | None, bool]:
+    """(opening, clear down to the grasp): the widest opening (`approach_openings`) with which the
+    gripper, grown by `approach_margin_m` (the arm follows the line only so closely), clears the scene
+    along the approach from the pre-grasp in and, when `open_fingers_at_grasp`, the neighbours
+    (`neighbour_tree`) still open down to the grasp (the fingers close only there; on the object itself
+    a finger stopped short still closes). When no opening clears the neighbours down to the grasp, the
+    narrowest that clears the approach, and False (such a grasp ranks after the others). (None, False)
+    if none clears the approach, or if the gripper fully open comes within 1 cm of the table on it (the
     controller keeps its spheres for the fingers off the table, and they start fully open)."""
     line = np.repeat(candidate.X_WG[None], 4, axis=0)
     line[:, :3, 3] -= np.outer(config.pregrasp_m * np.array([1.0, 0.75, 0.5, 0.3]), candidate.approach_W)
     if np.any(collides_many(line, MAX_WIDTH_M, None, table.normal, table.offset, 0.01,
                             inflate_m=config.approach_margin_m)):
-        return None
+        return None, False
     down = np.repeat(candidate.X_WG[None], 2, axis=0)
     down[0, :3, 3] -= 0.015 * candidate.approach_W
+    passed = None
     for opening in approach_openings(candidate, config):
         if np.any(collides_many(line, opening, scene_tree, None, 0.0, inflate_m=config.approach_margin_m)):
             continue
-        if config.open_fingers_at_grasp and np.any(collides_many(down, opening, scene_tree, table.normal,
-                                                                 table.offset)):
-            continue
-        return float(opening)
-    return None
+        passed = float(opening)
+        if (not config.open_fingers_at_grasp or neighbour_tree is None
+                or not np.any(collides_many(down, opening, neighbour_tree, None, 0.0))):
+            return passed, True
+    return passed, False
 
 
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None,
@@ -342,7 +346,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     # point, down to the table, is taken as solid (2.5D), so the gripper's housing cannot sweep
     # through a neighbour's unseen side.
     own = cloud.points if prior is not None else cloud.points[~cloud.observed]
-    scene = voxel_points(np.vstack([extrude_to_table(voxel_points(near, 0.005), table), own]), 0.005)
+    neighbours = extrude_to_table(voxel_points(near, 0.005), table)
+    scene = voxel_points(np.vstack([neighbours, own]), 0.005)
     # With no preference: where people usually hold this class (kept free when some grasp can).
     region = None
     cls = load_catalog().classes.get(selection.object_label or "")
@@ -477,10 +482,12 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
         return scores, tiers, reason_none, person_point
 
     scene_tree = cKDTree(scene)
+    neighbour_tree = cKDTree(neighbours.reshape(-1, 3))
 
     def reachable(candidates: list[GraspCandidate], scores: np.ndarray, order: list[int], person_point):
-        """The best `runners_up + 1` feasible grasps in `order`, and how many were blocked on the approach."""
-        feasible: list[Grasp] = []
+        """The best `runners_up + 1` feasible grasps in `order` (those whose open fingers clear the
+        neighbours down to the grasp first), and how many were blocked on the approach."""
+        feasible: list[tuple[bool, Grasp]] = []
         blocked = 0
         for i in order[:config.max_ik_checks]:
             candidate = candidates[i]
@@ -489,7 +496,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 continue
             if config.presentable is not None and not config.presentable(candidate.X_WG, q, person_point):
                 continue
-            opening = approach_opening(candidate, scene_tree, table, config)
+            opening, clear_down = approach_opening(candidate, scene_tree, neighbour_tree, table, config)
             if opening is None:
                 blocked += 1
                 continue
@@ -498,10 +505,12 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
             travel = float(np.linalg.norm(q - config.q_reference))
             force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
-            feasible.append(_to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, opening))
+            feasible.append((not clear_down, _to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel,
+                                                       q, force, opening)))
             if len(feasible) >= 2 * (config.runners_up + 1):
                 break
-        return sorted(feasible, key=lambda g: -g.score)[:config.runners_up + 1], blocked
+        ranked = sorted(feasible, key=lambda item: (item[0], -item[1].score))
+        return [grasp for _, grasp in ranked][:config.runners_up + 1], blocked
 
     def search(candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int, person_point) -> _Found:
         """The first tier of `stage` with a feasible grasp."""
