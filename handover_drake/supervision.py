@@ -9,7 +9,10 @@ still or backed away and nothing dropped on purpose.
 * G_U sits at `handover_xyz` and is the grasp orientation turned about the vertical so
   that the point the person will hold faces the person (the paper keeps one fixed pose).
 * Compliance: the robot opens only when the grasp frame has been pulled more than
-  `pull_threshold_m` off its set-point for `pull_hold_s` (the person has the object).
+  `pull_threshold_m` off where it came to rest at the hand-over pose (or, before it rests,
+  `unsettled_pull_m` off its set-point) for `pull_hold_s` (the person has the object). A
+  heavy object held off its centre leaves the arm short of the set-point at rest: that
+  offset is the controller's, not a pull.
 * Patience: with no pull within `patience_s` the object is carried back, set down where
   it was taken and released: failed, "the person did not take the object".
 * Slip or drop: the finger width falling `slip_width_m` below its value after closing
@@ -50,7 +53,8 @@ class SupervisorConfig:
     close_settle_s: float = 0.3
     min_hold_width_m: float = 0.0015         # fingers closer than this hold nothing (a knife blade is 3 mm)
     slip_width_m: float = 0.006
-    pull_threshold_m: float = 0.012
+    pull_threshold_m: float = 0.012          # off where the arm came to rest at the hand-over pose
+    unsettled_pull_m: float = 0.03           # off the set-point, before it has come to rest there
     pull_hold_s: float = 0.1
     patience_s: float = 12.0
     release_s: float = 0.6
@@ -86,6 +90,7 @@ class SupervisorState:
     best_since_s: float = 0.0
     notes: tuple[str, ...] = ()
     pull_since_s: float | None = None
+    rest_W: np.ndarray | None = None         # where the grasp frame came to rest at the hand-over pose
     settled_since_s: float | None = None
     reason: str = ""
 
@@ -215,7 +220,7 @@ class HandoverSupervisor:
         return float(max(target, s.width_m - 4.0 * force / self.config.finger_kp_n_per_m))
 
     def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
-        fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, "best_gap_m": np.inf,
+        fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, "rest_W": None, "best_gap_m": np.inf,
                   "best_since_s": t, **changes}
         return dataclasses.replace(state, phase=phase, since_s=t, **fields)
 
@@ -386,7 +391,12 @@ class HandoverSupervisor:
                 back = self._go(s, t, "approach", X_WD=s.X_WG_lift, placing_back=True,
                                 reason=f"the person did not take the object within {c.patience_s:.0f} s; put back")
                 return back
-            pulled = np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]) > c.pull_threshold_m
+            if s.rest_W is None and speed_m_s <= c.settled_speed_m_s:
+                s = dataclasses.replace(s, rest_W=X_WG[:3, 3].copy())
+            if s.rest_W is not None:
+                pulled = np.linalg.norm(X_WG[:3, 3] - s.rest_W) > c.pull_threshold_m
+            else:
+                pulled = np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]) > c.unsettled_pull_m
             if not pulled:
                 return dataclasses.replace(s, pull_since_s=None)
             since = s.pull_since_s if s.pull_since_s is not None else t

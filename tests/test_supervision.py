@@ -215,3 +215,22 @@ def test_the_approach_follows_the_planned_branch_with_the_fingers_opened_for_the
     assert s.width_command_m == 0.047
     plain = core.step(core.initial_state(), 0.0, near, X_OBSERVE, 0.0, 0.085, a_grasp(), None)
     assert np.allclose(plain.q_D, near, atol=0.01) and plain.width_command_m == 0.085   # none named
+
+
+def test_an_arm_at_rest_short_of_the_handover_pose_is_not_a_pull_a_pull_from_there_is():
+    # Measured: a toy plane held by its wing left the arm 13 mm short of the hand-over pose at rest;
+    # against the set-point that read as the person pulling (12 mm), and the robot let go into the air.
+    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    grasp = a_grasp()
+    s = core.step(core.initial_state(), 0.0, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
+    s = dataclasses.replace(s, phase="present", since_s=0.0, X_WD=s.X_WG_handover, grasp_width_m=0.03)
+    short = s.X_WD.copy()
+    short[:3, 3] += [0.0, -0.013, 0.0]
+    for k in range(100):                                        # 1 s at rest, 13 mm off the set-point
+        s = core.step(s, 0.01 * k, np.zeros(6), short, 0.0, 0.03, grasp, grasp.person_point_W)
+    assert s.phase == "present" and np.allclose(s.rest_W, short[:3, 3])
+    pulled = short.copy()
+    pulled[:3, 3] += [0.0, 0.02, 0.0]                           # the person pulls 2 cm from there
+    for k in range(100, 130):
+        s = core.step(s, 0.01 * k, np.zeros(6), pulled, 0.0, 0.03, grasp, grasp.person_point_W)
+    assert s.phase == "release"
