@@ -14,9 +14,11 @@
    the fingers passing it untouched, with a third sample far from it);
    none: CoGrasp (`cograsp.py`) against predicted hands (`hands.py`), off the class's
    standard area when some grasp can be (or, the same way, where the pads hold it).
-4. Reachability: closed-form UR5e IK within the joint limits, nearest the
-   observation pose, for the grasp and a pre-grasp `pregrasp_m` back along the
-   approach, which must also clear the table. The best feasible grasp wins.
+4. Reachability: closed-form UR5e IK within the joint limits along a straight line
+   from a pre-grasp `pregrasp_m` back along the approach to the grasp, on one branch
+   (the one nearest the observation pose first), its joint route from that pose clear of
+   the arm itself; the fingers opened as wide as the neighbours allow on the way down,
+   the table cleared. The best feasible grasp wins.
 """
 
 from __future__ import annotations
