@@ -169,7 +169,7 @@ def test_a_bowl_whose_rim_is_the_persons_is_held_low_on_its_wall(bowl_scene, par
 
 def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
     # A 2 cm block grasped from above; a 1 cm high neighbour 3.5 cm beside it across the closing
-    # direction: the closed fingers clear it, the open ones (85 mm, or 5.4 / 3.4 cm) come down on it.
+    # direction: the closed fingers clear it, the open ones (85 mm, or 5.4 / 4.4 cm) come down on it.
     from handover_drake.grasping.antipodal import GraspCandidate, grasp_pose
     from handover_drake.grasping.planner import approach_opening
 
@@ -183,7 +183,7 @@ def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
     unchecked = dataclasses.replace(config, open_fingers_at_grasp=False)     # only down to 3 cm above it
     assert approach_opening(candidate, neighbour, neighbour, table, unchecked) == (pytest.approx(0.085), True)
     # Checked down to the grasp, no opening clears it: the narrowest, ranked after every clear grasp.
-    assert approach_opening(candidate, neighbour, neighbour, table, config) == (pytest.approx(0.034), False)
+    assert approach_opening(candidate, neighbour, neighbour, table, config) == (pytest.approx(0.044), False)
     far = cKDTree(neighbour.data + [0.05, 0.0, 0.0])                  # 8.5 cm away: clear fully open
     assert approach_opening(candidate, far, far, table, config) == (pytest.approx(0.085), True)
 
@@ -191,7 +191,7 @@ def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
 def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(scene):
     # Table 5's scene 42: a knife between a bowl, a pan's handle and a toy plane was blocked on every
     # approach with the fingers spread 85 mm. A 2.4 cm grasp, a 4 cm tall neighbour beside it: 5-6 cm
-    # away the fingers open to the grasp's width + 3 cm pass; 4-5 cm away, + 1 cm; 3.4-4.4 cm, none.
+    # away the fingers open to the grasp's width + 3 cm pass; 4.5-5.5 cm away, + 2 cm; 3.4-4.4 cm, none.
     from handover_drake.grasping.antipodal import GraspCandidate, grasp_pose
     from handover_drake.grasping.planner import approach_opening
 
@@ -199,7 +199,7 @@ def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(
     X_WG = grasp_pose(np.array([0.5, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
     candidate = GraspCandidate(np.array([0.49, 0.0, 0.01]), X_WG[:3, 2], X_WG[:3, 0], 0.024, X_WG, 1.0)
     config = scene["config"]
-    for near_m, opening in ((0.05, 0.054), (0.04, 0.034), (0.034, None)):     # None: blocked on the way down
+    for near_m, opening in ((0.05, 0.054), (0.045, 0.044), (0.034, None)):     # None: blocked on the way down
         xs, ys, zs = np.meshgrid(np.arange(0.5 + near_m, 0.51 + near_m, 0.003), np.arange(-0.01, 0.01, 0.003),
                                  np.arange(0.0, 0.04, 0.003))
         neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))

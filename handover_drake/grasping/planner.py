@@ -75,7 +75,7 @@ class PlannerConfig:
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
-    opening_margins_m: tuple[float, ...] = (0.03, 0.01)  # the fingers approach fully open or, where that
+    opening_margins_m: tuple[float, ...] = (0.03, 0.02)  # the fingers approach fully open or, where that
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
                                           # (with only the full stroke: e2e 40 -> 37 of the first 52)
