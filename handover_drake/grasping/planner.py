@@ -131,20 +131,29 @@ def straight_approach(X_WG: np.ndarray, config: PlannerConfig, steps: int = 2,
         X[:3, 3] -= back * X_WG[:3, 2]
         lines.append(inverse(np.linalg.inv(config.X_W_base) @ X @ np.linalg.inv(X_tool0_G())))
     accept = config.accept_q
-    for q_start in within_limits(lines[0], config.q_reference, PLANNING_LIMITS):
-        if accept is not None:
-            q_start = free_route_turn(config.q_reference, q_start, accept)
-            if q_start is None:
-                continue
+
+    def follow(q_start: np.ndarray) -> np.ndarray | None:
         q_last = q_start
         for solutions in lines[1:]:
             q = next((q for q in within_limits(solutions, q_last, PLANNING_LIMITS) if accept is None or accept(q)),
                      None)
             if q is None or np.max(np.abs(q - q_last)) > max_step_rad:
-                break
+                return None
             q_last = q
-        else:
-            return q_last
+        return q_last
+
+    for q_start in within_limits(lines[0], config.q_reference, PLANNING_LIMITS):
+        if accept is not None and not accept(q_start):
+            continue
+        if follow(q_start) is None:          # the line first (cheap); the route only for a branch that reaches
+            continue
+        if accept is not None:
+            q_start = free_route_turn(config.q_reference, q_start, accept)
+            if q_start is None:
+                continue
+        q_end = follow(q_start)
+        if q_end is not None:
+            return q_end
     return None
 
 
