@@ -71,13 +71,12 @@ class ArmModel:
                         for name, (frame, points, index) in self._groups.items()}
         self._names = tuple(f"{s.frame}[{k}]" for k, s in enumerate(spheres))
         self._radii = np.array([s.radius_m for s in spheres])
-        # The finger spheres: their row, their column in the grasp frame's group, which side, how far out.
+        # The finger spheres: their rows, their columns in the grasp frame's group, which side, how far out.
         self._finger_rows = np.array([k for k, s in enumerate(spheres) if s.finger], dtype=int)
+        self._finger_columns = [self._groups[spheres[k].frame][2].index(k) for k in self._finger_rows]
         self._finger_sides = np.array([np.sign(spheres[k].p_F[0]) for k in self._finger_rows])
         self._finger_outside = np.array([spheres[k].p_F[0] for k in self._finger_rows]) \
             - self._finger_sides * FULLY_OPEN_M / 2
-        self._fingers = [(self._groups[spheres[k].frame][2].index(k), side, outside)
-                         for k, side, outside in zip(self._finger_rows, self._finger_sides, self._finger_outside)]
         self._long_links = np.array([s.frame in ("upper_arm_link", "forearm_link") for s in spheres])
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
         # Pairs that can meet when the arm folds: the gripper against the upper arm and the whole forearm;
@@ -111,20 +110,20 @@ class ArmModel:
         bias_G = np.concatenate([bias.rotational(), bias.translational()])
         P, n = len(self.spheres), len(q)
         p_W, J_all, bias_all = np.zeros((P, 3)), np.zeros((P, 3, n)), np.zeros((P, 3))
+        finger_x = None if opening_m is None else \
+            self._finger_sides * min(opening_m, FULLY_OPEN_M) / 2 + self._finger_outside
         for name, (frame, p_F, index) in self._groups.items():
-            if opening_m is not None and name == self.grasp_frame.name():
+            if finger_x is not None and name == self.grasp_frame.name():
                 p_F = p_F.copy()
-                for column, side, outside in self._fingers:
-                    p_F[0, column] = side * min(opening_m, FULLY_OPEN_M) / 2 + outside
+                p_F[0, self._finger_columns] = finger_x
             p_W[index] = plant.CalcPointsPositions(context, frame, p_F, world).T
             J_all[index] = plant.CalcJacobianTranslationalVelocity(context, kV, frame, p_F, world, world).reshape(
                 len(index), 3, n)
             bias_all[index] = plant.CalcBiasTranslationalAcceleration(context, kV, frame, p_F, world, world).T
         p_G = self._p_G
-        if opening_m is not None:
+        if finger_x is not None:
             p_G = p_G.copy()
-            half = min(opening_m, FULLY_OPEN_M) / 2
-            p_G[self._finger_rows, 0] = self._finger_sides * half + self._finger_outside
+            p_G[self._finger_rows, 0] = finger_x
         points = ControlPoints(self._names, p_W, J_all @ v, J_all, bias_all, self._radii, p_G)
         return ArmSnapshot(np.asarray(q, float), np.asarray(v, float), X_WG, J_G @ v, J_G, bias_G, points)
 

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handover_drake.messages import GraspResult
+from handover_drake.messages import Grasp, GraspResult
 from handover_drake.rmp.leaves import rotation_error
 
 PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "release", "retreat", "done", "failed")
@@ -82,8 +82,7 @@ class SupervisorState:
     placing_back: bool = False
     grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
     grip_forces_n: tuple[float | None, ...] = ()   # each one's squeeze (None: the gripper's limit)
-    grasp_qs: tuple[np.ndarray | None, ...] = ()   # each one's planned arm configuration (its IK branch)
-    openings_m: tuple[float | None, ...] = ()      # each one's opening for the approach (None: fully open)
+    planned: tuple[Grasp, ...] = ()         # the planner's grasps themselves (their IK branch, their opening)
     width_m: float = OPEN_WIDTH_M           # the fingers' opening at the last step
     grasp_index: int = 0
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
@@ -238,7 +237,8 @@ class HandoverSupervisor:
         pre = _translated(X, -c.pregrasp_m * X[:3, 2])
         lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
         q_grasp = None
-        q_planned = s.grasp_qs[index] if index < len(s.grasp_qs) else None
+        planned = s.planned[index] if index < len(s.planned) else None
+        q_planned = None if planned is None else planned.q
         q_pre = None
         if self.ik is not None:             # the route the set-points will take: pre-grasp, grasp (then lift)
             # On the planner's branch when it says which (an object by the base is reached wrist over).
@@ -247,7 +247,7 @@ class HandoverSupervisor:
         handover, _ = presented_pose(X, q_grasp if q_grasp is not None else self.q_observe, person_part_W,
                                      self.ik, c)
         hint = {} if q_planned is None or q_pre is None else {"q_D": q_pre}
-        opening = s.openings_m[index] if index < len(s.openings_m) else None
+        opening = None if planned is None else planned.opening_m
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
                         grasp_index=index, width_command_m=OPEN_WIDTH_M if opening is None else opening, **hint)
 
@@ -306,8 +306,7 @@ class HandoverSupervisor:
             chosen = (grasp.grasp, *grasp.runners_up)
             s = dataclasses.replace(s, grasps=tuple(g.X_WG for g in chosen),
                                     grip_forces_n=tuple(g.grip_force_n for g in chosen),
-                                    grasp_qs=tuple(g.q for g in chosen),
-                                    openings_m=tuple(g.opening_m for g in chosen))
+                                    planned=chosen)
             return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":
