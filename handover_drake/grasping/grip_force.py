@@ -86,3 +86,23 @@ def grip_force(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     # The cloud's spacing (a few mm) makes a lone row of points look like no length at all.
     length = max(length, 0.5 * 2 * FINGER_HALF_WIDTH_M)
     return float(max(min_force_n, max_pressure_pa * height * length))
+
+
+def torsion_radius(height_m: float, length_m: float, samples: int = 7) -> float:
+    """Mean distance of a `height_m` x `length_m` patch's points from its centre, m: the lever of
+    its friction against a twist about the patch's normal (uniform pressure)."""
+    a = (np.arange(samples) + 0.5) / samples - 0.5
+    u, v = np.meshgrid(a * height_m, a * length_m)
+    return float(np.mean(np.hypot(u, v)))
+
+
+def twist_ratio(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane | None,
+                weight_n: float, force_n: float, friction: float,
+                gravity_W: np.ndarray = np.array([0.0, 0.0, -1.0])) -> float:
+    """Gravity's twist about the closing axis (the object's weight at its cloud's centroid) over what
+    the two pads' friction resists with `force_n` each: above 1 the object turns out of the pads."""
+    points_W = np.asarray(points_W, float).reshape(-1, 3)
+    lever = float(X_WG[:3, 0] @ np.cross(points_W.mean(axis=0) - X_WG[:3, 3], gravity_W))
+    height, length = contact_patch(X_WG, width_m, points_W, table)
+    radius = torsion_radius(height, max(length, 0.005))
+    return abs(lever) * weight_n / max(2.0 * friction * force_n * radius, 1e-9)

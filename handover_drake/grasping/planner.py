@@ -27,12 +27,12 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides_many, sample_grasps
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
-from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force
+from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force, twist_ratio
 from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.shape_prior import fit_shape_prior, instance_from_mask
 from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution, inverse, within_limits
@@ -79,6 +79,12 @@ class PlannerConfig:
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
                                           # (with only the full stroke: e2e 40 -> 37 of the first 52)
+    grip_force_limit_n: float = 60.0      # each pad's squeeze at most (the scenario's gripper)
+    density_kg_m3: float = 1000.0         # the object's weight guessed from its cloud's hull: the catalog's
+                                          # classes weigh 250-3500 kg/m3 of their meshes (median 800)
+    pad_friction: float = 0.8             # the friction the pads are counted on (the antipodal cone's)
+    max_twist_ratio: float = 1.0          # a grasp whose weight twists it harder than the pads resist
+                                          # (`grip_force.twist_ratio`) ranks after those that hold
     timing: dict = field(default_factory=dict)
 
 
@@ -494,11 +500,22 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
 
     scene_tree = cKDTree(scene)
     neighbour_tree = cKDTree(neighbours.reshape(-1, 3))
+    weight: list[float] = []
+
+    def weight_n() -> float:
+        """The object's weight guessed from its completed cloud's convex hull (computed once)."""
+        if not weight:
+            try:
+                volume = ConvexHull(cloud.points).volume
+            except QhullError:                      # a flat or degenerate cloud
+                volume = 0.0
+            weight.append(config.density_kg_m3 * volume * 9.81)
+        return weight[0]
 
     def reachable(candidates: list[GraspCandidate], scores: np.ndarray, order: list[int], person_point):
         """The best `runners_up + 1` feasible grasps in `order` (those whose open fingers clear the
         neighbours down to the grasp first), and how many were blocked on the approach."""
-        feasible: list[tuple[bool, Grasp]] = []
+        feasible: list[tuple[bool, bool, Grasp]] = []
         blocked = 0
         for i in order[:config.max_ik_checks]:
             candidate = candidates[i]
@@ -516,12 +533,15 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
             travel = float(np.linalg.norm(q - config.q_reference))
             force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
-            feasible.append((not clear_down, _to_grasp(candidate, scores[i] - config.travel_cost_per_rad * travel,
-                                                       q, force, opening)))
+            twists = twist_ratio(candidate.X_WG, candidate.width_m, cloud.points, table, weight_n(),
+                                 config.grip_force_limit_n if force is None else force,
+                                 config.pad_friction) > config.max_twist_ratio
+            feasible.append((not clear_down, twists, _to_grasp(
+                candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, opening)))
             if len(feasible) >= 2 * (config.runners_up + 1):
                 break
-        ranked = sorted(feasible, key=lambda item: (item[0], -item[1].score))
-        return [grasp for _, grasp in ranked][:config.runners_up + 1], blocked
+        ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
+        return [grasp for *_, grasp in ranked][:config.runners_up + 1], blocked
 
     def search(candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int, person_point) -> _Found:
         """The first tier of `stage` with a feasible grasp."""
