@@ -207,6 +207,28 @@ def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(
         assert found == ((None, False) if opening is None else (pytest.approx(opening), True)), near_m
 
 
+def test_a_heavy_object_is_not_held_where_its_weight_twists_it_out_of_the_pads(default_scenario):
+    # e2e 70040/0: a drill standing on its handle taken at the end of its barrel turned out of the pads
+    # on the lift (0.9 kg, 7.7 cm from the grasp). The same grasp wins this scene's plan without the check.
+    objects = [ObjectPlacement("power_drill", "yellow", 1.0, [0.0, 0.0], 30.0),
+               ObjectPlacement("mug", "red", 1.0, [-0.05, 0.15], 30.0)]
+    scenario = dataclasses.replace(default_scenario, objects=objects).validate()
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    K = intrinsics(scenario)
+    segmentation = segment(rgb, depth, K, X_WC)
+    drill = next(o for o in objects_in_view(station, labels) if o.class_name == "power_drill")
+    selection = select_object(segmentation, gaussian_heatmap(tuple(drill.centroid), (640, 480)),
+                              ParsedCommand("", "power_drill", None, None), CatalogDetector())
+    config = planner_config(scenario)
+    checked = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, config)
+    unchecked = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table,
+                           dataclasses.replace(config, max_twist_ratio=np.inf))
+    assert checked.ok and unchecked.ok
+    assert unchecked.grasp.twist_ratio > 1.5
+    assert checked.grasp.twist_ratio < 1.0
+    assert all(g.twist_ratio is not None for g in (checked.grasp, *checked.runners_up))
+
+
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
     result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
                         scene["X_WC"], scene["segmentation"].table, scene["config"])

@@ -306,9 +306,9 @@ def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, neighbour_t
 
 
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None,
-              opening_m: float | None) -> Grasp:
+              opening_m: float | None, twist: float | None = None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
-                 float(score), q, force_n, opening_m)
+                 float(score), q, force_n, opening_m, twist)
 
 
 def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
@@ -533,11 +533,10 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
             travel = float(np.linalg.norm(q - config.q_reference))
             force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
-            twists = twist_ratio(candidate.X_WG, candidate.width_m, cloud.points, table, weight_n(),
-                                 config.grip_force_limit_n if force is None else force,
-                                 config.pad_friction) > config.max_twist_ratio
-            feasible.append((not clear_down, twists, _to_grasp(
-                candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, opening)))
+            twist = twist_ratio(candidate.X_WG, candidate.width_m, cloud.points, table, weight_n(),
+                                config.grip_force_limit_n if force is None else force, config.pad_friction)
+            feasible.append((not clear_down, twist > config.max_twist_ratio, _to_grasp(
+                candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, opening, twist)))
             if len(feasible) >= 2 * (config.runners_up + 1):
                 break
         ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
