@@ -40,6 +40,7 @@ class EpisodeResult:
     sim_s: float = 0.0
     notes: list = field(default_factory=list)
     grip_force_n: float | None = None  # each pad's squeeze on the grasp tried last
+    grasp: dict = field(default_factory=dict)  # the grasp tried last: planned and closed widths, twist ratio
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -118,7 +119,18 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     return EpisodeResult(asdict(request), success, outcome, state.phase, selection.object_label, selected_correct,
                          bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
                          motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes),
-                         round(handover.supervisor.core.grip_force_n(state), 1) if state.grasps else None)
+                         round(handover.supervisor.core.grip_force_n(state), 1) if state.grasps else None,
+                         tried_grasp(state))
+
+
+def tried_grasp(state) -> dict:
+    """The grasp tried last, as planned (width, twist ratio) and as closed (the fingers' width), mm."""
+    if not state.planned or state.grasp_index >= len(state.planned):
+        return {}
+    planned = state.planned[state.grasp_index]
+    return {"index": state.grasp_index, "planned_width_mm": round(planned.width_m * 1000, 1),
+            "closed_width_mm": round(state.grasp_width_m * 1000, 1) if state.grasp_width_m else None,
+            "twist_ratio": None if planned.twist_ratio is None else round(planned.twist_ratio, 3)}
 
 
 def run_episode(scenario: Scenario, request: HandoverRequest | None = None, meshcat=None,

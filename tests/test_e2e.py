@@ -24,6 +24,11 @@ def test_one_whole_handover_puts_the_requested_object_in_the_persons_hand(small_
     assert result.in_hand and result.phase == "done"
     assert result.clearance_ok and result.limits_held
     assert result.stages_s["perception_planning_s"] > 0 and result.stages_s["pick_s"] > 0
+    # The grasp it closed on, as planned and as closed: a banana ~3.5 cm across, the fingers within 6 mm of
+    # the planned width (the planner's 4 mm margin and the pads' give), and its weight holds in the pads.
+    planned, closed = result.grasp["planned_width_mm"], result.grasp["closed_width_mm"]
+    assert 10.0 < closed <= planned and planned - closed < 8.0, result.grasp
+    assert 0.0 <= result.grasp["twist_ratio"] < 1.0
 
 
 def test_an_object_that_is_not_there_ends_safely_with_the_reason(small_scene):

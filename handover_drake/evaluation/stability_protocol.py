@@ -49,6 +49,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
 
     from handover_drake.diagram import build_motion_diagram, supervisor_config
     from handover_drake.evaluation.grasp_protocol import planner_config
+    from handover_drake.episode import tried_grasp
     from handover_drake.evaluation.motion import report_from_loggers
     from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
     from handover_drake.evaluation.train_detector import intrinsics
@@ -119,6 +120,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     result.update({"final_phase": state.phase, "reason": state.reason, "sim_s": t,
                    "pick_s": report.pick_s, "grasp_width_mm": round(state.grasp_width_m * 1000, 1),
                    "grip_force_n": round(motion.supervisor.core.grip_force_n(state), 1),
+                   "grasp": tried_grasp(state),
                    "min_table_clearance_m": report.min_clearance_m["table"],
                    "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
     if X_BO_closed is None or state.phase != "lift":
