@@ -115,6 +115,25 @@ def test_a_second_sample_where_the_preference_leaves_the_robot_only_when_the_fir
     assert (samples, bool(plans[False])) in ((3, False), (5, True))       # the two cases are both tested
 
 
+def test_a_plain_sample_whose_every_pair_collides_falls_back_to_the_robots_region(scene):
+    # e2e 70046/0: a small clamp against a mug, every antipodal pair of the plain sample met the mug or the
+    # clamp's own other arm, and the plan ended "no collision-free grasp" before the second sample ran. One
+    # first contact (seed 6) on the hammer does the same here; the region's sample finds grasps off its head.
+    from handover_drake.grasping.cograsp import pad_points
+
+    selection = selection_for(scene, "hammer", "head", "human")
+    head = masked_points(scene["segmentation"].points_W, scene["truth"]["hammer"].part_masks["head"])
+    results = {}
+    for fallback in (False, True):
+        config = dataclasses.replace(scene["config"], samples=1, seed=6, region_fallback=fallback)
+        results[fallback] = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"],
+                                       scene["X_WC"], scene["segmentation"].table, config)
+    assert not results[False].ok and results[False].reason.startswith("no collision-free antipodal grasp")
+    assert results[True].ok, results[True].reason
+    for grasp in (results[True].grasp, *results[True].runners_up):
+        assert cKDTree(head).query(pad_points(grasp.X_WG, grasp.width_m))[0].min() >= 0.012 - 1e-6
+
+
 def test_a_plan_with_one_grasp_gets_alternatives_from_another_sample_and_keeps_its_grasp(scene):
     # Five first contacts (seed 7) leave one feasible grasp off the mug's handle: nothing to try if
     # its approach is blocked. Another sample adds alternatives of the same margins; the grasp stays.

@@ -405,6 +405,12 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                              samples=config.samples, approaches=config.approaches, seeds=seeds)
 
     candidates = sample(allowed_region() if config.region_seeds else None)
+    if not candidates and config.region_fallback and not config.region_seeds:
+        # Every pair of the plain sample collides (a small clamp lying against a mug, its own other arm
+        # under a finger): a second sample, every first contact where the preference leaves the robot.
+        allowed = allowed_region()
+        if allowed is not None and allowed.any():
+            candidates = sample(allowed)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
