@@ -110,6 +110,24 @@ def test_the_hand_waits_reaches_and_holds():
     assert state_from_vector(state_to_vector(s)).mode == "hold"
 
 
+def test_a_tall_object_standing_where_it_rests_is_not_taken_off_the_table():
+    # e2e 70017/0: a spray bottle standing on the table has its trigger 0.2 m up, within reach: the person
+    # took it off the table before the robot had even looked. Presented means lifted from where it rested.
+    resting = np.eye(4)
+    resting[:3, 3] = [0.3, 0.3, 0.0]
+    model = HandModel(HandConfig(), p_O_hold=np.array([0.0, 0.0, 0.2]), mass_kg=0.5,
+                      com_O=np.array([0.0, 0.0, 0.1]), rest_height_m=0.1)
+    lifted = resting.copy()
+    lifted[2, 3] = 0.06
+    modes = {}
+    for name, pose in (("resting", resting), ("lifted", lifted)):
+        s = model.initial_state()
+        for k in range(400):
+            s = model.step(s, k * 0.002, 0.002, pose, np.zeros(3))
+        modes[name] = s.mode
+    assert modes == {"resting": "wait", "lifted": "reach"}
+
+
 def test_an_unwilling_person_never_reaches_and_objects_on_the_table_are_left_alone():
     X_WO = np.eye(4)
     X_WO[:3, 3] = [0.35, 0.45, 0.25]

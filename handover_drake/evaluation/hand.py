@@ -1,7 +1,8 @@
 """The simulated person's hand at the handover (evaluation: it may read ground truth).
 
-The hand waits at `rest_W` until the object it asked for is presented: held up off the table and still
-(slower than `settled_speed_m_s` for `settled_s`) within `reach_m` of it. It then
+The hand waits at `rest_W` until the object it asked for is presented: lifted at least `min_lift_m`
+above where it rested, the part it wants `min_height_m` up, and still (slower than `settled_speed_m_s`
+for `settled_s`) within `reach_m` of it. It then
 reaches for the point it wants to hold (the part it asked for, in the object frame),
 takes hold when within `grip_tolerance_m`, and pulls back toward rest. Holding is a
 bounded spatial force on the object (a PD to where the hand carries it, plus its
@@ -30,6 +31,8 @@ class HandConfig:
     willing: bool = True
     reach_m: float = 0.6                     # how far from rest the part it wants may be
     min_height_m: float = 0.10               # presented: the part it wants held up off the table
+    min_lift_m: float = 0.05                 # ... and the object lifted this far from where it rested (a
+                                             # standing spray bottle's trigger is 0.2 m up on the table)
     settled_speed_m_s: float = 0.05          # held out about still (a heavy object sways a little)
     settled_s: float = 0.4
     reach_speed_m_s: float = 0.35
@@ -74,11 +77,14 @@ class HandModel:
     """step() moves the hand; force() is what it applies to the object."""
 
     def __init__(self, config: HandConfig, p_O_hold: np.ndarray, mass_kg: float,
-                 inertia_O: np.ndarray | None = None, com_O: np.ndarray | None = None):
+                 inertia_O: np.ndarray | None = None, com_O: np.ndarray | None = None,
+                 rest_height_m: float | None = None):
         """`inertia_O` (3 x 3, about the centre of mass, object axes) and `com_O`: the object's own
         (the person may know them); the hold acts at the centre of mass through that inertia, so it stays
-        stable for light, slender objects too."""
+        stable for light, slender objects too. `rest_height_m`: how high the object's centre of mass rests
+        on the table (None: the table's height, 0)."""
         self.config = config
+        self.rest_height_m = 0.0 if rest_height_m is None else float(rest_height_m)
         self.p_O_hold = np.asarray(p_O_hold, float)
         self.mass_kg = mass_kg
         self.inertia_O = np.eye(3) * mass_kg * 0.04 ** 2 if inertia_O is None else np.asarray(inertia_O, float)
@@ -103,7 +109,8 @@ class HandModel:
         if s.mode == "wait":
             near = np.linalg.norm(target - np.array(c.rest_W)) <= c.reach_m
             still = np.linalg.norm(v_WO) <= c.settled_speed_m_s
-            if not (c.willing and near and still and target[2] >= c.min_height_m):
+            lifted = (X_WO[:3, :3] @ self.com_O + X_WO[:3, 3])[2] >= self.rest_height_m + c.min_lift_m
+            if not (c.willing and near and still and lifted and target[2] >= c.min_height_m):
                 return dataclasses.replace(s, settled_since_s=None)
             since = s.settled_since_s if s.settled_since_s is not None else t
             if t - since < c.settled_s:
