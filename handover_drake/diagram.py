@@ -103,7 +103,7 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
         X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).GetAsMatrix4()
         model = HandModel(hand_config or HandConfig(), hold_point(station, target, person_part), mass,
                           cls.inertia_unit_mass * mass * placed.scale ** 2, com_O,
-                          rest_height_m=float((X_WO[:3, :3] @ com_O + X_WO[:3, 3])[2]))
+                          rest_com_W=X_WO[:3, :3] @ com_O + X_WO[:3, 3])
         hand = builder.AddNamedSystem("simulated_hand", SimulatedHand(model, body.index()))
         builder.Connect(d.GetOutputPort("body_poses"), hand.GetInputPort("body_poses"))
         builder.Connect(d.GetOutputPort("body_spatial_velocities"), hand.GetInputPort("body_spatial_velocities"))

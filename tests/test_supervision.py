@@ -112,20 +112,22 @@ def test_the_hand_waits_reaches_and_holds():
 
 def test_a_tall_object_standing_where_it_rests_is_not_taken_off_the_table():
     # e2e 70017/0: a spray bottle standing on the table has its trigger 0.2 m up, within reach: the person
-    # took it off the table before the robot had even looked. Presented means lifted from where it rested.
+    # took it off the table before the robot had even looked. Presented means moved from where it rested
+    # (a drill presented no higher than it stood is taken: e2e 70032/1).
     resting = np.eye(4)
     resting[:3, 3] = [0.3, 0.3, 0.0]
     model = HandModel(HandConfig(), p_O_hold=np.array([0.0, 0.0, 0.2]), mass_kg=0.5,
-                      com_O=np.array([0.0, 0.0, 0.1]), rest_height_m=0.1)
-    lifted = resting.copy()
+                      com_O=np.array([0.0, 0.0, 0.1]), rest_com_W=np.array([0.3, 0.3, 0.1]))
+    lifted, presented_low = resting.copy(), resting.copy()
     lifted[2, 3] = 0.06
+    presented_low[:3, 3] = [0.3, 0.4, 0.0]                 # carried 10 cm toward the person, no higher
     modes = {}
-    for name, pose in (("resting", resting), ("lifted", lifted)):
+    for name, pose in (("resting", resting), ("lifted", lifted), ("presented_low", presented_low)):
         s = model.initial_state()
         for k in range(400):
             s = model.step(s, k * 0.002, 0.002, pose, np.zeros(3))
         modes[name] = s.mode
-    assert modes == {"resting": "wait", "lifted": "reach"}
+    assert modes == {"resting": "wait", "lifted": "reach", "presented_low": "reach"}
 
 
 def test_an_unwilling_person_never_reaches_and_objects_on_the_table_are_left_alone():

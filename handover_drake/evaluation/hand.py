@@ -1,7 +1,7 @@
 """The simulated person's hand at the handover (evaluation: it may read ground truth).
 
-The hand waits at `rest_W` until the object it asked for is presented: lifted at least `min_lift_m`
-above where it rested, the part it wants `min_height_m` up, and still (slower than `settled_speed_m_s`
+The hand waits at `rest_W` until the object it asked for is presented: moved at least `min_moved_m`
+from where it rested, the part it wants `min_height_m` up, and still (slower than `settled_speed_m_s`
 for `settled_s`) within `reach_m` of it. It then
 reaches for the point it wants to hold (the part it asked for, in the object frame),
 takes hold when within `grip_tolerance_m`, and pulls back toward rest. Holding is a
@@ -31,8 +31,9 @@ class HandConfig:
     willing: bool = True
     reach_m: float = 0.6                     # how far from rest the part it wants may be
     min_height_m: float = 0.10               # presented: the part it wants held up off the table
-    min_lift_m: float = 0.05                 # ... and the object lifted this far from where it rested (a
-                                             # standing spray bottle's trigger is 0.2 m up on the table)
+    min_moved_m: float = 0.05                # ... and the object this far from where it rested (a standing
+                                             # spray bottle's trigger is 0.2 m up on the table; a tall
+                                             # drill may be presented no higher than it stood)
     settled_speed_m_s: float = 0.05          # held out about still (a heavy object sways a little)
     settled_s: float = 0.4
     reach_speed_m_s: float = 0.35
@@ -78,13 +79,13 @@ class HandModel:
 
     def __init__(self, config: HandConfig, p_O_hold: np.ndarray, mass_kg: float,
                  inertia_O: np.ndarray | None = None, com_O: np.ndarray | None = None,
-                 rest_height_m: float | None = None):
+                 rest_com_W: np.ndarray | None = None):
         """`inertia_O` (3 x 3, about the centre of mass, object axes) and `com_O`: the object's own
         (the person may know them); the hold acts at the centre of mass through that inertia, so it stays
-        stable for light, slender objects too. `rest_height_m`: how high the object's centre of mass rests
-        on the table (None: the table's height, 0)."""
+        stable for light, slender objects too. `rest_com_W`: where the object's centre of mass rests on the
+        table (None: anywhere on the table counts as resting, below `min_height_m`)."""
         self.config = config
-        self.rest_height_m = 0.0 if rest_height_m is None else float(rest_height_m)
+        self.rest_com_W = None if rest_com_W is None else np.asarray(rest_com_W, float)
         self.p_O_hold = np.asarray(p_O_hold, float)
         self.mass_kg = mass_kg
         self.inertia_O = np.eye(3) * mass_kg * 0.04 ** 2 if inertia_O is None else np.asarray(inertia_O, float)
@@ -109,8 +110,9 @@ class HandModel:
         if s.mode == "wait":
             near = np.linalg.norm(target - np.array(c.rest_W)) <= c.reach_m
             still = np.linalg.norm(v_WO) <= c.settled_speed_m_s
-            lifted = (X_WO[:3, :3] @ self.com_O + X_WO[:3, 3])[2] >= self.rest_height_m + c.min_lift_m
-            if not (c.willing and near and still and lifted and target[2] >= c.min_height_m):
+            moved = self.rest_com_W is None or \
+                np.linalg.norm(X_WO[:3, :3] @ self.com_O + X_WO[:3, 3] - self.rest_com_W) >= c.min_moved_m
+            if not (c.willing and near and still and moved and target[2] >= c.min_height_m):
                 return dataclasses.replace(s, settled_since_s=None)
             since = s.settled_since_s if s.settled_since_s is not None else t
             if t - since < c.settled_s:
