@@ -19,7 +19,7 @@ from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import TablePlane, segment
 from handover_drake.perception.selection import select_object
-from handover_drake.scenario import ObjectPlacement
+from handover_drake.scenario import ObjectPlacement, with_overrides
 
 
 @pytest.fixture(scope="module")
@@ -246,6 +246,26 @@ def test_a_heavy_object_is_not_held_where_its_weight_twists_it_out_of_the_pads(d
     assert unchecked.grasp.twist_ratio > 1.5
     assert checked.grasp.twist_ratio < 1.0
     assert all(g.twist_ratio is not None for g in (checked.grasp, *checked.runners_up))
+
+
+def test_an_apple_is_not_held_by_its_stem(default_scenario):
+    # e2e 70030/0: with no part stated, CoGrasp put the pads on the apple's 5 mm stem (far from the hands
+    # it predicts on the body); they squeezed it out and knocked the apple about. A part under 1% of the
+    # object's box (a stem, a trigger) is tried after every other grasp.
+    scenario = with_overrides(default_scenario, seed=70030)
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    K = intrinsics(scenario)
+    segmentation = segment(rgb, depth, K, X_WC)
+    apple = next(o for o in objects_in_view(station, labels) if o.class_name == "apple")
+    selection = select_object(segmentation, gaussian_heatmap(tuple(apple.centroid), (640, 480)),
+                              ParsedCommand("", "apple", None, None), CatalogDetector())
+    config = planner_config(scenario)
+    plans = {penalty: plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table,
+                                 dataclasses.replace(config, small_part_penalty=penalty))
+             for penalty in (0.0, config.small_part_penalty)}
+    assert plans[0.0].ok and plans[0.0].grasp.width_m < 0.015            # the stem, without the rule
+    held = plans[config.small_part_penalty]
+    assert held.ok and all(g.width_m > 0.05 for g in (held.grasp, *held.runners_up))   # the body
 
 
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):

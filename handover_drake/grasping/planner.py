@@ -85,6 +85,9 @@ class PlannerConfig:
     pad_friction: float = 0.8             # the friction the pads are counted on (the antipodal cone's)
     max_twist_ratio: float = 1.0          # a grasp whose weight twists it harder than the pads resist
                                           # (`grip_force.twist_ratio`) ranks after those that hold
+    small_part_fraction: float = 0.01     # parts whose box is under this of the object's: a stem, a trigger
+                                          # (the catalog's next smallest are 1.7%: a lemon's tip, a cap)
+    small_part_penalty: float = 10.0      # score lost by a grasp with a contact on one (0: none lost)
     timing: dict = field(default_factory=dict)
 
 
@@ -231,6 +234,15 @@ def hold_points(candidates) -> np.ndarray:
     x = np.array([c.X_WG[:3, 0] * (0.5 * c.width_m) for c in candidates])
     centre = np.array([c.X_WG[:3, 3] for c in candidates])
     return np.stack([p1, p2, centre + x, centre - x], axis=1)
+
+
+def small_parts(cls, fraction: float, exempt: str | None = None) -> list[str]:
+    """The class's parts whose box is under `fraction` of the object's (a stem, a trigger), but `exempt`."""
+    if cls is None:
+        return []
+    whole = float(np.prod(np.asarray(cls.aabb_max) - np.asarray(cls.aabb_min)))
+    return [name for name, info in cls.parts.items() if name != exempt
+            and np.prod(np.asarray(info.aabb_max) - np.asarray(info.aabb_min)) < fraction * whole]
 
 
 def _hold_clearances(tree: cKDTree, candidates: list[GraspCandidate]) -> np.ndarray:
@@ -502,6 +514,18 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             reason_none = "no grasp"
             person_point = cloud.points[region].mean(axis=0) if region is not None and region.any() else \
                 (hands[0][:3, 3] if hands else None)
+        if prior is not None and config.small_part_penalty:
+            # A stem or a trigger is no place to hold an object by (the pads squeeze a 5 mm apple stem out,
+            # and the apple with it): grasps on such a part are tried after every other.
+            exempt = selection.part if setting == "robot part" else None
+            small = small_parts(cls, config.small_part_fraction, exempt)
+            if small:
+                held = hold_points(candidates)[:, :2].reshape(-1, 3)
+                on_small = np.zeros(len(held), bool)
+                for part in small:
+                    if part in prior.parts:
+                        on_small |= prior.on_part(held, part)
+                scores = scores - config.small_part_penalty * on_small.reshape(-1, 2).any(axis=1)
         return scores, tiers, reason_none, person_point
 
     scene_tree = cKDTree(scene)
