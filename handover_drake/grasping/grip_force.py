@@ -26,6 +26,7 @@ from handover_drake.perception.segmentation import TablePlane
 THIN_PLATE_M = 0.005             # an object between the pads no higher than this above the table
 MAX_PAD_PRESSURE_PA = 2.7e5      # on such a plate: 14 N on a 2.4 mm x 22 mm strip
 MIN_GRIP_FORCE_N = 8.0           # never less: a light object still needs some squeeze
+GRAVITY_DIRECTION_W = np.array([0.0, 0.0, -1.0])
 
 
 def _between_pads(X_WG: np.ndarray, width_m: float, points_W: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -98,7 +99,7 @@ def torsion_radius(height_m: float, length_m: float, samples: int = 7) -> float:
 
 def twist_ratio(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane | None,
                 weight_n: float, force_n: float, friction: float,
-                gravity_W: np.ndarray = np.array([0.0, 0.0, -1.0])) -> float:
+                gravity_W: np.ndarray = GRAVITY_DIRECTION_W) -> float:
     """Gravity's twist about the closing axis (the object's weight at its cloud's centroid) over what
     the two pads' friction resists with `force_n` each: above 1 the object turns out of the pads."""
     points_W = np.asarray(points_W, float).reshape(-1, 3)
