@@ -119,7 +119,7 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     return EpisodeResult(asdict(request), success, outcome, state.phase, selection.object_label, selected_correct,
                          bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
                          motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes),
-                         round(handover.supervisor.core.grip_force_n(state), 1) if state.grasps else None,
+                         round(handover.supervisor.core.grip_force_n(state), 1) if state.planned else None,
                          tried_grasp(state))
 
 

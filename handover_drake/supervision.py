@@ -80,9 +80,7 @@ class SupervisorState:
     X_WG_lift: np.ndarray | None = None
     X_WG_handover: np.ndarray | None = None
     placing_back: bool = False
-    grasps: tuple[np.ndarray, ...] = ()     # the chosen grasp and the runners-up, tried in turn if blocked
-    grip_forces_n: tuple[float | None, ...] = ()   # each one's squeeze (None: the gripper's limit)
-    planned: tuple[Grasp, ...] = ()         # the planner's grasps themselves (their IK branch, their opening)
+    planned: tuple[Grasp, ...] = ()         # the chosen grasp and the runners-up, tried in turn if blocked
     width_m: float = OPEN_WIDTH_M           # the fingers' opening at the last step
     grasp_index: int = 0
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
@@ -204,7 +202,7 @@ class HandoverSupervisor:
     def grip_force_n(self, s: SupervisorState) -> float:
         """Each pad's squeeze for the grasp being tried: the planner's, within the gripper's limit."""
         limit = self.config.grip_force_limit_n
-        force = s.grip_forces_n[s.grasp_index] if s.grasp_index < len(s.grip_forces_n) else None
+        force = s.planned[s.grasp_index].grip_force_n if s.grasp_index < len(s.planned) else None
         return limit if force is None else float(min(force, limit))
 
     def gripper_command(self, s: SupervisorState) -> float:
@@ -233,12 +231,12 @@ class HandoverSupervisor:
     def _start_approach(self, s: SupervisorState, t: float, index: int, person_part_W) -> SupervisorState:
         """Set up grasp `index` of the list: pre-grasp, lift and hand-over poses; go to its pre-grasp."""
         c = self.config
-        X = s.grasps[index]
+        planned = s.planned[index]
+        X = planned.X_WG
         pre = _translated(X, -c.pregrasp_m * X[:3, 2])
         lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
         q_grasp = None
-        planned = s.planned[index] if index < len(s.planned) else None
-        q_planned = None if planned is None else planned.q
+        q_planned = planned.q
         q_pre = None
         if self.ik is not None:             # the route the set-points will take: pre-grasp, grasp (then lift)
             # On the planner's branch when it says which (an object by the base is reached wrist over).
@@ -247,7 +245,7 @@ class HandoverSupervisor:
         handover, _ = presented_pose(X, q_grasp if q_grasp is not None else self.q_observe, person_part_W,
                                      self.ik, c)
         hint = {} if q_planned is None or q_pre is None else {"q_D": q_pre}
-        opening = None if planned is None else planned.opening_m
+        opening = planned.opening_m
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
                         grasp_index=index, width_command_m=OPEN_WIDTH_M if opening is None else opening, **hint)
 
@@ -286,7 +284,7 @@ class HandoverSupervisor:
                                     f"{width_m * 1000:.0f} mm, held at {s.grasp_width_m * 1000:.0f} mm)", holding=False,
                               X_WG=X_WG)
         if (s.phase == "approach" and elapsed > c.phase_timeout_s and not s.placing_back
-                and s.grasp_index + 1 < len(s.grasps)):
+                and s.grasp_index + 1 < len(s.planned)):
             note = f"grasp {s.grasp_index + 1}: approach timed out"
             if s.waypoint != 1:                      # not at the object: straight on to the next pre-grasp
                 return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t, s.grasp_index + 1,
@@ -304,9 +302,7 @@ class HandoverSupervisor:
             if not grasp.ok or grasp.grasp is None:
                 return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
             chosen = (grasp.grasp, *grasp.runners_up)
-            s = dataclasses.replace(s, grasps=tuple(g.X_WG for g in chosen),
-                                    grip_forces_n=tuple(g.grip_force_n for g in chosen),
-                                    planned=chosen)
+            s = dataclasses.replace(s, planned=chosen)
             return self._start_approach(s, t, 0, person_part_W)
 
         if s.phase == "approach":
@@ -332,7 +328,7 @@ class HandoverSupervisor:
                                  passing=True):
                     return dataclasses.replace(s, waypoint=1, X_WD=target, best_gap_m=np.inf,
                                                best_since_s=t)
-                if stalled and s.grasp_index + 1 < len(s.grasps):
+                if stalled and s.grasp_index + 1 < len(s.planned):
                     note = f"pre-grasp {s.grasp_index + 1} not reached"
                     return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
                                                 s.grasp_index + 1, person_part_W)
@@ -344,9 +340,9 @@ class HandoverSupervisor:
                 return self._go(s, t, "grasp", width_command_m=0.0)
             if stalled:
                 note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
-                if s.grasp_index + 1 >= len(s.grasps):
+                if s.grasp_index + 1 >= len(s.planned):
                     return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
-                                      f"every grasp was blocked on the approach ({len(s.grasps)} tried)",
+                                      f"every grasp was blocked on the approach ({len(s.planned)} tried)",
                                       holding=False, X_WG=X_WG)
                 back = _translated(target, -c.pregrasp_m * target[:3, 2])
                 return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,), best_gap_m=np.inf,
@@ -363,7 +359,7 @@ class HandoverSupervisor:
                 return s
             if width_m < c.min_hold_width_m:
                 note = f"grasp {s.grasp_index + 1} closed on nothing"
-                if s.grasp_index + 1 < len(s.grasps):       # open, back out along the approach, try the next
+                if s.grasp_index + 1 < len(s.planned):       # open, back out along the approach, try the next
                     back = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
                     return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back,
                                     width_command_m=OPEN_WIDTH_M, waypoint=2)

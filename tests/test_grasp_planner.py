@@ -22,11 +22,8 @@ from handover_drake.perception.selection import select_object
 from handover_drake.scenario import ObjectPlacement, with_overrides
 
 
-@pytest.fixture(scope="module")
-def scene(default_scenario):
-    objects = [ObjectPlacement("mug", "red", 1.0, [-0.05, 0.05], 30.0),
-               ObjectPlacement("hammer", "wooden", 1.0, [0.02, -0.13], 10.0)]
-    scenario = dataclasses.replace(default_scenario, objects=objects).validate()
+def rendered(scenario):
+    """The scenario's wrist-camera frame, segmented, with the truth per class and the planner's config."""
     rgb, depth, labels, X_WC, station = camera_frame(scenario)
     K = intrinsics(scenario)
     segmentation = segment(rgb, depth, K, X_WC)
@@ -35,10 +32,23 @@ def scene(default_scenario):
                 station=station, detector=CatalogDetector(), config=planner_config(scenario))
 
 
+@pytest.fixture(scope="module")
+def scene(default_scenario):
+    objects = [ObjectPlacement("mug", "red", 1.0, [-0.05, 0.05], 30.0),
+               ObjectPlacement("hammer", "wooden", 1.0, [0.02, -0.13], 10.0)]
+    return rendered(dataclasses.replace(default_scenario, objects=objects).validate())
+
+
 def selection_for(scene, name, part=None, holder=None):
     target = scene["truth"][name]
     heatmap = gaussian_heatmap(tuple(target.centroid), (640, 480))
     return select_object(scene["segmentation"], heatmap, ParsedCommand("", name, part, holder), scene["detector"])
+
+
+def plan_for(scene, name, config, part=None, holder=None):
+    """Algorithm 2 on the object of class `name`, selected by gaze on it, with `config`."""
+    return plan_grasp(selection_for(scene, name, part, holder), scene["segmentation"].points_W, scene["depth"],
+                      scene["K"], scene["X_WC"], scene["segmentation"].table, config)
 
 
 def test_the_cloud_lies_on_the_true_surface(scene):
@@ -231,17 +241,10 @@ def test_a_heavy_object_is_not_held_where_its_weight_twists_it_out_of_the_pads(d
     # on the lift (0.9 kg, 7.7 cm from the grasp). The same grasp wins this scene's plan without the check.
     objects = [ObjectPlacement("power_drill", "yellow", 1.0, [0.0, 0.0], 30.0),
                ObjectPlacement("mug", "red", 1.0, [-0.05, 0.15], 30.0)]
-    scenario = dataclasses.replace(default_scenario, objects=objects).validate()
-    rgb, depth, labels, X_WC, station = camera_frame(scenario)
-    K = intrinsics(scenario)
-    segmentation = segment(rgb, depth, K, X_WC)
-    drill = next(o for o in objects_in_view(station, labels) if o.class_name == "power_drill")
-    selection = select_object(segmentation, gaussian_heatmap(tuple(drill.centroid), (640, 480)),
-                              ParsedCommand("", "power_drill", None, None), CatalogDetector())
-    config = planner_config(scenario)
-    checked = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, config)
-    unchecked = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table,
-                           dataclasses.replace(config, max_twist_ratio=np.inf))
+    drill = rendered(dataclasses.replace(default_scenario, objects=objects).validate())
+    config = drill["config"]
+    checked = plan_for(drill, "power_drill", config)
+    unchecked = plan_for(drill, "power_drill", dataclasses.replace(config, max_twist_ratio=np.inf))
     assert checked.ok and unchecked.ok
     assert unchecked.grasp.twist_ratio > 1.5
     assert checked.grasp.twist_ratio < 1.0
@@ -252,16 +255,9 @@ def test_an_apple_is_not_held_by_its_stem(default_scenario):
     # e2e 70030/0: with no part stated, CoGrasp put the pads on the apple's 5 mm stem (far from the hands
     # it predicts on the body); they squeezed it out and knocked the apple about. A part under 1% of the
     # object's box (a stem, a trigger) is tried after every other grasp.
-    scenario = with_overrides(default_scenario, seed=70030)
-    rgb, depth, labels, X_WC, station = camera_frame(scenario)
-    K = intrinsics(scenario)
-    segmentation = segment(rgb, depth, K, X_WC)
-    apple = next(o for o in objects_in_view(station, labels) if o.class_name == "apple")
-    selection = select_object(segmentation, gaussian_heatmap(tuple(apple.centroid), (640, 480)),
-                              ParsedCommand("", "apple", None, None), CatalogDetector())
-    config = planner_config(scenario)
-    plans = {penalty: plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table,
-                                 dataclasses.replace(config, small_part_penalty=penalty))
+    apple = rendered(with_overrides(default_scenario, seed=70030))
+    config = apple["config"]
+    plans = {penalty: plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=penalty))
              for penalty in (0.0, config.small_part_penalty)}
     assert plans[0.0].ok and plans[0.0].grasp.width_m < 0.015            # the stem, without the rule
     held = plans[config.small_part_penalty]

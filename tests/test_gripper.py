@@ -90,6 +90,7 @@ def test_gripper_squeezes_with_its_force_limit(default_scenario, force_limit_n):
 
 def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
     """A 40 mm block between the pads; the supervisor's width command, refreshed every 10 ms, closes on it."""
+    from handover_drake.messages import Grasp
     from handover_drake.supervision import (
         HandoverSupervisor,
         SupervisorConfig,
@@ -100,7 +101,8 @@ def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
     context = simulator.get_mutable_context()
     core = HandoverSupervisor(np.eye(4), np.zeros(6), SupervisorConfig(
         finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
-    state = SupervisorState(phase="grasp", width_command_m=0.0, grip_forces_n=(grip_force_n,))
+    grasp = Grasp(np.eye(4), 0.03, np.zeros(3), np.zeros(3), np.zeros(3), 1.0, grip_force_n=grip_force_n)
+    state = SupervisorState(phase="grasp", width_command_m=0.0, planned=(grasp,))
     commands = []
     for k in range(150):
         measured = float(diagram.GetOutputPort("width").Eval(context)[0])

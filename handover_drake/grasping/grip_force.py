@@ -19,6 +19,7 @@ width.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
 
 from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M
 from handover_drake.perception.segmentation import TablePlane
@@ -87,6 +88,16 @@ def grip_force(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     # The cloud's spacing (a few mm) makes a lone row of points look like no length at all.
     length = max(length, 0.5 * 2 * FINGER_HALF_WIDTH_M)
     return float(max(min_force_n, max_pressure_pa * height * length))
+
+
+def hull_weight_n(points_W: np.ndarray, density_kg_m3: float, gravity_m_s2: float = 9.81) -> float:
+    """An object's weight guessed from its (completed) cloud: the convex hull's volume x `density_kg_m3`
+    (0 for a flat or degenerate cloud)."""
+    try:
+        volume = ConvexHull(np.asarray(points_W, float).reshape(-1, 3)).volume
+    except QhullError:
+        volume = 0.0
+    return float(density_kg_m3 * volume * gravity_m_s2)
 
 
 def torsion_radius(height_m: float, length_m: float, samples: int = 7) -> float:

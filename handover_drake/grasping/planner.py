@@ -27,12 +27,12 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError, cKDTree
+from scipy.spatial import cKDTree
 
 from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides_many, sample_grasps
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
-from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force, twist_ratio
+from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force, hull_weight_n, twist_ratio
 from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.shape_prior import fit_shape_prior, instance_from_mask
 from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution, inverse, within_limits
@@ -530,17 +530,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
 
     scene_tree = cKDTree(scene)
     neighbour_tree = cKDTree(neighbours.reshape(-1, 3))
-    weight: list[float] = []
-
-    def weight_n() -> float:
-        """The object's weight guessed from its completed cloud's convex hull (computed once)."""
-        if not weight:
-            try:
-                volume = ConvexHull(cloud.points).volume
-            except QhullError:                      # a flat or degenerate cloud
-                volume = 0.0
-            weight.append(config.density_kg_m3 * volume * 9.81)
-        return weight[0]
+    weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
 
     def reachable(candidates: list[GraspCandidate], scores: np.ndarray, order: list[int], person_point):
         """The best `runners_up + 1` feasible grasps in `order` (those whose open fingers clear the
@@ -563,7 +553,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
             # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
             travel = float(np.linalg.norm(q - config.q_reference))
             force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
-            twist = twist_ratio(candidate.X_WG, candidate.width_m, cloud.points, table, weight_n(),
+            twist = twist_ratio(candidate.X_WG, candidate.width_m, cloud.points, table, weight_n,
                                 config.grip_force_limit_n if force is None else force, config.pad_friction)
             feasible.append((not clear_down, twist > config.max_twist_ratio, _to_grasp(
                 candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, opening, twist)))
