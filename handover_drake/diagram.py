@@ -165,6 +165,8 @@ class HandoverDiagram(MotionDiagram):
     selector: object = None
     planner: object = None
     view: object = None                 # the ground-truth camera view the person looked at (evaluation)
+    X_WO_per_try: dict = field(default_factory=dict)   # attempt -> the target's true pose as its approach began
+                                                       # (evaluation: where the part left free is judged)
 
 
 DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power_drill", "hammer")
@@ -259,7 +261,9 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     builder.Connect(d.GetOutputPort("camera.X_WC"), planner.GetInputPort("X_WC"))
     hand_config = HandConfig(willing=request.willing)
     sup, ctrl, hand, arm = add_motion(builder, station, scenario, planner.GetOutputPort("grasp"), request.target,
-                                      part, hand_config)
+                                      part, hand_config,
+                                      supervisor_config(scenario, max_attempts=scenario.robot.grasp_attempts))
+    builder.Connect(sup.GetOutputPort("attempt"), selector.GetInputPort("attempt"))   # look again after a failed try
     loggers = add_motion_loggers(builder, station, sup, ctrl)
     if meshcat is not None:
         from handover_drake.systems.person_visualizer import PersonVisualizer

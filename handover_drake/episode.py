@@ -8,6 +8,7 @@ limits and speed cap held. The judgement reads ground truth (evaluation only).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -41,6 +42,7 @@ class EpisodeResult:
     notes: list = field(default_factory=list)
     grip_force_n: float | None = None  # each pad's squeeze on the grasp tried last
     grasp: dict = field(default_factory=dict)  # the grasp tried last: planned and closed widths, twist ratio
+    attempts: int = 1                  # tries at the request (a failed grasp, a new look: 2)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -58,13 +60,23 @@ def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: flo
     sup_context = handover.supervisor.GetMyContextFromRoot(context)
     while context.get_time() < max_s:
         simulator.AdvanceTo(context.get_time() + 0.1)
-        phase = handover.supervisor.state(sup_context).phase
+        state = handover.supervisor.state(sup_context)
+        phase = state.phase
+        if phase == "approach" and state.attempt not in handover.X_WO_per_try and handover.target is not None:
+            handover.X_WO_per_try[state.attempt] = target_pose(handover, context)
         if progress is not None:
             progress(context.get_time(), phase)
         if phase in ("done", "failed"):
             simulator.AdvanceTo(context.get_time() + 0.5)          # the person settles with the object
             break
     return simulator
+
+
+def target_pose(handover: HandoverDiagram, context):
+    """The requested object's true pose now (evaluation only)."""
+    plant = handover.station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(handover.target))
+    return handover.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
 
 
 def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
@@ -74,7 +86,10 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
 
     request = handover.request
     state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
-    selection = handover.selector.GetOutputPort("selection").Eval(handover.selector.GetMyContextFromRoot(context))
+    # The selection and its timing are the first look's (the tables' measure, on the frame the truth is
+    # from); the part left free is judged on the last plan's grasp, the one that held.
+    selection = handover.selector.first_selection(handover.selector.GetMyContextFromRoot(context))
+    first_plan = handover.planner.first_result(handover.planner.GetMyContextFromRoot(context))
     grasp = handover.planner.GetOutputPort("grasp").Eval(handover.planner.GetMyContextFromRoot(context))
     truth = next(o for o in handover.view.objects if o.name == request.target)
     selected_correct = bool(selection.ok and selection.object_mask is not None
@@ -85,10 +100,10 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     if grasp.ok and grasp.grasp is not None and constrained:
         tried = (grasp.grasp, *grasp.runners_up)[min(state.grasp_index, len(grasp.runners_up))]
         placed = next(o for o in handover.station.objects if o.name == request.target)
+        if state.attempt in handover.X_WO_per_try:      # where it lay when this try's approach began
+            placed = dataclasses.replace(placed, X_WO=handover.X_WO_per_try[state.attempt])
         part_free = PartSurfaces.of(placed).part_left_free(grasp_contacts(tried), request.hold_part)
-    plant = handover.station.plant
-    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(request.target))
-    X_WO = handover.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
+    X_WO = target_pose(handover, context)
     hand = handover.hand.hand_state(handover.hand.GetMyContextFromRoot(context))
     # Held: the hand holds it where it took hold of it, and its resting plane is off the table (a tall
     # bottle held at its middle has its base a few centimetres up, not 8).
@@ -113,14 +128,14 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
     else:
         outcome = "clearance or limits violated"
     stages = {"selection_s": round(selection.compute_s, 3),
-              "grasp_prediction_s": round(grasp.timing_s.get("total_s", 0.0), 3),
+              "grasp_prediction_s": round(first_plan.timing_s.get("total_s", 0.0), 3),
               "pick_s": motion.pick_s, "handover_s": motion.handover_s}
     stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
     return EpisodeResult(asdict(request), success, outcome, state.phase, selection.object_label, selected_correct,
                          bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
                          motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes),
                          round(handover.supervisor.core.grip_force_n(state), 1) if state.planned else None,
-                         tried_grasp(state))
+                         tried_grasp(state), state.attempt + 1)
 
 
 def tried_grasp(state) -> dict:

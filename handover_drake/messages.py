@@ -64,6 +64,7 @@ class Selection:
     compute_s: float = 0.0               # wall time of Algorithm 1 on this request
     object_fit: object | None = None     # the class template fitted to the object (perception.parts.
                                          # ObjectFrameFit): the planner reuses it rather than fit again
+    attempt: int = 0                     # the supervisor's attempt this frame was looked at for (0: the first)
 
 
 @dataclass(frozen=True)
@@ -108,3 +109,4 @@ class GraspResult:
     person_point_W: np.ndarray | None = None    # where the person will hold the object (faces them at handover)
     obstacles: tuple[Obstacle, ...] = ()         # the rest of the scene as spheres, for the motion
     pending: bool = False                        # no request yet (not a failure)
+    attempt: int = 0                             # the selection's attempt it was planned for

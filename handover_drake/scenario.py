@@ -45,6 +45,9 @@ class RobotConfig:
     # Joint PD of the holding controller (until the RMP controller replaces it).
     hold_kp: list[float] = _vec(400.0, 400.0, 300.0, 60.0, 60.0, 30.0)
     hold_kd: list[float] = _vec(40.0, 40.0, 30.0, 6.0, 6.0, 3.0)
+    # Tries at one request: after a grasp that slipped, missed or was blocked, the arm goes back to
+    # the observation pose, looks again and plans again, up to this many tries in all (1: never).
+    grasp_attempts: int = 2
 
 
 @dataclass
@@ -211,6 +214,7 @@ def _validate(s: Scenario) -> None:
     _need(0 <= r.copies < r.count, f"scene.copies = {r.copies} must be within 0..count-1")
     _need(r.gap_m >= 0 and r.edge_margin_m >= 0, "scene.gap_m and scene.edge_margin_m must be >= 0")
     _need(r.max_attempts >= 1, "scene.max_attempts must be >= 1")
+    _need(1 <= s.robot.grasp_attempts <= 5, f"robot.grasp_attempts = {s.robot.grasp_attempts} must be within 1-5")
     for name in r.classes:
         try:
             catalog.get(name)

@@ -62,7 +62,12 @@ class SupervisorConfig:
     stall_s: float = 1.5                 # no 3 mm of progress toward an approach set-point for this long:
     stall_progress_m: float = 0.003      # blocked, try the next grasp
     stall_speed_m_s: float = 0.03        # ... unless the gripper is moving faster than this
+    detour_rise_m: float = 0.15          # the last grasp's pre-grasp blocked on the way (a finger against a
+                                         # tall neighbour): rise this far above it, then come down onto it
     stop_after: str = ""              # "lift": stay holding after the lift (the stability protocol)
+    max_attempts: int = 1             # tries at the request: after a grasp that slipped, missed or was blocked,
+                                      # back to the observation pose for a new look and a new plan (the
+                                      # diagram with perception sets the scenario's robot.grasp_attempts)
     finger_kp_n_per_m: float = 20000.0   # the gripper's position gain (station): the width command sets the force
     grip_force_limit_n: float = 60.0     # the gripper's own limit on each pad's squeeze
 
@@ -83,6 +88,7 @@ class SupervisorState:
     planned: tuple[Grasp, ...] = ()         # the chosen grasp and the runners-up, tried in turn if blocked
     width_m: float = OPEN_WIDTH_M           # the fingers' opening at the last step
     grasp_index: int = 0
+    detoured: bool = False                  # this grasp's pre-grasp was blocked once and approached from above
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
     best_since_s: float = 0.0
     notes: tuple[str, ...] = ()
@@ -90,6 +96,9 @@ class SupervisorState:
     rest_W: np.ndarray | None = None         # where the grasp frame came to rest at the hand-over pose
     settled_since_s: float | None = None
     reason: str = ""
+    attempt: int = 0                         # the try at the request (the plan it waits for has this attempt)
+    retry: bool = False                      # backing off a failed try: then back to observe for another
+    looking_again: bool = False              # returning to the observation pose for the next try
 
 
 def _translated(X: np.ndarray, offset_W: np.ndarray) -> np.ndarray:
@@ -222,11 +231,22 @@ class HandoverSupervisor:
         return dataclasses.replace(state, phase=phase, since_s=t, **fields)
 
     def _fail(self, state: SupervisorState, t: float, reason: str, holding: bool, X_WG: np.ndarray) -> SupervisorState:
-        """Stop safely: holding the object, stay where the arm is; otherwise open, rise 5 cm and go home."""
+        """Stop safely: holding the object, stay where the arm is; otherwise open, rise 5 cm and go home.
+
+        With tries left (`max_attempts`), a failed grasp that left the object on the table (slipped,
+        missed, blocked) is not the end: the arm backs off the same way, then looks again from the
+        observation pose. Not after the person declined the object (it was put back), nor when the
+        protocol stops after the lift."""
         if holding:
             return self._go(state, t, "failed", reason=reason, X_WD=X_WG.copy())
-        return self._go(state, t, "retreat", reason=reason, width_command_m=OPEN_WIDTH_M,
-                        X_WD=_translated(X_WG, np.array([0.0, 0.0, 0.05])))
+        c = self.config
+        again = not c.stop_after and not state.placing_back and state.attempt + 1 < c.max_attempts
+        up = _translated(X_WG, np.array([0.0, 0.0, 0.05]))
+        if again:
+            note = f"try {state.attempt + 1}: {reason}; looking again"
+            return self._go(dataclasses.replace(state, notes=state.notes + (note,)), t, "retreat", retry=True,
+                            width_command_m=OPEN_WIDTH_M, X_WD=up)
+        return self._go(state, t, "retreat", reason=reason, width_command_m=OPEN_WIDTH_M, X_WD=up)
 
     def _start_approach(self, s: SupervisorState, t: float, index: int, person_part_W) -> SupervisorState:
         """Set up grasp `index` of the list: pre-grasp, lift and hand-over poses; go to its pre-grasp."""
@@ -247,7 +267,8 @@ class HandoverSupervisor:
         hint = {} if q_planned is None or q_pre is None else {"q_D": q_pre}
         opening = planned.opening_m
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
-                        grasp_index=index, width_command_m=OPEN_WIDTH_M if opening is None else opening, **hint)
+                        grasp_index=index, detoured=False,
+                        width_command_m=OPEN_WIDTH_M if opening is None else opening, **hint)
 
     def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float,
                  passing: bool = False) -> bool:
@@ -297,7 +318,16 @@ class HandoverSupervisor:
                               holding=carrying or s.phase == "retreat", X_WG=X_WG)
 
         if s.phase == "observe":
-            if grasp is None:
+            if s.looking_again:
+                # Back for another try: once at rest at the observation pose the camera sees the table
+                # as at first, and perception is asked for attempt + 1.
+                if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
+                    return dataclasses.replace(s, looking_again=False, attempt=s.attempt + 1, since_s=t)
+                if elapsed > c.phase_timeout_s:
+                    return self._go(s, t, "failed", reason="could not return to the observation pose to look again",
+                                    X_WD=X_WG.copy())
+                return s
+            if grasp is None or grasp.attempt != s.attempt:
                 return s
             if not grasp.ok or grasp.grasp is None:
                 return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
@@ -323,6 +353,11 @@ class HandoverSupervisor:
                 if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
                     return self._start_approach(s, t, s.grasp_index + 1, person_part_W)
                 return s
+            if s.waypoint == 3:                  # over a blocked pre-grasp: now straight down onto it
+                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+                    pre = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
+                    return dataclasses.replace(s, waypoint=0, X_WD=pre, best_gap_m=np.inf, best_since_s=t)
+                return s
             if not final:
                 if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
                                  passing=True):
@@ -332,6 +367,13 @@ class HandoverSupervisor:
                     note = f"pre-grasp {s.grasp_index + 1} not reached"
                     return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
                                                 s.grasp_index + 1, person_part_W)
+                if stalled and not s.detoured and not s.placing_back:
+                    # The last grasp: its pre-grasp is clear (the fingers stand over the grasp), the way
+                    # there is not. Rise over it and come down; the phase's clock starts again.
+                    note = f"pre-grasp {s.grasp_index + 1} blocked on the way: approached from above"
+                    return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach",
+                                    X_WD=_translated(s.X_WD, np.array([0.0, 0.0, c.detour_rise_m])), waypoint=3,
+                                    detoured=True)
                 return s
             close_enough = stalled and self._short_on_approach(X_WG, target)
             if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
@@ -415,6 +457,9 @@ class HandoverSupervisor:
             # Backed away from the person (or off the table after a failure): the episode is over; the arm
             # goes on home in done / failed.
             if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+                if s.retry:
+                    return self._go(s, t, "observe", X_WD=self.X_WG_observe.copy(), retry=False, looking_again=True,
+                                    planned=(), grasp_index=0, grasp_width_m=0.0)
                 return self._go(s, t, "failed" if s.reason else "done", X_WD=self.X_WG_observe.copy())
             return s
         return s          # done / failed: hold the last set-point

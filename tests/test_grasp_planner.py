@@ -290,9 +290,17 @@ def test_grasp_planner_system_latches_a_plan_per_selection(scene):
     system.GetInputPort("X_WC").FixValue(context, RigidTransform(scene["X_WC"]))
     system.GetInputPort("command").FixValue(context, ParsedCommand("", "mug"))
     system.GetInputPort("selection").FixValue(context, selection_for(scene, "mug", "handle", "human"))
-    Simulator(system, context).AdvanceTo(0.15)
+    simulator = Simulator(system, context)
+    simulator.AdvanceTo(0.15)
     result = system.GetOutputPort("grasp").Eval(context)
     assert result.ok and result.setting == "human part" and result.grasp.X_WG.shape == (4, 4)
+    # The same object looked at again for the supervisor's second try: planned again, with new samples.
+    selection = dataclasses.replace(selection_for(scene, "mug", "handle", "human"), attempt=1)
+    system.GetInputPort("selection").FixValue(context, selection)
+    simulator.AdvanceTo(0.35)
+    again = system.GetOutputPort("grasp").Eval(context)
+    assert again.ok and again.attempt == 1 and system.first_result(context).attempt == 0
+    assert not np.allclose(again.grasp.X_WG, result.grasp.X_WG)
 
 
 def test_learned_backends_run_tiny_random_networks_from_paths(scene, tmp_path):

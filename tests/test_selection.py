@@ -193,6 +193,7 @@ def test_object_selector_system_latches_one_result_per_command(two_mugs, detecto
     system.GetInputPort("heatmap").FixValue(context, heatmap_on(blue))
     system.GetInputPort("X_WC").FixValue(context, RigidTransform(two_mugs.X_WC))
     system.GetInputPort("command").FixValue(context, ParsedCommand("", None))
+    system.GetInputPort("attempt").FixValue(context, [0.0])
     simulator = Simulator(system, context)
     simulator.AdvanceTo(0.25)
     assert not system.GetOutputPort("selection").Eval(context).ok and calls == []
@@ -201,6 +202,12 @@ def test_object_selector_system_latches_one_result_per_command(two_mugs, detecto
     selection = system.GetOutputPort("selection").Eval(context)
     assert selection.ok and iou(selection.object_mask, blue.mask) > 0.8
     assert calls == [1]                                  # computed once, then latched
+    # The supervisor's next try: one fresh look, tagged with it; the first look stays latched beside it.
+    system.GetInputPort("attempt").FixValue(context, [1.0])
+    simulator.AdvanceTo(1.0)
+    again = system.GetOutputPort("selection").Eval(context)
+    assert calls == [1, 1] and again.attempt == 1 and iou(again.object_mask, blue.mask) > 0.8
+    assert system.first_selection(context).attempt == 0
 
 
 def test_open_vocabulary_backend_runs_a_tiny_random_owlvit_from_a_folder(two_mugs, tmp_path):

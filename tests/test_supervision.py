@@ -20,11 +20,14 @@ def a_grasp(x=0.45, y=0.05, z=0.03) -> GraspResult:
     return GraspResult(True, "test", g, runners_up=(g,), person_point_W=np.array([x + 0.05, y, z]))
 
 
-def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, stuck_G=None, drop_in="transport"):
+def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, stuck_G=None, drop_in="transport",
+        config=None, drop_tries=None):
     """A perfect arm (it is where it is told; `stuck_G`: stopped this far short of the final approach's
-    set-point, in the grasp frame) and a scripted gripper and person."""
-    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(patience_s=5.0))
+    set-point, in the grasp frame) and a scripted gripper and person. `grasp` may be a function of the
+    try (perception's plan for it); `drop_tries`: the tries the object drops on (None: every one)."""
+    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), config or SupervisorConfig(patience_s=5.0))
     s = core.initial_state()
+    plan_for = grasp if callable(grasp) else (lambda attempt: grasp)
     phases = [s.phase]
     for k in range(steps):
         t = k * dt
@@ -34,8 +37,10 @@ def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, st
         if pull_at_s is not None and s.phase == "present" and t - s.since_s > pull_at_s:
             X_WG[:3, 3] += [0.0, 0.02, 0.0]                 # the person pulls 2 cm
         width = width_of(s, t)
-        if drop_at_s is not None and s.phase == drop_in and t - s.since_s > drop_at_s:
+        if (drop_at_s is not None and s.phase == drop_in and t - s.since_s > drop_at_s
+                and (drop_tries is None or s.attempt in drop_tries)):
             width = 0.0
+        grasp = plan_for(s.attempt)
         s = core.step(s, t, np.zeros(6), X_WG, 0.0, width, grasp, grasp.person_point_W if grasp else None)
         if s.phase != phases[-1]:
             phases.append(s.phase)
@@ -65,6 +70,56 @@ def test_a_dropped_object_is_reported_and_the_arm_backs_off():
     phases, s = run(a_grasp(), holding, drop_at_s=0.0)
     assert phases[-3:] == ["transport", "retreat", "failed"]
     assert "slipped or dropped during transport" in s.reason and s.width_command_m > 0.08
+
+
+def test_a_dropped_object_is_looked_at_again_and_handed_over_on_the_second_try():
+    config = SupervisorConfig(patience_s=5.0, max_attempts=2)
+    looked = []
+
+    def perception(attempt):                 # a plan arrives for each try the supervisor asks for
+        looked.append(attempt)
+        return dataclasses.replace(a_grasp(), attempt=attempt)
+    phases, s = run(perception, holding, pull_at_s=1.0, drop_at_s=0.0, drop_in="lift", config=config, drop_tries={0})
+    assert phases == ["observe", "approach", "grasp", "lift", "retreat", "observe", "approach", "grasp", "lift",
+                      "transport", "present", "release", "retreat", "done"]
+    assert s.attempt == 1 and s.reason == "" and "try 1: the object slipped or dropped during lift" in s.notes[0]
+    # It waits at the observation pose for the second try's plan; a stale plan for the first is not it.
+    phases, s = run(a_grasp(), holding, drop_at_s=0.0, drop_in="lift", config=config, steps=3000)
+    assert phases[-2:] == ["retreat", "observe"] and s.attempt == 1 and np.allclose(s.X_WD, X_OBSERVE)
+    # Out of tries, the second drop ends it.
+    phases, s = run(perception, holding, drop_at_s=0.0, drop_in="lift", config=config)
+    assert phases[-2:] == ["retreat", "failed"] and "slipped or dropped during lift" in s.reason and s.attempt == 1
+
+
+def test_an_object_the_person_did_not_take_is_put_back_not_tried_again():
+    config = SupervisorConfig(patience_s=5.0, max_attempts=3)
+    phases, s = run(lambda attempt: dataclasses.replace(a_grasp(), attempt=attempt), holding, config=config)
+    assert phases.count("lift") == 1 and phases[-1] == "failed" and "did not take the object" in s.reason
+
+
+def test_a_blocked_way_to_the_last_pre_grasp_rises_over_it_and_comes_down():
+    """The arm stuck on a tall neighbour short of the pre-grasp: up and over it, then straight down."""
+    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    grasp = a_grasp()
+    grasp = dataclasses.replace(grasp, runners_up=())        # one grasp: nothing else to try
+    s = core.initial_state()
+    s = core.step(s, 0.0, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
+    pre = s.X_WD.copy()
+    stuck = pre.copy()
+    stuck[:3, 3] += [0.0, -0.03, 0.0]                        # 3 cm short of it, not moving
+    t = 0.0
+    while s.waypoint == 0 and t < 5.0:
+        t += 0.01
+        s = core.step(s, t, np.zeros(6), stuck, 0.0, 0.085, grasp, grasp.person_point_W)
+    assert s.phase == "approach" and s.waypoint == 3 and s.detoured
+    assert np.allclose(s.X_WD[:3, 3], pre[:3, 3] + [0.0, 0.0, 0.15]) and "approached from above" in s.notes[-1]
+    s = core.step(s, t + 0.01, np.zeros(6), s.X_WD.copy(), 0.0, 0.085, grasp, grasp.person_point_W)
+    assert s.waypoint == 0 and np.allclose(s.X_WD, pre)     # over it: down onto the pre-grasp
+    t += 0.02
+    while t < 20.0 and s.phase == "approach":               # stuck again: no second detour; it times out
+        t += 0.01
+        s = core.step(s, t, np.zeros(6), stuck, 0.0, 0.085, grasp, grasp.person_point_W)
+    assert s.phase in ("retreat", "failed") and "could not reach the approach pose" in s.reason
 
 
 def test_an_object_turning_in_the_fingers_at_the_handover_pose_is_let_go_to_the_person():

@@ -83,8 +83,11 @@ def summarise(results: list[dict]) -> dict:
         if not r["success"]:
             outcomes[r["outcome"]] = outcomes.get(r["outcome"], 0) + 1
     handed = [r for r in done if r["success"]]
+    first_try = [r["success"] and r.get("attempts", 1) == 1 for r in results]
     return {
         "success_rate": round(float(np.mean([r["success"] for r in results])), 4) if results else None,
+        "first_try_success_rate": round(float(np.mean(first_try)), 4) if results else None,
+        "retried": sum(r.get("attempts", 1) > 1 for r in results),
         "episodes": len(results),
         "latency_s": {"perception_planning_median": median("perception_planning_s"),
                       "perception_planning_p95": p95("perception_planning_s"),
@@ -111,7 +114,9 @@ def e2e_markdown(report: dict) -> str:
              f"{report['episodes']} episodes; success = the requested object ends in the person's hand, their part "
              "left free, no contact with table or person, limits held.", "",
              f"**Success rate: {100 * (report['success_rate'] or 0):.1f}%** (selection correct in "
-             f"{100 * (report['selection_accuracy'] or 0):.1f}%)", "",
+             f"{100 * (report['selection_accuracy'] or 0):.1f}%); handed over on the first try "
+             f"{100 * (report.get('first_try_success_rate') or 0):.1f}%, {report.get('retried', 0)} episodes "
+             "looked again after a failed grasp", "",
              "## Timing (paper, Table 7)", "", "| stage | ours (median) | paper |", "|---|---|---|",
              f"| object selection (with part) | {s(lat['selection_median'])} | {p['selection']:.0f} s "
              f"({p['selection_with_part']:.0f} s) |",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
@@ -23,8 +25,10 @@ WAITING_SELECTION = "waiting for a command"
 class GraspPlanner(LeafSystem):
     """Inputs ``depth_image``, ``selection``, ``command``, ``X_WC``; output ``grasp`` (`GraspResult`).
 
-    Checks every `period_s` whether the selection is new (a different object);
-    plans once for it and latches the result with the runners-up and predicted hands.
+    Checks every `period_s` whether the selection is new (a different object, or a fresh look for
+    the supervisor's next attempt); plans once for it and latches the result with the runners-up and
+    predicted hands. Attempt k samples with the seed `config.seed + k` (a new look at the same scene
+    gets new candidates, not the grasp that just failed).
     A failed selection is passed on as a failed `GraspResult` with its reason.
     """
 
@@ -39,7 +43,8 @@ class GraspPlanner(LeafSystem):
         self._selection = self.DeclareAbstractInputPort("selection", AbstractValue.Make(Selection(False, "")))
         self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(ParsedCommand("", None)))
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self._latched = self.DeclareAbstractState(AbstractValue.Make((None, WAITING)))
+        # (key, latest result, the first attempt's result)
+        self._latched = self.DeclareAbstractState(AbstractValue.Make((None, WAITING, WAITING)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
         self.DeclareAbstractOutputPort("grasp", lambda: AbstractValue.Make(WAITING), self._calc,
                                        prerequisites_of_calc={self.abstract_state_ticket(self._latched)})
@@ -47,26 +52,34 @@ class GraspPlanner(LeafSystem):
     @staticmethod
     def _key(selection: Selection):
         if not selection.ok:      # a definite failure (object not there...) is passed on once, with its reason
-            return None if selection.reason == WAITING_SELECTION else ("failed", selection.reason)
+            return None if selection.reason == WAITING_SELECTION else ("failed", selection.reason, selection.attempt)
         return (selection.object_box, selection.part, selection.holder,
-                int(selection.allowed_mask.sum()) if selection.allowed_mask is not None else 0)
+                int(selection.allowed_mask.sum()) if selection.allowed_mask is not None else 0, selection.attempt)
 
     def _update(self, context, state) -> None:
         selection = self._selection.Eval(context)
         key = self._key(selection)
-        latched_key, _ = context.get_abstract_state(self._latched).get_value()
+        latched_key, _, first = context.get_abstract_state(self._latched).get_value()
         if key is None or key == latched_key:
             return
         if key[0] == "failed":
+            result = GraspResult(False, f"no object to grasp: {selection.reason}", attempt=selection.attempt)
             state.get_mutable_abstract_state(self._latched).set_value(
-                (key, GraspResult(False, f"no object to grasp: {selection.reason}")))
+                (key, result, result if selection.attempt == 0 else first))
             return
         depth = self._depth.Eval(context).data[:, :, 0]
         X_WC = self._X_WC.Eval(context).GetAsMatrix4()
         points = depth_to_points(depth, self._K, X_WC)
         table = fit_table_plane(points.reshape(-1, 3), X_WC[:3, 3])
-        result = plan_grasp(selection, points, depth, self._K, X_WC, table, self._config)
-        state.get_mutable_abstract_state(self._latched).set_value((key, result))
+        config = dataclasses.replace(self._config, seed=self._config.seed + selection.attempt)
+        result = dataclasses.replace(plan_grasp(selection, points, depth, self._K, X_WC, table, config),
+                                     attempt=selection.attempt)
+        state.get_mutable_abstract_state(self._latched).set_value(
+            (key, result, result if selection.attempt == 0 else first))
+
+    def first_result(self, context) -> GraspResult:
+        """The plan for the first attempt (what Table 7 times)."""
+        return context.get_abstract_state(self._latched).get_value()[2]
 
     def _calc(self, context, output: AbstractValue) -> None:
         output.set_value(context.get_abstract_state(self._latched).get_value()[1])

@@ -4,9 +4,10 @@ Inputs ``grasp`` (`GraspResult`), ``ur5e.state``, ``gripper.state`` (width, rate
 ``hand_pose`` (shown, not needed to decide) and, optionally, ``person`` (spheres of the
 person, from the person tracker or `SimulatedHand`). Outputs ``X_WG_desired``,
 ``gripper.command``, ``q_desired`` (the IK solution of the set-point, the route hint),
-``phase`` (index into `supervision.PHASES`) and ``obstacles`` for the
-RMP controller: the scene spheres of the grasp plan and the person, without the hand
-and forearm while the object is presented (the hand comes to take it).
+``phase`` (index into `supervision.PHASES`), ``attempt`` (the try at the request: the
+selector looks again when it grows) and ``obstacles`` for the RMP controller: the scene
+spheres of the grasp plan and the person, without the hand and forearm while the object
+is presented (the hand comes to take it).
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ class HandoverSupervisor(LeafSystem):
                                      prerequisites_of_calc=tickets)
         self.DeclareVectorOutputPort("q_desired", n, self._calc_q_desired, prerequisites_of_calc=tickets)
         self.DeclareVectorOutputPort("phase", 1, lambda c, o: o.SetFromVector([PHASES.index(self.state(c).phase)]),
+                                     prerequisites_of_calc=tickets)
+        self.DeclareVectorOutputPort("attempt", 1, lambda c, o: o.SetFromVector([self.state(c).attempt]),
                                      prerequisites_of_calc=tickets)
         self.DeclareAbstractOutputPort("obstacles", lambda: AbstractValue.Make(()), self._calc_obstacles,
                                        prerequisites_of_calc={self.all_state_ticket(),

@@ -16,6 +16,7 @@ from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.segmentation import CameraIntrinsics, segment
 from handover_drake.perception.selection import select_object
 from handover_drake.perception.template_fit import warm_up as warm_up_templates
+from handover_drake.systems.ports import OptionalInputs
 
 WAITING = Selection(False, "waiting for a command")
 
@@ -23,10 +24,11 @@ WAITING = Selection(False, "waiting for a command")
 class ObjectSelector(LeafSystem):
     """Segments the frame, detects the named object, picks one by gaze, finds the part.
 
-    Inputs ``rgb_image``, ``depth_image``, ``heatmap``, ``command``, ``X_WC``;
-    output ``selection``. Checks for a new command every `period_s`; a command
-    whose text differs from the last one's is processed once and the result
-    latched in abstract state (never once per simulator step).
+    Inputs ``rgb_image``, ``depth_image``, ``heatmap``, ``command``, ``X_WC`` and, optionally,
+    ``attempt`` (the supervisor's: it asks for a fresh look after a failed grasp); output
+    ``selection``. Checks for a new request every `period_s`; a command whose text differs from
+    the last one's, or a new attempt, is processed once and the result latched in abstract state
+    (never once per simulator step). The first selection stays latched beside the latest.
     """
 
     def __init__(self, intrinsics: CameraIntrinsics, detector: CatalogDetector | None = None,
@@ -42,7 +44,10 @@ class ObjectSelector(LeafSystem):
         self._heatmap = self.DeclareAbstractInputPort("heatmap", AbstractValue.Make(np.zeros((1, 1))))
         self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(ParsedCommand("", None)))
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
-        self._latched = self.DeclareAbstractState(AbstractValue.Make(("", WAITING)))
+        self._attempt = self.DeclareVectorInputPort("attempt", 1)
+        self._optional = OptionalInputs()
+        # ((command text, attempt), latest selection, first selection)
+        self._latched = self.DeclareAbstractState(AbstractValue.Make((("", 0), WAITING, WAITING)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
         self.DeclareAbstractOutputPort("selection", lambda: AbstractValue.Make(WAITING), self._calc,
                                        prerequisites_of_calc={self.abstract_state_ticket(self._latched)})
@@ -61,15 +66,21 @@ class ObjectSelector(LeafSystem):
         selection = select_object(segmentation, heatmap, command, self._detector)
         return dataclasses.replace(selection, compute_s=time.perf_counter() - start)
 
+    def first_selection(self, context) -> Selection:
+        """The selection made on the first attempt (what the selection protocols judge)."""
+        return context.get_abstract_state(self._latched).get_value()[2]
+
     def _update(self, context, state) -> None:
         command = self._command.Eval(context)
-        text, _ = context.get_abstract_state(self._latched).get_value()
-        if not command.text or command.text == text:
+        attempt = int(self._optional.eval(self._attempt, context, [0])[0])
+        key, _, first = context.get_abstract_state(self._latched).get_value()
+        if not command.text or (command.text, attempt) == key:
             return
         if command.object is None and not command.text.strip():
             return
-        selection = self.compute(context)
-        state.get_mutable_abstract_state(self._latched).set_value((command.text, selection))
+        selection = dataclasses.replace(self.compute(context), attempt=attempt)
+        first = selection if attempt == 0 else first
+        state.get_mutable_abstract_state(self._latched).set_value(((command.text, attempt), selection, first))
 
     def _calc(self, context, output: AbstractValue) -> None:
         output.set_value(context.get_abstract_state(self._latched).get_value()[1])
