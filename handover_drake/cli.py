@@ -162,8 +162,11 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     print(f"  grasp      {'ok' if grasp.ok else 'none'}: {grasp.reason}  [{stages['grasp_prediction_s']:.2f} s]")
     for (t0, phase), (t1, _) in zip(phases, phases[1:] + [(context.get_time(), "")]):
         print(f"  {phase:<10} {t0:5.1f} -> {t1:5.1f} s (sim)")
+    for note in result.notes:                    # grasps blocked or missed, a second look
+        print(f"  note       {note}")
+    tries = f"; {result.attempts} tries" if result.attempts > 1 else ""
     print(f"  result     {result.outcome}  (pick {stages['pick_s']:.1f} s, handover {stages['handover_s']:.1f} s "
-          f"simulated; {result.wall_s:.1f} s wall)")
+          f"simulated; {result.wall_s:.1f} s wall{tries})")
     out = Path(args.out)
     picture = save_summary(out / "summary.png", handover, context, result)
     (out / "result.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))
