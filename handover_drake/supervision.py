@@ -16,7 +16,13 @@ still or backed away and nothing dropped on purpose.
 * Patience: with no pull within `patience_s` the object is carried back, set down where
   it was taken and released: failed, "the person did not take the object".
 * Slip or drop: the finger width falling `slip_width_m` below its value after closing
-  (or to nothing) while carrying is reported and ends the handover.
+  (or to nothing) while carrying is reported and ends the try.
+* Another try: a try that ends with the object left on the table (slipped, missed,
+  blocked, timed out on the approach) backs off, returns to the observation pose and,
+  at rest there, raises `attempt`, the selector's cue for a fresh look; the next plan
+  is the one tagged with that attempt. `max_attempts` tries in all (1: never again).
+* Blocked on the way to the last grasp's pre-grasp: rise `detour_rise_m` over it and
+  come straight down onto it, once.
 
 The arm's own measured state is the only feedback (no simulator ground truth).
 """
