@@ -71,6 +71,26 @@ def test_segmentation_finds_every_object_with_accurate_masks(group_views):
     assert np.median(ious) >= 0.9 and np.mean(np.array(ious) >= 0.7) >= 0.8
 
 
+def test_the_table_plane_is_the_least_squares_plane_of_its_inliers():
+    """A tilted table with objects on it: the fit is the exact least-squares plane of the points within
+    2 mm of it (whatever RANSAC's threads drew first), so the same points give the same plane."""
+    from handover_drake.perception.segmentation import TABLE_DISTANCE_M, fit_table_plane, least_squares_plane
+    rng = np.random.default_rng(3)
+    normal = np.array([0.02, -0.01, 1.0]) / np.linalg.norm([0.02, -0.01, 1.0])
+    xy = rng.uniform(-0.25, 0.25, (6000, 2))
+    table = np.column_stack([xy, -(xy @ normal[:2] + 0.001) / normal[2]]) + rng.normal(0, 0.0003, (6000, 1)) * normal
+    objects = np.column_stack([rng.uniform(-0.05, 0.05, (2000, 2)), rng.uniform(0.01, 0.1, 2000)])
+    points = np.vstack([table, objects])
+    plane = fit_table_plane(points, np.array([0.0, 0.0, 0.6]))
+    inliers = points[np.abs(points @ plane.normal + plane.offset) <= TABLE_DISTANCE_M]
+    expected_normal, expected_offset = least_squares_plane(inliers)
+    sign = np.sign(expected_normal @ plane.normal)
+    assert np.array_equal(sign * expected_normal, plane.normal) and sign * expected_offset == plane.offset
+    assert plane.normal @ normal > 1 - 1e-6 and abs(plane.offset - 0.001) < 1e-4 and len(inliers) >= 5900
+    again = fit_table_plane(points, np.array([0.0, 0.0, 0.6]))
+    assert np.array_equal(again.normal, plane.normal) and again.offset == plane.offset
+
+
 def test_touching_objects_come_apart_by_colour(two_mugs):
     cans = [o for o in two_mugs.truth if o.class_name == "cup"]
     assert len(cans) == 2

@@ -100,7 +100,14 @@ def depth_to_points(depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray) 
 
 def fit_table_plane(points: np.ndarray, camera_position: np.ndarray, seed: int = 0,
                     max_points: int = 20000) -> TablePlane | None:
-    """The dominant plane (RANSAC, Open3D), normal turned toward the camera."""
+    """The dominant plane (RANSAC, Open3D), refined by least squares on its inliers; normal turned
+    toward the camera.
+
+    Open3D's RANSAC runs its iterations on several threads, so with the same seed and points its
+    plane still varies a little from run to run (1e-5 rad, 2 um: enough to change a grasp plan and
+    an episode's outcome). Two least-squares refits on the points within the inlier distance
+    (one pass at twice it) land on the same inlier set and so on the same plane, bit for bit.
+    """
     import open3d as o3d
 
     valid = points[np.all(np.isfinite(points), axis=1)]
@@ -117,9 +124,28 @@ def fit_table_plane(points: np.ndarray, camera_position: np.ndarray, seed: int =
     normal = np.array([a, b, c])
     scale = np.linalg.norm(normal)
     normal, d = normal / scale, d / scale
+    for distance in (2 * TABLE_DISTANCE_M, TABLE_DISTANCE_M):
+        near = valid[np.abs(valid @ normal + d) <= distance]
+        if len(near) < 3:
+            break
+        normal, d = least_squares_plane(near)
     if normal @ camera_position + d < 0:
         normal, d = -normal, -d
     return TablePlane(normal, float(d))
+
+
+def least_squares_plane(points: np.ndarray) -> tuple[np.ndarray, float]:
+    """(unit normal, offset) of the plane n.p + d = 0 nearest the points in the least-squares sense.
+
+    The scatter matrix is summed by numpy's own loops (einsum), not a threaded BLAS: the same points
+    give the same plane every run.
+    """
+    centre = points.mean(axis=0)
+    offsets = points - centre
+    scatter = np.einsum("ni,nj->ij", offsets, offsets)
+    _, vectors = np.linalg.eigh(scatter)
+    normal = vectors[:, 0]
+    return normal, float(-normal @ centre)
 
 
 def _grid_components(valid: np.ndarray, points: np.ndarray, join_m: float) -> np.ndarray:
