@@ -259,7 +259,7 @@ class HandoverSupervisor:
         c = self.config
         planned = s.planned[index]
         X = planned.X_WG
-        pre = _translated(X, -c.pregrasp_m * X[:3, 2])
+        pre = self._pregrasp(X)
         lift = _translated(X, np.array([0.0, 0.0, c.lift_m]))
         q_grasp = None
         q_planned = planned.q
@@ -275,6 +275,10 @@ class HandoverSupervisor:
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
                         grasp_index=index, detoured=False,
                         width_command_m=OPEN_WIDTH_M if opening is None else opening, **hint)
+
+    def _pregrasp(self, X_WG: np.ndarray) -> np.ndarray:
+        """The grasp's pre-grasp: `pregrasp_m` back along its approach."""
+        return _translated(X_WG, -self.config.pregrasp_m * X_WG[:3, 2])
 
     def _arrived(self, X_WG: np.ndarray, speed: float, X_WD: np.ndarray, tolerance_m: float,
                  passing: bool = False) -> bool:
@@ -316,7 +320,7 @@ class HandoverSupervisor:
             if s.waypoint != 1:                      # not at the object: straight on to the next pre-grasp
                 return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t, s.grasp_index + 1,
                                             person_part_W)
-            back = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
+            back = self._pregrasp(s.X_WG_grasp)
             return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back, waypoint=2)
         if s.phase in ("approach", "lift", "transport", "retreat") and elapsed > c.phase_timeout_s:
             # Stuck: stop where it is (a stuck retreat too: backing off again would only repeat it).
@@ -361,7 +365,7 @@ class HandoverSupervisor:
                 return s
             if s.waypoint == 3:                  # over a blocked pre-grasp: now straight down onto it
                 if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-                    pre = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
+                    pre = self._pregrasp(s.X_WG_grasp)
                     return dataclasses.replace(s, waypoint=0, X_WD=pre, best_gap_m=np.inf, best_since_s=t)
                 return s
             if not final:
@@ -392,7 +396,7 @@ class HandoverSupervisor:
                     return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
                                       f"every grasp was blocked on the approach ({len(s.planned)} tried)",
                                       holding=False, X_WG=X_WG)
-                back = _translated(target, -c.pregrasp_m * target[:3, 2])
+                back = self._pregrasp(target)
                 return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,), best_gap_m=np.inf,
                                            best_since_s=t)
             return s
@@ -408,7 +412,7 @@ class HandoverSupervisor:
             if width_m < c.min_hold_width_m:
                 note = f"grasp {s.grasp_index + 1} closed on nothing"
                 if s.grasp_index + 1 < len(s.planned):       # open, back out along the approach, try the next
-                    back = _translated(s.X_WG_grasp, -c.pregrasp_m * s.X_WG_grasp[:3, 2])
+                    back = self._pregrasp(s.X_WG_grasp)
                     return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back,
                                     width_command_m=OPEN_WIDTH_M, waypoint=2)
                 return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
