@@ -19,6 +19,11 @@
    (the one nearest the observation pose first), its joint route from that pose clear of
    the arm itself; the fingers opened as wide as the neighbours allow on the way down,
    the table cleared. The best feasible grasp wins.
+
+`plan_grasp` runs these as named stages that pass values: the object's cloud and its completion
+(`object_cloud`), the scene around it (`scene_around`), the preference region (`preference_region`),
+sampling (`sample`), ranking per setting (`rank`), reachability (`reachable`, `grasping/reachability.py`)
+and the tiered search over the preference tiers (`tiered_search`).
 """
 
 from __future__ import annotations
@@ -30,17 +35,17 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides_many, sample_grasps
-from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
+from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force, hull_weight_n, twist_ratio
 from handover_drake.grasping.hands import predict_hands
-from handover_drake.grasping.shape_prior import fit_shape_prior, instance_from_mask
-from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution, inverse, within_limits
+from handover_drake.grasping.reachability import (  # noqa: F401  (re-exported: the planner's reach)
+    GRASP_FRAME_IN_TOOL0_M, X_tool0_G, free_route_turn, reach, straight_approach)
+from handover_drake.grasping.shape_prior import ShapePrior, fit_shape_prior, instance_from_mask
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
 
-GRASP_FRAME_IN_TOOL0_M = 0.135      # grasp_frame of the gripper model, along tool0's z
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
 
 
@@ -108,91 +113,6 @@ def _combined(before: _Found, tried: list[_Found]) -> _Found:
     won = next((f for f in tried if f.feasible), _Found([]))
     return replace(won, blocked=before.blocked + sum(f.blocked for f in tried),
                    kept_any=before.kept_any or any(f.kept_any for f in tried))
-
-
-def X_tool0_G() -> np.ndarray:
-    X = np.eye(4)
-    X[2, 3] = GRASP_FRAME_IN_TOOL0_M
-    return X
-
-
-def reach(X_WG: np.ndarray, config: PlannerConfig, q_near: np.ndarray | None = None) -> np.ndarray | None:
-    """Joint angles putting the grasp frame at X_WG nearest `q_near` (default the reference), or None
-    (out of reach or limits)."""
-    X_base_tool0 = np.linalg.inv(config.X_W_base) @ X_WG @ np.linalg.inv(X_tool0_G())
-    reference = config.q_reference if q_near is None else q_near
-    return closest_solution(X_base_tool0, reference, PLANNING_LIMITS, config.accept_q)
-
-
-def straight_approach(X_WG: np.ndarray, config: PlannerConfig, steps: int = 2,
-                      max_step_rad: float = 0.6) -> np.ndarray | None:
-    """The grasp's joint angles at the end of a straight approach from the pre-grasp on one IK branch:
-    each point of the line solved nearest the last one, no joint jumping more than `max_step_rad`
-    between points (a jump is a change of branch the arm cannot make on the line); None if not.
-
-    The line starts from the pre-grasp's solution nearest the reference pose; when that branch leaves
-    the limits on the way down (an object by the robot's base folds the elbow past its limit), from the
-    next nearest, and so on: the wrist turned over may reach it all the way.
-    """
-    lines = []
-    for back in np.linspace(config.pregrasp_m, 0.0, steps + 1):
-        X = X_WG.copy()
-        X[:3, 3] -= back * X_WG[:3, 2]
-        lines.append(inverse(np.linalg.inv(config.X_W_base) @ X @ np.linalg.inv(X_tool0_G())))
-    accept = config.accept_q
-
-    def follow(q_start: np.ndarray) -> np.ndarray | None:
-        q_last = q_start
-        for solutions in lines[1:]:
-            q = next((q for q in within_limits(solutions, q_last, PLANNING_LIMITS) if accept is None or accept(q)),
-                     None)
-            if q is None or np.max(np.abs(q - q_last)) > max_step_rad:
-                return None
-            q_last = q
-        return q_last
-
-    for q_start in within_limits(lines[0], config.q_reference, PLANNING_LIMITS):
-        if accept is not None and not accept(q_start):
-            continue
-        if follow(q_start) is None:          # the line first (cheap); the route only for a branch that reaches
-            continue
-        if accept is not None:
-            q_start = free_route_turn(config.q_reference, q_start, accept)
-            if q_start is None:
-                continue
-        q_end = follow(q_start)
-        if q_end is not None:
-            return q_end
-    return None
-
-
-def free_route_turn(q_from: np.ndarray, q_to: np.ndarray, accept, checks: int = 20,
-                    tries: int = 8) -> np.ndarray | None:
-    """`q_to` with each joint turned by 0 or 2 pi (within the planning limits) so that the straight
-    joint-space route from `q_from` passes `accept` at `checks` points along it: of the `tries` nearest
-    turns, the nearest that does; None if none does (or `q_to` itself fails).
-
-    The RMP controller's configuration attractor leads the arm about that route: turning the wrist the
-    short way round may fold the gripper into the forearm when the other way is clear (measured: a
-    knife by the base, the wrist stuck against the arm for 10 s).
-    """
-    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
-    if not accept(q_to):
-        return None
-    other = q_to - np.sign(q_to) * 2 * np.pi
-    free = np.abs(other) <= PLANNING_LIMITS + 1e-9
-    joints = np.flatnonzero(free)
-    options = []
-    for bits in range(2 ** len(joints)):
-        q = q_to.copy()
-        for k, j in enumerate(joints):
-            if bits >> k & 1:
-                q[j] = other[j]
-        options.append((float(np.sum((q - q_from) ** 2)), bits, q))
-    for _, _, q in sorted(options, key=lambda item: item[:2])[:tries]:
-        if all(accept(q_from + s * (q - q_from)) for s in np.linspace(0.0, 1.0, checks)[1:-1]):
-            return q
-    return None
 
 
 def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:
@@ -323,61 +243,114 @@ def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, for
                  float(score), q, force_n, opening_m, twist)
 
 
-def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
-               X_WC: np.ndarray, table: TablePlane | None, config: PlannerConfig,
-               completion=None, standard_part_mask: np.ndarray | None = None,
-               grasp_scorer=None, hand_predictor=None) -> GraspResult:
-    """Algorithm 2 for one selection. `standard_part_mask`: where people usually hold this class.
 
-    Optional learned backends (`grasping/learned.py`): `completion(points, normals, camera)`,
-    `grasp_scorer(candidates, points) -> scores`, `hand_predictor(points, normals, rng, count, region)`.
-    """
-    timing = {}
-    start = time.perf_counter()
-    if not selection.ok or selection.object_mask is None:
-        return GraspResult(False, f"no object to grasp: {selection.reason}")
-    if table is None:
-        return GraspResult(False, "no table plane: cannot check the approach against the table")
-    camera = X_WC[:3, 3]
+
+# --- the stages of plan_grasp ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Preference:
+    """Stage 2: what the person's words leave to the robot, on the object's cloud."""
+
+    setting: str                           # "robot part", "human part" or "none"
+    part: str | None = None
+    part_points: np.ndarray | None = None  # the stated part's points (W): the template's, or the seen ones
+    by_prior: bool = False                 # the part located on the fitted template (seen or not)
+    region: np.ndarray | None = None       # setting none: the cloud points where people usually hold it
+    enforced: bool = False                 # ... kept free when some grasp can (not when it is the body)
+    cls: object = None                     # the catalog class (None: unknown)
+
+
+@dataclass(frozen=True)
+class Tier:
+    """Which candidates a preference tier keeps, its note on relaxed margins, and its stage: 0 the
+    preference as stated; 1 where the pads hold it keeps off a part all round the object; 2 anything."""
+
+    keep: np.ndarray
+    note: str = ""
+    stage: int = 0
+
+
+@dataclass(frozen=True)
+class Ranking:
+    """Stage 4: each candidate's score, the tiers to search in order, why none is kept, the person's point."""
+
+    scores: np.ndarray
+    tiers: tuple[Tier, ...]
+    reason_none: str
+    person_point: np.ndarray | None
+
+
+@dataclass
+class _Problem:
+    """What the stages after sampling share: the object, the scene, the preference and the sampler."""
+
+    selection: Selection
+    config: PlannerConfig
+    points_W: np.ndarray                   # the frame's points (H x W x 3)
+    table: TablePlane
+    cloud: ObjectCloud
+    prior: ShapePrior | None
+    preference: Preference
+    scene: np.ndarray                      # the scene cloud for collision checks (the object's unseen side in)
+    neighbours: np.ndarray                 # the other objects, extruded to the table
+    rng: np.random.Generator
+    grasp_scorer: object = None
+    hands: tuple[np.ndarray, ...] = ()
+    standard_tree: cKDTree | None = None
+    scene_tree: cKDTree | None = None
+    neighbour_tree: cKDTree | None = None
+    weight_n: float = 0.0
+
+
+def object_cloud(selection: Selection, points_W: np.ndarray, camera_W: np.ndarray, table: TablePlane,
+                 completion=None) -> tuple[ObjectCloud, ShapePrior | None] | None:
+    """Stage 1: the object's cleaned cloud with normals, completed by the class's fitted template (objects
+    taller than `FLAT_M`), by extrusion (flat ones), or by `completion`; and the fitted template (or None).
+    None when the mask holds too few depth points."""
     visible = masked_points(points_W, selection.object_mask)
     if len(visible) < 30:
-        return GraspResult(False, "too few depth points on the object (depth holes?)")
-    points, normals = clean_cloud(visible, camera)
-    prior = None
+        return None
+    points, normals = clean_cloud(visible, camera_W)
     if completion is not None:
-        cloud = completion(points, normals, camera)
-    else:
-        prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table,
-                                selection.object_fit)
-        # Flat objects are prisms seen from above: extrusion is exact for them. Taller ones overhang
-        # (a drill's barrel, a bowl's wall) and take the template's hidden surfaces.
-        cloud = prior.complete(points, normals, table) if prior is not None and prior.height_m > FLAT_M else \
-            complete_by_extrusion(points, normals, table)
-    timing["cloud_s"] = time.perf_counter() - start
+        return completion(points, normals, camera_W), None
+    prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table, selection.object_fit)
+    # Flat objects are prisms seen from above: extrusion is exact for them. Taller ones overhang
+    # (a drill's barrel, a bowl's wall) and take the template's hidden surfaces.
+    if prior is not None and prior.height_m > FLAT_M:
+        return prior.complete(points, normals, table), prior
+    return complete_by_extrusion(points, normals, table), prior
 
-    # Which object points belong to the part (labelled from the nearest observed pixel's mask).
-    setting = "none"
-    part_points = None
-    if selection.part_mask is not None and selection.part_mask.any() and selection.holder is not None:
-        setting = "robot part" if selection.holder == "robot" else "human part"
-        part_points = masked_points(points_W, selection.part_mask & selection.object_mask)
-    by_prior = prior is not None and selection.part in prior.parts
-    if by_prior:
-        part_points = prior.part_points(selection.part)         # seen or not: the template knows where it is
+
+def scene_around(selection: Selection, points_W: np.ndarray, table: TablePlane, cloud: ObjectCloud,
+                 prior: ShapePrior | None) -> tuple[np.ndarray, np.ndarray]:
+    """(scene, neighbours): the cloud the gripper is checked against within 20 cm of the object, and the
+    other objects in it. The camera looks down: what it sees of the neighbours is their tops, so everything
+    under a seen point, down to the table, is taken as solid (2.5D) and the gripper's housing cannot sweep
+    through a neighbour's unseen side. The table itself is checked as a plane."""
     step = (slice(None, None, 2), slice(None, None, 2))
     valid = np.all(np.isfinite(points_W[step]), axis=-1)
     if prior is not None:
         valid &= ~selection.object_mask[step]                 # the object itself: its completed cloud below
     frame_points = points_W[step][valid]
     near = frame_points[(np.linalg.norm(frame_points - cloud.points.mean(axis=0), axis=1) < 0.2)
-                        & (table.height(frame_points) > 0.003)]          # the table itself is checked as a plane
-    # The camera looks down: what it sees of the neighbours is their tops. Everything under a seen
-    # point, down to the table, is taken as solid (2.5D), so the gripper's housing cannot sweep
-    # through a neighbour's unseen side.
+                        & (table.height(frame_points) > 0.003)]
     own = cloud.points if prior is not None else cloud.points[~cloud.observed]
     neighbours = extrude_to_table(voxel_points(near, 0.005), table)
-    scene = voxel_points(np.vstack([neighbours, own]), 0.005)
-    # With no preference: where people usually hold this class (kept free when some grasp can).
+    return voxel_points(np.vstack([neighbours, own]), 0.005), neighbours
+
+
+def preference_region(selection: Selection, points_W: np.ndarray, table: TablePlane, cloud: ObjectCloud,
+                      prior: ShapePrior | None, config: PlannerConfig,
+                      standard_part_mask: np.ndarray | None = None) -> Preference:
+    """Stage 2: the setting, the stated part's points (labelled on the fitted template when it knows the
+    part, else from the part's mask), and with no part stated where people usually hold the class."""
+    setting, part_points = "none", None
+    if selection.part_mask is not None and selection.part_mask.any() and selection.holder is not None:
+        setting = "robot part" if selection.holder == "robot" else "human part"
+        part_points = masked_points(points_W, selection.part_mask & selection.object_mask)
+    by_prior = prior is not None and selection.part in prior.parts
+    if by_prior:
+        part_points = prior.part_points(selection.part)         # seen or not: the template knows where it is
     region = None
     cls = load_catalog().classes.get(selection.object_label or "")
     if setting == "none":
@@ -391,245 +364,327 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
                 if len(standard):
                     region = cKDTree(standard).query(cloud.points)[0] <= config.contact_tolerance_m
     enforced = region is not None and region.any() and (cls is None or cls.standard_part != "body")
+    return Preference(setting, selection.part, part_points, by_prior, region, bool(enforced), cls)
 
-    def allowed_region() -> np.ndarray | None:
-        """The cloud points the preference leaves to the robot (Algorithm 2 feeds them to the grasp
-        network); None: no preference. Computed only when sampling needs it."""
-        if setting == "robot part" and len(part_points):
-            return prior.on_part(cloud.points, selection.part) if by_prior else \
-                cKDTree(table.flatten(part_points)).query(table.flatten(cloud.points))[0] <= config.contact_tolerance_m
-        if setting == "human part" and len(part_points):
-            return cKDTree(part_points).query(cloud.points)[0] >= config.human_min_clearance_m
-        return ~region if enforced else None
 
-    def far_from_part() -> np.ndarray | None:
-        """The cloud points at least `human_clearance_m` from the person's part (or the standard area)."""
-        part = part_points if setting == "human part" else cloud.points[region] if enforced else None
-        if part is None or not len(part):
-            return None
-        return cKDTree(part).query(cloud.points)[0] >= config.human_clearance_m
+def allowed_region(problem: _Problem) -> np.ndarray | None:
+    """The cloud points the preference leaves to the robot (Algorithm 2 feeds them to the grasp network);
+    None: no preference."""
+    pref, cloud, config = problem.preference, problem.cloud, problem.config
+    if pref.setting == "robot part" and len(pref.part_points):
+        if pref.by_prior:
+            return problem.prior.on_part(cloud.points, pref.part)
+        flat = problem.table.flatten
+        return cKDTree(flat(pref.part_points)).query(flat(cloud.points))[0] <= config.contact_tolerance_m
+    if pref.setting == "human part" and len(pref.part_points):
+        return cKDTree(pref.part_points).query(cloud.points)[0] >= config.human_min_clearance_m
+    return ~pref.region if pref.enforced else None
 
-    rng = np.random.default_rng(config.seed)
 
-    def sample(seeds: np.ndarray | None) -> list[GraspCandidate]:
-        """Antipodal candidates on the cloud, first contacts from `seeds` (None: anywhere)."""
-        return sample_grasps(cloud.points, cloud.normals, scene, table.normal, table.offset, rng,
-                             samples=config.samples, approaches=config.approaches, seeds=seeds)
+def far_from_part(problem: _Problem) -> np.ndarray | None:
+    """The cloud points at least `human_clearance_m` from the person's part (or the standard area)."""
+    pref, cloud = problem.preference, problem.cloud
+    part = pref.part_points if pref.setting == "human part" else cloud.points[pref.region] if pref.enforced else None
+    if part is None or not len(part):
+        return None
+    return cKDTree(part).query(cloud.points)[0] >= problem.config.human_clearance_m
 
-    candidates = sample(allowed_region() if config.region_seeds else None)
+
+def sample(problem: _Problem, seeds: np.ndarray | None) -> list[GraspCandidate]:
+    """Stage 3: antipodal candidates on the cloud, first contacts from `seeds` (None: anywhere)."""
+    c, t = problem.config, problem.table
+    return sample_grasps(problem.cloud.points, problem.cloud.normals, problem.scene, t.normal, t.offset,
+                         problem.rng, samples=c.samples, approaches=c.approaches, seeds=seeds)
+
+
+def first_sample(problem: _Problem) -> list[GraspCandidate]:
+    """The plain sample; when every pair of it collides (a small clamp lying against a mug, its own other
+    arm under a finger), a second one, every first contact where the preference leaves the robot."""
+    config = problem.config
+    candidates = sample(problem, allowed_region(problem) if config.region_seeds else None)
     if not candidates and config.region_fallback and not config.region_seeds:
-        # Every pair of the plain sample collides (a small clamp lying against a mug, its own other arm
-        # under a finger): a second sample, every first contact where the preference leaves the robot.
-        allowed = allowed_region()
+        allowed = allowed_region(problem)
         if allowed is not None and allowed.any():
-            candidates = sample(allowed)
+            candidates = sample(problem, allowed)
+    return candidates
+
+
+def _rank_robot_part(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray) -> Ranking:
+    """Both contacts on the robot's part, deep inside it beating its edge (the part's outline is an estimate)."""
+    pref, prior, selection = problem.preference, problem.prior, problem.selection
+    held = hold_points(candidates)
+    near_side, far_side = held[:, 0], held[:, 1]
+    centres = np.array([c.X_WG[:3, 3] for c in candidates])
+    if pref.by_prior:
+        keep = prior.on_part(near_side, pref.part) & prior.on_part(far_side, pref.part)
+        others = prior.points_W[prior.part_index != prior.parts.index(pref.part)]
+        depth_in_part = cKDTree(others).query(centres)[0] if len(others) else np.full(len(centres), 0.02)
+    else:
+        # Part membership seen from above (completed walls lie under the part's outline).
+        flat, tolerance = problem.table.flatten, problem.config.contact_tolerance_m
+        tree = cKDTree(flat(pref.part_points))
+        keep = (tree.query(flat(near_side))[0] <= tolerance) & (tree.query(flat(far_side))[0] <= tolerance)
+        others = masked_points(problem.points_W, selection.object_mask & ~selection.part_mask)
+        depth_in_part = cKDTree(flat(others)).query(flat(centres))[0] if len(others) \
+            else np.full(len(centres), 0.02)
+    return Ranking(scores + np.minimum(depth_in_part / 0.02, 1.0), (Tier(keep),),
+                   "no grasp with both fingers on the robot's part", others.mean(axis=0) if len(others) else None)
+
+
+def _rank_human_part(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray) -> Ranking:
+    """The pads and the rest of the gripper kept off the person's part (smaller margins when no grasp
+    keeps the full ones, said in the result), farther from it scoring higher."""
+    c, part_points = problem.config, problem.preference.part_points
+    tree = cKDTree(part_points)
+    clearance = _clearances(tree, candidates, pads_only=True)
+    body = _clearances(tree, candidates)
+    keep = (clearance >= c.human_clearance_m) & (body >= c.human_body_clearance_m)
+    if keep.any():
+        tiers = [Tier(keep)]
+    else:
+        # A small object (a clamp's short jaws) leaves no room for the full margin: the smaller one, said in
+        # the result, rather than no handover.
+        keep = (clearance >= c.human_min_clearance_m) & (body >= c.human_min_body_clearance_m)
+        tiers = [Tier(keep, f"; margin relaxed: the pads keep {c.human_min_clearance_m * 100:.1f} cm off the "
+                            f"person's part (no grasp keeps {c.human_clearance_m * 100:.0f} cm)")]
+    # A part all round the object (a bowl's rim): the fingers cannot reach the rest without passing it.
+    # Last: where the pads hold it keeps off the part; the fingers may pass it, not touch it.
+    hold = (_hold_clearances(tree, candidates) >= c.human_hold_clearance_m) & (body >= c.human_hold_body_clearance_m)
+    tiers.append(Tier(hold, f"; margin relaxed: the pads hold it {c.human_hold_clearance_m * 100:.1f} cm off the "
+                            f"person's part, the fingers pass it {c.human_hold_body_clearance_m * 100:.1f} cm away", 1))
+    reason = (f"no grasp keeps its pads {c.human_min_clearance_m * 100:.1f} cm and the gripper "
+              f"{c.human_min_body_clearance_m * 100:.1f} cm off the person's part")
+    return Ranking(scores + np.minimum(clearance / 0.05, 1.0), tuple(tiers), reason, part_points.mean(axis=0))
+
+
+def _rank_none(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray) -> Ranking:
+    """No part stated: CoGrasp against the predicted hands (quality breaks near ties), off where people
+    usually hold the class when some grasp can leave it free (unless that is the body: an apple's)."""
+    c, hands, region = problem.config, problem.hands, problem.preference.region
+    co = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],
+                        np.array([g.approach_W for g in candidates]),
+                        [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
+    everything = np.ones(len(candidates), bool)
+    tiers = [Tier(everything)]
+    if problem.standard_tree is not None:
+        standard = _clearances(problem.standard_tree, candidates)
+        clear = standard >= c.standard_clearance_m
+        if clear.any():
+            tiers = [Tier(clear)]
+        else:
+            # All round the object (a bowl's rim): where the pads hold it, at least; anything last.
+            hold = (_hold_clearances(problem.standard_tree, candidates) >= c.human_hold_clearance_m) \
+                & (standard >= c.human_hold_body_clearance_m)
+            note = (f"; where people hold it is kept {c.human_hold_clearance_m * 100:.1f} cm from where "
+                    f"the pads hold it, the fingers pass it")
+            tiers = [Tier(hold, note, 1), Tier(everything, "", 2)]
+    person_point = problem.cloud.points[region].mean(axis=0) if region is not None and region.any() else \
+        (hands[0][:3, 3] if hands else None)
+    return Ranking(co["C"] + 0.5 * scores, tuple(tiers), "no grasp", person_point)
+
+
+def small_part_penalty(problem: _Problem, candidates: list[GraspCandidate]) -> np.ndarray:
+    """Score lost per candidate with a contact on a part under `small_part_fraction` of the object's box:
+    a stem or a trigger is no place to hold an object by (the pads squeeze a 5 mm apple stem out, and the
+    apple with it), unless the person asked the robot to hold that part. The fitted template says where."""
+    c, pref, prior = problem.config, problem.preference, problem.prior
+    penalty = np.zeros(len(candidates))
+    if prior is None or not c.small_part_penalty:
+        return penalty
+    small = small_parts(pref.cls, c.small_part_fraction, pref.part if pref.setting == "robot part" else None)
+    if not small:
+        return penalty
+    held = hold_points(candidates)[:, :2].reshape(-1, 3)
+    on_small = np.zeros(len(held), bool)
+    for part in small:
+        if part in prior.parts:
+            on_small |= prior.on_part(held, part)
+    return c.small_part_penalty * on_small.reshape(-1, 2).any(axis=1)
+
+
+RANKERS = {"robot part": _rank_robot_part, "human part": _rank_human_part, "none": _rank_none}
+
+
+def rank(problem: _Problem, candidates: list[GraspCandidate]) -> Ranking:
+    """Stage 4: the setting's scores and tiers, small parts penalised. Tiers are tried in order for a
+    feasible grasp, stage by stage: 0 on the first sample and with the second; 1 (where the pads hold it,
+    for a part all round the object) then, and with a third sample far from the part; 2 (anything) last."""
+    base = np.array([c.quality for c in candidates]) if problem.grasp_scorer is None \
+        else np.asarray(problem.grasp_scorer(candidates, problem.cloud.points), float)
+    ranking = RANKERS[problem.preference.setting](problem, candidates, base)
+    return replace(ranking, scores=ranking.scores - small_part_penalty(problem, candidates))
+
+
+def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, order: list[int],
+              person_point: np.ndarray | None) -> tuple[list[Grasp], int]:
+    """Stage 5: the best `runners_up + 1` feasible grasps in `order` (those whose open fingers clear the
+    neighbours down to the grasp first, then those whose weight does not twist them out of the pads), and
+    how many were blocked on the approach. Feasible: a straight approach on one IK branch, a hand-over pose
+    on that branch (`presentable`), an opening of the fingers that clears the scene on the way down."""
+    c, table = problem.config, problem.table
+    feasible: list[tuple[bool, bool, Grasp]] = []
+    blocked = 0
+    for i in order[:c.max_ik_checks]:
+        candidate = candidates[i]
+        q = straight_approach(candidate.X_WG, c)
+        if q is None:
+            continue
+        if c.presentable is not None and not c.presentable(candidate.X_WG, q, person_point):
+            continue
+        opening, clear_down = approach_opening(candidate, problem.scene_tree, problem.neighbour_tree, table, c)
+        if opening is None:
+            blocked += 1
+            continue
+        # Among the feasible, a grasp the arm reaches with less joint travel from the observation pose ranks
+        # higher (the paper weighs the approach; a far-flung arm configuration is where the motion gets
+        # stuck): the best `runners_up + 1` of twice as many feasible grasps.
+        travel = float(np.linalg.norm(q - c.q_reference))
+        points = problem.cloud.points
+        force = grip_force(candidate.X_WG, candidate.width_m, points, table, c.max_pad_pressure_pa)
+        twist = twist_ratio(candidate.X_WG, candidate.width_m, points, table, problem.weight_n,
+                            c.grip_force_limit_n if force is None else force, c.pad_friction)
+        feasible.append((not clear_down, twist > c.max_twist_ratio, _to_grasp(
+            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist)))
+        if len(feasible) >= 2 * (c.runners_up + 1):
+            break
+    ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
+    return [grasp for *_, grasp in ranked][:c.runners_up + 1], blocked
+
+
+def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int,
+           person_point: np.ndarray | None) -> _Found:
+    """The first of `tiers` of `stage` with a feasible grasp."""
+    blocked, kept_any = 0, False
+    for tier in tiers:
+        if tier.stage != stage or not np.any(tier.keep):
+            continue
+        order = [i for i in np.argsort(-scores) if tier.keep[i]]
+        kept_any = True
+        feasible, b = reachable(problem, candidates, scores, order, person_point)
+        blocked += b
+        if feasible:
+            return _Found(feasible, len(order), tier.note, stage, blocked, True)
+    return _Found([], blocked=blocked, kept_any=kept_any)
+
+
+def _search_ranked(problem: _Problem, candidates: list[GraspCandidate], ranking: Ranking, stage: int) -> _Found:
+    return search(problem, candidates, ranking.scores, ranking.tiers, stage, ranking.person_point)
+
+
+def _with_more(problem: _Problem, candidates: list, seeds: np.ndarray | None) -> tuple[list, Ranking | None]:
+    """Another sample from `seeds` added to `candidates` and the whole ranked again (None: it found none)."""
+    more = sample(problem, seeds)
+    if not more:
+        return candidates, None
+    candidates = candidates + more
+    return candidates, rank(problem, candidates)
+
+
+def _alternatives(problem: _Problem, found: _Found, person_point: np.ndarray | None) -> list[Grasp]:
+    """One or two grasps leave nothing to try if the approach is blocked (a screwdriver beside a
+    neighbour): more from another sample, of the same stage and no laxer tier. The plan's grasp stays
+    first (ranking both samples together changed Table 6's grasps for the worse)."""
+    allowed = allowed_region(problem)
+    more = sample(problem, allowed if allowed is not None and allowed.any() else None)
+    if not more:
+        return []
+    ranking = rank(problem, more)
+    same = [t for t in ranking.tiers if t.stage == found.stage and t.note in (found.note, "")]
+    return search(problem, more, ranking.scores, same, found.stage, person_point).feasible if same else []
+
+
+def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[_Found, list[Grasp], Ranking, int]:
+    """Stage 6: (what the winning tier found, the plan's grasps best first, the last ranking, how many
+    candidates were ranked). Stage 0 on the first sample; when it finds no grasp, a second sample where
+    the preference leaves the robot; then stage 1 (a part all round the object) with a third sample far
+    from the part; then stage 2 (anything); a short list topped up from another sample."""
+    c = problem.config
+    ranking = rank(problem, candidates)
+    found = _search_ranked(problem, candidates, ranking, 0)
+    allowed = allowed_region(problem) if c.region_fallback and not found.feasible and not c.region_seeds else None
+    if allowed is not None and allowed.any():
+        # No grasp where the preference leaves the robot (a clamp's short jaws, a knife's blade): sample
+        # again, every first contact there, and rank the two samples together. Only then: a plan that had
+        # a grasp stays as it was (topping up short lists too changed Table 6's grasps for the worse).
+        candidates, more = _with_more(problem, candidates, allowed)
+        if more is not None:
+            ranking = more
+            found = _search_ranked(problem, candidates, ranking, 0)
+    if not found.feasible and any(t.stage == 1 for t in ranking.tiers):
+        # A part all round the object (a bowl's rim is the person's, or where people hold it): where the
+        # pads hold it keeps off the part; then a third sample, every first contact far below it.
+        tried = [_search_ranked(problem, candidates, ranking, 1)]
+        far = far_from_part(problem) if c.region_fallback and not tried[0].feasible else None
+        if far is not None and far.any():
+            candidates, more = _with_more(problem, candidates, far)
+            if more is not None:
+                ranking = more
+                for stage in (0, 1):                  # the new sample may keep the whole gripper off it, too
+                    tried.append(_search_ranked(problem, candidates, ranking, stage))
+                    if tried[-1].feasible:
+                        break
+        found = _combined(found, tried)
+    if not found.feasible and any(t.stage == 2 for t in ranking.tiers):
+        found = _combined(found, [_search_ranked(problem, candidates, ranking, 2)])
+    feasible = found.feasible
+    if feasible and len(feasible) < c.min_alternatives and c.region_fallback:
+        extra = _alternatives(problem, found, ranking.person_point)
+        feasible = feasible + extra[:c.runners_up + 1 - len(feasible)]
+    return found, feasible, ranking, len(candidates)
+
+
+def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
+               X_WC: np.ndarray, table: TablePlane | None, config: PlannerConfig,
+               completion=None, standard_part_mask: np.ndarray | None = None,
+               grasp_scorer=None, hand_predictor=None) -> GraspResult:
+    """Algorithm 2 for one selection, stage by stage. `standard_part_mask`: where people usually hold
+    this class.
+
+    Optional learned backends (`grasping/learned.py`): `completion(points, normals, camera)`,
+    `grasp_scorer(candidates, points) -> scores`, `hand_predictor(points, normals, rng, count, region)`.
+    """
+    timing = {}
+    start = time.perf_counter()
+    if not selection.ok or selection.object_mask is None:
+        return GraspResult(False, f"no object to grasp: {selection.reason}")
+    if table is None:
+        return GraspResult(False, "no table plane: cannot check the approach against the table")
+    shaped = object_cloud(selection, points_W, X_WC[:3, 3], table, completion)
+    if shaped is None:
+        return GraspResult(False, "too few depth points on the object (depth holes?)")
+    cloud, prior = shaped
+    timing["cloud_s"] = time.perf_counter() - start
+    preference = preference_region(selection, points_W, table, cloud, prior, config, standard_part_mask)
+    setting = preference.setting
+    scene, neighbours = scene_around(selection, points_W, table, cloud, prior)
+    problem = _Problem(selection, config, points_W, table, cloud, prior, preference, scene, neighbours,
+                       np.random.default_rng(config.seed), grasp_scorer)
+    candidates = first_sample(problem)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
         return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
-
-    hands: list[np.ndarray] = []
     if setting == "none":
-        predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, rng, config.hands, region)
-        hands = [h.X_WH for h in predicted]
-    standard_tree = cKDTree(cloud.points[region]) if setting == "none" and enforced else None
-
-    def rank(candidates: list[GraspCandidate]):
-        """(scores, tiers, reason when no tier keeps one, the person's point). Tiers (keep, a note on
-        relaxed margins, stage) are tried in order for a feasible grasp, stage by stage: 0 on the first
-        sample and with the second; 1 (where the pads hold it, for a part all round the object) then,
-        and with a third sample far from the part; 2 (anything) last."""
-        tiers = []
-        scores = np.array([c.quality for c in candidates]) if grasp_scorer is None \
-            else np.asarray(grasp_scorer(candidates, cloud.points), float)
-        centres = np.array([c.X_WG[:3, 3] for c in candidates])
-        if setting == "robot part":
-            held = hold_points(candidates)
-            near_side, far_side = held[:, 0], held[:, 1]
-            if by_prior:
-                keep = prior.on_part(near_side, selection.part) & prior.on_part(far_side, selection.part)
-                others = prior.points_W[prior.part_index != prior.parts.index(selection.part)]
-                depth_in_part = cKDTree(others).query(centres)[0] if len(others) else np.full(len(centres), 0.02)
-            else:
-                # Part membership seen from above (completed walls lie under the part's outline).
-                flat = table.flatten
-                tree = cKDTree(flat(part_points))
-                keep = ((tree.query(flat(near_side))[0] <= config.contact_tolerance_m)
-                        & (tree.query(flat(far_side))[0] <= config.contact_tolerance_m))
-                others = masked_points(points_W, selection.object_mask & ~selection.part_mask)
-                depth_in_part = cKDTree(flat(others)).query(flat(centres))[0] if len(others) \
-                    else np.full(len(centres), 0.02)
-            # Deep inside the part beats its edge (the part's outline is an estimate).
-            scores = scores + np.minimum(depth_in_part / 0.02, 1.0)
-            tiers.append((keep, "", 0))
-            reason_none = "no grasp with both fingers on the robot's part"
-            person_point = others.mean(axis=0) if len(others) else None
-        elif setting == "human part":
-            tree = cKDTree(part_points)
-            clearance = _clearances(tree, candidates, pads_only=True)
-            body = _clearances(tree, candidates)
-            keep = (clearance >= config.human_clearance_m) & (body >= config.human_body_clearance_m)
-            if keep.any():
-                tiers.append((keep, "", 0))
-            else:
-                # A small object (a clamp's short jaws) leaves no room for the full margin: the smaller
-                # one, said in the result, rather than no handover.
-                keep = (clearance >= config.human_min_clearance_m) & (body >= config.human_min_body_clearance_m)
-                note = (f"; margin relaxed: the pads keep {config.human_min_clearance_m * 100:.1f} cm "
-                        f"off the person's part (no grasp keeps {config.human_clearance_m * 100:.0f} cm)")
-                tiers.append((keep, note, 0))
-            # A part all round the object (a bowl's rim): the fingers cannot reach the rest without passing
-            # it. Last: where the pads hold it keeps off the part; the fingers may pass it, not touch it.
-            hold = (_hold_clearances(tree, candidates) >= config.human_hold_clearance_m) \
-                & (body >= config.human_hold_body_clearance_m)
-            note = (f"; margin relaxed: the pads hold it {config.human_hold_clearance_m * 100:.1f} cm off the "
-                    f"person's part, the fingers pass it {config.human_hold_body_clearance_m * 100:.1f} cm away")
-            tiers.append((hold, note, 1))
-            scores = scores + np.minimum(clearance / 0.05, 1.0)          # farther from the person's part is better
-            reason_none = (f"no grasp keeps its pads {config.human_min_clearance_m * 100:.1f} cm and the gripper "
-                           f"{config.human_min_body_clearance_m * 100:.1f} cm off the person's part")
-            person_point = part_points.mean(axis=0)
-        else:
-            c = cograsp_scores([gripper_points(g.X_WG, g.width_m) for g in candidates],
-                               np.array([g.approach_W for g in candidates]),
-                               [hand_points(X) for X in hands], np.array([X[:3, 2] for X in hands]))
-            scores = c["C"] + 0.5 * scores          # quality breaks near ties
-            everything = np.ones(len(candidates), bool)
-            if standard_tree is not None:
-                # Where people usually hold it stays free when some grasp can leave it free (unless that
-                # is the object's body, an apple's: the robot would hold it by its stem).
-                standard = _clearances(standard_tree, candidates)
-                clear = standard >= config.standard_clearance_m
-                if clear.any():
-                    tiers.append((clear, "", 0))
-                else:
-                    # All round the object (a bowl's rim): where the pads hold it, at least; anything last.
-                    hold = (_hold_clearances(standard_tree, candidates) >= config.human_hold_clearance_m) \
-                        & (standard >= config.human_hold_body_clearance_m)
-                    note = (f"; where people hold it is kept {config.human_hold_clearance_m * 100:.1f} cm from where "
-                            f"the pads hold it, the fingers pass it")
-                    tiers.append((hold, note, 1))
-                    tiers.append((everything, "", 2))
-            else:
-                tiers.append((everything, "", 0))
-            reason_none = "no grasp"
-            person_point = cloud.points[region].mean(axis=0) if region is not None and region.any() else \
-                (hands[0][:3, 3] if hands else None)
-        if prior is not None and config.small_part_penalty:
-            # A stem or a trigger is no place to hold an object by (the pads squeeze a 5 mm apple stem out,
-            # and the apple with it): grasps on such a part are tried after every other.
-            exempt = selection.part if setting == "robot part" else None
-            small = small_parts(cls, config.small_part_fraction, exempt)
-            if small:
-                held = hold_points(candidates)[:, :2].reshape(-1, 3)
-                on_small = np.zeros(len(held), bool)
-                for part in small:
-                    if part in prior.parts:
-                        on_small |= prior.on_part(held, part)
-                scores = scores - config.small_part_penalty * on_small.reshape(-1, 2).any(axis=1)
-        return scores, tiers, reason_none, person_point
-
-    scene_tree = cKDTree(scene)
-    neighbour_tree = cKDTree(neighbours.reshape(-1, 3))
-    weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
-
-    def reachable(candidates: list[GraspCandidate], scores: np.ndarray, order: list[int], person_point):
-        """The best `runners_up + 1` feasible grasps in `order` (those whose open fingers clear the
-        neighbours down to the grasp first), and how many were blocked on the approach."""
-        feasible: list[tuple[bool, bool, Grasp]] = []
-        blocked = 0
-        for i in order[:config.max_ik_checks]:
-            candidate = candidates[i]
-            q = straight_approach(candidate.X_WG, config)
-            if q is None:
-                continue
-            if config.presentable is not None and not config.presentable(candidate.X_WG, q, person_point):
-                continue
-            opening, clear_down = approach_opening(candidate, scene_tree, neighbour_tree, table, config)
-            if opening is None:
-                blocked += 1
-                continue
-            # Among the feasible, a grasp the arm reaches with less joint travel from the observation pose
-            # ranks higher (the paper weighs the approach; a far-flung arm configuration is where the motion
-            # gets stuck): the best `runners_up + 1` of twice as many feasible grasps.
-            travel = float(np.linalg.norm(q - config.q_reference))
-            force = grip_force(candidate.X_WG, candidate.width_m, cloud.points, table, config.max_pad_pressure_pa)
-            twist = twist_ratio(candidate.X_WG, candidate.width_m, cloud.points, table, weight_n,
-                                config.grip_force_limit_n if force is None else force, config.pad_friction)
-            feasible.append((not clear_down, twist > config.max_twist_ratio, _to_grasp(
-                candidate, scores[i] - config.travel_cost_per_rad * travel, q, force, opening, twist)))
-            if len(feasible) >= 2 * (config.runners_up + 1):
-                break
-        ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
-        return [grasp for *_, grasp in ranked][:config.runners_up + 1], blocked
-
-    def search(candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int, person_point) -> _Found:
-        """The first tier of `stage` with a feasible grasp."""
-        blocked, kept_any = 0, False
-        for keep, note, tier_stage in tiers:
-            if tier_stage != stage or not np.any(keep):
-                continue
-            order = [i for i in np.argsort(-scores) if keep[i]]
-            kept_any = True
-            feasible, b = reachable(candidates, scores, order, person_point)
-            blocked += b
-            if feasible:
-                return _Found(feasible, len(order), note, stage, blocked, True)
-        return _Found([], blocked=blocked, kept_any=kept_any)
-
-    scores, tiers, reason_none, person_point = rank(candidates)
+        predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, problem.rng, config.hands,
+                                                      preference.region)
+        problem.hands = tuple(h.X_WH for h in predicted)
+        if preference.enforced:
+            problem.standard_tree = cKDTree(cloud.points[preference.region])
+    problem.scene_tree, problem.neighbour_tree = cKDTree(scene), cKDTree(neighbours.reshape(-1, 3))
+    problem.weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
+    found, feasible, ranking, ranked = tiered_search(problem, candidates)
     obstacles = scene_obstacles(selection, points_W, table)
-    found = search(candidates, scores, tiers, 0, person_point)
-    allowed = allowed_region() if config.region_fallback and not found.feasible and not config.region_seeds else None
-    if allowed is not None and allowed.any():
-        # No grasp where the preference leaves the robot (a clamp's short jaws, a knife's blade): sample
-        # again, every first contact there, and rank the two samples together. Only then: a plan that
-        # had a grasp stays as it was (topping up short lists too changed Table 6's grasps for the worse).
-        more = sample(allowed)
-        if more:
-            candidates = candidates + more
-            scores, tiers, reason_none, person_point = rank(candidates)
-            found = search(candidates, scores, tiers, 0, person_point)
-    if not found.feasible and any(t[2] == 1 for t in tiers):
-        # A part all round the object (a bowl's rim is the person's, or where people hold it): where the
-        # pads hold it keeps off the part; then a third sample, every first contact far below it.
-        tried = [search(candidates, scores, tiers, 1, person_point)]
-        far = far_from_part() if config.region_fallback and not tried[0].feasible else None
-        more = sample(far) if far is not None and far.any() else []
-        if more:
-            candidates = candidates + more
-            scores, tiers, reason_none, person_point = rank(candidates)
-            for stage in (0, 1):                  # the new sample may keep the whole gripper off it, too
-                tried.append(search(candidates, scores, tiers, stage, person_point))
-                if tried[-1].feasible:
-                    break
-        found = _combined(found, tried)
-    if not found.feasible and any(t[2] == 2 for t in tiers):
-        found = _combined(found, [search(candidates, scores, tiers, 2, person_point)])
-    feasible = found.feasible
-    if feasible and len(feasible) < config.min_alternatives and config.region_fallback:
-        # One or two grasps and nothing to try if the approach is blocked (a screwdriver beside a
-        # neighbour): more alternatives from another sample, of the same stage. The plan's grasp stays
-        # first (ranking both samples together changed Table 6's grasps for the worse).
-        allowed = allowed_region()
-        more = sample(allowed if allowed is not None and allowed.any() else None)
-        if more:
-            more_scores, more_tiers, _, _ = rank(more)
-            same = [t for t in more_tiers if t[2] == found.stage and t[1] in (found.note, "")]  # as strict, or more
-            if same:
-                extra = search(more, more_scores, same, found.stage, person_point).feasible
-                feasible = feasible + extra[:config.runners_up + 1 - len(feasible)]
     timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
     timing["total_s"] = time.perf_counter() - start
+    hands = problem.hands
     if not found.kept_any:
-        return GraspResult(False, reason_none, hands=tuple(hands), setting=setting, candidates=len(candidates),
+        return GraspResult(False, ranking.reason_none, hands=hands, setting=setting, candidates=ranked,
                            timing_s=timing, obstacles=obstacles)
     if not feasible:
         why = "reachable by the arm" if not found.blocked else \
             f"reachable with a clear approach ({found.blocked} blocked)"
-        return GraspResult(False, f"no preferred grasp is {why}", hands=tuple(hands), setting=setting,
-                           candidates=len(candidates), timing_s=timing, obstacles=obstacles)
+        return GraspResult(False, f"no preferred grasp is {why}", hands=hands, setting=setting,
+                           candidates=ranked, timing_s=timing, obstacles=obstacles)
     reason = f"best of {found.kept} preferred grasps ({setting}); reachable{found.note}"
-    return GraspResult(True, reason, feasible[0],
-                       tuple(feasible[1:]), tuple(hands), setting, len(candidates), found.kept, timing,
-                       person_point, obstacles)
+    return GraspResult(True, reason, feasible[0], tuple(feasible[1:]), hands, setting, ranked, found.kept, timing,
+                       ranking.person_point, obstacles)
