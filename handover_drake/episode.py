@@ -145,7 +145,8 @@ def tried_grasp(state) -> dict:
     planned = state.planned[state.grasp_index]
     return {"index": state.grasp_index, "planned_width_mm": round(planned.width_m * 1000, 1),
             "closed_width_mm": round(state.grasp_width_m * 1000, 1) if state.grasp_width_m else None,
-            "twist_ratio": None if planned.twist_ratio is None else round(planned.twist_ratio, 3)}
+            "twist_ratio": None if planned.twist_ratio is None else round(planned.twist_ratio, 3),
+            "load_ratio": None if planned.load_ratio is None else round(planned.load_ratio, 3)}
 
 
 def run_episode(scenario: Scenario, request: HandoverRequest | None = None, meshcat=None,

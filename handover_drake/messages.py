@@ -91,6 +91,7 @@ class Grasp:
     grip_force_n: float | None = None  # each pad's squeeze (`grasping/grip_force.py`); None: the gripper's limit
     opening_m: float | None = None     # how far the fingers open for the approach; None: fully (85 mm)
     twist_ratio: float | None = None   # the weight's twist about the closing axis over what the pads resist
+    load_ratio: float | None = None    # the load (weight, lift) over what the pads' patches resist (`grasp_quality`)
 
 
 @dataclass(frozen=True)

@@ -243,11 +243,14 @@ def test_a_heavy_object_is_not_held_where_its_weight_twists_it_out_of_the_pads(d
                ObjectPlacement("mug", "red", 1.0, [-0.05, 0.15], 30.0)]
     drill = rendered(dataclasses.replace(default_scenario, objects=objects).validate())
     config = drill["config"]
-    checked = plan_for(drill, "power_drill", config)
-    unchecked = plan_for(drill, "power_drill", dataclasses.replace(config, max_twist_ratio=np.inf))
-    assert checked.ok and unchecked.ok
+    checked = plan_for(drill, "power_drill", dataclasses.replace(config, load_check=False))
+    unchecked = plan_for(drill, "power_drill", dataclasses.replace(config, max_twist_ratio=np.inf, load_check=False))
+    by_load = plan_for(drill, "power_drill", dataclasses.replace(config, max_twist_ratio=np.inf, load_check=True))
+    assert checked.ok and unchecked.ok and by_load.ok
     assert unchecked.grasp.twist_ratio > 1.5
     assert checked.grasp.twist_ratio < 1.0
+    # The load check (`grasp_quality`) alone keeps off that grasp too: its pads resist what it picks.
+    assert by_load.grasp.twist_ratio < 1.0 and by_load.grasp.load_ratio <= 1.0
     assert all(g.twist_ratio is not None for g in (checked.grasp, *checked.runners_up))
 
 
@@ -345,3 +348,17 @@ def test_learned_backends_run_tiny_random_networks_from_paths(scene, tmp_path):
     assert len(result.hands) == 4                       # the network's hands were used
     with pytest.raises(FileNotFoundError, match="not found"):
         TorchGraspScorer(tmp_path / "missing.pt", scorer_net)
+
+
+@pytest.mark.parametrize("name, scale", [("fish_can", 1.0), ("chef_can", 0.95)])
+def test_a_can_wider_than_the_stroke_is_refused_at_once_with_its_width(default_scenario, name, scale):
+    # YCB's tuna fish can is 85.6 mm across, the master chef can 102 mm: the 2F-85 opens 85 mm.
+    scene = rendered(dataclasses.replace(default_scenario, objects=[
+        ObjectPlacement(name, "blue", scale, [0.0, 0.0], 0.0)]).validate())
+    result = plan_for(scene, name, scene["config"])
+    assert not result.ok
+    across_cm = float(result.reason.split(" is ")[1].split(" cm")[0])
+    true_cm = {"fish_can": 8.6, "chef_can": 10.2}[name] * scale
+    assert 8.1 < across_cm <= true_cm + 0.3, result.reason       # its narrowest pinch: a chord in the cones
+    assert result.reason.endswith("the gripper opens 8.5 cm")
+    assert result.candidates == 0

@@ -34,9 +34,17 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.spatial import cKDTree
 
-from handover_drake.grasping.antipodal import MAX_WIDTH_M, GraspCandidate, collides_many, sample_grasps
+from handover_drake.grasping.antipodal import (
+    MAX_WIDTH_M,
+    WIDTH_MARGIN_M,
+    GraspCandidate,
+    collides_many,
+    narrowest_antipodal_width,
+    sample_grasps,
+)
 from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand_points, pad_points
+from handover_drake.grasping.grasp_quality import LIFT_ACCEL_M_S2, LoadCheck, load_check
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force, hull_weight_n, twist_ratio
 from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.reachability import (  # noqa: F401  (re-exported: the planner's reach)
@@ -93,6 +101,11 @@ class PlannerConfig:
     small_part_fraction: float = 0.01     # parts whose box is under this of the object's: a stem, a trigger
                                           # (the catalog's next smallest are 1.7%: a lemon's tip, a cap)
     small_part_penalty: float = 10.0      # score lost by a grasp with a contact on one (0: none lost)
+    load_check: bool = False              # grasps whose pads resist the object's load (`grasp_quality`) are
+                                          # tried first and rank before those that do not
+    max_load_ratio: float = 1.0           # ... the load over what the pads resist, at most
+    engagement_weight: float = 0.25       # score gained by a grasp whose object fills the pads' depth
+    lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
     timing: dict = field(default_factory=dict)
 
 
@@ -238,9 +251,9 @@ def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, neighbour_t
 
 
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None,
-              opening_m: float | None, twist: float | None = None) -> Grasp:
+              opening_m: float | None, twist: float | None = None, load: float | None = None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
-                 float(score), q, force_n, opening_m, twist)
+                 float(score), q, force_n, opening_m, twist, load)
 
 
 
@@ -278,6 +291,7 @@ class Ranking:
     tiers: tuple[Tier, ...]
     reason_none: str
     person_point: np.ndarray | None
+    holds: np.ndarray | None = None        # per candidate: its pads resist the object's load (None: unchecked)
 
 
 @dataclass
@@ -512,7 +526,28 @@ def rank(problem: _Problem, candidates: list[GraspCandidate]) -> Ranking:
     base = np.array([c.quality for c in candidates]) if problem.grasp_scorer is None \
         else np.asarray(problem.grasp_scorer(candidates, problem.cloud.points), float)
     ranking = RANKERS[problem.preference.setting](problem, candidates, base)
-    return replace(ranking, scores=ranking.scores - small_part_penalty(problem, candidates))
+    scores = ranking.scores - small_part_penalty(problem, candidates)
+    if not problem.config.load_check:
+        return replace(ranking, scores=scores)
+    loads = [candidate_load(problem, c) for c in candidates]
+    holds = np.array([load.utilisation <= problem.config.max_load_ratio for load in loads], bool)
+    engagement = np.array([load.engagement for load in loads])
+    return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=holds)
+
+
+def grasp_force(problem: _Problem, candidate: GraspCandidate) -> float | None:
+    """Each pad's squeeze for the candidate (`grip_force`; None: the gripper's limit)."""
+    return grip_force(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table,
+                      problem.config.max_pad_pressure_pa)
+
+
+def candidate_load(problem: _Problem, candidate: GraspCandidate, force_n: float | None = None) -> LoadCheck:
+    """The load check (`grasp_quality.load_check`) of a candidate at its squeeze."""
+    c = problem.config
+    force = grasp_force(problem, candidate) if force_n is None else force_n
+    return load_check(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table, problem.weight_n,
+                      c.grip_force_limit_n if force is None else force, c.pad_friction,
+                      lift_accel_m_s2=c.lift_accel_m_s2)
 
 
 def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, order: list[int],
@@ -520,7 +555,9 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
     """Stage 5: the best `runners_up + 1` feasible grasps in `order` (those whose open fingers clear the
     neighbours down to the grasp first, then those whose weight does not twist them out of the pads), and
     how many were blocked on the approach. Feasible: a straight approach on one IK branch, a hand-over pose
-    on that branch (`presentable`), an opening of the fingers that clears the scene on the way down."""
+    on that branch (`presentable`), an opening of the fingers that clears the scene on the way down.
+    With `load_check`, a grasp whose pads do not resist the load ranks after those that do (else one whose
+    weight twists it out of the pads, `twist_ratio`)."""
     c, table = problem.config, problem.table
     feasible: list[tuple[bool, bool, Grasp]] = []
     blocked = 0
@@ -539,12 +576,13 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
         # higher (the paper weighs the approach; a far-flung arm configuration is where the motion gets
         # stuck): the best `runners_up + 1` of twice as many feasible grasps.
         travel = float(np.linalg.norm(q - c.q_reference))
-        points = problem.cloud.points
-        force = grip_force(candidate.X_WG, candidate.width_m, points, table, c.max_pad_pressure_pa)
-        twist = twist_ratio(candidate.X_WG, candidate.width_m, points, table, problem.weight_n,
+        force = grasp_force(problem, candidate)
+        twist = twist_ratio(candidate.X_WG, candidate.width_m, problem.cloud.points, table, problem.weight_n,
                             c.grip_force_limit_n if force is None else force, c.pad_friction)
-        feasible.append((not clear_down, twist > c.max_twist_ratio, _to_grasp(
-            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist)))
+        load = candidate_load(problem, candidate, force).utilisation if c.load_check else None
+        slips = load > c.max_load_ratio if load is not None else twist > c.max_twist_ratio
+        feasible.append((not clear_down, slips, _to_grasp(
+            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)))
         if len(feasible) >= 2 * (c.runners_up + 1):
             break
     ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
@@ -552,13 +590,17 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
 
 
 def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int,
-           person_point: np.ndarray | None) -> _Found:
-    """The first of `tiers` of `stage` with a feasible grasp."""
+           person_point: np.ndarray | None, holds: np.ndarray | None = None) -> _Found:
+    """The first of `tiers` of `stage` with a feasible grasp; the candidates that `holds` their load
+    first (best score first within each)."""
     blocked, kept_any = 0, False
+    by_score = np.argsort(-scores)
+    if holds is not None:
+        by_score = by_score[np.argsort(~holds[by_score], kind="stable")]
     for tier in tiers:
         if tier.stage != stage or not np.any(tier.keep):
             continue
-        order = [i for i in np.argsort(-scores) if tier.keep[i]]
+        order = [i for i in by_score if tier.keep[i]]
         kept_any = True
         feasible, b = reachable(problem, candidates, scores, order, person_point)
         blocked += b
@@ -568,7 +610,7 @@ def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarr
 
 
 def _search_ranked(problem: _Problem, candidates: list[GraspCandidate], ranking: Ranking, stage: int) -> _Found:
-    return search(problem, candidates, ranking.scores, ranking.tiers, stage, ranking.person_point)
+    return search(problem, candidates, ranking.scores, ranking.tiers, stage, ranking.person_point, ranking.holds)
 
 
 def _with_more(problem: _Problem, candidates: list, seeds: np.ndarray | None) -> tuple[list, Ranking | None]:
@@ -590,7 +632,8 @@ def _alternatives(problem: _Problem, found: _Found, person_point: np.ndarray | N
         return []
     ranking = rank(problem, more)
     same = [t for t in ranking.tiers if t.stage == found.stage and t.note in (found.note, "")]
-    return search(problem, more, ranking.scores, same, found.stage, person_point).feasible if same else []
+    return search(problem, more, ranking.scores, same, found.stage, person_point, ranking.holds).feasible \
+        if same else []
 
 
 def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[_Found, list[Grasp], Ranking, int]:
@@ -633,6 +676,16 @@ def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[
     return found, feasible, ranking, len(candidates)
 
 
+def no_candidate_reason(selection: Selection, cloud: ObjectCloud, table: TablePlane) -> str:
+    """Why no antipodal grasp was found: the object wider than the stroke wherever two contacts face each
+    other (`narrowest_antipodal_width`: a can 86 mm across), or collisions."""
+    width = narrowest_antipodal_width(cloud.points, cloud.normals, table.normal)
+    if np.isfinite(width) and width + WIDTH_MARGIN_M > MAX_WIDTH_M:
+        name = (selection.object_label or "object").replace("_", " ")
+        return f"the {name} is {width * 100:.1f} cm across, the gripper opens {MAX_WIDTH_M * 100:.1f} cm"
+    return "no collision-free antipodal grasp on the object"
+
+
 def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
                X_WC: np.ndarray, table: TablePlane | None, config: PlannerConfig,
                completion=None, standard_part_mask: np.ndarray | None = None,
@@ -662,7 +715,7 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     candidates = first_sample(problem)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
-        return GraspResult(False, "no collision-free antipodal grasp on the object", setting=setting, timing_s=timing)
+        return GraspResult(False, no_candidate_reason(selection, cloud, table), setting=setting, timing_s=timing)
     if setting == "none":
         predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, problem.rng, config.hands,
                                                       preference.region)

@@ -1,0 +1,85 @@
+"""What the gripper's pads actually touch, read from the plant's contact results (evaluation only).
+
+Why a grasp failed is in its contacts: where on the pads the object is pinched, which way the
+contact pushes it, how hard, over how big a patch, and how the object moved in the fingers while
+they closed and while it was lifted. `grip_contacts` reads one instant; `pose_change` compares two
+poses of the object in the gripper. Both read ground truth and are for the judge's records.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FINGERS = {"left_finger": "left", "right_finger": "right", "gripper_base": "palm"}
+
+
+def _mesh_vertices(surface) -> np.ndarray:
+    mesh = surface.tri_mesh_W() if surface.is_triangle() else surface.poly_mesh_W()
+    return np.array([mesh.vertex(i) for i in range(mesh.num_vertices())]).reshape(-1, 3)
+
+
+def grip_contacts(plant, plant_context, contact_results, object_body, X_WG: np.ndarray) -> dict:
+    """The contacts between the gripper and `object_body` now, in the grasp frame G (x closing, y along
+    the pads' width, z along the approach, mm and N), and the object's other contacts (the table, other
+    objects) by what they touch.
+
+    Each gripper contact: finger, kind (hydroelastic or point), the patch's centroid and its extent
+    along G's z and y (where on the pad it is pinched: the pads span z -18..18 mm), the mean normal,
+    the force on the object, the patch's area."""
+    R_GW = X_WG[:3, :3].T
+    p_WG = X_WG[:3, 3]
+    scene_inspector = plant.EvalSceneGraphInspector(plant_context)
+    object_index = object_body.index()
+
+    def body_of(geometry_id):
+        return plant.GetBodyFromFrameId(scene_inspector.GetFrameId(geometry_id))
+
+    def to_G(p_W):
+        return R_GW @ (np.asarray(p_W, float) - p_WG)
+
+    gripper, others = [], []
+    for i in range(contact_results.num_hydroelastic_contacts()):
+        info = contact_results.hydroelastic_contact_info(i)
+        surface = info.contact_surface()
+        body_M, body_N = body_of(surface.id_M()), body_of(surface.id_N())
+        if object_index not in (body_M.index(), body_N.index()):
+            continue
+        other = body_N if body_M.index() == object_index else body_M
+        # F_Ac_W acts on body A (M's body) at the centroid: the force on the object is it or its opposite.
+        force_W = np.asarray(info.F_Ac_W().translational())
+        if body_M.index() != object_index:
+            force_W = -force_W
+        vertices = _mesh_vertices(surface)
+        local = (vertices - p_WG) @ R_GW.T if len(vertices) else np.zeros((0, 3))
+        entry = {"with": FINGERS.get(other.name(), other.name()), "kind": "hydroelastic",
+                 "p_G_mm": np.round(1000 * to_G(surface.centroid()), 1).tolist(),
+                 "z_span_mm": np.round(1000 * np.array([local[:, 2].min(), local[:, 2].max()]), 1).tolist()
+                 if len(local) else None,
+                 "y_span_mm": np.round(1000 * np.array([local[:, 1].min(), local[:, 1].max()]), 1).tolist()
+                 if len(local) else None,
+                 "f_G_n": np.round(R_GW @ force_W, 2).tolist(),
+                 "area_mm2": round(1e6 * float(surface.total_area()), 1)}
+        (gripper if other.name() in FINGERS else others).append(entry)
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        a, b = info.bodyA_index(), info.bodyB_index()
+        if object_index not in (a, b):
+            continue
+        other = plant.get_body(b if a == object_index else a)
+        force_W = np.asarray(info.contact_force()) * (1.0 if b == object_index else -1.0)
+        entry = {"with": FINGERS.get(other.name(), other.name()), "kind": "point",
+                 "p_G_mm": np.round(1000 * to_G(info.contact_point()), 1).tolist(),
+                 "f_G_n": np.round(R_GW @ force_W, 2).tolist()}
+        (gripper if other.name() in FINGERS else others).append(entry)
+    squeeze = {finger: sum(abs(c["f_G_n"][0]) for c in gripper if c["with"] == finger) for finger in ("left", "right")}
+    return {"gripper": gripper, "others": [{"with": c["with"], "f_n": round(float(np.linalg.norm(c["f_G_n"])), 2)}
+                                           for c in others],
+            "squeeze_n": {finger: round(float(f), 2) for finger, f in squeeze.items()}}
+
+
+def pose_change(X_GO_before, X_GO_after) -> dict:
+    """How the object moved in the gripper between two of its poses there: mm and degrees."""
+    delta = X_GO_before.inverse() @ X_GO_after
+    angle = float(np.degrees(np.arccos(np.clip((np.trace(delta.rotation().matrix()) - 1) / 2, -1.0, 1.0))))
+    return {"moved_mm": round(1000 * float(np.linalg.norm(X_GO_after.translation() - X_GO_before.translation())), 1),
+            "turned_deg": round(angle, 2)}
