@@ -43,6 +43,8 @@ class EpisodeResult:
     grip_force_n: float | None = None  # each pad's squeeze on the grasp tried last
     grasp: dict = field(default_factory=dict)  # the grasp tried last: planned and closed widths, twist ratio
     attempts: int = 1                  # tries at the request (a failed grasp, a new look: 2)
+    contacts: dict = field(default_factory=dict)  # per try: the pads' contacts at closing and the object's
+                                                  # motion in the fingers (`evaluation/grasp_contacts.py`)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -58,10 +60,14 @@ def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: flo
     simulator.Initialize()
     context = simulator.get_context()
     sup_context = handover.supervisor.GetMyContextFromRoot(context)
+    recorder = grip_recorder(handover)
+    state = handover.supervisor.state(sup_context)
     while context.get_time() < max_s:
         simulator.AdvanceTo(context.get_time() + 0.1)
         state = handover.supervisor.state(sup_context)
         phase = state.phase
+        if recorder is not None:
+            recorder.observe(context, phase, state.attempt)
         if phase == "approach" and state.attempt not in handover.X_WO_per_try and handover.target is not None:
             handover.X_WO_per_try[state.attempt] = target_pose(handover, context)
         if progress is not None:
@@ -69,7 +75,23 @@ def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: flo
         if phase in ("done", "failed"):
             simulator.AdvanceTo(context.get_time() + 0.5)          # the person settles with the object
             break
+    if recorder is not None:
+        recorder.finish(context, state.attempt)
+        handover.grip_records.update({str(k): v for k, v in recorder.records.items() if v})
     return simulator
+
+
+def grip_recorder(handover: HandoverDiagram):
+    """The recorder of the pads' contacts on the requested object (evaluation only; None without one)."""
+    from handover_drake.evaluation.grasp_contacts import GripRecorder
+    from handover_drake.grasping.reachability import GRASP_FRAME_IN_TOOL0_M
+
+    if handover.target is None:
+        return None
+    plant = handover.station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(handover.target))
+    return GripRecorder(plant, body, plant.GetBodyByName("gripper_base", handover.station.gripper),
+                        GRASP_FRAME_IN_TOOL0_M)
 
 
 def target_pose(handover: HandoverDiagram, context):
@@ -135,7 +157,7 @@ def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
                          bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
                          motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes),
                          round(handover.supervisor.core.grip_force_n(state), 1) if state.planned else None,
-                         tried_grasp(state), state.attempt + 1)
+                         tried_grasp(state), state.attempt + 1, dict(handover.grip_records))
 
 
 def tried_grasp(state) -> dict:

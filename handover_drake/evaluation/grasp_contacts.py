@@ -83,3 +83,50 @@ def pose_change(X_GO_before, X_GO_after) -> dict:
     angle = float(np.degrees(np.arccos(np.clip((np.trace(delta.rotation().matrix()) - 1) / 2, -1.0, 1.0))))
     return {"moved_mm": round(1000 * float(np.linalg.norm(X_GO_after.translation() - X_GO_before.translation())), 1),
             "turned_deg": round(angle, 2)}
+
+
+class GripRecorder:
+    """Per try at a grasp: the pads' contacts when they had closed (`at_close`), the object's motion in
+    the fingers while they closed and while it was lifted, and the contacts at the end (`finish`).
+    `observe` is called as the simulation goes (it notes phase changes); poses are ground truth."""
+
+    def __init__(self, plant, object_body, gripper_body, grasp_frame_in_gripper_m: float):
+        self.plant, self.object_body, self.gripper_body = plant, object_body, gripper_body
+        self.offset_m = grasp_frame_in_gripper_m
+        self.records: dict[int, dict] = {}
+        self._closing: dict[int, object] = {}
+        self._closed: dict[int, object] = {}
+
+    def _poses(self, context):
+        plant_context = self.plant.GetMyContextFromRoot(context)
+        X_WB = self.plant.EvalBodyPoseInWorld(plant_context, self.gripper_body)
+        X_WO = self.plant.EvalBodyPoseInWorld(plant_context, self.object_body)
+        return plant_context, X_WB, X_WB.inverse() @ X_WO
+
+    def _contacts(self, plant_context, X_WB) -> dict:
+        X_WG = X_WB.GetAsMatrix4()
+        X_WG[:3, 3] += self.offset_m * X_WG[:3, 2]
+        results = self.plant.get_contact_results_output_port().Eval(plant_context)
+        return grip_contacts(self.plant, plant_context, results, self.object_body, X_WG)
+
+    def observe(self, context, phase: str, attempt: int = 0) -> None:
+        record = self.records.setdefault(attempt, {})
+        if phase == "grasp" and attempt not in self._closing:
+            self._closing[attempt] = self._poses(context)[2]
+        elif phase == "lift" and attempt not in self._closed:
+            plant_context, X_WB, X_BO = self._poses(context)
+            self._closed[attempt] = X_BO
+            record["at_close"] = self._contacts(plant_context, X_WB)
+            if attempt in self._closing:
+                record["while_closing"] = pose_change(self._closing[attempt], X_BO)
+        elif phase in ("transport", "present") and attempt in self._closed and "while_lifting" not in record:
+            record["while_lifting"] = pose_change(self._closed[attempt], self._poses(context)[2])
+
+    def finish(self, context, attempt: int = 0) -> dict:
+        """The record of `attempt`, with the contacts at the end (and the lift's motion, if it never ended)."""
+        record = self.records.setdefault(attempt, {})
+        if attempt in self._closed:
+            plant_context, X_WB, X_BO = self._poses(context)
+            record["at_end"] = self._contacts(plant_context, X_WB)
+            record.setdefault("while_lifting", pose_change(self._closed[attempt], X_BO))
+        return record

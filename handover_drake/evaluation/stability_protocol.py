@@ -49,10 +49,8 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
 
     from handover_drake.diagram import build_motion_diagram, supervisor_config
     from handover_drake.evaluation.grasp_protocol import planner_config
-    from pydrake.math import RigidTransform
-
     from handover_drake.episode import tried_grasp
-    from handover_drake.evaluation.grasp_contacts import grip_contacts, pose_change
+    from handover_drake.evaluation.grasp_contacts import GripRecorder
     from handover_drake.evaluation.motion import report_from_loggers
     from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
     from handover_drake.evaluation.train_detector import intrinsics
@@ -95,13 +93,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     poses_port = motion.diagram.GetOutputPort("body_poses")
     X_BO_closed, still_since, t = None, None, 0.0
     previous, ever_arrived = None, False
-    X_BO_closing, record = None, {}
-    plant_context = plant.GetMyContextFromRoot(context)
-
-    def contacts_now(X_WB):
-        X_WG = (X_WB @ RigidTransform([0.0, 0.0, GRASP_FRAME_IN_TOOL0_M])).GetAsMatrix4()
-        return grip_contacts(plant, plant_context, plant.get_contact_results_output_port().Eval(plant_context),
-                             body, X_WG)
+    recorder = GripRecorder(plant, body, gripper_body, GRASP_FRAME_IN_TOOL0_M)
     while t < max_s:
         t = round(t + 0.05, 3)
         simulator.AdvanceTo(t)
@@ -110,13 +102,9 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
             break
         poses = poses_port.Eval(context)
         X_WO, X_WB = poses[int(body.index())], poses[int(gripper_body.index())]
-        if state.phase == "grasp" and X_BO_closing is None:
-            X_BO_closing = X_WB.inverse() @ X_WO
+        recorder.observe(context, state.phase)
         if state.phase == "lift" and X_BO_closed is None:
             X_BO_closed = X_WB.inverse() @ X_WO
-            record["at_close"] = contacts_now(X_WB)
-            if X_BO_closing is not None:
-                record["while_closing"] = pose_change(X_BO_closing, X_BO_closed)
         if state.phase == "lift":
             p = X_WO.translation()
             moving = previous is not None and np.linalg.norm(p - previous) / 0.05 > 0.002
@@ -132,12 +120,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
                 break
     state = motion.supervisor.state(sup_context)
     report = report_from_loggers(motion, context)
-    if X_BO_closed is not None:
-        poses = poses_port.Eval(context)
-        X_WB_end = poses[int(gripper_body.index())]
-        record["at_end"] = contacts_now(X_WB_end)
-        record["while_lifting"] = pose_change(X_BO_closed, X_WB_end.inverse() @ poses[int(body.index())])
-    result["contacts"] = record
+    result["contacts"] = recorder.finish(context)
     result.update({"final_phase": state.phase, "reason": state.reason, "sim_s": t,
                    "pick_s": report.pick_s, "grasp_width_mm": round(state.grasp_width_m * 1000, 1),
                    "grip_force_n": round(motion.supervisor.core.grip_force_n(state), 1),
