@@ -3,7 +3,8 @@
 `build_station(scenario)` returns a `Station` whose `diagram` exposes the ports of
 ARCHITECTURE.md:
 
-inputs   ``ur5e.actuation`` (6 joint torques), ``gripper.command`` (opening width, m),
+inputs   ``ur5e.actuation`` (6 joint torques), ``gripper.command`` (opening width, m; below 0
+         down to ``full_squeeze_command_m``: closed with the full force at any opening),
          ``applied_spatial_force`` (optional: the simulated person's hold on an object)
 outputs  ``ur5e.state`` (q 6, v 6), ``gripper.state`` (width, width rate),
          ``camera.rgb_image``, ``camera.depth_image`` (32F, m), ``camera.label_image``,
@@ -27,6 +28,7 @@ from pydrake.geometry import (
     ColorRenderCamera,
     DepthRange,
     DepthRenderCamera,
+    GeometrySet,
     LightParameter,
     MakeRenderEngineVtk,
     Meshcat,
@@ -159,6 +161,25 @@ def _filter_gripper_wrist_collisions(plant: MultibodyPlant, scene_graph, ur5e, g
     scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(geometries))
 
 
+def _filter_feet_from_the_robot(plant: MultibodyPlant, scene_graph, models: list[ModelInstanceIndex], ur5e,
+                                gripper) -> None:
+    """The objects' support spheres (`foot_k`) touch the table, never the robot. They are a simulation
+    device (a flat face on the table gets one point contact and creeps) that sits at the footprint's
+    corners: squeezed by the pads at an object's lower edge, two point contacts (no torsional friction)
+    carried the grip and the object turned about them on the lift (Table 6: a medium clamp's 60 N went
+    through two feet, 0.8 N through its body)."""
+    inspector = scene_graph.model_inspector()
+    feet = []
+    for model in models:
+        for body_index in plant.GetBodyIndices(model):
+            frame_id = plant.GetBodyFrameIdOrThrow(body_index)
+            feet += [g for g in inspector.GetGeometries(frame_id, Role.kProximity)
+                     if inspector.GetName(g).split("::")[-1].startswith("foot_")]
+    robot = plant.CollectRegisteredGeometries([plant.get_body(b) for m in (ur5e, gripper)
+                                               for b in plant.GetBodyIndices(m)])
+    scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeBetween(GeometrySet(feet), robot))
+
+
 def _relabel(plant: MultibodyPlant, scene_graph, model: ModelInstanceIndex, label_of) -> None:
     """Give each perception geometry of a model the label `label_of(geometry name)`."""
     inspector = scene_graph.model_inspector()
@@ -172,14 +193,27 @@ def _relabel(plant: MultibodyPlant, scene_graph, model: ModelInstanceIndex, labe
             scene_graph.AssignRole(plant.get_source_id(), geometry_id, props, RoleAssign.kNew)
 
 
-def add_gripper_interface(builder: DiagramBuilder, plant: MultibodyPlant, gripper: ModelInstanceIndex):
+def full_squeeze_command_m(gripper_config) -> float:
+    """The width command that squeezes each pad with the full force limit F at any opening: -4 F / kp.
+
+    The driven finger's PD pushes with kp (width - command) / 2, shared by the two coupled pads, and
+    saturates at 2 F: a command of 0 squeezed an object narrower than 4 F / kp (12 mm at 60 N) with only
+    kp width / 4 (scissors 8 mm across: 40 N, falling as the pads sank in). A 2F-85 applies its force
+    setting whatever the opening (Robotiq 2F-85 manual: force control 20-235 N, independent of position).
+    """
+    return -4.0 * gripper_config.force_limit_n / gripper_config.kp_n_per_m
+
+
+def add_gripper_interface(builder: DiagramBuilder, plant: MultibodyPlant, gripper: ModelInstanceIndex,
+                          min_command_m: float = 0.0):
     """Width command -> finger set-point, and finger state -> (width, width rate).
 
     The fingers are coupled and only the left joint is driven, so the set-point
-    is (width / 2, 0) for that joint, the command clipped to the 0-85 mm stroke;
-    the width is q_left + q_right. Drake C++ primitives: these run every step.
+    is (width / 2, 0) for that joint, the command clipped to `min_command_m` (below 0: a squeeze,
+    `full_squeeze_command_m`) - 85 mm; the width is q_left + q_right. Drake C++ primitives: these run
+    every step.
     """
-    clip = builder.AddNamedSystem("gripper_command_clip", Saturation([0.0], [MAX_WIDTH_M]))
+    clip = builder.AddNamedSystem("gripper_command_clip", Saturation([min_command_m], [MAX_WIDTH_M]))
     setpoint = builder.AddNamedSystem("gripper_setpoint", MatrixGain(np.array([[0.5], [0.0]])))
     builder.Connect(clip.get_output_port(), setpoint.get_input_port())
     builder.Connect(setpoint.get_output_port(), plant.get_desired_state_input_port(gripper))
@@ -217,11 +251,13 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_top", table), X_WT)
 
     objects: list[PlacedInstance] = []
+    models: list[ModelInstanceIndex] = []
     label_names: dict[int, str] = {}
     for k, placement in enumerate(placements):
         cls = catalog.get(placement.class_name)
         name = f"obj{k}_{cls.name}"
         model = parser.AddModelsFromString(object_sdf(cls, placement.colour, placement.scale, name, catalog), "sdf")[0]
+        models.append(model)
         X_WO = object_pose(X_WT, placement)
         plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName("body", model), X_WO)
         part_labels = {part: LABEL_OBJECT_BASE + LABEL_PARTS_PER_OBJECT * k + j
@@ -234,10 +270,11 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     _relabel(plant, scene_graph, gripper, lambda _: LABEL_GRIPPER)
     label_names.update({LABEL_TABLE: "table", LABEL_ROBOT: "ur5e", LABEL_GRIPPER: "gripper"})
     _filter_gripper_wrist_collisions(plant, scene_graph, ur5e, gripper)
+    _filter_feet_from_the_robot(plant, scene_graph, models, ur5e, gripper)
     plant.Finalize()
     plant.SetDefaultPositions(ur5e, np.asarray(scenario.robot.observation_q, float))
 
-    command, width = add_gripper_interface(builder, plant, gripper)
+    command, width = add_gripper_interface(builder, plant, gripper, full_squeeze_command_m(scenario.gripper))
 
     # Wrist camera on the gripper's camera frame.
     scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(

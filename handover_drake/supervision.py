@@ -220,6 +220,10 @@ class HandoverSupervisor:
         force = s.planned[s.grasp_index].grip_force_n if s.grasp_index < len(s.planned) else None
         return limit if force is None else float(min(force, limit))
 
+    def full_squeeze_m(self) -> float:
+        """The closing command: the full force at any opening (`station.full_squeeze_command_m`)."""
+        return -4.0 * self.config.grip_force_limit_n / self.config.finger_kp_n_per_m
+
     def gripper_command(self, s: SupervisorState) -> float:
         """The opening to command. Closing, never more than the grip force's worth inside the last
         measured opening: the fingers' PD squeezes each pad with kp (commanded - actual) / 4 (the coupled
@@ -389,7 +393,7 @@ class HandoverSupervisor:
             if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
                 if s.placing_back:
                     return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
-                return self._go(s, t, "grasp", width_command_m=0.0)
+                return self._go(s, t, "grasp", width_command_m=self.full_squeeze_m())
             if stalled:
                 note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
                 if s.grasp_index + 1 >= len(s.planned):

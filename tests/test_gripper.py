@@ -15,6 +15,7 @@ from handover_drake.station import (
     add_joint_hold,
     build_station,
     configure_gripper_actuator,
+    full_squeeze_command_m,
     make_parser,
 )
 
@@ -48,19 +49,20 @@ def test_gripper_reaches_commanded_widths(small_scenario):
         assert abs(rate) < 1e-2
 
 
-def _gripper_round_a_block(scenario):
-    """(diagram, plant, simulator): the gripper alone, no gravity, open round a welded 40 mm block;
-    the diagram's input `command` is the opening, its output `width` the measured one."""
+def _gripper_round_a_block(scenario, block_m: float = 0.04):
+    """(diagram, plant, simulator): the gripper alone, no gravity, open round a welded block `block_m`
+    across; the diagram's input `command` is the opening (as the station clips it), its output `width`
+    the measured one."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
                                                       discrete_contact_approximation="lagged"), builder)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     gripper = add_gripper(plant, plant.world_frame(), RigidTransform([0.0, 0.0, 0.5]))
     configure_gripper_actuator(plant, gripper, scenario)
-    block = make_parser(plant).AddModelsFromString(BLOCK_SDF.format(w=0.04), "sdf")[0]
+    block = make_parser(plant).AddModelsFromString(BLOCK_SDF.format(w=block_m), "sdf")[0]
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("block", block), RigidTransform([0.0, 0.0, 0.635]))
     plant.Finalize()
-    command, width = add_gripper_interface(builder, plant, gripper)
+    command, width = add_gripper_interface(builder, plant, gripper, full_squeeze_command_m(scenario.gripper))
     builder.ExportInput(command.get_input_port(), "command")
     builder.ExportOutput(width.get_output_port(), "width")
     diagram = builder.Build()
@@ -88,6 +90,20 @@ def test_gripper_squeezes_with_its_force_limit(default_scenario, force_limit_n):
     assert diagram.GetOutputPort("width").Eval(context)[0] == pytest.approx(0.04, abs=1.5e-3)
 
 
+@pytest.mark.parametrize("block_m", [0.006, 0.011])
+def test_a_narrow_object_is_squeezed_with_the_full_force(default_scenario, block_m):
+    # Commanded to 0 the PD pushed with kp width / 4 below 4 F / kp (12 mm): scissors 8 mm across got
+    # 40 N and small clamps' jaws lost their squeeze as the pads sank in. A 2F-85 applies its force
+    # setting at any opening: the full-squeeze command does.
+    diagram, plant, simulator = _gripper_round_a_block(default_scenario, block_m)
+    context = simulator.get_mutable_context()
+    diagram.GetInputPort("command").FixValue(context, [full_squeeze_command_m(default_scenario.gripper)])
+    simulator.AdvanceTo(1.5)
+    forces = _pad_forces(plant, context)
+    assert len(forces) == 2
+    assert forces == pytest.approx([60.0, 60.0], rel=0.05)
+
+
 def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
     """A 40 mm block between the pads; the supervisor's width command, refreshed every 10 ms, closes on it."""
     from handover_drake.messages import Grasp
@@ -102,7 +118,7 @@ def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
     core = HandoverSupervisor(np.eye(4), np.zeros(6), SupervisorConfig(
         finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
     grasp = Grasp(np.eye(4), 0.03, np.zeros(3), np.zeros(3), np.zeros(3), 1.0, grip_force_n=grip_force_n)
-    state = SupervisorState(phase="grasp", width_command_m=0.0, planned=(grasp,))
+    state = SupervisorState(phase="grasp", width_command_m=core.full_squeeze_m(), planned=(grasp,))
     commands = []
     for k in range(150):
         measured = float(diagram.GetOutputPort("width").Eval(context)[0])

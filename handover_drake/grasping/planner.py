@@ -101,7 +101,7 @@ class PlannerConfig:
     small_part_fraction: float = 0.01     # parts whose box is under this of the object's: a stem, a trigger
                                           # (the catalog's next smallest are 1.7%: a lemon's tip, a cap)
     small_part_penalty: float = 10.0      # score lost by a grasp with a contact on one (0: none lost)
-    load_check: bool = False              # grasps whose pads resist the object's load (`grasp_quality`) are
+    load_check: bool = True               # grasps whose pads resist the object's load (`grasp_quality`) are
                                           # tried first and rank before those that do not
     max_load_ratio: float = 1.0           # ... the load over what the pads resist, at most
     engagement_weight: float = 0.25       # score gained by a grasp whose object fills the pads' depth
