@@ -88,3 +88,30 @@ def test_camera_is_d435_like_and_reports_its_pose(small_scenario):
     # Looking straight down at the table from about 0.72 m: the centre pixel sees the table top.
     assert X_WC.rotation().col(2) @ [0, 0, -1] > 0.99
     assert depth[240, 320] == pytest.approx(X_WC.translation()[2] - table_center[2], abs=0.01)
+
+
+def test_the_objects_feet_touch_the_table_but_never_the_gripper(small_scenario):
+    # The support spheres sit at the footprint's corners: pads closing on an object's lower edge squeezed
+    # them (two point contacts, no torsional friction) and a medium clamp turned 90 degrees on the lift.
+    from pydrake.geometry import Role
+
+    station = build_station(small_scenario)
+    plant, inspector = station.plant, station.scene_graph.model_inspector()
+
+    def geometries(model, keep):
+        ids = []
+        for body_index in plant.GetBodyIndices(model):
+            frame = plant.GetBodyFrameIdOrThrow(body_index)
+            ids += [g for g in inspector.GetGeometries(frame, Role.kProximity) if keep(inspector.GetName(g))]
+        return ids
+
+    table = plant.GetModelInstanceByName("table")
+    robot = geometries(station.gripper, lambda n: True) + geometries(station.ur5e, lambda n: True)
+    for placed in station.objects:
+        model = plant.GetModelInstanceByName(placed.name)
+        feet = geometries(model, lambda n: n.split("::")[-1].startswith("foot_"))
+        body = geometries(model, lambda n: not n.split("::")[-1].startswith("foot_"))
+        assert len(feet) >= 3 and body
+        assert all(inspector.CollisionFiltered(f, r) for f in feet for r in robot)
+        assert not any(inspector.CollisionFiltered(b, r) for b in body for r in robot)
+        assert not any(inspector.CollisionFiltered(f, t) for f in feet for t in geometries(table, lambda n: True))
