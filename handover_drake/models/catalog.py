@@ -20,8 +20,11 @@ OBJECTS_DIR = MODELS_DIR / "objects"
 PACKAGE_NAME = "handover_drake"
 
 # Contact parameters of the objects (compliant hydroelastic against the pads,
-# point contact against the rigid table).
-OBJECT_HYDROELASTIC_MODULUS_PA = 5.0e6
+# point contact against the rigid table). Real plastic, wood and metal are nearly rigid
+# against a gripper's rubber pads (2 MPa in the gripper model): at 5 MPa a cup's 5 mm
+# wall pinched with the full 60 N sank in and never settled (Table 6: 3 of 3 cups lost);
+# 50 MPa keeps the pads the soft side of every grasp.
+OBJECT_HYDROELASTIC_MODULUS_PA = 5.0e7
 OBJECT_DISSIPATION_S_PER_M = 5.0
 OBJECT_POINT_STIFFNESS_N_PER_M = 2.0e5
 OBJECT_FRICTION = 0.8
