@@ -105,6 +105,7 @@ class PlannerConfig:
                                           # tried first and rank before those that do not
     max_load_ratio: float = 1.0           # ... the load over what the pads resist, at most
     engagement_weight: float = 0.25       # score gained by a grasp whose object fills the pads' depth
+    min_engagement: float = 0.0           # ... a grasp filling less of it than this does not hold (0: any)
     lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
     timing: dict = field(default_factory=dict)
 
@@ -530,9 +531,14 @@ def rank(problem: _Problem, candidates: list[GraspCandidate]) -> Ranking:
     if not problem.config.load_check:
         return replace(ranking, scores=scores)
     loads = [candidate_load(problem, c) for c in candidates]
-    holds = np.array([load.utilisation <= problem.config.max_load_ratio for load in loads], bool)
+    holds = np.array([holding(problem.config, load) for load in loads], bool)
     engagement = np.array([load.engagement for load in loads])
     return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=holds)
+
+
+def holding(config: PlannerConfig, load: LoadCheck) -> bool:
+    """Whether a grasp's pads hold the object: the load within what they resist, deep enough in them."""
+    return load.utilisation <= config.max_load_ratio and load.engagement >= config.min_engagement
 
 
 def grasp_force(problem: _Problem, candidate: GraspCandidate) -> float | None:
@@ -579,10 +585,11 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
         force = grasp_force(problem, candidate)
         twist = twist_ratio(candidate.X_WG, candidate.width_m, problem.cloud.points, table, problem.weight_n,
                             c.grip_force_limit_n if force is None else force, c.pad_friction)
-        load = candidate_load(problem, candidate, force).utilisation if c.load_check else None
-        slips = load > c.max_load_ratio if load is not None else twist > c.max_twist_ratio
+        load = candidate_load(problem, candidate, force) if c.load_check else None
+        slips = not holding(c, load) if load is not None else twist > c.max_twist_ratio
         feasible.append((not clear_down, slips, _to_grasp(
-            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)))
+            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist,
+            None if load is None else load.utilisation)))
         if len(feasible) >= 2 * (c.runners_up + 1):
             break
     ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
