@@ -57,7 +57,8 @@ def hold_point(station: Station, target: str, part: str | None) -> np.ndarray:
 def supervisor_config(scenario: Scenario, **changes) -> SupervisorConfig:
     base = SupervisorConfig(handover_xyz=tuple(scenario.user.handover_xyz),
                             finger_kp_n_per_m=scenario.gripper.kp_n_per_m,
-                            grip_force_limit_n=scenario.gripper.force_limit_n)
+                            grip_force_limit_n=scenario.gripper.force_limit_n,
+                            squeeze_at_any_opening=scenario.gripper.squeeze_at_any_opening)
     return SupervisorConfig(**{**base.__dict__, **changes})
 
 

@@ -58,6 +58,8 @@ class GripperConfig:
     initial_width_m: float = 0.085     # fully open
     kp_n_per_m: float = 20000.0         # finger position gain (implicit PD): saturates within 6 mm
     kd_ns_per_m: float = 800.0          # limits the closing speed to about 2 F / kd (0.15 m/s at 60 N)
+    squeeze_at_any_opening: bool = True  # close with the full force at any opening, as a 2F-85 does (False:
+                                         # command 0, which below 4 F / kp = 12 mm squeezes with kp width / 4)
 
 
 @dataclass

@@ -76,6 +76,7 @@ class SupervisorConfig:
                                       # diagram with perception sets the scenario's robot.grasp_attempts)
     finger_kp_n_per_m: float = 20000.0   # the gripper's position gain (station): the width command sets the force
     grip_force_limit_n: float = 60.0     # the gripper's own limit on each pad's squeeze
+    squeeze_at_any_opening: bool = True  # close with -4 F / kp (the full force at any opening), else with 0
 
 
 @dataclass(frozen=True)
@@ -221,7 +222,9 @@ class HandoverSupervisor:
         return limit if force is None else float(min(force, limit))
 
     def full_squeeze_m(self) -> float:
-        """The closing command: the full force at any opening (`station.full_squeeze_command_m`)."""
+        """The closing command: the full force at any opening (`station.full_squeeze_command_m`), or 0."""
+        if not self.config.squeeze_at_any_opening:
+            return 0.0
         return -4.0 * self.config.grip_force_limit_n / self.config.finger_kp_n_per_m
 
     def gripper_command(self, s: SupervisorState) -> float:

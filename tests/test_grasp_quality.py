@@ -6,19 +6,10 @@ import pytest
 from handover_drake.grasping.antipodal import PAD_HALF_DEPTH_M, grasp_pose
 from handover_drake.grasping.grasp_quality import load_check
 from handover_drake.perception.segmentation import TablePlane
+from test_grip_force import box_cloud      # points on a box's top and sides, resting on the table
 
 TABLE = TablePlane(np.array([0.0, 0.0, 1.0]), 0.0)
 DOWN = np.array([0.0, 0.0, -1.0])
-
-
-def box_cloud(size, centre, spacing=0.003):
-    """Points on the top and the four sides of a box resting on the table at `centre` (x, y of its base)."""
-    sx, sy, sz = size
-    xs, ys, zs = (np.arange(-s / 2 + spacing / 2, s / 2, spacing) for s in (sx, sy, sz))
-    top = [[x, y, sz] for x in xs for y in ys]
-    sides = [[sign * sx / 2, y, z + sz / 2] for sign in (-1, 1) for y in ys for z in zs]
-    sides += [[x, sign * sy / 2, z + sz / 2] for sign in (-1, 1) for x in xs for z in zs]
-    return np.array(top + sides) + np.asarray(centre)
 
 
 def sphere_cloud(radius, centre, count=3000):
@@ -31,7 +22,7 @@ def sphere_cloud(radius, centre, count=3000):
 
 def test_a_bar_pinched_off_its_centre_of_mass_twists_out_of_the_pads():
     # A 30 cm bar, 2 cm square, 4 N, lying along y; taken from above across its width (closing along x).
-    bar = box_cloud((0.02, 0.30, 0.02), (0.0, 0.0, 0.0))
+    bar = box_cloud((0.02, 0.30, 0.02), (0.0, 0.0, 0.0), spacing=0.003)
     checks = {}
     for offset in (0.0, 0.05, 0.12):
         X_WG = grasp_pose(np.array([0.0, offset, 0.02 - PAD_HALF_DEPTH_M + 0.001]), np.array([1.0, 0.0, 0.0]), DOWN)
@@ -55,8 +46,6 @@ def test_a_blade_in_the_pads_middle_engages_more_than_at_their_edge():
     assert edge.engagement < 0.1 < 0.9 < middle.engagement
     # The same sideways pull on both (the plate's centre of mass 5 cm along it): the edge tilts first.
     com = np.array([0.0, 0.05, 0.02])
-    X_side = [grasp_pose(X[:3, 3], closing, np.array([0.0, 1.0, 0.0])) for X in (at_edge, in_middle)]
-    del X_side
     edge_load = load_check(at_edge, 0.007, plate, TABLE, 1.0, 20.0, 0.8, com_W=com)
     middle_load = load_check(in_middle, 0.007, plate, TABLE, 1.0, 20.0, 0.8, com_W=com)
     assert edge_load.utilisation > middle_load.utilisation
