@@ -35,7 +35,7 @@ from handover_drake.grasping.grip_force import GRAVITY_DIRECTION_W, torsion_radi
 from handover_drake.perception.segmentation import TablePlane
 
 G_M_S2 = 9.81
-LIFT_ACCEL_M_S2 = 2.0     # the lift's upward acceleration the grasp is sized for (the arm's peak is lower)
+LIFT_ACCEL_M_S2 = 2.0     # the lift's upward acceleration the grasp is sized for (assumed, not yet measured)
 CONTACT_BAND_M = WIDTH_MARGIN_M / 2 + 0.002   # how far inside a pad's face, once closed, the object touches it
 EDGE_BAND_M = 0.003       # the pads' half thickness: within it of their tip face the pressure falls away
 
@@ -95,9 +95,3 @@ def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     engagement = float(np.clip(levers.min() / (2 * PAD_HALF_DEPTH_M), 0.0, 1.0))
     return LoadCheck(max(slide, tilt), slide, tilt, engagement, (float(heights.min()), float(lengths.min())))
 
-
-def load_checks(X_WGs: np.ndarray, widths_m: np.ndarray, points_W: np.ndarray, table: TablePlane | None,
-                weight_n: float, forces_n: np.ndarray, friction: float, **kwargs) -> list[LoadCheck]:
-    """`load_check` for many grasps (X_WGs N x 4 x 4) on one cloud."""
-    return [load_check(X, w, points_W, table, weight_n, f, friction, **kwargs)
-            for X, w, f in zip(X_WGs, widths_m, forces_n)]
