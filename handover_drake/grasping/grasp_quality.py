@@ -94,4 +94,3 @@ def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     tilt = float(max(abs(tau_G[1]) / (force_n * levers.mean()), abs(tau_G[2]) / (force_n * lengths.mean())))
     engagement = float(np.clip(levers.min() / (2 * PAD_HALF_DEPTH_M), 0.0, 1.0))
     return LoadCheck(max(slide, tilt), slide, tilt, engagement, (float(heights.min()), float(lengths.min())))
-
