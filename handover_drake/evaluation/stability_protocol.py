@@ -14,6 +14,7 @@ moved less than 1 cm in the gripper frame (ground truth body poses: evaluation o
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -43,34 +44,27 @@ def _scene(scenario, name: str, seed: int):
     return dataclasses.replace(scenario, scene=scene, objects=[]).validate()
 
 
-def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: float = 30.0) -> dict:
-    """One trial; returns a JSON-able result."""
-    from pydrake.systems.analysis import Simulator
-
-    from handover_drake.diagram import build_motion_diagram, supervisor_config
+def _plan_trial(spec: dict, scenario) -> tuple[dict, object, object]:
+    """Stage 1: the object alone on the table, seen, selected and planned for. (result so far, the target's
+    truth or None, the grasp result or None)."""
     from handover_drake.evaluation.grasp_protocol import planner_config
-    from handover_drake.episode import tried_grasp
-    from handover_drake.evaluation.grasp_contacts import GripRecorder
-    from handover_drake.evaluation.motion import report_from_loggers
     from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
     from handover_drake.evaluation.train_detector import intrinsics
-    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M, plan_grasp
+    from handover_drake.grasping.planner import plan_grasp
     from handover_drake.messages import ParsedCommand
     from handover_drake.models.catalog import load_catalog
     from handover_drake.perception.detector import CatalogDetector
     from handover_drake.perception.gaze import gaussian_heatmap
     from handover_drake.perception.segmentation import segment
     from handover_drake.perception.selection import select_object
-    from handover_drake.scenario import load_scenario
 
-    scenario = _scene(scenario or load_scenario(), spec["class"], spec["seed"])
     cls = load_catalog().get(spec["class"])
     K = intrinsics(scenario)
     rgb, depth, labels, X_WC, station = camera_frame(scenario)
     truth = objects_in_view(station, labels)
     result = {"class": spec["class"], "setting": spec["setting"], "success": False}
     if not truth:
-        return {**result, "reason": "object not in view"}
+        return {**result, "reason": "object not in view"}, None, None
     target = truth[0]
     name = cls.name.replace("_", " ")
     command = ParsedCommand("", name) if spec["setting"] == "no_part" else \
@@ -81,73 +75,119 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     grasp = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, planner_config(scenario))
     result["planning_s"] = round(grasp.timing_s.get("total_s", 0.0), 3)
     if not grasp.ok:
-        return {**result, "reason": f"no grasp: {grasp.reason}"}
-    motion = build_motion_diagram(scenario, grasp, supervisor=supervisor_config(scenario, stop_after="lift"))
-    plant = motion.station.plant
-    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target.name))
-    gripper_body = plant.GetBodyByName("gripper_base", motion.station.gripper)
-    simulator = Simulator(motion.diagram)
-    simulator.Initialize()
+        return {**result, "reason": f"no grasp: {grasp.reason}"}, target, None
+    return result, target, grasp
+
+
+@dataclass
+class _Lifted:
+    """What stage 2 saw: when it stopped, the object in the gripper once closed, since when it was still."""
+
+    t: float = 0.0
+    X_BO_closed: object = None
+    still_since: float | None = None
+    ever_arrived: bool = False
+
+
+def _lift_and_hold(motion, simulator, body, gripper_body, recorder, hold_s: float, max_s: float) -> _Lifted:
+    """Stage 2: approach, grasp and lift, then hold until the object has been still for `hold_s`."""
+    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
+
     context = simulator.get_context()
     sup_context = motion.supervisor.GetMyContextFromRoot(context)
     poses_port = motion.diagram.GetOutputPort("body_poses")
-    X_BO_closed, still_since, t = None, None, 0.0
-    previous, ever_arrived = None, False
-    recorder = GripRecorder(plant, body, gripper_body, GRASP_FRAME_IN_TOOL0_M)
-    while t < max_s:
-        t = round(t + 0.05, 3)
-        simulator.AdvanceTo(t)
+    seen, previous = _Lifted(), None
+    while seen.t < max_s:
+        seen.t = round(seen.t + 0.05, 3)
+        simulator.AdvanceTo(seen.t)
         state = motion.supervisor.state(sup_context)
         if state.phase in ("failed", "done", "retreat"):
             break
         poses = poses_port.Eval(context)
         X_WO, X_WB = poses[int(body.index())], poses[int(gripper_body.index())]
         recorder.observe(context, state.phase)
-        if state.phase == "lift" and X_BO_closed is None:
-            X_BO_closed = X_WB.inverse() @ X_WO
-        if state.phase == "lift":
-            p = X_WO.translation()
-            moving = previous is not None and np.linalg.norm(p - previous) / 0.05 > 0.002
-            previous = p
-            tool0_D = state.X_WD[:3, 3] - GRASP_FRAME_IN_TOOL0_M * state.X_WD[:3, 2]
-            arrived = np.linalg.norm(X_WB.translation() - tool0_D) < 0.02
-            ever_arrived |= bool(arrived)
-            if moving or not arrived:
-                still_since = None
-            elif still_since is None:
-                still_since = t
-            elif t - still_since >= hold_s:
-                break
-    state = motion.supervisor.state(sup_context)
-    report = report_from_loggers(motion, context)
-    result["contacts"] = recorder.finish(context)
-    result.update({"final_phase": state.phase, "reason": state.reason, "sim_s": t,
-                   "pick_s": report.pick_s, "grasp_width_mm": round(state.grasp_width_m * 1000, 1),
-                   "grip_force_n": round(motion.supervisor.core.grip_force_n(state), 1),
-                   "grasp": tried_grasp(state),
-                   "min_table_clearance_m": report.min_clearance_m["table"],
-                   "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
-    if X_BO_closed is None or state.phase != "lift":
+        if state.phase != "lift":
+            continue
+        if seen.X_BO_closed is None:
+            seen.X_BO_closed = X_WB.inverse() @ X_WO
+        p = X_WO.translation()
+        moving = previous is not None and np.linalg.norm(p - previous) / 0.05 > 0.002
+        previous = p
+        tool0_D = state.X_WD[:3, 3] - GRASP_FRAME_IN_TOOL0_M * state.X_WD[:3, 2]
+        arrived = np.linalg.norm(X_WB.translation() - tool0_D) < 0.02
+        seen.ever_arrived |= bool(arrived)
+        if moving or not arrived:
+            seen.still_since = None
+        elif seen.still_since is None:
+            seen.still_since = seen.t
+        elif seen.t - seen.still_since >= hold_s:
+            break
+    return seen
+
+
+def _judge_hold(motion, context, body, gripper_body, seen: _Lifted, result: dict) -> dict:
+    """Stage 3: still in the gripper (fingers not closed, off the table) and slipped less than 1 cm."""
+    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
+
+    state = motion.supervisor.state(motion.supervisor.GetMyContextFromRoot(context))
+    if seen.X_BO_closed is None or state.phase != "lift":
         reason = state.reason or f"stopped in {state.phase}"
-        if state.phase == "failed" and ever_arrived and X_BO_closed is not None and "lift pose" in reason:
+        if state.phase == "failed" and seen.ever_arrived and seen.X_BO_closed is not None and "lift pose" in reason:
             # The arm was there; what never stopped was the object turning or creeping in the pads.
-            reason = f"still moving in the gripper after {t:.0f} s (a slow slip)"
+            reason = f"still moving in the gripper after {seen.t:.0f} s (a slow slip)"
         return {**result, "reason": reason}
-    poses = poses_port.Eval(context)
+    poses = motion.diagram.GetOutputPort("body_poses").Eval(context)
     X_WO, X_WB = poses[int(body.index())], poses[int(gripper_body.index())]
     # Slip: how far the object's material point that sat between the pads at closing has moved in the
     # gripper (a swing about the pads' contact is not slip; sliding out of them is).
     # B is the gripper base (tool0); the grasp frame sits GRASP_FRAME_IN_TOOL0_M along its z.
+    X_BO_closed = seen.X_BO_closed
     p_O = X_BO_closed.inverse() @ np.array([0.0, 0.0, GRASP_FRAME_IN_TOOL0_M])
     slip = float(np.linalg.norm((X_WB.inverse() @ X_WO) @ p_O - X_BO_closed @ p_O))
     lifted = X_WO.translation()[2] > 0.05
     width = motion.diagram.GetOutputPort("gripper.state").Eval(context)[0]
     result.update({"slip_m": round(slip, 4), "lifted": bool(lifted), "final_width_mm": round(width * 1000, 1)})
-    result["success"] = bool(lifted and slip < SLIP_LIMIT_M and width > 0.003 and still_since is not None)
+    result["success"] = bool(lifted and slip < SLIP_LIMIT_M and width > 0.003 and seen.still_since is not None)
     if not result["success"]:
         result["reason"] = "dropped" if not lifted else (f"slipped {slip * 100:.1f} cm" if slip >= SLIP_LIMIT_M
                                                          else "did not settle")
     return result
+
+
+def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: float = 30.0) -> dict:
+    """One trial, in three stages (plan, lift and hold, judge); returns a JSON-able result."""
+    from pydrake.systems.analysis import Simulator
+
+    from handover_drake.diagram import build_motion_diagram, supervisor_config
+    from handover_drake.episode import tried_grasp
+    from handover_drake.evaluation.grasp_contacts import GripRecorder
+    from handover_drake.evaluation.motion import report_from_loggers
+    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
+    from handover_drake.scenario import load_scenario
+
+    scenario = _scene(scenario or load_scenario(), spec["class"], spec["seed"])
+    result, target, grasp = _plan_trial(spec, scenario)
+    if grasp is None:
+        return result
+    motion = build_motion_diagram(scenario, grasp, supervisor=supervisor_config(scenario, stop_after="lift"))
+    plant = motion.station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target.name))
+    gripper_body = plant.GetBodyByName("gripper_base", motion.station.gripper)
+    simulator = Simulator(motion.diagram)
+    simulator.Initialize()
+    recorder = GripRecorder(plant, body, gripper_body, GRASP_FRAME_IN_TOOL0_M)
+    seen = _lift_and_hold(motion, simulator, body, gripper_body, recorder, hold_s, max_s)
+    context = simulator.get_context()
+    state = motion.supervisor.state(motion.supervisor.GetMyContextFromRoot(context))
+    report = report_from_loggers(motion, context)
+    result["contacts"] = recorder.finish(context)
+    result.update({"final_phase": state.phase, "reason": state.reason, "sim_s": seen.t,
+                   "pick_s": report.pick_s, "grasp_width_mm": round(state.grasp_width_m * 1000, 1),
+                   "grip_force_n": round(motion.supervisor.core.grip_force_n(state), 1),
+                   "grasp": tried_grasp(state),
+                   "min_table_clearance_m": report.min_clearance_m["table"],
+                   "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
+    return _judge_hold(motion, context, body, gripper_body, seen, result)
 
 
 def summarise(specs: list[dict], results: list[dict]) -> dict:
