@@ -12,9 +12,9 @@ from scipy.spatial import cKDTree
 from handover_drake.evaluation.grasp_protocol import grasp_contacts, planner_config, project, touches
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.evaluation.train_detector import intrinsics
-from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
+from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.planner import plan_grasp
-from handover_drake.messages import ParsedCommand
+from handover_drake.messages import ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import TablePlane, segment
@@ -260,11 +260,16 @@ def test_an_apple_is_not_held_by_its_stem(default_scenario):
     # object's box (a stem, a trigger) is tried after every other grasp.
     apple = rendered(with_overrides(default_scenario, seed=70030))
     config = apple["config"]
-    plans = {penalty: plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=penalty))
+    plans = {penalty: plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=penalty,
+                                                                   min_engagement=0.0))
              for penalty in (0.0, config.small_part_penalty)}
     assert plans[0.0].ok and plans[0.0].grasp.width_m < 0.015            # the stem, without the rule
     held = plans[config.small_part_penalty]
     assert held.ok and all(g.width_m > 0.05 for g in (held.grasp, *held.runners_up))   # the body
+    # A stem fills only the pads' tips: a grasp that engages less than `min_engagement` of their depth ranks
+    # with those that do not hold, so the default planner keeps off it even without the small-part rule.
+    shallow_last = plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=0.0))
+    assert shallow_last.ok and shallow_last.grasp.width_m > 0.05
 
 
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
@@ -350,15 +355,38 @@ def test_learned_backends_run_tiny_random_networks_from_paths(scene, tmp_path):
         TorchGraspScorer(tmp_path / "missing.pt", scorer_net)
 
 
-@pytest.mark.parametrize("name, scale", [("fish_can", 1.0), ("chef_can", 0.95)])
-def test_a_can_wider_than_the_stroke_is_refused_at_once_with_its_width(default_scenario, name, scale):
-    # YCB's tuna fish can is 85.6 mm across, the master chef can 102 mm: the 2F-85 opens 85 mm.
+@pytest.mark.parametrize("name, scale", [("fish_can", 1.05), ("chef_can", 0.95)])
+def test_a_can_wider_than_the_stroke_is_pinched_by_its_rim_from_above(default_scenario, name, scale):
+    # YCB's tuna fish can is 85.6 mm across, the master chef can 102 mm: the 2F-85 opens 85 mm. Their lids
+    # are recessed inside a raised rim 5 mm across, which the pads pinch, one finger in the recess.
     scene = rendered(dataclasses.replace(default_scenario, objects=[
         ObjectPlacement(name, "blue", scale, [0.0, 0.0], 0.0)]).validate())
     result = plan_for(scene, name, scene["config"])
-    assert not result.ok
-    across_cm = float(result.reason.split(" is ")[1].split(" cm")[0])
-    true_cm = {"fish_can": 8.6, "chef_can": 10.2}[name] * scale
-    assert 8.1 < across_cm <= true_cm + 0.3, result.reason       # its narrowest pinch: a chord in the cones
-    assert result.reason.endswith("the gripper opens 8.5 cm")
-    assert result.candidates == 0
+    assert result.ok, result.reason
+    can = next(o for o in scene["station"].objects if o.class_name == name)
+    radius = {"fish_can": 0.043, "chef_can": 0.051}[name] * scale
+    for grasp in (result.grasp,) + result.runners_up[:2]:
+        p_O = can.X_WO.inverse() @ grasp.contact_W
+        assert grasp.width_m < 0.016                                 # across the rim, not the can
+        assert radius - 0.008 < np.hypot(p_O[0], p_O[1]) < radius + 0.003, (p_O, grasp.X_WG[:3, 2])
+        assert grasp.X_WG[2, 2] < -0.5                               # from above
+
+
+def test_an_object_wider_than_the_stroke_everywhere_is_refused_with_its_width():
+    # A drum 92 mm across and 60 mm high with a flat lid: no two contacts within the stroke face each other.
+    from handover_drake.grasping.planner import no_candidate_reason
+
+    angles = np.linspace(0, 2 * np.pi, 90, endpoint=False)
+    heights = np.linspace(0.003, 0.06, 20)
+    a, z = np.meshgrid(angles, heights)
+    side = np.column_stack([0.046 * np.cos(a.ravel()), 0.046 * np.sin(a.ravel()), z.ravel()])
+    side_normals = np.column_stack([np.cos(a.ravel()), np.sin(a.ravel()), np.zeros(a.size)])
+    r, b = np.meshgrid(np.linspace(0.0, 0.044, 12), angles)
+    top = np.column_stack([r.ravel() * np.cos(b.ravel()), r.ravel() * np.sin(b.ravel()), np.full(r.size, 0.06)])
+    cloud = ObjectCloud(np.vstack([side, top]), np.vstack([side_normals, np.tile([0.0, 0.0, 1.0], (len(top), 1))]),
+                        np.ones(len(side) + len(top), bool))
+    selection = Selection(True, "", object_label="paint_drum")
+    reason = no_candidate_reason(selection, cloud, TablePlane(np.array([0.0, 0.0, 1.0]), 0.0))
+    across_cm = float(reason.split(" is ")[1].split(" cm")[0])
+    assert reason.startswith("the paint drum is ") and 8.6 <= across_cm <= 9.3, reason
+    assert reason.endswith("the gripper opens 8.5 cm")

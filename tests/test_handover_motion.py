@@ -18,15 +18,25 @@ from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import with_overrides
 
-# Our two cans (YCB chef can 102 mm, fish can 86 mm across) are wider than the 85 mm stroke; the cup is the
-# can-like cylinder (76 mm) the gripper can close on.
+# Our two cans (YCB chef can 102 mm, fish can 86 mm across) are wider than the 85 mm stroke (the pads pinch
+# their rims, below); the cup is the can-like cylinder (76 mm) the gripper can close on.
 CAN = {"class": "cup", "setting": "no_part", "seed": 50000}
 
 
 def test_the_gripper_grasps_lifts_and_holds_a_can(default_scenario):
     result = run_stability_trial(CAN, default_scenario)
     assert result["success"], result
-    assert result["slip_m"] < 0.01 and result["final_width_mm"] > 3.0 and result["lifted"]
+    assert result["slip_m"] < 0.01 and result["lifted"]
+    assert min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0      # both pads still squeeze it
+
+
+def test_a_can_wider_than_the_stroke_is_lifted_by_its_rim(default_scenario):
+    # The master chef can is 92-107 mm across: the pads pinch the rim round its recessed lid (5 mm across),
+    # and the fingers close to about 4 mm, where a judge by the fingers' width saw nothing held.
+    result = run_stability_trial({"class": "chef_can", "setting": "no_part", "seed": 50001}, default_scenario)
+    assert result["success"], result
+    assert result["grasp"]["planned_width_mm"] < 16.0 and result["final_width_mm"] < 12.0
+    assert result["slip_m"] < 0.01 and min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,10 @@ as in the paper, for objects where a part makes no sense). Each trial renders th
 object alone on the table at a random pose, selects it (the command and a heatmap on
 it), plans with Algorithm 2, then runs the supervisor and the RMP controller through
 approach, grasp and lift and holds for `hold_s` after the object stops moving.
-Success: still in the gripper (fingers not closed, object off the table) and slipped
+Success: still in the gripper (both pads press it, off the table), still, and slipped
 less than 1 cm: the object's point that sat between the pads when they closed has
-moved less than 1 cm in the gripper frame (ground truth body poses: evaluation only).
+moved less than 1 cm in the gripper frame (ground truth body poses and contact forces:
+evaluation only).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ PAPER = {"no_part": 95.6, "part": 90.0}
 TABLE_6_CLASSES = ("bowl", "cup", "flashlight", "banana", "power_drill", "mug", "chef_can", "screwdriver",
                    "scissors", "fish_can", "pear", "strawberry", "small_clamp", "medium_clamp", "large_clamp")
 SLIP_LIMIT_M = 0.01
+HELD_SQUEEZE_N = 1.0      # each pad presses the object at least this at the end: it is still between them
 
 
 def trial_specs(trials: int = 3, classes=TABLE_6_CLASSES, seed: int = 0) -> list[dict]:
@@ -125,8 +127,10 @@ def _lift_and_hold(motion, simulator, body, gripper_body, recorder, hold_s: floa
     return seen
 
 
-def _judge_hold(motion, context, body, gripper_body, seen: _Lifted, result: dict) -> dict:
-    """Stage 3: still in the gripper (fingers not closed, off the table) and slipped less than 1 cm."""
+def _judge_hold(motion, context, body, gripper_body, seen: _Lifted, result: dict, squeeze_n: dict) -> dict:
+    """Stage 3: still in the gripper (both pads press it with `squeeze_n`, off the table), still, and slipped
+    less than 1 cm. Not the fingers' width: a 5 mm rim squeezed at 60 N closes them to 3 mm, where a width
+    test counted a can held by its rim as dropped."""
     from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
 
     state = motion.supervisor.state(motion.supervisor.GetMyContextFromRoot(context))
@@ -146,11 +150,12 @@ def _judge_hold(motion, context, body, gripper_body, seen: _Lifted, result: dict
     slip = float(np.linalg.norm((X_WB.inverse() @ X_WO) @ p_O - X_BO_closed @ p_O))
     lifted = X_WO.translation()[2] > 0.05
     width = motion.diagram.GetOutputPort("gripper.state").Eval(context)[0]
+    held = min(squeeze_n.get("left", 0.0), squeeze_n.get("right", 0.0)) >= HELD_SQUEEZE_N
     result.update({"slip_m": round(slip, 4), "lifted": bool(lifted), "final_width_mm": round(width * 1000, 1)})
-    result["success"] = bool(lifted and slip < SLIP_LIMIT_M and width > 0.003 and seen.still_since is not None)
+    result["success"] = bool(lifted and held and slip < SLIP_LIMIT_M and seen.still_since is not None)
     if not result["success"]:
-        result["reason"] = "dropped" if not lifted else (f"slipped {slip * 100:.1f} cm" if slip >= SLIP_LIMIT_M
-                                                         else "did not settle")
+        result["reason"] = ("dropped" if not lifted else "not between the pads" if not held
+                            else f"slipped {slip * 100:.1f} cm" if slip >= SLIP_LIMIT_M else "did not settle")
     return result
 
 
@@ -187,7 +192,8 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
                    "grasp": tried_grasp(state),
                    "min_table_clearance_m": report.min_clearance_m["table"],
                    "peak_joint_speed_rad_s": report.peak_joint_speed_rad_s})
-    return _judge_hold(motion, context, body, gripper_body, seen, result)
+    return _judge_hold(motion, context, body, gripper_body, seen, result,
+                       result["contacts"].get("at_end", {}).get("squeeze_n", {}))
 
 
 def summarise(specs: list[dict], results: list[dict]) -> dict:

@@ -105,7 +105,9 @@ class PlannerConfig:
                                           # tried first and rank before those that do not
     max_load_ratio: float = 1.0           # ... the load over what the pads resist, at most
     engagement_weight: float = 0.25       # score gained by a grasp whose object fills the pads' depth
-    min_engagement: float = 0.0           # ... a grasp filling less of it than this does not hold (0: any)
+    min_engagement: float = 0.2           # ... a grasp filling less of it than this ranks with those that do not
+                                          # hold: pinched in the pads' last few mm, it turns or slides out
+                                          # (Table 6 tuning seeds, no part: 41 -> 42 of 45; 0 = any)
     lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
     timing: dict = field(default_factory=dict)
 

@@ -167,12 +167,22 @@ def power_drill() -> Parts:
                                       _ring(0.009, 0.0, 12)[:, [2, 0, 1]] + [0.11, 0.0, 0.182]]))]}
 
 
+def can(radius: float, height: float, lid_m: float, recess_m: float, rim_m: float = 0.005) -> Parts:
+    """A food can: the body, and its end (the lid) with the panel recessed `recess_m` inside a raised rim
+    `rim_m` across. A real can's end is seamed onto the body: the double seam and the countersink's wall
+    stand 4-7 mm above the panel and about 5 mm across (YCB's master chef and tuna cans both have it). A
+    parallel gripper too narrow for the can pinches that rim from above, one finger in the recess."""
+    return {"body": [cylinder(radius, 0.0, height - lid_m, 28)],
+            "lid": [cylinder(radius - rim_m, height - lid_m, height - recess_m, 28)]
+            + wall([(radius, height - lid_m), (radius, height)], rim_m, 14)}
+
+
 def chef_can() -> Parts:
-    return {"body": [cylinder(0.051, 0.0, 0.128, 28)], "lid": [cylinder(0.049, 0.128, 0.14, 28)]}
+    return can(0.051, 0.14, 0.012, 0.006)
 
 
 def fish_can() -> Parts:
-    return {"body": [cylinder(0.043, 0.0, 0.027, 28)], "lid": [cylinder(0.042, 0.027, 0.033, 28)]}
+    return can(0.043, 0.033, 0.006, 0.004)
 
 
 def screwdriver() -> Parts:
