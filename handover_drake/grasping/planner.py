@@ -109,6 +109,7 @@ class PlannerConfig:
                                           # hold: pinched in the pads' last few mm, it turns or slides out
                                           # (Table 6 tuning seeds, no part: 41 -> 42 of 45; 0 = any)
     lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
+    backend: str = "antipodal"            # the candidates: antipodal pairs, or "contact_graspnet" (the network)
     timing: dict = field(default_factory=dict)
 
 
@@ -410,6 +411,11 @@ def far_from_part(problem: _Problem) -> np.ndarray | None:
 def sample(problem: _Problem, seeds: np.ndarray | None) -> list[GraspCandidate]:
     """Stage 3: antipodal candidates on the cloud, first contacts from `seeds` (None: anywhere)."""
     c, t = problem.config, problem.table
+    if c.backend == "contact_graspnet":
+        from handover_drake.grasping.contact_graspnet import network_candidates, scene_grasps
+        contacts = None if seeds is None or not seeds.any() else problem.cloud.points[seeds]
+        return network_candidates(scene_grasps(problem.points_W, c.seed), problem.cloud.points, problem.scene,
+                                  t.normal, t.offset, contact_points=contacts)
     return sample_grasps(problem.cloud.points, problem.cloud.normals, problem.scene, t.normal, t.offset,
                          problem.rng, samples=c.samples, approaches=c.approaches, seeds=seeds)
 
@@ -685,13 +691,16 @@ def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[
     return found, feasible, ranking, len(candidates)
 
 
-def no_candidate_reason(selection: Selection, cloud: ObjectCloud, table: TablePlane) -> str:
+def no_candidate_reason(selection: Selection, cloud: ObjectCloud, table: TablePlane,
+                        backend: str = "antipodal") -> str:
     """Why no antipodal grasp was found: the object wider than the stroke wherever two contacts face each
     other (`narrowest_antipodal_width`: a can 86 mm across), or collisions."""
     width = narrowest_antipodal_width(cloud.points, cloud.normals, table.normal)
     if np.isfinite(width) and width + WIDTH_MARGIN_M > MAX_WIDTH_M:
         name = (selection.object_label or "object").replace("_", " ")
         return f"the {name} is {width * 100:.1f} cm across, the gripper opens {MAX_WIDTH_M * 100:.1f} cm"
+    if backend == "contact_graspnet":
+        return "Contact-GraspNet found no collision-free grasp on the object"
     return "no collision-free antipodal grasp on the object"
 
 
@@ -724,7 +733,8 @@ def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, 
     candidates = first_sample(problem)
     timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
     if not candidates:
-        return GraspResult(False, no_candidate_reason(selection, cloud, table), setting=setting, timing_s=timing)
+        return GraspResult(False, no_candidate_reason(selection, cloud, table, config.backend),
+                           setting=setting, timing_s=timing)
     if setting == "none":
         predicted = (hand_predictor or predict_hands)(cloud.points, cloud.normals, problem.rng, config.hands,
                                                       preference.region)
