@@ -83,3 +83,15 @@ def test_the_planner_takes_its_candidates_from_the_network(default_scenario):
     for grasp in (result.grasp, *result.runners_up):
         assert surface.query(grasp.contact_W)[0] < 0.006                  # on the banana
         assert 0.004 < grasp.width_m <= 0.085 and grasp.approach_W[2] < 0.2
+
+
+def test_the_example_scenario_selects_the_network():
+    from pathlib import Path
+
+    from handover_drake.evaluation.grasp_protocol import planner_config
+    from handover_drake.scenario import load_scenario
+
+    scenario = load_scenario(Path(__file__).resolve().parent.parent / "examples" / "contact_graspnet.yaml")
+    assert scenario.planner.backend == "contact_graspnet"
+    assert planner_config(scenario).backend == "contact_graspnet"
+    assert dataclasses.replace(scenario, planner=load_scenario().planner) == load_scenario()   # the rest default
