@@ -36,8 +36,8 @@ from handover_drake.perception.segmentation import TablePlane
 
 G_M_S2 = 9.81
 LIFT_ACCEL_M_S2 = 2.0     # the lift's upward acceleration the grasp is sized for. Measured (gripper, 50 ms mean)
-                          # on three Table 6 tuning lifts: peak 2.2 (cup), 1.8 (banana), 1.4 m/s2 (drill: the
-                          # RMP controller's integral action lags a heavy payload); braking at the top 0.6-0.7
+                          # on three Table 6 tuning lifts: peak 2.2 (cup), 1.8 (banana), 1.4 m/s2 (the 0.9 kg drill);
+                          # braking at the top 0.6-0.7
 CONTACT_BAND_M = WIDTH_MARGIN_M / 2 + 0.002   # how far inside a pad's face, once closed, the object touches it
 EDGE_BAND_M = 0.003       # the pads' half thickness: within it of their tip face the pressure falls away
 
