@@ -434,7 +434,8 @@ def cmd_evaluate(args) -> int:
         from handover_drake.evaluation import stability_protocol as st
         classes = args.classes.split(",") if args.classes else st.TABLE_6_CLASSES
         report = st.run_stability_protocol(out, trials=args.trials if args.trials != 10 else 3, classes=classes,
-                                           workers=args.workers, progress=not args.quiet, seed=args.seed or 0)
+                                           workers=args.workers, progress=not args.quiet, seed=args.seed or 0,
+                                           scenario=args.scenario)
         gp.write_outputs(out, "stability", report, st.stability_markdown(report))
         print(st.stability_markdown(report))
     elif args.protocol == "e2e":

@@ -81,3 +81,17 @@ def test_the_motion_report_of_that_handover(handover):
     assert report.min_clearance_m["table"] > 0.0 and report.min_clearance_m["person"] > 0.05
     assert 0 < report.pick_s < 8.0 and 0 < report.handover_s < 8.0
     assert set(report.phases_s) >= {"approach", "grasp", "lift", "transport", "present", "release", "retreat"}
+
+
+def test_a_stability_trial_runs_with_the_scenario_file_it_was_given(tmp_path):
+    # `evaluate --protocol stability --scenario FILE` used to run every trial with the shipped scenario.
+    from handover_drake.evaluation.stability_protocol import _trial_in_worker, trial_specs
+
+    path = tmp_path / "soft.yaml"
+    path.write_text("gripper:\n  force_limit_n: 30.0\n")
+    assert all("scenario" not in spec for spec in trial_specs(1, ("cup",)))      # default runs' logs unchanged
+    spec = trial_specs(1, ("cup",), scenario=str(path))[0]
+    assert spec["scenario"] == str(path)
+    result = _trial_in_worker(spec)
+    assert result["grip_force_n"] == 30.0
+    assert max(result["contacts"]["at_close"]["squeeze_n"].values()) < 35.0

@@ -26,7 +26,8 @@ SLIP_LIMIT_M = 0.01
 HELD_SQUEEZE_N = 1.0      # each pad presses the object at least this at the end: it is still between them
 
 
-def trial_specs(trials: int = 3, classes=TABLE_6_CLASSES, seed: int = 0) -> list[dict]:
+def trial_specs(trials: int = 3, classes=TABLE_6_CLASSES, seed: int = 0, scenario: str | None = None) -> list[dict]:
+    """One spec per trial; `scenario`: a scenario file the trials run with (None: the shipped one)."""
     from handover_drake.evaluation.grasp_protocol import has_preference_parts
     from handover_drake.models.catalog import load_catalog
 
@@ -37,7 +38,8 @@ def trial_specs(trials: int = 3, classes=TABLE_6_CLASSES, seed: int = 0) -> list
             if setting == "part" and not has_preference_parts(catalog.get(name)):
                 continue
             for k in range(trials):
-                specs.append({"class": name, "setting": setting, "seed": 50000 + 97 * seed + k})
+                specs.append({"class": name, "setting": setting, "seed": 50000 + 97 * seed + k,
+                              **({"scenario": str(scenario)} if scenario else {})})
     return specs
 
 
@@ -234,16 +236,17 @@ def stability_markdown(report: dict) -> str:
 
 
 def _trial_in_worker(spec: dict) -> dict:
-    return run_stability_trial(spec)
+    from handover_drake.scenario import load_scenario
+    return run_stability_trial(spec, load_scenario(spec.get("scenario")))
 
 
 def run_stability_protocol(out_dir, trials: int = 3, classes=TABLE_6_CLASSES, workers: int = 1,
-                           progress: bool = True, seed: int = 0) -> dict:
+                           progress: bool = True, seed: int = 0, scenario: str | None = None) -> dict:
     from pathlib import Path
 
     from handover_drake.evaluation.trials import run_trials
 
-    specs = trial_specs(trials, classes, seed)
+    specs = trial_specs(trials, classes, seed, scenario)
     results = run_trials(specs, _trial_in_worker, Path(out_dir) / "stability.trials.jsonl", workers, progress,
                          "stability")
     return summarise(specs, results)
