@@ -473,11 +473,8 @@ def _evaluate_all(args, scenario: Scenario, out: Path) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="handover-drake", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
-
+def _add_simulate(verbs) -> None:
+    """The `simulate` verb's flags."""
     sim = verbs.add_parser("simulate", help="run a whole handover (the demo); watch it in Meshcat",
                            description="Simulate one handover: a simulated person looks at an object on the "
                                        "monitor and asks for it; the robot selects it, plans a grasp that leaves "
@@ -505,6 +502,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=cmd_simulate)
 
+
+def _add_render(verbs) -> None:
+    """The `render` verb's flags."""
     render = verbs.add_parser("render", help="save the wrist camera's images as PNGs",
                               description="Render the wrist camera from the observation pose and save rgb.png, "
                                           "depth_mm.png (16-bit millimetres), depth_preview.png, label.png "
@@ -515,12 +515,18 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--settle", type=float, default=0.0, help="simulate this long before rendering (s)")
     render.set_defaults(func=cmd_render)
 
+
+def _add_scene(verbs) -> None:
+    """The `scene` verb's flags."""
     scene = verbs.add_parser("scene", help="print a scene's objects as JSON",
                              description="Print the objects of the scenario's scene (or the seeded "
                                          "randomizer's): class, colour, scale, parts, mass and pose in W.")
     _add_scenario_flags(scene)
     scene.set_defaults(func=cmd_scene)
 
+
+def _add_parse(verbs) -> None:
+    """The `parse` verb's flags."""
     parse_verb = verbs.add_parser("parse", help="parse a command into object, part and holder",
                                   description="Parse a spoken command (as text, or --wav with a speech model) "
                                               "and print {\"object\", \"part\", \"holder\"} as JSON, null where "
@@ -532,6 +538,9 @@ def build_parser() -> argparse.ArgumentParser:
     parse_verb.add_argument("--speech-model", metavar="PATH", help="a transformers Whisper model folder")
     parse_verb.set_defaults(func=cmd_parse)
 
+
+def _add_gaze(verbs) -> None:
+    """The `gaze` verb's flags."""
     gaze = verbs.add_parser("gaze", help="gaze from a face video or camera: track and heatmap overlay",
                             description="Run the face gaze estimator (MediaPipe head direction + iris eye model, "
                                         "or --gaze-net) and the gaze heatmap frame by frame on a video file or a "
@@ -549,6 +558,9 @@ def build_parser() -> argparse.ArgumentParser:
     gaze.add_argument("--out", default="out/gaze", help="output folder (default out/gaze)")
     gaze.set_defaults(func=cmd_gaze)
 
+
+def _add_evaluate(verbs) -> None:
+    """The `evaluate` verb's flags."""
     evaluate = verbs.add_parser("evaluate", help="the paper's experiments in simulation",
                                 description="Run one of the paper's experiments in simulation and write "
                                             "DIR/<protocol>.json and DIR/<protocol>.md (and figures). "
@@ -579,6 +591,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate.set_defaults(func=cmd_evaluate)
 
+
+def _add_bench(verbs) -> None:
+    """The `bench` verb's flags."""
     bench = verbs.add_parser("bench", help="print performance figures",
                              description="Benchmarks. `station`: realtime factor of a simulation with the "
                                          "wrist camera rendering colour and depth at 10 Hz, and the "
@@ -594,6 +609,20 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--camera-hz", type=float, default=10.0, help="camera frame rate (default 10)")
     bench.add_argument("--json", action="store_true", help="also print the figures as one JSON line")
     bench.set_defaults(func=cmd_bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="handover-drake", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+
+    _add_simulate(verbs)
+    _add_render(verbs)
+    _add_scene(verbs)
+    _add_parse(verbs)
+    _add_gaze(verbs)
+    _add_evaluate(verbs)
+    _add_bench(verbs)
     return parser
 
 
