@@ -80,6 +80,19 @@ class SupervisorConfig:
 
 
 @dataclass(frozen=True)
+class _Seen:
+    """What one decision sees: the time, the gripper's pose, speed and opening, the plan, the person's part."""
+
+    t: float
+    X_WG: np.ndarray
+    speed_m_s: float
+    width_m: float
+    grasp: GraspResult | None
+    person_part_W: np.ndarray | None
+    q: object = None
+
+
+@dataclass(frozen=True)
 class SupervisorState:
     phase: str = "observe"
     since_s: float = 0.0
@@ -306,7 +319,18 @@ class HandoverSupervisor:
 
     def _decide(self, s: SupervisorState, t: float, X_WG: np.ndarray, speed_m_s: float, width_m: float,
                 grasp: GraspResult | None, person_part_W: np.ndarray | None, q=None) -> SupervisorState:
+        """One decision: what holds in every phase (a slip, a timeout) first, then the phase's own step."""
+        seen = _Seen(t, X_WG, speed_m_s, width_m, grasp, person_part_W, q)
+        guarded = self._guard(s, seen)
+        if guarded is not None:
+            return guarded
+        step = getattr(self, f"_on_{s.phase}", None)
+        return s if step is None else step(s, seen)          # done / failed: hold the last set-point
+
+    def _guard(self, s: SupervisorState, seen: "_Seen") -> SupervisorState | None:
+        """A slip while carrying, a handover taken by turning, a timed-out approach or phase; else None."""
         c = self.config
+        t, X_WG, width_m, person_part_W = seen.t, seen.X_WG, seen.width_m, seen.person_part_W
         elapsed = t - s.since_s
         carrying = s.phase in ("lift", "transport", "present") or (s.phase == "approach" and s.placing_back)
         slipping = width_m < s.grasp_width_m - c.slip_width_m or width_m < c.min_hold_width_m
@@ -333,150 +357,190 @@ class HandoverSupervisor:
             # Stuck: stop where it is (a stuck retreat too: backing off again would only repeat it).
             return self._fail(s, t, s.reason or f"could not reach the {s.phase} pose in {c.phase_timeout_s:.0f} s",
                               holding=carrying or s.phase == "retreat", X_WG=X_WG)
+        return None
 
-        if s.phase == "observe":
-            if s.looking_again:
-                # Back for another try: once at rest at the observation pose the camera sees the table
-                # as at first, and perception is asked for attempt + 1.
-                if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
-                    return dataclasses.replace(s, looking_again=False, attempt=s.attempt + 1, since_s=t)
-                if elapsed > c.phase_timeout_s:
-                    return self._go(s, t, "failed", reason="could not return to the observation pose to look again",
-                                    X_WD=X_WG.copy())
-                return s
-            if grasp is None or grasp.attempt != s.attempt:
-                return s
-            if not grasp.ok or grasp.grasp is None:
-                return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
-            chosen = (grasp.grasp, *grasp.runners_up)
-            s = dataclasses.replace(s, planned=chosen)
-            return self._start_approach(s, t, 0, person_part_W)
+    def _on_observe(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        speed_m_s = seen.speed_m_s
+        grasp = seen.grasp
+        person_part_W = seen.person_part_W
+        elapsed = t - s.since_s
+        if s.looking_again:
+            # Back for another try: once at rest at the observation pose the camera sees the table
+            # as at first, and perception is asked for attempt + 1.
+            if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
+                return dataclasses.replace(s, looking_again=False, attempt=s.attempt + 1, since_s=t)
+            if elapsed > c.phase_timeout_s:
+                return self._go(s, t, "failed", reason="could not return to the observation pose to look again",
+                                X_WD=X_WG.copy())
+            return s
+        if grasp is None or grasp.attempt != s.attempt:
+            return s
+        if not grasp.ok or grasp.grasp is None:
+            return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
+        chosen = (grasp.grasp, *grasp.runners_up)
+        s = dataclasses.replace(s, planned=chosen)
+        return self._start_approach(s, t, 0, person_part_W)
 
-        if s.phase == "approach":
-            # Progress: toward the set-point in space, or toward its arm configuration (a big turn of the
-            # wrist first may not bring the gripper any closer).
-            gap = float(np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]))
-            if s.q_D is not None and q is not None:
-                gap += 0.1 * float(np.linalg.norm(np.asarray(q) - s.q_D))
-            if gap < s.best_gap_m - c.stall_progress_m:
-                s = dataclasses.replace(s, best_gap_m=gap, best_since_s=t)
-            elif speed_m_s > c.stall_speed_m_s:
-                # On its way round something: not stuck (the phase timeout bounds it).
-                s = dataclasses.replace(s, best_since_s=t)
-            stalled = not s.placing_back and t - s.best_since_s > c.stall_s
-            final = s.waypoint == 1
-            target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
-            if s.waypoint == 2:                  # backing out of a blocked approach, to its pre-grasp
-                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-                    return self._start_approach(s, t, s.grasp_index + 1, person_part_W)
-                return s
-            if s.waypoint == 3:                  # over a blocked pre-grasp: now straight down onto it
-                if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-                    pre = self._pregrasp(s.X_WG_grasp)
-                    return dataclasses.replace(s, waypoint=0, X_WD=pre, best_gap_m=np.inf, best_since_s=t)
-                return s
-            if not final:
-                if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
-                                 passing=True):
-                    return dataclasses.replace(s, waypoint=1, X_WD=target, best_gap_m=np.inf,
-                                               best_since_s=t)
-                if stalled and s.grasp_index + 1 < len(s.planned):
-                    note = f"pre-grasp {s.grasp_index + 1} not reached"
-                    return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
-                                                s.grasp_index + 1, person_part_W)
-                if stalled and not s.detoured and not s.placing_back:
-                    # The last grasp: its pre-grasp is clear (the fingers stand over the grasp), the way
-                    # there is not. Rise over it and come down; the phase's clock starts again.
-                    note = f"pre-grasp {s.grasp_index + 1} blocked on the way: approached from above"
-                    return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach",
-                                    X_WD=_translated(s.X_WD, np.array([0.0, 0.0, c.detour_rise_m])), waypoint=3,
-                                    detoured=True)
-                return s
-            close_enough = stalled and self._short_on_approach(X_WG, target)
-            if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
-                if s.placing_back:
-                    return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
-                return self._go(s, t, "grasp", width_command_m=self.full_squeeze_m())
-            if stalled:
-                note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
-                if s.grasp_index + 1 >= len(s.planned):
-                    return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
-                                      f"every grasp was blocked on the approach ({len(s.planned)} tried)",
-                                      holding=False, X_WG=X_WG)
-                back = self._pregrasp(target)
-                return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,), best_gap_m=np.inf,
+    def _on_approach(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        speed_m_s = seen.speed_m_s
+        q = seen.q
+        person_part_W = seen.person_part_W
+        # Progress: toward the set-point in space, or toward its arm configuration (a big turn of the
+        # wrist first may not bring the gripper any closer).
+        gap = float(np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]))
+        if s.q_D is not None and q is not None:
+            gap += 0.1 * float(np.linalg.norm(np.asarray(q) - s.q_D))
+        if gap < s.best_gap_m - c.stall_progress_m:
+            s = dataclasses.replace(s, best_gap_m=gap, best_since_s=t)
+        elif speed_m_s > c.stall_speed_m_s:
+            # On its way round something: not stuck (the phase timeout bounds it).
+            s = dataclasses.replace(s, best_since_s=t)
+        stalled = not s.placing_back and t - s.best_since_s > c.stall_s
+        final = s.waypoint == 1
+        target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
+        if s.waypoint == 2:                  # backing out of a blocked approach, to its pre-grasp
+            if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+                return self._start_approach(s, t, s.grasp_index + 1, person_part_W)
+            return s
+        if s.waypoint == 3:                  # over a blocked pre-grasp: now straight down onto it
+            if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+                pre = self._pregrasp(s.X_WG_grasp)
+                return dataclasses.replace(s, waypoint=0, X_WD=pre, best_gap_m=np.inf, best_since_s=t)
+            return s
+        if not final:
+            if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
+                             passing=True):
+                return dataclasses.replace(s, waypoint=1, X_WD=target, best_gap_m=np.inf,
                                            best_since_s=t)
+            if stalled and s.grasp_index + 1 < len(s.planned):
+                note = f"pre-grasp {s.grasp_index + 1} not reached"
+                return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
+                                            s.grasp_index + 1, person_part_W)
+            if stalled and not s.detoured and not s.placing_back:
+                # The last grasp: its pre-grasp is clear (the fingers stand over the grasp), the way
+                # there is not. Rise over it and come down; the phase's clock starts again.
+                note = f"pre-grasp {s.grasp_index + 1} blocked on the way: approached from above"
+                return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach",
+                                X_WD=_translated(s.X_WD, np.array([0.0, 0.0, c.detour_rise_m])), waypoint=3,
+                                detoured=True)
             return s
-
-        if s.phase == "grasp":
-            if elapsed < c.close_settle_s:
-                return s
-            settled = s.settled_since_s
-            if settled is None or abs(width_m - s.grasp_width_m) > 0.0005:
-                return dataclasses.replace(s, settled_since_s=t, grasp_width_m=width_m)
-            if t - settled < c.close_settle_s:
-                return s
-            if width_m < c.min_hold_width_m:
-                note = f"grasp {s.grasp_index + 1} closed on nothing"
-                if s.grasp_index + 1 < len(s.planned):       # open, back out along the approach, try the next
-                    back = self._pregrasp(s.X_WG_grasp)
-                    return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back,
-                                    width_command_m=OPEN_WIDTH_M, waypoint=2)
-                return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
-                                  "the gripper closed on nothing (grasp missed)", holding=False, X_WG=X_WG)
-            return self._go(s, t, "lift", grasp_width_m=width_m, X_WD=s.X_WG_lift)
-
-        if s.phase == "lift":
-            if c.stop_after == "lift":
-                return s
-            if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-                return self._go(s, t, "transport", X_WD=s.X_WG_handover)
-            return s
-
-        if s.phase == "transport":
-            # At the hand-over pose, moving or not: a person who takes hold early (their pull keeps the
-            # arm from settling) is felt from here on.
-            if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m, passing=True):
-                return self._go(s, t, "present")
-            return s
-
-        if s.phase == "present":
-            if elapsed > c.patience_s:
-                back = self._go(s, t, "approach", X_WD=s.X_WG_lift, placing_back=True,
-                                reason=f"the person did not take the object within {c.patience_s:.0f} s; put back")
-                return back
-            if s.rest_W is None and speed_m_s <= c.settled_speed_m_s:
-                s = dataclasses.replace(s, rest_W=X_WG[:3, 3].copy())
-            if s.rest_W is not None:
-                pulled = np.linalg.norm(X_WG[:3, 3] - s.rest_W) > c.pull_threshold_m
-            else:
-                pulled = np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]) > c.unsettled_pull_m
-            if not pulled:
-                return dataclasses.replace(s, pull_since_s=None)
-            since = s.pull_since_s if s.pull_since_s is not None else t
-            if t - since >= c.pull_hold_s:
+        close_enough = stalled and self._short_on_approach(X_WG, target)
+        if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
+            if s.placing_back:
                 return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
-            return dataclasses.replace(s, pull_since_s=since)
+            return self._go(s, t, "grasp", width_command_m=self.full_squeeze_m())
+        if stalled:
+            note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
+            if s.grasp_index + 1 >= len(s.planned):
+                return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
+                                  f"every grasp was blocked on the approach ({len(s.planned)} tried)",
+                                  holding=False, X_WG=X_WG)
+            back = self._pregrasp(target)
+            return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,), best_gap_m=np.inf,
+                                       best_since_s=t)
+        return s
 
-        if s.phase == "release":
-            if elapsed < c.release_s:
-                return s
-            back = _translated(X_WG, -c.retreat_m * X_WG[:3, 2])
-            back[:3, :3] = s.X_WD[:3, :3]
-            if self.ik is not None and q is not None and not on_branch(self.ik, back, q):
-                # Backing out along the fingers is out of the arm's reach here, or only by turning the arm
-                # over (a swing through the person): straight up instead, or else home.
-                up = _translated(s.X_WD, np.array([0.0, 0.0, c.retreat_m]))
-                back = up if on_branch(self.ik, up, q) else self.X_WG_observe.copy()
-            return self._go(s, t, "retreat", X_WD=back)
-
-        if s.phase == "retreat":
-            # Backed away from the person (or off the table after a failure): the episode is over; the arm
-            # goes on home in done / failed.
-            if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-                if s.retry:
-                    return self._go(s, t, "observe", X_WD=self.X_WG_observe.copy(), retry=False, looking_again=True,
-                                    planned=(), grasp_index=0, grasp_width_m=0.0)
-                return self._go(s, t, "failed" if s.reason else "done", X_WD=self.X_WG_observe.copy())
+    def _on_grasp(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        width_m = seen.width_m
+        elapsed = t - s.since_s
+        if elapsed < c.close_settle_s:
             return s
-        return s          # done / failed: hold the last set-point
+        settled = s.settled_since_s
+        if settled is None or abs(width_m - s.grasp_width_m) > 0.0005:
+            return dataclasses.replace(s, settled_since_s=t, grasp_width_m=width_m)
+        if t - settled < c.close_settle_s:
+            return s
+        if width_m < c.min_hold_width_m:
+            note = f"grasp {s.grasp_index + 1} closed on nothing"
+            if s.grasp_index + 1 < len(s.planned):       # open, back out along the approach, try the next
+                back = self._pregrasp(s.X_WG_grasp)
+                return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back,
+                                width_command_m=OPEN_WIDTH_M, waypoint=2)
+            return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
+                              "the gripper closed on nothing (grasp missed)", holding=False, X_WG=X_WG)
+        return self._go(s, t, "lift", grasp_width_m=width_m, X_WD=s.X_WG_lift)
+
+    def _on_lift(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        speed_m_s = seen.speed_m_s
+        if c.stop_after == "lift":
+            return s
+        if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+            return self._go(s, t, "transport", X_WD=s.X_WG_handover)
+        return s
+
+    def _on_transport(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        speed_m_s = seen.speed_m_s
+        # At the hand-over pose, moving or not: a person who takes hold early (their pull keeps the
+        # arm from settling) is felt from here on.
+        if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m, passing=True):
+            return self._go(s, t, "present")
+        return s
+
+    def _on_present(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        speed_m_s = seen.speed_m_s
+        elapsed = t - s.since_s
+        if elapsed > c.patience_s:
+            back = self._go(s, t, "approach", X_WD=s.X_WG_lift, placing_back=True,
+                            reason=f"the person did not take the object within {c.patience_s:.0f} s; put back")
+            return back
+        if s.rest_W is None and speed_m_s <= c.settled_speed_m_s:
+            s = dataclasses.replace(s, rest_W=X_WG[:3, 3].copy())
+        if s.rest_W is not None:
+            pulled = np.linalg.norm(X_WG[:3, 3] - s.rest_W) > c.pull_threshold_m
+        else:
+            pulled = np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]) > c.unsettled_pull_m
+        if not pulled:
+            return dataclasses.replace(s, pull_since_s=None)
+        since = s.pull_since_s if s.pull_since_s is not None else t
+        if t - since >= c.pull_hold_s:
+            return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
+        return dataclasses.replace(s, pull_since_s=since)
+
+    def _on_release(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        q = seen.q
+        elapsed = t - s.since_s
+        if elapsed < c.release_s:
+            return s
+        back = _translated(X_WG, -c.retreat_m * X_WG[:3, 2])
+        back[:3, :3] = s.X_WD[:3, :3]
+        if self.ik is not None and q is not None and not on_branch(self.ik, back, q):
+            # Backing out along the fingers is out of the arm's reach here, or only by turning the arm
+            # over (a swing through the person): straight up instead, or else home.
+            up = _translated(s.X_WD, np.array([0.0, 0.0, c.retreat_m]))
+            back = up if on_branch(self.ik, up, q) else self.X_WG_observe.copy()
+        return self._go(s, t, "retreat", X_WD=back)
+
+    def _on_retreat(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
+        c = self.config
+        t = seen.t
+        X_WG = seen.X_WG
+        speed_m_s = seen.speed_m_s
+        # Backed away from the person (or off the table after a failure): the episode is over; the arm
+        # goes on home in done / failed.
+        if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+            if s.retry:
+                return self._go(s, t, "observe", X_WD=self.X_WG_observe.copy(), retry=False, looking_again=True,
+                                planned=(), grasp_index=0, grasp_width_m=0.0)
+            return self._go(s, t, "failed" if s.reason else "done", X_WD=self.X_WG_observe.copy())
+        return s
