@@ -92,6 +92,7 @@ class Grasp:
     opening_m: float | None = None     # how far the fingers open for the approach; None: fully (85 mm)
     twist_ratio: float | None = None   # the weight's twist about the closing axis over what the pads resist
     load_ratio: float | None = None    # the load (weight, lift) over what the pads' patches resist (`grasp_quality`)
+    engagement: float | None = None    # how much of the pads' depth the object fills, 0..1 (`grasp_quality`)
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,10 @@ CAMERA_BOX = ((-0.045, 0.045), (0.025, 0.065), (-0.1175, -0.0925))   # the wrist
 WRIST_BOX = ((-0.045, 0.045), (-0.045, 0.045), (-0.235, -0.135))       # the arm's wrist behind tool0
 WIDTH_MARGIN_M = 0.004
 APPROACH_ROOM_M = 0.008         # a grasp whose open fingers pass closer than this to the object ranks lower
-SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach for a low object
+SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach, past where the
+                                       # tips clear the table (`table_shifts`), for a neighbour in the way
+MAX_SHIFT_M = SHIFTS_M[-1]             # ... at most: the contacts stay 1 mm inside the pads' tips
+TIP_CLEARANCE_M = 0.002         # a low object's grasp slides back until the finger tips are this far above the table
 
 
 @dataclass(frozen=True)
@@ -114,6 +117,37 @@ def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, tabl
                 hit[index] = True
                 break
     return hit
+
+
+def table_shifts(X_WGs: np.ndarray, width_m: float, table_normal: np.ndarray | None, table_offset: float,
+                 clearance_m: float = TIP_CLEARANCE_M) -> np.ndarray:
+    """(N,) how far back along its approach each gripper pose (N, 4, 4) must slide for all of the gripper to
+    stay `clearance_m` above the table: 0 if it does already, inf if sliding back does not lift it (a level
+    or rising approach). Exact, so a low object's pads reach as deep as the table lets them (on a grid of
+    shifts, 6 mm steps, a scissors' grasp stopped with the tips 4 mm up and the blades in the pads' last
+    8 mm)."""
+    if table_normal is None:
+        return np.zeros(len(X_WGs))
+    R, p = X_WGs[:, :3, :3], X_WGs[:, :3, 3]
+    corners = _gripper_geometry(int(np.ceil(width_m * 1000.0)))[0]
+    lowest = np.min(corners @ (R.transpose(0, 2, 1) @ table_normal).T, axis=0) + p @ table_normal + table_offset
+    deficit = clearance_m - lowest
+    rise = -(R[:, :, 2] @ table_normal)            # height gained per metre slid back
+    with np.errstate(divide="ignore", invalid="ignore"):
+        need = np.where(rise > 1e-3, deficit / rise, np.inf)
+    return np.where(deficit <= 0.0, 0.0, need)
+
+
+def depth_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarray, width_m: float,
+                 table_normal: np.ndarray | None, table_offset: float) -> np.ndarray:
+    """(N, len(SHIFTS_M)) the shifts back along the approach to try, in order, for pads centred on `centres`
+    (N, 3) approaching along `approaches` (N, 3): where the tips just clear the table (`table_shifts`), then
+    each of `SHIFTS_M` beyond it (a neighbour in the way), at most `MAX_SHIFT_M`; NaN rows where the table
+    needs more."""
+    base = table_shifts(grasp_poses(centres, baseline, approaches), width_m, table_normal, table_offset)
+    shifts = np.minimum(base[:, None] + np.asarray(SHIFTS_M)[None, :], MAX_SHIFT_M)
+    shifts[base > MAX_SHIFT_M] = np.nan
+    return shifts
 
 
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
@@ -234,15 +268,21 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         directions = directions[directions @ up <= 0.2]           # never from below the object
         if not len(directions):
             continue
-        # A low object: slide the pads back along the approach (the contact stays on the pads)
-        # until the finger tips clear the table; each shift tests the approaches still blocked, at once.
-        for shift in SHIFTS_M:
-            poses = grasp_poses(centre - shift * directions, baseline, directions)
-            free = ~collides_many(poses, width, scene_W, table_normal, table_offset)
-            for X_WG in poses[free]:
-                candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
-                                                 float(alignment * centring * (1.0 - shift / 0.05) * room)))
-            directions = directions[~free]
-            if not len(directions):
+        # A low object: slide the pads back along the approach (the contact stays on the pads) until
+        # the finger tips just clear the table, then further for a neighbour in the way; each shift tests
+        # the approaches still blocked, at once.
+        shifts = depth_shifts(np.tile(centre, (len(directions), 1)), baseline, directions, width, table_normal,
+                              table_offset)
+        blocked = ~np.isnan(shifts[:, 0])
+        for k in range(shifts.shape[1]):
+            todo = np.flatnonzero(blocked)
+            if not len(todo):
                 break
+            shift = shifts[todo, k]
+            poses = grasp_poses(centre - shift[:, None] * directions[todo], baseline, directions[todo])
+            free = ~collides_many(poses, width, scene_W, table_normal, table_offset)
+            for X_WG, s in zip(poses[free], shift[free]):
+                candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
+                                                 float(alignment * centring * (1.0 - s / 0.05) * room)))
+            blocked[todo[free]] = False
     return sorted(candidates, key=lambda c: -c.quality)

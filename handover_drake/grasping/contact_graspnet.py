@@ -188,8 +188,8 @@ def network_candidates(grasps: NetGrasps, object_points: np.ndarray, scene_W: np
     """
     from scipy.spatial import cKDTree
 
-    from handover_drake.grasping.antipodal import (MAX_WIDTH_M, SHIFTS_M, WIDTH_MARGIN_M, GraspCandidate,
-                                                   collides_many, grasp_poses)
+    from handover_drake.grasping.antipodal import (MAX_WIDTH_M, WIDTH_MARGIN_M, GraspCandidate, collides_many,
+                                                   depth_shifts, grasp_poses)
 
     object_points = np.asarray(object_points, float)
     near, _ = cKDTree(object_points if contact_points is None else contact_points).query(grasps.contacts)
@@ -211,7 +211,9 @@ def network_candidates(grasps: NetGrasps, object_points: np.ndarray, scene_W: np
         if width > MAX_WIDTH_M or width < 0.004 + WIDTH_MARGIN_M:
             continue
         centre = c + 0.5 * float(span.max()) * x
-        for shift in SHIFTS_M:
+        for shift in depth_shifts(centre[None], x, z[None], width, table_normal, table_offset)[0]:
+            if np.isnan(shift):
+                break
             X = grasp_poses((centre - shift * z)[None], x, z[None])
             if not collides_many(X, width, scene, table_normal, table_offset)[0]:
                 candidates.append(GraspCandidate(c.copy(), X[0, :3, 2].copy(), x.copy(), width, X[0],

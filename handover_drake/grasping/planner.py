@@ -255,9 +255,10 @@ def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, neighbour_t
 
 
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None,
-              opening_m: float | None, twist: float | None = None, load: float | None = None) -> Grasp:
+              opening_m: float | None, twist: float | None = None, load: LoadCheck | None = None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
-                 float(score), q, force_n, opening_m, twist, load)
+                 float(score), q, force_n, opening_m, twist, None if load is None else load.utilisation,
+                 None if load is None else load.engagement)
 
 
 
@@ -549,6 +550,13 @@ def holding(config: PlannerConfig, load: LoadCheck) -> bool:
     return load.utilisation <= config.max_load_ratio and load.engagement >= config.min_engagement
 
 
+def holds(config: PlannerConfig, grasp: Grasp) -> bool:
+    """`holding` for a planned grasp (True when it was not load-checked)."""
+    if grasp.load_ratio is None or grasp.engagement is None:
+        return True
+    return grasp.load_ratio <= config.max_load_ratio and grasp.engagement >= config.min_engagement
+
+
 def grasp_force(problem: _Problem, candidate: GraspCandidate) -> float | None:
     """Each pad's squeeze for the candidate (`grip_force`; None: the gripper's limit)."""
     return grip_force(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table,
@@ -596,8 +604,7 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
         load = candidate_load(problem, candidate, force) if c.load_check else None
         slips = not holding(c, load) if load is not None else twist > c.max_twist_ratio
         feasible.append((not clear_down, slips, _to_grasp(
-            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist,
-            None if load is None else load.utilisation)))
+            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)))
         if len(feasible) >= 2 * (c.runners_up + 1):
             break
     ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
@@ -685,9 +692,14 @@ def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[
     if not found.feasible and any(t.stage == 2 for t in ranking.tiers):
         found = _combined(found, [_search_ranked(problem, candidates, ranking, 2)])
     feasible = found.feasible
-    if feasible and len(feasible) < c.min_alternatives and c.region_fallback:
+    if feasible and c.region_fallback and (len(feasible) < c.min_alternatives or not holds(c, feasible[0])):
+        # Few grasps, or none of them holds its load (the sample's only reachable ones turn out of the pads):
+        # more from another sample; one of those that holds goes first.
         extra = _alternatives(problem, found, ranking.person_point)
-        feasible = feasible + extra[:c.runners_up + 1 - len(feasible)]
+        first = [g for g in extra if holds(c, g)][:1] if not holds(c, feasible[0]) else []
+        rest = [g for g in extra if not any(g is f for f in first)]
+        room = c.runners_up + 1 - len(feasible) - len(first) if len(feasible) < c.min_alternatives else 0
+        feasible = first + feasible + rest[:max(room, 0)]
     return found, feasible, ranking, len(candidates)
 
 
