@@ -70,6 +70,11 @@ def make_ik(scenario: Scenario):
     return lambda X_WG, q_reference: reach(X_WG, config, q_reference)
 
 
+def policy_config(scenario: Scenario) -> PolicyConfig:
+    """The controller's policy for the scenario: its table's top (a level table) is the floor it keeps off."""
+    return PolicyConfig(table_height_m=float(scenario.table.center_xyz[2]))
+
+
 def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, grasp_port,
                target: str | None = None, person_part: str | None = None,
                hand_config: HandConfig | None = None, supervisor: SupervisorConfig | None = None,
@@ -81,7 +86,7 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
     core = SupervisorCore(arm.grasp_pose(q0), q0, supervisor or supervisor_config(scenario), make_ik(scenario))
     sup = builder.AddNamedSystem("handover_supervisor", HandoverSupervisor(core, arm))
     ctrl = builder.AddNamedSystem("rmp_controller", RmpController(
-        arm, HandoverPolicy(arm.lower, arm.upper, policy or PolicyConfig(), posture_q=q0)))
+        arm, HandoverPolicy(arm.lower, arm.upper, policy or policy_config(scenario), posture_q=q0)))
     d = station.diagram
     builder.Connect(d.GetOutputPort("ur5e.state"), ctrl.GetInputPort("ur5e.state"))
     builder.Connect(sup.GetOutputPort("X_WG_desired"), ctrl.GetInputPort("X_WG_desired"))

@@ -116,3 +116,24 @@ def test_the_finger_spheres_follow_the_opening(arm, scenario):
     snapshot = arm.snapshot(q, np.zeros(6), 0.03)
     fingers = snapshot.points.p_G[[k for k, name in enumerate(snapshot.points.names) if "grasp_frame" in name]]
     assert np.allclose(np.sort(np.abs(fingers[:, 0])), [0.0, 0.0, 0.0275, 0.0275, 0.035, 0.035])   # housing at 3.5
+
+
+def test_on_a_raised_table_the_controller_keeps_off_its_top_not_the_floor(default_scenario):
+    # The policy's floor was 0 whatever the scenario's table: on a table 10 cm up, the arm could be pulled
+    # 10 cm into it before the table leaf pushed back. The motion diagram takes the height from the table.
+    from handover_drake.diagram import build_motion_diagram
+    from handover_drake.messages import GraspResult
+    from handover_drake.systems.rmp_controller import CLEARANCE_KINDS
+
+    table_clearance = {}
+    for height in (0.0, 0.1):
+        table = dataclasses.replace(default_scenario.table, center_xyz=[*default_scenario.table.center_xyz[:2], height])
+        scenario = dataclasses.replace(default_scenario, table=table,
+                                       objects=[ObjectPlacement("cup", xy=[0.2, 0.2])]).validate()
+        motion = build_motion_diagram(scenario, GraspResult(False, "nothing to grasp"))
+        simulator = Simulator(motion.diagram)
+        simulator.AdvanceTo(0.05)
+        clearance = motion.controller.GetOutputPort("clearance").Eval(
+            motion.controller.GetMyContextFromRoot(simulator.get_context()))
+        table_clearance[height] = float(clearance[CLEARANCE_KINDS.index("table")])
+    assert table_clearance[0.0] - table_clearance[0.1] == pytest.approx(0.1, abs=0.005)
