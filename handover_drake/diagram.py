@@ -115,7 +115,6 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
         builder.Connect(d.GetOutputPort("body_spatial_velocities"), hand.GetInputPort("body_spatial_velocities"))
         builder.Connect(d.GetOutputPort("gripper.state"), hand.GetInputPort("gripper.state"))
         builder.Connect(hand.GetOutputPort("applied_spatial_force"), d.GetInputPort("applied_spatial_force"))
-        builder.Connect(hand.GetOutputPort("hand_pose"), sup.GetInputPort("hand_pose"))
         builder.Connect(hand.GetOutputPort("person"), sup.GetInputPort("person"))
     return sup, ctrl, hand, arm
 
@@ -253,7 +252,6 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     K = intrinsics(scenario)
     selector = builder.AddNamedSystem("object_selector", ObjectSelector(K))
     planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(K, planner_config(scenario)))
-    builder.Connect(d.GetOutputPort("camera.rgb_image"), user.GetInputPort("rgb_image"))
     builder.Connect(user.GetOutputPort("gaze_direction"), heatmap.GetInputPort("gaze_direction"))
     builder.Connect(user.GetOutputPort("head_position"), heatmap.GetInputPort("head_position"))
     builder.Connect(heatmap.GetOutputPort("pixel_of_interest"), user.GetInputPort("displayed_gaze"))
@@ -265,7 +263,6 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     builder.Connect(d.GetOutputPort("camera.X_WC"), selector.GetInputPort("X_WC"))
     builder.Connect(d.GetOutputPort("camera.depth_image"), planner.GetInputPort("depth_image"))
     builder.Connect(selector.GetOutputPort("selection"), planner.GetInputPort("selection"))
-    builder.Connect(parser.GetOutputPort("command"), planner.GetInputPort("command"))
     builder.Connect(d.GetOutputPort("camera.X_WC"), planner.GetInputPort("X_WC"))
     hand_config = HandConfig(willing=request.willing)
     sup, ctrl, hand, arm = add_motion(builder, station, scenario, planner.GetOutputPort("grasp"), request.target,

@@ -312,7 +312,6 @@ def test_grasp_planner_system_latches_a_plan_per_selection(scene):
     depth.mutable_data[:, :, 0] = scene["depth"]
     system.GetInputPort("depth_image").FixValue(context, depth)
     system.GetInputPort("X_WC").FixValue(context, RigidTransform(scene["X_WC"]))
-    system.GetInputPort("command").FixValue(context, ParsedCommand("", "mug"))
     system.GetInputPort("selection").FixValue(context, selection_for(scene, "mug", "handle", "human"))
     simulator = Simulator(system, context)
     simulator.AdvanceTo(0.15)

@@ -10,7 +10,7 @@ from pydrake.systems.framework import LeafSystem
 from pydrake.systems.sensors import ImageDepth32F
 
 from handover_drake.grasping.planner import PlannerConfig, plan_grasp
-from handover_drake.messages import GraspResult, ParsedCommand, Selection
+from handover_drake.messages import GraspResult, Selection
 from handover_drake.perception.segmentation import (
     CameraIntrinsics,
     depth_to_points,
@@ -23,7 +23,7 @@ WAITING_SELECTION = "waiting for a command"
 
 
 class GraspPlanner(LeafSystem):
-    """Inputs ``depth_image``, ``selection``, ``command``, ``X_WC``; output ``grasp`` (`GraspResult`).
+    """Inputs ``depth_image``, ``selection``, ``X_WC``; output ``grasp`` (`GraspResult`).
 
     Checks every `period_s` whether the selection is new (a different object, or a fresh look for
     the supervisor's next attempt); plans once for it and latches the result with the runners-up and
@@ -41,7 +41,6 @@ class GraspPlanner(LeafSystem):
         self._K, self._config = intrinsics, config
         self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
         self._selection = self.DeclareAbstractInputPort("selection", AbstractValue.Make(Selection(False, "")))
-        self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(ParsedCommand("", None)))
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         # (key, latest result, the first attempt's result)
         self._latched = self.DeclareAbstractState(AbstractValue.Make((None, WAITING, WAITING)))

@@ -36,7 +36,6 @@ class HandoverSupervisor(LeafSystem):
         self._grasp = self.DeclareAbstractInputPort("grasp", AbstractValue.Make(PENDING))
         self._arm_state = self.DeclareVectorInputPort("ur5e.state", 2 * n)
         self._gripper = self.DeclareVectorInputPort("gripper.state", 2)
-        self.DeclareAbstractInputPort("hand_pose", AbstractValue.Make(RigidTransform()))
         self._person = self.DeclareAbstractInputPort("person", AbstractValue.Make(()))
         self._state = self.DeclareAbstractState(AbstractValue.Make(core.initial_state()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)

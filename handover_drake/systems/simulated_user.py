@@ -3,8 +3,8 @@
 Not perception: it may know ground truth (which object it wants and where that
 object is in the image), given to it as a `GazeSimulator`. It outputs what the
 gaze estimator would report about this person (``gaze_direction`` and the
-calibrated ``head_position``), the spoken ``utterance`` once the person has said
-it, and the pose of the hand they hold out (``hand_pose``). When
+calibrated ``head_position``) and the spoken ``utterance`` once the person has
+said it (the hand they hold out is `SimulatedHand`'s). When
 ``displayed_gaze`` is connected (the GazeHeatmap's pixel of interest, the dot on
 the monitor), the person steers that dot onto what they look at.
 """
@@ -13,24 +13,19 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import ImageRgba8U
 
 from handover_drake.evaluation.participants import GazeSimulator
 
 
 class SimulatedUser(LeafSystem):
-    """Gaze stream at the face camera's rate, an utterance after `speak_done_s`, a hand pose."""
+    """Gaze stream at the face camera's rate, an utterance after `speak_done_s`."""
 
-    def __init__(self, gaze: GazeSimulator, utterance: str = "", speak_done_s: float = 3.0,
-                 X_WHand: RigidTransform | None = None):
+    def __init__(self, gaze: GazeSimulator, utterance: str = "", speak_done_s: float = 3.0):
         super().__init__()
         self._gaze = gaze
         self._utterance = utterance
         self._speak_done_s = speak_done_s
-        self._X_WHand = X_WHand or RigidTransform()
-        self.DeclareAbstractInputPort("rgb_image", AbstractValue.Make(ImageRgba8U()))
         self._displayed = self.DeclareVectorInputPort("displayed_gaze", 2)
         # State: [frame index, aim offset u, aim offset v].
         self._state = self.DeclareDiscreteState(np.concatenate([[0.0], gaze.initial_aim()]))
@@ -42,8 +37,6 @@ class SimulatedUser(LeafSystem):
                                      prerequisites_of_calc=tickets)
         self.DeclareAbstractOutputPort("utterance", lambda: AbstractValue.Make(""), self._calc_utterance,
                                        prerequisites_of_calc={self.time_ticket()})
-        self.DeclareAbstractOutputPort("hand_pose", lambda: AbstractValue.Make(RigidTransform()),
-                                       lambda c, o: o.set_value(self._X_WHand))
 
     def _sample(self, context):
         k, aim_u, aim_v = context.get_discrete_state(self._state).get_value()
