@@ -120,11 +120,14 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
 
 
 def add_motion_loggers(builder: DiagramBuilder, station: Station, sup, ctrl) -> dict:
+    """Loggers of the arm, the gripper, the phase and the clearances, named `log.<key>`."""
     d = station.diagram
-    return {"state": LogVectorOutput(d.GetOutputPort("ur5e.state"), builder, LOG_PERIOD_S),
-            "gripper": LogVectorOutput(d.GetOutputPort("gripper.state"), builder, LOG_PERIOD_S),
-            "phase": LogVectorOutput(sup.GetOutputPort("phase"), builder, LOG_PERIOD_S),
-            "clearance": LogVectorOutput(ctrl.GetOutputPort("clearance"), builder, LOG_PERIOD_S)}
+    ports = {"state": d.GetOutputPort("ur5e.state"), "gripper": d.GetOutputPort("gripper.state"),
+             "phase": sup.GetOutputPort("phase"), "clearance": ctrl.GetOutputPort("clearance")}
+    loggers = {key: LogVectorOutput(port, builder, LOG_PERIOD_S) for key, port in ports.items()}
+    for key, logger in loggers.items():
+        logger.set_name(f"log.{key}")
+    return loggers
 
 
 def build_motion_diagram(scenario: Scenario, grasp: GraspResult, target: str | None = None,
