@@ -2,7 +2,7 @@
 
 Gaze picks out where, language picks out what and which part; the system selects
 the object, plans a grasp that leaves the person's part free and presents it.
-Simulated in Drake; see ARCHITECTURE.md for the Diagram and its ports.
+Simulated in Drake; see docs/ARCHITECTURE.md for the Diagram and its ports.
 """
 
 __version__ = "0.1.0"

@@ -218,7 +218,7 @@ def request_for_target(view, target: str) -> HandoverRequest:
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
                            meshcat: Meshcat | None = None) -> HandoverDiagram:
     """Station + SimulatedUser + GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner +
-    HandoverSupervisor + RmpController + SimulatedHand (+ Meshcat), wired by ARCHITECTURE.md's ports."""
+    HandoverSupervisor + RmpController + SimulatedHand (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
     from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, monitor_of
     from handover_drake.evaluation.grasp_protocol import planner_config
     from handover_drake.evaluation.participants import PARTICIPANTS, FixationTargets, GazeSimulator
