@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
+from handover_drake.gripper import STROKE_M
 from handover_drake.rmp.policy import ArmSnapshot, ControlPoints
 from handover_drake.scenario import Scenario
 
@@ -30,7 +31,6 @@ class SphereOnLink:
     finger: bool = False         # on a finger: it moves across with the opening (at x = opening / 2 + 1.25 cm)
 
 
-FULLY_OPEN_M = 0.085             # the opening the finger spheres' places are written for
 
 # Spheres covering the UR5e's capsules and the gripper housing (ur5e.urdf, parallel_gripper.sdf).
 CONTROL_SPHERES = (
@@ -76,7 +76,7 @@ class ArmModel:
         self._finger_columns = [self._groups[spheres[k].frame][2].index(k) for k in self._finger_rows]
         self._finger_sides = np.array([np.sign(spheres[k].p_F[0]) for k in self._finger_rows])
         self._finger_outside = np.array([spheres[k].p_F[0] for k in self._finger_rows]) \
-            - self._finger_sides * FULLY_OPEN_M / 2
+            - self._finger_sides * STROKE_M / 2
         self._long_links = np.array([s.frame in ("upper_arm_link", "forearm_link") for s in spheres])
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
         # Pairs that can meet when the arm folds: the gripper against the upper arm and the whole forearm;
@@ -111,7 +111,7 @@ class ArmModel:
         P, n = len(self.spheres), len(q)
         p_W, J_all, bias_all = np.zeros((P, 3)), np.zeros((P, 3, n)), np.zeros((P, 3))
         finger_x = None if opening_m is None else \
-            self._finger_sides * min(opening_m, FULLY_OPEN_M) / 2 + self._finger_outside
+            self._finger_sides * min(opening_m, STROKE_M) / 2 + self._finger_outside
         for name, (frame, p_F, index) in self._groups.items():
             if finger_x is not None and name == self.grasp_frame.name():
                 p_F = p_F.copy()

@@ -84,7 +84,7 @@ def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: flo
 def grip_recorder(handover: HandoverDiagram):
     """The recorder of the pads' contacts on the requested object (evaluation only; None without one)."""
     from handover_drake.evaluation.grasp_contacts import GripRecorder
-    from handover_drake.grasping.reachability import GRASP_FRAME_IN_TOOL0_M
+    from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
 
     if handover.target is None:
         return None

@@ -17,6 +17,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
+from handover_drake.gripper import STROKE_M
 from handover_drake.models.catalog import CatalogError, load_catalog
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -55,7 +56,7 @@ class GripperConfig:
     """The parallel gripper's command limits."""
 
     force_limit_n: float = 60.0        # squeeze force of each finger at most
-    initial_width_m: float = 0.085     # fully open
+    initial_width_m: float = STROKE_M  # fully open
     kp_n_per_m: float = 20000.0         # finger position gain (implicit PD): saturates within 6 mm
     kd_ns_per_m: float = 800.0          # limits the closing speed to about 2 F / kd (0.15 m/s at 60 N)
     squeeze_at_any_opening: bool = True  # close with the full force at any opening, as a 2F-85 does (False:
@@ -201,8 +202,8 @@ def _validate(s: Scenario) -> None:
     _need(all(k >= 0 for k in s.robot.hold_kp + s.robot.hold_kd), "robot.hold_kp/hold_kd must be >= 0")
     _need(0 < s.gripper.force_limit_n <= 235, f"gripper.force_limit_n = {s.gripper.force_limit_n} "
           "is outside (0, 235] N (the 2F-85's range)")
-    _need(0 <= s.gripper.initial_width_m <= 0.085,
-          f"gripper.initial_width_m = {s.gripper.initial_width_m} is outside [0, 0.085] m")
+    _need(0 <= s.gripper.initial_width_m <= STROKE_M,
+          f"gripper.initial_width_m = {s.gripper.initial_width_m} is outside [0, {STROKE_M}] m")
     _need(s.gripper.kp_n_per_m > 0 and s.gripper.kd_ns_per_m >= 0, "gripper gains must be positive")
     _finite_list("table.center_xyz", s.table.center_xyz, 3)
     _finite_list("table.size_m", s.table.size_m, 2)

@@ -50,7 +50,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
-from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
+from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M, STROKE_M
 from handover_drake.models.catalog import MODELS_DIR, PACKAGE_NAME, load_catalog, object_sdf
 from handover_drake.scenario import ObjectPlacement, Scenario
 from handover_drake.scenes import resolve_objects
@@ -60,7 +60,6 @@ GRIPPER_SDF = MODELS_DIR / "gripper" / "parallel_gripper.sdf"
 TABLE_TEMPLATE = MODELS_DIR / "table" / "table.sdf.in"
 WRIST_LINKS = ("wrist_1_link", "wrist_2_link", "wrist_3_link")
 GRIPPER_BODIES = ("gripper_base", "left_finger", "right_finger")
-MAX_WIDTH_M = 0.085                            # the gripper's stroke
 GRIPPER_MASS_KG, GRIPPER_COM_Z_M = 0.9, 0.0533  # the gripper as one payload (base 0.8 kg at 45 mm, fingers at 120 mm)
 
 # Render labels: fixed ones for the robot and table, then one per object part.
@@ -213,7 +212,7 @@ def add_gripper_interface(builder: DiagramBuilder, plant: MultibodyPlant, grippe
     `full_squeeze_command_m`) - 85 mm; the width is q_left + q_right. Drake C++ primitives: these run
     every step.
     """
-    clip = builder.AddNamedSystem("gripper_command_clip", Saturation([min_command_m], [MAX_WIDTH_M]))
+    clip = builder.AddNamedSystem("gripper_command_clip", Saturation([min_command_m], [STROKE_M]))
     setpoint = builder.AddNamedSystem("gripper_setpoint", MatrixGain(np.array([[0.5], [0.0]])))
     builder.Connect(clip.get_output_port(), setpoint.get_input_port())
     builder.Connect(setpoint.get_output_port(), plant.get_desired_state_input_port(gripper))

@@ -34,11 +34,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handover_drake.gripper import STROKE_M
 from handover_drake.messages import Grasp, GraspResult
 from handover_drake.rmp.leaves import rotation_error
 
 PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "release", "retreat", "done", "failed")
-OPEN_WIDTH_M = 0.085
 
 
 @dataclass(frozen=True)
@@ -99,14 +99,14 @@ class SupervisorState:
     waypoint: int = 0
     X_WD: np.ndarray | None = None          # the set-point now
     q_D: np.ndarray | None = None           # the arm configuration reaching it (closed-form IK), the route hint
-    width_command_m: float = OPEN_WIDTH_M
+    width_command_m: float = STROKE_M
     grasp_width_m: float = 0.0
     X_WG_grasp: np.ndarray | None = None
     X_WG_lift: np.ndarray | None = None
     X_WG_handover: np.ndarray | None = None
     placing_back: bool = False
     planned: tuple[Grasp, ...] = ()         # the chosen grasp and the runners-up, tried in turn if blocked
-    width_m: float = OPEN_WIDTH_M           # the fingers' opening at the last step
+    width_m: float = STROKE_M           # the fingers' opening at the last step
     grasp_index: int = 0
     detoured: bool = False                  # this grasp's pre-grasp was blocked once and approached from above
     best_gap_m: float = np.inf               # closest the grasp frame came to the set-point, and when
@@ -271,8 +271,8 @@ class HandoverSupervisor:
         if again:
             note = f"try {state.attempt + 1}: {reason}; looking again"
             return self._go(dataclasses.replace(state, notes=state.notes + (note,)), t, "retreat", retry=True,
-                            width_command_m=OPEN_WIDTH_M, X_WD=up)
-        return self._go(state, t, "retreat", reason=reason, width_command_m=OPEN_WIDTH_M, X_WD=up)
+                            width_command_m=STROKE_M, X_WD=up)
+        return self._go(state, t, "retreat", reason=reason, width_command_m=STROKE_M, X_WD=up)
 
     def _start_approach(self, s: SupervisorState, t: float, index: int, person_part_W) -> SupervisorState:
         """Set up grasp `index` of the list: pre-grasp, lift and hand-over poses; go to its pre-grasp."""
@@ -294,7 +294,7 @@ class HandoverSupervisor:
         opening = planned.opening_m
         return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
                         grasp_index=index, detoured=False,
-                        width_command_m=OPEN_WIDTH_M if opening is None else opening, **hint)
+                        width_command_m=STROKE_M if opening is None else opening, **hint)
 
     def _pregrasp(self, X_WG: np.ndarray) -> np.ndarray:
         """The grasp's pre-grasp: `pregrasp_m` back along its approach."""
@@ -340,7 +340,7 @@ class HandoverSupervisor:
             # whether it ended in their hand.
             note = f"moved in the fingers at the handover pose ({width_m * 1000:.0f} mm): opened for the person"
             return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "release",
-                            width_command_m=OPEN_WIDTH_M)
+                            width_command_m=STROKE_M)
         if carrying and slipping:
             return self._fail(s, t, f"the object slipped or dropped during {s.phase} (finger width "
                                     f"{width_m * 1000:.0f} mm, held at {s.grasp_width_m * 1000:.0f} mm)", holding=False,
@@ -433,7 +433,7 @@ class HandoverSupervisor:
         close_enough = stalled and self._short_on_approach(X_WG, target)
         if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
             if s.placing_back:
-                return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
+                return self._go(s, t, "release", width_command_m=STROKE_M)
             return self._go(s, t, "grasp", width_command_m=self.full_squeeze_m())
         if stalled:
             note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
@@ -464,7 +464,7 @@ class HandoverSupervisor:
             if s.grasp_index + 1 < len(s.planned):       # open, back out along the approach, try the next
                 back = self._pregrasp(s.X_WG_grasp)
                 return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back,
-                                width_command_m=OPEN_WIDTH_M, waypoint=2)
+                                width_command_m=STROKE_M, waypoint=2)
             return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
                               "the gripper closed on nothing (grasp missed)", holding=False, X_WG=X_WG)
         return self._go(s, t, "lift", grasp_width_m=width_m, X_WD=s.X_WG_lift)
@@ -511,7 +511,7 @@ class HandoverSupervisor:
             return dataclasses.replace(s, pull_since_s=None)
         since = s.pull_since_s if s.pull_since_s is not None else t
         if t - since >= c.pull_hold_s:
-            return self._go(s, t, "release", width_command_m=OPEN_WIDTH_M)
+            return self._go(s, t, "release", width_command_m=STROKE_M)
         return dataclasses.replace(s, pull_since_s=since)
 
     def _on_release(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:

@@ -137,3 +137,22 @@ def test_the_supervisor_squeezes_with_the_grasps_force(default_scenario, grip_fo
     assert width == pytest.approx(0.04, abs=1.5e-3)          # closed on the block either way
     if expected_n < 60.0:
         assert commands[0] > 0.0 and min(commands) >= 0.0     # a staircase, not a jump to zero
+
+
+def test_the_gripper_module_has_the_models_stroke_and_pads():
+    # One home for the gripper's numbers (`handover_drake/gripper.py`); they are the SDF's.
+    import xml.etree.ElementTree as ET
+
+    from handover_drake import gripper
+    from handover_drake.station import GRIPPER_SDF
+
+    model = ET.parse(GRIPPER_SDF).getroot().find("model")
+    joint = model.find("joint[@name='left_finger_joint']")
+    assert 2 * float(joint.find("axis/limit/upper").text) == pytest.approx(gripper.STROKE_M)
+    pad = model.find("link[@name='left_finger']/collision[@name='pad']")
+    x, _, z = (float(v) for v in pad.find("pose").text.split()[:3])
+    size = [float(v) for v in pad.find("geometry/box/size").text.split()]
+    assert z == pytest.approx(gripper.GRASP_FRAME_IN_TOOL0_M)
+    assert size[1] / 2 == pytest.approx(gripper.FINGER_HALF_WIDTH_M) and size[2] / 2 == pytest.approx(gripper.PAD_HALF_DEPTH_M)
+    finger = model.find("link[@name='left_finger']/collision[@name='finger']/geometry/box/size").text.split()
+    assert size[0] + float(finger[0]) == pytest.approx(gripper.FINGER_THICKNESS_M)

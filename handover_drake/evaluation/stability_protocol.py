@@ -95,7 +95,7 @@ class _Lifted:
 
 def _lift_and_hold(motion, simulator, body, gripper_body, recorder, hold_s: float, max_s: float) -> _Lifted:
     """Stage 2: approach, grasp and lift, then hold until the object has been still for `hold_s`."""
-    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
+    from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
 
     context = simulator.get_context()
     sup_context = motion.supervisor.GetMyContextFromRoot(context)
@@ -133,7 +133,7 @@ def _judge_hold(motion, context, body, gripper_body, seen: _Lifted, result: dict
     """Stage 3: still in the gripper (both pads press it with `squeeze_n`, off the table), still, and slipped
     less than 1 cm. Not the fingers' width: a 5 mm rim squeezed at 60 N closes them to 3 mm, where a width
     test counted a can held by its rim as dropped."""
-    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
+    from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
 
     state = motion.supervisor.state(motion.supervisor.GetMyContextFromRoot(context))
     if seen.X_BO_closed is None or state.phase != "lift":
@@ -169,7 +169,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     from handover_drake.episode import tried_grasp
     from handover_drake.evaluation.grasp_contacts import GripRecorder
     from handover_drake.evaluation.motion import report_from_loggers
-    from handover_drake.grasping.planner import GRASP_FRAME_IN_TOOL0_M
+    from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
     from handover_drake.scenario import load_scenario
 
     scenario = _scene(scenario or load_scenario(), spec["class"], spec["seed"])

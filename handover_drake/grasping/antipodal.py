@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-MAX_WIDTH_M = 0.085
-PAD_HALF_DEPTH_M = 0.018        # pads span +-18 mm along the approach about the grasp frame
-FINGER_THICKNESS_M = 0.021      # pad (6 mm) plus finger (15 mm) outside the pad face (parallel_gripper.sdf)
-FINGER_HALF_WIDTH_M = 0.011
+from handover_drake.gripper import FINGER_HALF_WIDTH_M, FINGER_THICKNESS_M, PAD_HALF_DEPTH_M
+from handover_drake.gripper import STROKE_M as MAX_WIDTH_M
+
 FINGER_BACK_M = 0.051           # the fingers reach back this far toward the palm
 PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
 CAMERA_BOX = ((-0.045, 0.045), (0.025, 0.065), (-0.1175, -0.0925))   # the wrist camera's mount

@@ -12,8 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution, inverse, within_limits
-
-GRASP_FRAME_IN_TOOL0_M = 0.135      # grasp_frame of the gripper model, along tool0's z
+from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
 
 
 class ReachConfig(Protocol):
