@@ -21,6 +21,7 @@ from handover_drake.messages import GraspResult
 from handover_drake.models.catalog import load_catalog
 from handover_drake.rmp.policy import HandoverPolicy, PolicyConfig
 from handover_drake.scenario import Scenario
+from handover_drake.settings import intrinsics, make_ik, planner_config, policy_config, supervisor_config
 from handover_drake.station import Station, build_station
 from handover_drake.supervision import HandoverSupervisor as SupervisorCore
 from handover_drake.supervision import SupervisorConfig
@@ -52,27 +53,6 @@ def hold_point(station: Station, target: str, part: str | None) -> np.ndarray:
     cls = load_catalog().get(placed.class_name)
     info = cls.parts.get(part or cls.standard_part) or next(iter(cls.parts.values()))
     return 0.5 * (np.array(info.aabb_min) + np.array(info.aabb_max)) * placed.scale
-
-
-def supervisor_config(scenario: Scenario, **changes) -> SupervisorConfig:
-    base = SupervisorConfig(handover_xyz=tuple(scenario.user.handover_xyz),
-                            finger_kp_n_per_m=scenario.gripper.kp_n_per_m,
-                            grip_force_limit_n=scenario.gripper.force_limit_n,
-                            squeeze_at_any_opening=scenario.gripper.squeeze_at_any_opening)
-    return SupervisorConfig(**{**base.__dict__, **changes})
-
-
-def make_ik(scenario: Scenario):
-    """(X_WG, q_reference) -> q or None: closed-form IK of the grasp frame within the joint limits."""
-    from handover_drake.evaluation.grasp_protocol import planner_config
-    from handover_drake.grasping.planner import reach
-    config = planner_config(scenario)
-    return lambda X_WG, q_reference: reach(X_WG, config, q_reference)
-
-
-def policy_config(scenario: Scenario) -> PolicyConfig:
-    """The controller's policy for the scenario: its table's top (a level table) is the floor it keeps off."""
-    return PolicyConfig(table_height_m=float(scenario.table.center_xyz[2]))
 
 
 def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, grasp_port,
@@ -220,10 +200,8 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     """Station + SimulatedUser + GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner +
     HandoverSupervisor + RmpController + SimulatedHand (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
     from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, monitor_of
-    from handover_drake.evaluation.grasp_protocol import planner_config
     from handover_drake.evaluation.participants import PARTICIPANTS, FixationTargets, GazeSimulator
     from handover_drake.evaluation.scene_truth import render_view
-    from handover_drake.evaluation.train_detector import intrinsics
     from handover_drake.perception.gaze import GazeSmoother
     from handover_drake.systems.command_parser import CommandParser
     from handover_drake.systems.gaze_heatmap import GazeHeatmap

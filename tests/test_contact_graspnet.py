@@ -10,8 +10,13 @@ import pytest
 import torch
 from scipy.spatial import cKDTree
 
-from handover_drake.grasping.contact_graspnet import (ContactGraspNet, ball_query, checkpoint_path,
-                                                      farthest_points, knn_interpolate)
+from handover_drake.grasping.contact_graspnet import (
+    ContactGraspNet,
+    ball_query,
+    checkpoint_path,
+    farthest_points,
+    knn_interpolate,
+)
 from handover_drake.scenario import ObjectPlacement, ScenarioError
 
 # The weights are an optional install for users; scripts/test.sh (CI) sets HANDOVER_REQUIRE_OPTIONAL=1, so
@@ -92,8 +97,8 @@ def test_the_planner_takes_its_candidates_from_the_network(default_scenario):
 def test_the_example_scenario_selects_the_network():
     from pathlib import Path
 
-    from handover_drake.evaluation.grasp_protocol import planner_config
     from handover_drake.scenario import load_scenario
+    from handover_drake.settings import planner_config
 
     scenario = load_scenario(Path(__file__).resolve().parent.parent / "examples" / "contact_graspnet.yaml")
     assert scenario.planner.backend == "contact_graspnet"

@@ -9,9 +9,8 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.sensors import ImageDepth32F
 from scipy.spatial import cKDTree
 
-from handover_drake.evaluation.grasp_protocol import grasp_contacts, planner_config, project, touches
+from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, touches
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
-from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.planner import plan_grasp
 from handover_drake.messages import ParsedCommand, Selection
@@ -20,6 +19,7 @@ from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import TablePlane, segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import ObjectPlacement, with_overrides
+from handover_drake.settings import intrinsics, planner_config
 
 
 def rendered(scenario):

@@ -5,11 +5,9 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from handover_drake.diagram import build_motion_diagram
-from handover_drake.evaluation.grasp_protocol import planner_config
 from handover_drake.evaluation.motion import report_from_loggers
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.evaluation.stability_protocol import run_stability_trial
-from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.grasping.planner import plan_grasp
 from handover_drake.messages import ParsedCommand
 from handover_drake.perception.detector import CatalogDetector
@@ -17,6 +15,7 @@ from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import with_overrides
+from handover_drake.settings import intrinsics, planner_config
 
 # Our two cans (YCB chef can 102 mm, fish can 86 mm across) are wider than the 85 mm stroke (the pads pinch
 # their rims, below); the cup is the can-like cylinder (76 mm) the gripper can close on.

@@ -7,7 +7,6 @@ import pytest
 from pydrake.systems.analysis import Simulator
 
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
-from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
@@ -16,6 +15,7 @@ from handover_drake.perception.parts import locate_part
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import ObjectPlacement, SceneRandomizerConfig
+from handover_drake.settings import intrinsics
 
 CLASSES = sorted(load_catalog().classes)
 GROUPS = [CLASSES[0:9], CLASSES[9:17], CLASSES[17:25]]

@@ -27,8 +27,7 @@ import numpy as np
 
 from handover_drake.evaluation.part_truth import PartSurfaces
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
-from handover_drake.evaluation.train_detector import intrinsics
-from handover_drake.grasping.planner import PlannerConfig, hold_points, plan_grasp
+from handover_drake.grasping.planner import hold_points, plan_grasp
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
@@ -36,31 +35,10 @@ from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import grown, segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import Scenario, with_overrides
+from handover_drake.settings import intrinsics, planner_config
 
 PAPER = {"robot_part": 0.92, "human_part": 0.92, "none": 0.76}
 SETTINGS = ("robot_part", "human_part", "none")
-
-
-def planner_config(scenario: Scenario) -> PlannerConfig:
-    from pydrake.math import RigidTransform, RotationMatrix
-
-    from handover_drake.arm_model import ArmModel
-    from handover_drake.station import robot_base_pose
-    X_W_base = (robot_base_pose(scenario) @ RigidTransform(RotationMatrix.MakeZRotation(np.pi))).GetAsMatrix4()
-    from handover_drake.diagram import supervisor_config
-    from handover_drake.grasping.planner import reach
-    from handover_drake.supervision import presented_pose
-    arm = ArmModel.for_scenario(scenario)
-    supervision = supervisor_config(scenario)
-    z_mount = float(X_W_base[2, 3])
-    config = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
-                           accept_q=lambda q: arm.self_collision_free(q) and arm.links_above(q, z_mount),
-                           grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend)
-
-    def presentable(X_WG, q, p_W_person_part):
-        return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, config, q_near), supervision)[1]
-    config.presentable = presentable
-    return config
 
 
 def project(points_W: np.ndarray, X_WC: np.ndarray, K) -> np.ndarray:

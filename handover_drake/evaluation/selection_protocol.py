@@ -24,13 +24,13 @@ import numpy as np
 
 from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, participants, simulate_gaze
 from handover_drake.evaluation.scene_truth import ObjectTruth, camera_frame, objects_in_view
-from handover_drake.evaluation.train_detector import intrinsics
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
 from handover_drake.scenario import Scenario, with_overrides
+from handover_drake.settings import intrinsics
 
 PAPER = {"language": 48.0, "gaze": 82.67, "both": 96.23,
          "z_tests": {"gaze_vs_both": -3.06, "language_vs_both": -5.94}, "z_critical_5pct": -1.645}

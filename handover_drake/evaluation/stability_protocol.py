@@ -51,9 +51,7 @@ def _scene(scenario, name: str, seed: int):
 def _plan_trial(spec: dict, scenario) -> tuple[dict, object, object]:
     """Stage 1: the object alone on the table, seen, selected and planned for. (result so far, the target's
     truth or None, the grasp result or None)."""
-    from handover_drake.evaluation.grasp_protocol import planner_config
     from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
-    from handover_drake.evaluation.train_detector import intrinsics
     from handover_drake.grasping.planner import plan_grasp
     from handover_drake.messages import ParsedCommand
     from handover_drake.models.catalog import load_catalog
@@ -61,6 +59,7 @@ def _plan_trial(spec: dict, scenario) -> tuple[dict, object, object]:
     from handover_drake.perception.gaze import gaussian_heatmap
     from handover_drake.perception.segmentation import segment
     from handover_drake.perception.selection import select_object
+    from handover_drake.settings import intrinsics, planner_config
 
     cls = load_catalog().get(spec["class"])
     K = intrinsics(scenario)
@@ -165,12 +164,13 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     """One trial, in three stages (plan, lift and hold, judge); returns a JSON-able result."""
     from pydrake.systems.analysis import Simulator
 
-    from handover_drake.diagram import build_motion_diagram, supervisor_config
+    from handover_drake.diagram import build_motion_diagram
     from handover_drake.episode import tried_grasp
     from handover_drake.evaluation.grasp_contacts import GripRecorder
     from handover_drake.evaluation.motion import report_from_loggers
     from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
     from handover_drake.scenario import load_scenario
+    from handover_drake.settings import supervisor_config
 
     scenario = _scene(scenario or load_scenario(), spec["class"], spec["seed"])
     result, target, grasp = _plan_trial(spec, scenario)

@@ -53,8 +53,8 @@ def summary_image(rgb: np.ndarray, heatmap: np.ndarray | None, selection, grasp,
 
 def save_summary(path: Path, handover, context, result) -> Path:
     """Write the summary picture of a finished `episode` run."""
-    from handover_drake.evaluation.train_detector import intrinsics
     from handover_drake.images import save_rgb
+    from handover_drake.settings import intrinsics
 
     selection = handover.selector.GetOutputPort("selection").Eval(handover.selector.GetMyContextFromRoot(context))
     grasp = handover.planner.GetOutputPort("grasp").Eval(handover.planner.GetMyContextFromRoot(context))

@@ -17,13 +17,9 @@ import numpy as np
 
 from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.perception.detector import MODEL_PATH, InstanceClassifier, instance_features
-from handover_drake.perception.segmentation import CameraIntrinsics, segment
+from handover_drake.perception.segmentation import segment
 from handover_drake.scenario import Scenario, load_scenario, with_overrides
-
-
-def intrinsics(scenario: Scenario) -> CameraIntrinsics:
-    c = scenario.camera
-    return CameraIntrinsics.centred(c.width, c.height, c.fx, c.fy)
+from handover_drake.settings import intrinsics
 
 
 def labelled_segments(scenario: Scenario, min_iou: float = 0.5):
