@@ -107,8 +107,8 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
 
     from handover_drake.diagram import HandoverRequest, build_handover_diagram, default_request, request_for_target
     from handover_drake.episode import MAX_EPISODE_S, judge, simulate_episode
-    from handover_drake.evaluation.scene_truth import render_view
     from handover_drake.evaluation.summary_figure import save_summary
+    from handover_drake.person.scene_truth import render_view
 
     start = time.perf_counter()
     view = render_view(scenario)
@@ -372,7 +372,7 @@ def cmd_gaze(args) -> int:
             raise ScenarioError(f"cannot read scene image {args.scene_image}")
         scene_rgb = cv2.resize(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), (scenario.camera.width, scenario.camera.height))
     else:
-        from handover_drake.evaluation.scene_truth import render_view
+        from handover_drake.person.scene_truth import render_view
         scene_rgb = render_view(scenario).rgb
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

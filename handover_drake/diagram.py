@@ -16,12 +16,12 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
 from handover_drake.arm_model import ArmModel
-from handover_drake.evaluation.hand import HandConfig, HandModel
 from handover_drake.messages import GraspResult
 from handover_drake.models.catalog import load_catalog
+from handover_drake.person.hand import HandConfig, HandModel
 from handover_drake.rmp.policy import HandoverPolicy, PolicyConfig
 from handover_drake.scenario import Scenario
-from handover_drake.settings import intrinsics, make_ik, planner_config, policy_config, supervisor_config
+from handover_drake.settings import intrinsics, make_ik, monitor_of, planner_config, policy_config, supervisor_config
 from handover_drake.station import Station, build_station
 from handover_drake.supervision import HandoverSupervisor as SupervisorCore
 from handover_drake.supervision import SupervisorConfig
@@ -165,8 +165,8 @@ DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power
 def default_request(scenario: Scenario, view=None) -> HandoverRequest:
     """The demo's request: the person asks for an object in view (one with parts to choose between,
     by `DEMO_PREFERENCE`) and says which part they will hold: not the one the robot should take."""
-    from handover_drake.evaluation.scene_truth import render_view
     from handover_drake.models.catalog import load_catalog
+    from handover_drake.person.scene_truth import render_view
 
     view = view or render_view(scenario)
     catalog = load_catalog()
@@ -199,10 +199,9 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
                            meshcat: Meshcat | None = None) -> HandoverDiagram:
     """Station + SimulatedUser + GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner +
     HandoverSupervisor + RmpController + SimulatedHand (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
-    from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, monitor_of
-    from handover_drake.evaluation.participants import PARTICIPANTS, FixationTargets, GazeSimulator
-    from handover_drake.evaluation.scene_truth import render_view
     from handover_drake.perception.gaze import GazeSmoother
+    from handover_drake.person.participants import PARTICIPANTS, UTTERANCE_S, FixationTargets, GazeSimulator
+    from handover_drake.person.scene_truth import render_view
     from handover_drake.systems.command_parser import CommandParser
     from handover_drake.systems.gaze_heatmap import GazeHeatmap
     from handover_drake.systems.grasp_planner import GraspPlanner

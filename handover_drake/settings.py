@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from handover_drake.grasping.planner import PlannerConfig
+from handover_drake.perception.gaze import MonitorGeometry
 from handover_drake.perception.segmentation import CameraIntrinsics
 from handover_drake.rmp.policy import PolicyConfig
 from handover_drake.scenario import Scenario
@@ -21,6 +22,12 @@ def intrinsics(scenario: Scenario) -> CameraIntrinsics:
     """The wrist camera's pinhole intrinsics (principal point at the image centre)."""
     c = scenario.camera
     return CameraIntrinsics.centred(c.width, c.height, c.fx, c.fy)
+
+
+def monitor_of(scenario: Scenario) -> MonitorGeometry:
+    """The monitor the person looks at, in the user frame (its calibration: the robot knows it too)."""
+    m = scenario.monitor
+    return MonitorGeometry.from_lists(m.bottom_left, m.width_vector, m.height_vector)
 
 
 def supervisor_config(scenario: Scenario, **changes) -> SupervisorConfig:

@@ -10,7 +10,6 @@ from pydrake.systems.sensors import ImageDepth32F
 from scipy.spatial import cKDTree
 
 from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, touches
-from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.planner import plan_grasp
 from handover_drake.messages import ParsedCommand, Selection
@@ -18,6 +17,7 @@ from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import TablePlane, segment
 from handover_drake.perception.selection import select_object
+from handover_drake.person.scene_truth import camera_frame, objects_in_view
 from handover_drake.scenario import ObjectPlacement, with_overrides
 from handover_drake.settings import intrinsics, planner_config
 

@@ -6,7 +6,6 @@ from pydrake.systems.analysis import Simulator
 
 from handover_drake.diagram import build_motion_diagram
 from handover_drake.evaluation.motion import report_from_loggers
-from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.evaluation.stability_protocol import run_stability_trial
 from handover_drake.grasping.planner import plan_grasp
 from handover_drake.messages import ParsedCommand
@@ -14,6 +13,7 @@ from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
+from handover_drake.person.scene_truth import camera_frame, objects_in_view
 from handover_drake.scenario import with_overrides
 from handover_drake.settings import intrinsics, planner_config
 

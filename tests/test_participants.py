@@ -13,8 +13,8 @@ from handover_drake.evaluation.gaze_protocol import (
     run_gaze_protocol,
     run_margin_protocol,
 )
-from handover_drake.evaluation.participants import FixationTargets, GazeSimulator, ParticipantProfile
 from handover_drake.perception.gaze import GazeSmoother, MonitorGeometry
+from handover_drake.person.participants import FixationTargets, GazeSimulator, ParticipantProfile
 from handover_drake.systems.gaze_heatmap import GazeHeatmap
 from handover_drake.systems.simulated_user import SimulatedUser
 

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
@@ -14,6 +13,7 @@ from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.parts import locate_part
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
+from handover_drake.person.scene_truth import camera_frame, objects_in_view
 from handover_drake.scenario import ObjectPlacement, SceneRandomizerConfig
 from handover_drake.settings import intrinsics
 

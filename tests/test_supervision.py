@@ -4,8 +4,8 @@ import dataclasses
 
 import numpy as np
 
-from handover_drake.evaluation.hand import HandConfig, HandModel, state_from_vector, state_to_vector
 from handover_drake.messages import Grasp, GraspResult
+from handover_drake.person.hand import HandConfig, HandModel, state_from_vector, state_to_vector
 from handover_drake.supervision import HandoverSupervisor, SupervisorConfig, handover_pose
 
 X_OBSERVE = np.eye(4)

@@ -7,7 +7,6 @@ import pytest
 from scipy.spatial import cKDTree
 
 from handover_drake.evaluation.part_truth import PartSurfaces
-from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.grasping.cloud import clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.shape_prior import fit_shape_prior
 from handover_drake.messages import ParsedCommand
@@ -17,6 +16,7 @@ from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.parts import fit_object_frame
 from handover_drake.perception.segmentation import Instance, TablePlane, segment
 from handover_drake.perception.selection import select_object
+from handover_drake.person.scene_truth import camera_frame, objects_in_view
 from handover_drake.scenario import ObjectPlacement
 from handover_drake.settings import intrinsics
 

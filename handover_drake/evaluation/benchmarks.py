@@ -76,12 +76,12 @@ def bench_gaze(scenario: Scenario, frames: int = 60) -> dict:
 
 def bench_selection(scenario: Scenario, scenes: int = 8) -> dict:
     """Latency of one selection request (segmentation + detection + Algorithm 1) on 640 x 480 frames."""
-    from handover_drake.evaluation.scene_truth import camera_frame
     from handover_drake.messages import ParsedCommand
     from handover_drake.perception.detector import CatalogDetector
     from handover_drake.perception.gaze import gaussian_heatmap
     from handover_drake.perception.segmentation import segment
     from handover_drake.perception.selection import select_object
+    from handover_drake.person.scene_truth import camera_frame
     from handover_drake.settings import intrinsics
 
     detector = CatalogDetector()
@@ -105,13 +105,13 @@ def bench_selection(scenario: Scenario, scenes: int = 8) -> dict:
 
 def bench_grasp(scenario: Scenario, scenes: int = 6) -> dict:
     """Algorithm 2 latency per request (with hand prediction in the 'none' setting), 640 x 480 frames."""
-    from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
     from handover_drake.grasping.planner import plan_grasp
     from handover_drake.messages import ParsedCommand
     from handover_drake.perception.detector import CatalogDetector
     from handover_drake.perception.gaze import gaussian_heatmap
     from handover_drake.perception.segmentation import segment
     from handover_drake.perception.selection import select_object
+    from handover_drake.person.scene_truth import camera_frame, objects_in_view
     from handover_drake.settings import intrinsics, planner_config
 
     detector, config, K = CatalogDetector(), planner_config(scenario), intrinsics(scenario)

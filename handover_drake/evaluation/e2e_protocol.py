@@ -48,7 +48,7 @@ def request_for(spec: dict, view):
 
 def run_e2e_episode(spec: dict) -> dict:
     from handover_drake.episode import run_episode
-    from handover_drake.evaluation.scene_truth import render_view
+    from handover_drake.person.scene_truth import render_view
     from handover_drake.scenario import load_scenario, with_overrides
 
     scenario = with_overrides(load_scenario(spec.get("scenario")), seed=spec["scene_seed"])

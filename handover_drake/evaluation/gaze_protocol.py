@@ -24,12 +24,19 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from handover_drake.evaluation.participants import PARTICIPANTS, FixationTargets, GazeSimulator, ParticipantProfile
-from handover_drake.evaluation.scene_truth import ObjectTruth, render_view
 from handover_drake.models.catalog import load_catalog
-from handover_drake.perception.gaze import GazeSmoother, MonitorGeometry, chosen_by_gaze, heatmap_iou, miss_distance_px
+from handover_drake.perception.gaze import GazeSmoother, chosen_by_gaze, heatmap_iou, miss_distance_px
 from handover_drake.perception.segmentation import mask_box
+from handover_drake.person.participants import (
+    PARTICIPANTS,
+    UTTERANCE_S,
+    FixationTargets,
+    GazeSimulator,
+    ParticipantProfile,
+)
+from handover_drake.person.scene_truth import ObjectTruth, render_view
 from handover_drake.scenario import Scenario, with_overrides
+from handover_drake.settings import monitor_of
 
 PAPER_TABLE_1 = {
     "participant_1": {"object_1": {"sr": 76.0, "mse_px": 0.55, "iou": 36.4}, "object_2": {"sr": 78.0, "mse_px": 1.64, "iou": 35.9}},
@@ -39,14 +46,6 @@ PAPER_TABLE_1 = {
 }
 PAPER_MARGIN_CM = {"small": 3.75, "medium": 4.5, "large": 5.0}
 MARGIN_SIZES_CM = {"small": (0.8, 0.8), "medium": (3.0, 9.0), "large": (9.0, 3.5)}   # (along, across)
-UTTERANCE_S = 3.0
-
-
-def monitor_of(scenario: Scenario) -> MonitorGeometry:
-    m = scenario.monitor
-    return MonitorGeometry.from_lists(m.bottom_left, m.width_vector, m.height_vector)
-
-
 def participants(noise_deg: float | None = None) -> list[ParticipantProfile]:
     return [p if noise_deg is None else p.with_error(noise_deg) for p in PARTICIPANTS]
 

@@ -26,7 +26,6 @@ from __future__ import annotations
 import numpy as np
 
 from handover_drake.evaluation.part_truth import PartSurfaces
-from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.grasping.planner import hold_points, plan_grasp
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
@@ -34,6 +33,7 @@ from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import grown, segment
 from handover_drake.perception.selection import select_object
+from handover_drake.person.scene_truth import camera_frame, objects_in_view
 from handover_drake.scenario import Scenario, with_overrides
 from handover_drake.settings import intrinsics, planner_config
 

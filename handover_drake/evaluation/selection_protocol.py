@@ -22,13 +22,14 @@ import math
 
 import numpy as np
 
-from handover_drake.evaluation.gaze_protocol import UTTERANCE_S, participants, simulate_gaze
-from handover_drake.evaluation.scene_truth import ObjectTruth, camera_frame, objects_in_view
+from handover_drake.evaluation.gaze_protocol import participants, simulate_gaze
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
+from handover_drake.person.participants import UTTERANCE_S
+from handover_drake.person.scene_truth import ObjectTruth, camera_frame, objects_in_view
 from handover_drake.scenario import Scenario, with_overrides
 from handover_drake.settings import intrinsics
 

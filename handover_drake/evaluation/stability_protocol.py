@@ -51,7 +51,6 @@ def _scene(scenario, name: str, seed: int):
 def _plan_trial(spec: dict, scenario) -> tuple[dict, object, object]:
     """Stage 1: the object alone on the table, seen, selected and planned for. (result so far, the target's
     truth or None, the grasp result or None)."""
-    from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
     from handover_drake.grasping.planner import plan_grasp
     from handover_drake.messages import ParsedCommand
     from handover_drake.models.catalog import load_catalog
@@ -59,6 +58,7 @@ def _plan_trial(spec: dict, scenario) -> tuple[dict, object, object]:
     from handover_drake.perception.gaze import gaussian_heatmap
     from handover_drake.perception.segmentation import segment
     from handover_drake.perception.selection import select_object
+    from handover_drake.person.scene_truth import camera_frame, objects_in_view
     from handover_drake.settings import intrinsics, planner_config
 
     cls = load_catalog().get(spec["class"])

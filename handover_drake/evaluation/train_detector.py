@@ -15,9 +15,9 @@ import argparse
 
 import numpy as np
 
-from handover_drake.evaluation.scene_truth import camera_frame, objects_in_view
 from handover_drake.perception.detector import MODEL_PATH, InstanceClassifier, instance_features
 from handover_drake.perception.segmentation import segment
+from handover_drake.person.scene_truth import camera_frame, objects_in_view
 from handover_drake.scenario import Scenario, load_scenario, with_overrides
 from handover_drake.settings import intrinsics
 

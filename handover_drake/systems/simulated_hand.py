@@ -1,4 +1,4 @@
-"""`SimulatedHand`: the person's hand at the handover, a shell over `evaluation.hand.HandModel`.
+"""`SimulatedHand`: the person's hand at the handover, a shell over `person.hand.HandModel`.
 
 Reads the true pose and velocity of the object the person asked for (``body_poses``,
 ``body_spatial_velocities``: the person is not perception) and ``gripper.state`` (to
@@ -16,7 +16,7 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
-from handover_drake.evaluation.hand import HandModel, state_from_vector, state_to_vector
+from handover_drake.person.hand import HandModel, state_from_vector, state_to_vector
 
 
 class SimulatedHand(LeafSystem):

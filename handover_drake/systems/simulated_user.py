@@ -15,7 +15,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from handover_drake.evaluation.participants import GazeSimulator
+from handover_drake.person.participants import GazeSimulator
 
 
 class SimulatedUser(LeafSystem):

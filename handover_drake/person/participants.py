@@ -33,6 +33,8 @@ import numpy as np
 from handover_drake.perception.face_gaze import combine_gaze, unit
 from handover_drake.perception.gaze import MonitorGeometry
 
+UTTERANCE_S = 3.0          # how long the simulated person speaks their request, s (gaze streams meanwhile)
+
 
 @dataclass(frozen=True)
 class ParticipantProfile:
