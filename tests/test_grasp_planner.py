@@ -270,6 +270,19 @@ def test_a_plan_whose_grasps_would_not_hold_takes_one_that_does_from_another_sam
     assert plan.grasp.approach_W[2] < -0.95                   # from above
 
 
+def test_a_knife_whose_handle_is_the_persons_is_taken_by_its_blade_from_above(default_scenario):
+    # The 3 mm blade lying on the table, pinched across its width by its edges: the pads come down until
+    # their tips are just above the table (`antipodal.table_shifts`), the blade 0.5 mm inside them. Sliding back until the tips were 2 mm up
+    # left no grasp on the blade at all, and none off the handle.
+    objects = [ObjectPlacement("knife", "black", 1.0, [0.0, 0.02], 20.0)]
+    knife = rendered(dataclasses.replace(default_scenario, objects=objects).validate())
+    plan = plan_for(knife, "knife", knife["config"], "handle", "human")
+    assert plan.ok, plan.reason
+    assert plan.grasp.approach_W[2] < -0.9 and plan.grasp.width_m < 0.04     # across the blade, from above
+    tips = plan.grasp.X_WG[2, 3] - 0.018 - knife["segmentation"].table.height(plan.grasp.X_WG[:3, 3])
+    assert tips < 0.0015
+
+
 def test_an_apple_is_not_held_by_its_stem(default_scenario):
     # e2e 70030/0: with no part stated, CoGrasp put the pads on the apple's 5 mm stem (far from the hands
     # it predicts on the body); they squeezed it out and knocked the apple about. A part under 1% of the

@@ -106,9 +106,9 @@ def test_a_region_on_one_end_of_a_box_gets_every_grasp_there():
 
 def test_a_low_bars_grasp_from_above_goes_as_deep_as_the_table_lets_it():
     # A bar 10 mm high: the pads centred on its contacts put the tips through the table, so each grasp
-    # slides back along its approach until the tips clear it by TIP_CLEARANCE_M, not to the next of a
+    # slides back along its approach until the tips just clear it (TABLE_CLEARANCE_M), not to the next of a
     # 6 mm grid (which left a scissors' blades in the pads' last 8 mm and they turned out on the lift).
-    from handover_drake.grasping.antipodal import (PAD_HALF_DEPTH_M, TIP_CLEARANCE_M, box_corners,
+    from handover_drake.grasping.antipodal import (PAD_HALF_DEPTH_M, TABLE_CLEARANCE_M, box_corners,
                                                    table_shifts)
     points, normals = box_cloud((0.02, 0.12, 0.01), [0.4, 0.0, 0.0], spacing=0.002)
     grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(3), samples=60)
@@ -117,9 +117,9 @@ def test_a_low_bars_grasp_from_above_goes_as_deep_as_the_table_lets_it():
     for g in above:
         lowest = min(float((g.X_WG[:3, :3] @ c + g.X_WG[:3, 3])[2]) for b in gripper_boxes(g.width_m)
                      for c in box_corners(b))
-        assert TIP_CLEARANCE_M - 1e-6 <= lowest <= TIP_CLEARANCE_M + 0.0005
-        # ... the finger tips lowest, so the 10 mm bar fills the pads' last 10 - 2 = 8 mm of their 36 mm
-        assert abs(g.X_WG[2, 3] - PAD_HALF_DEPTH_M - TIP_CLEARANCE_M) <= 0.0005
+        assert TABLE_CLEARANCE_M <= lowest <= TABLE_CLEARANCE_M + 0.0002
+        # ... the finger tips lowest, so the 10 mm bar fills the pads' last 9.5 mm of their 36 mm
+        assert abs(g.X_WG[2, 3] - PAD_HALF_DEPTH_M - TABLE_CLEARANCE_M) <= 0.0002
     # A level approach cannot rise off the table by sliding back: no shift helps it.
     level = np.eye(4)[None].copy()
     level[0, :3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]      # approach along +y, closing along x

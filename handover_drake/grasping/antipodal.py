@@ -29,8 +29,11 @@ WIDTH_MARGIN_M = 0.004
 APPROACH_ROOM_M = 0.008         # a grasp whose open fingers pass closer than this to the object ranks lower
 SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach, past where the
                                        # tips clear the table (`table_shifts`), for a neighbour in the way
-MAX_SHIFT_M = SHIFTS_M[-1]             # ... at most: the contacts stay 1 mm inside the pads' tips
-TIP_CLEARANCE_M = 0.002         # a low object's grasp slides back until the finger tips are this far above the table
+MAX_SHIFT_M = 0.0175            # ... at most: the contacts stay 0.5 mm inside the pads' tips (a 3 mm blade's do)
+TABLE_CLEARANCE_M = 0.0005      # the gripper at a grasp stays this far above the table (`collides_many`); a low
+                                # object's grasp slides back until its finger tips are just there (`table_shifts`):
+                                # a 3 mm knife blade held 0.5 mm inside the pads' tips leaves 0.5 mm (with 2 mm, no
+                                # grasp from above reached a blade: e2e validation lost two knives and a spatula)
 
 
 @dataclass(frozen=True)
@@ -88,7 +91,7 @@ def _gripper_geometry(width_mm: int, inflate_mm: int = 0) -> tuple[np.ndarray, n
 
 
 def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, table_normal: np.ndarray | None,
-                  table_offset: float, clearance_m: float = 0.0005, max_points: int = 2,
+                  table_offset: float, clearance_m: float = TABLE_CLEARANCE_M, max_points: int = 2,
                   inflate_m: float = 0.0) -> np.ndarray:
     """(N,) True where a gripper pose (N, 4, 4) dips below the table (plus clearance) or holds scene points.
 
@@ -119,12 +122,12 @@ def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, tabl
 
 
 def table_shifts(X_WGs: np.ndarray, width_m: float, table_normal: np.ndarray | None, table_offset: float,
-                 clearance_m: float = TIP_CLEARANCE_M) -> np.ndarray:
+                 clearance_m: float = TABLE_CLEARANCE_M + 1e-5) -> np.ndarray:
     """(N,) how far back along its approach each gripper pose (N, 4, 4) must slide for all of the gripper to
     stay `clearance_m` above the table: 0 if it does already, inf if sliding back does not lift it (a level
     or rising approach). Exact, so a low object's pads reach as deep as the table lets them (on a grid of
     shifts, 6 mm steps, a scissors' grasp stopped with the tips 4 mm up and the blades in the pads' last
-    8 mm)."""
+    8 mm). `clearance_m` a hair above the collision check's, which the shifted pose then passes."""
     if table_normal is None:
         return np.zeros(len(X_WGs))
     R, p = X_WGs[:, :3, :3], X_WGs[:, :3, 3]
@@ -150,7 +153,7 @@ def depth_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarr
 
 
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
-             table_offset: float, clearance_m: float = 0.0005, max_points: int = 2, inflate_m: float = 0.0) -> bool:
+             table_offset: float, clearance_m: float = TABLE_CLEARANCE_M, max_points: int = 2, inflate_m: float = 0.0) -> bool:
     """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
 
     `scene_W` may be a prebuilt cKDTree of the scene points (much faster over many poses).
