@@ -470,25 +470,17 @@ class HandoverSupervisor:
         return self._go(s, t, "lift", grasp_width_m=width_m, X_WD=s.X_WG_lift)
 
     def _on_lift(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
-        c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        speed_m_s = seen.speed_m_s
-        if c.stop_after == "lift":
+        if self.config.stop_after == "lift":
             return s
-        if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-            return self._go(s, t, "transport", X_WD=s.X_WG_handover)
+        if self._arrived(seen.X_WG, seen.speed_m_s, s.X_WD, 2 * self.config.waypoint_tolerance_m, passing=True):
+            return self._go(s, seen.t, "transport", X_WD=s.X_WG_handover)
         return s
 
     def _on_transport(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
-        c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        speed_m_s = seen.speed_m_s
         # At the hand-over pose, moving or not: a person who takes hold early (their pull keeps the
         # arm from settling) is felt from here on.
-        if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m, passing=True):
-            return self._go(s, t, "present")
+        if self._arrived(seen.X_WG, seen.speed_m_s, s.X_WD, self.config.waypoint_tolerance_m, passing=True):
+            return self._go(s, seen.t, "present")
         return s
 
     def _on_present(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:

@@ -545,16 +545,20 @@ def rank(problem: _Problem, candidates: list[GraspCandidate]) -> Ranking:
     return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=holds)
 
 
+def within_load(config: PlannerConfig, load_ratio: float, engagement: float) -> bool:
+    """The load within what the pads resist (`max_load_ratio`), the object deep enough in them (`min_engagement`)."""
+    return load_ratio <= config.max_load_ratio and engagement >= config.min_engagement
+
+
 def holding(config: PlannerConfig, load: LoadCheck) -> bool:
-    """Whether a grasp's pads hold the object: the load within what they resist, deep enough in them."""
-    return load.utilisation <= config.max_load_ratio and load.engagement >= config.min_engagement
+    """Whether a grasp's pads hold the object (`within_load`)."""
+    return within_load(config, load.utilisation, load.engagement)
 
 
 def holds(config: PlannerConfig, grasp: Grasp) -> bool:
     """`holding` for a planned grasp (True when it was not load-checked)."""
-    if grasp.load_ratio is None or grasp.engagement is None:
-        return True
-    return grasp.load_ratio <= config.max_load_ratio and grasp.engagement >= config.min_engagement
+    return grasp.load_ratio is None or grasp.engagement is None or within_load(config, grasp.load_ratio,
+                                                                               grasp.engagement)
 
 
 def grasp_force(problem: _Problem, candidate: GraspCandidate) -> float | None:
