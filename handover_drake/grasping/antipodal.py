@@ -30,6 +30,7 @@ APPROACH_ROOM_M = 0.008         # a grasp whose open fingers pass closer than th
 SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along the approach, past where the
                                        # tips clear the table (`table_shifts`), for a neighbour in the way
 MAX_SHIFT_M = 0.0175            # ... at most: the contacts stay 0.5 mm inside the pads' tips (a 3 mm blade's do)
+EXTRA_SEED_ROUNDS = 3           # more first contacts for an object whose contacts rarely pair (`antipodal_pairs`)
 TABLE_CLEARANCE_M = 0.0005      # the gripper at a grasp stays this far above the table (`collides_many`); a low
                                 # object's grasp slides back until its finger tips are just there (`table_shifts`):
                                 # a 3 mm knife blade held 0.5 mm inside the pads' tips leaves 0.5 mm (with 2 mm, no
@@ -152,6 +153,42 @@ def depth_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarr
     return shifts
 
 
+def free_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarray, width_m: float,
+                scene: cKDTree | None, table_normal: np.ndarray | None, table_offset: float,
+                refine: int = 3) -> np.ndarray:
+    """(N,) the least shift back along each approach at which the gripper is free of the table and the
+    scene, NaN where none up to `MAX_SHIFT_M` is: the tries of `depth_shifts` in order, the first free one
+    then narrowed by bisection toward the blocked try before it (`refine` halvings of the 6 mm step). A
+    can's rim pinched from above: the finger in the recess stops just above the lid, not up to 6 mm
+    short of it with the rim in the pads' last millimetre."""
+    centres = np.asarray(centres, float).reshape(-1, 3)
+
+    def free(index: np.ndarray, shift: np.ndarray) -> np.ndarray:
+        poses = grasp_poses(centres[index] - shift[:, None] * approaches[index], baseline, approaches[index])
+        return ~collides_many(poses, width_m, scene, table_normal, table_offset)
+
+    tries = depth_shifts(centres, baseline, approaches, width_m, table_normal, table_offset)
+    found, blocked = np.full(len(centres), np.nan), np.full(len(centres), np.nan)
+    todo = ~np.isnan(tries[:, 0])
+    for k in range(tries.shape[1]):
+        index = np.flatnonzero(todo)
+        if not len(index):
+            break
+        ok = free(index, tries[index, k])
+        found[index[ok]] = tries[index[ok], k]
+        if k > 0:
+            blocked[index[ok]] = tries[index[ok], k - 1]
+        todo[index[ok]] = False
+    index = np.flatnonzero(~np.isnan(blocked))
+    low, high = blocked[index], found[index]
+    for _ in range(refine if len(index) else 0):
+        middle = 0.5 * (low + high)
+        ok = free(index, middle)
+        high, low = np.where(ok, middle, high), np.where(ok, low, middle)
+    found[index] = high
+    return found
+
+
 def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
              table_offset: float, clearance_m: float = TABLE_CLEARANCE_M, max_points: int = 2, inflate_m: float = 0.0) -> bool:
     """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
@@ -182,27 +219,40 @@ def seed_indices(count: int, rng: np.random.Generator, samples: int, seeds: np.n
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, samples: int,
                     friction: float = 0.8, line_radius_m: float = 0.003,
                     seeds: np.ndarray | None = None) -> list[tuple[int, int, float]]:
-    """(i, j, alignment) contact pairs inside both friction cones, width within the stroke."""
+    """(i, j, alignment) contact pairs inside both friction cones, width within the stroke.
+
+    `samples` first contacts (`seed_indices`); where fewer than a quarter of them pair up (a can wider than
+    the stroke pairs only on its 5 mm rim, about one contact in twelve), up to `EXTRA_SEED_ROUNDS` more
+    rounds of as many untried contacts (from `seeds` when given), until a quarter of `samples` have paired.
+    """
     tree = cKDTree(points)
     cone = np.cos(np.arctan(friction))
     steps = np.arange(0.004, MAX_WIDTH_M - WIDTH_MARGIN_M, 0.003)
     pairs = []
-    for i in seed_indices(len(points), rng, samples, seeds):
-        p1, n1 = points[i], normals[i]
-        along = p1[None, :] - steps[:, None] * n1[None, :]
-        groups = tree.query_ball_point(along, line_radius_m)
-        near = np.unique(np.concatenate([np.asarray(g, dtype=np.int64) for g in groups]))
-        if not len(near):
-            continue
-        d = points[near] - p1
-        distance = np.linalg.norm(d, axis=1)
-        ok = (distance >= 0.004) & (distance <= MAX_WIDTH_M - WIDTH_MARGIN_M)
-        u = d / np.maximum(distance, 1e-12)[:, None]
-        a1, a2 = -(u @ n1), np.einsum("ij,ij->i", normals[near], u)      # both normals point out of the object
-        ok &= (a1 >= cone) & (a2 >= cone)
-        if ok.any():
-            k = np.flatnonzero(ok)[np.argmax(distance[ok])]          # the farthest: across the whole object
-            pairs.append((int(i), int(near[k]), float(0.5 * (a1[k] + a2[k]))))
+    tried = np.zeros(len(points), bool)
+    batch = seed_indices(len(points), rng, samples, seeds)
+    for _ in range(EXTRA_SEED_ROUNDS + 1):
+        tried[batch] = True
+        for i in batch:
+            p1, n1 = points[i], normals[i]
+            along = p1[None, :] - steps[:, None] * n1[None, :]
+            groups = tree.query_ball_point(along, line_radius_m)
+            near = np.unique(np.concatenate([np.asarray(g, dtype=np.int64) for g in groups]))
+            if not len(near):
+                continue
+            d = points[near] - p1
+            distance = np.linalg.norm(d, axis=1)
+            ok = (distance >= 0.004) & (distance <= MAX_WIDTH_M - WIDTH_MARGIN_M)
+            u = d / np.maximum(distance, 1e-12)[:, None]
+            a1, a2 = -(u @ n1), np.einsum("ij,ij->i", normals[near], u)      # both normals point out of the object
+            ok &= (a1 >= cone) & (a2 >= cone)
+            if ok.any():
+                k = np.flatnonzero(ok)[np.argmax(distance[ok])]          # the farthest: across the whole object
+                pairs.append((int(i), int(near[k]), float(0.5 * (a1[k] + a2[k]))))
+        pool = np.flatnonzero(~tried & (seeds if seeds is not None and seeds.any() else True))
+        if len(pairs) >= samples // 4 or not len(pool):
+            break
+        batch = rng.choice(pool, size=min(samples, len(pool)), replace=False)
     return pairs
 
 
@@ -270,21 +320,14 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         directions = directions[directions @ up <= 0.2]           # never from below the object
         if not len(directions):
             continue
-        # A low object: slide the pads back along the approach (the contact stays on the pads) until
-        # the finger tips just clear the table, then further for a neighbour in the way; each shift tests
-        # the approaches still blocked, at once.
-        shifts = depth_shifts(np.tile(centre, (len(directions), 1)), baseline, directions, width, table_normal,
-                              table_offset)
-        blocked = ~np.isnan(shifts[:, 0])
-        for k in range(shifts.shape[1]):
-            todo = np.flatnonzero(blocked)
-            if not len(todo):
-                break
-            shift = shifts[todo, k]
-            poses = grasp_poses(centre - shift[:, None] * directions[todo], baseline, directions[todo])
-            free = ~collides_many(poses, width, scene_W, table_normal, table_offset)
-            for X_WG, s in zip(poses[free], shift[free]):
-                candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
-                                                 float(alignment * centring * (1.0 - s / 0.05) * room)))
-            blocked[todo[free]] = False
+        # A low object, or its own lid in the way (a can's rim pinched from above): slide the pads back along
+        # the approach (the contact stays on the pads) as little as frees the gripper (`free_shifts`).
+        shifts = free_shifts(np.tile(centre, (len(directions), 1)), baseline, directions, width, scene_W,
+                             table_normal, table_offset)
+        for direction, shift in zip(directions, shifts):
+            if np.isnan(shift):
+                continue
+            X_WG = grasp_pose(centre - shift * direction, baseline, direction)
+            candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
+                                             float(alignment * centring * (1.0 - shift / 0.05) * room)))
     return sorted(candidates, key=lambda c: -c.quality)

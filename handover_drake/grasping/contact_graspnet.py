@@ -188,8 +188,8 @@ def network_candidates(grasps: NetGrasps, object_points: np.ndarray, scene_W: np
     """
     from scipy.spatial import cKDTree
 
-    from handover_drake.grasping.antipodal import (MAX_WIDTH_M, WIDTH_MARGIN_M, GraspCandidate, collides_many,
-                                                   depth_shifts, grasp_poses)
+    from handover_drake.grasping.antipodal import (MAX_WIDTH_M, WIDTH_MARGIN_M, GraspCandidate, free_shifts,
+                                                   grasp_pose)
 
     object_points = np.asarray(object_points, float)
     near, _ = cKDTree(object_points if contact_points is None else contact_points).query(grasps.contacts)
@@ -211,12 +211,9 @@ def network_candidates(grasps: NetGrasps, object_points: np.ndarray, scene_W: np
         if width > MAX_WIDTH_M or width < 0.004 + WIDTH_MARGIN_M:
             continue
         centre = c + 0.5 * float(span.max()) * x
-        for shift in depth_shifts(centre[None], x, z[None], width, table_normal, table_offset)[0]:
-            if np.isnan(shift):
-                break
-            X = grasp_poses((centre - shift * z)[None], x, z[None])
-            if not collides_many(X, width, scene, table_normal, table_offset)[0]:
-                candidates.append(GraspCandidate(c.copy(), X[0, :3, 2].copy(), x.copy(), width, X[0],
-                                                 float(grasps.confidence[i]) * (1.0 - shift / 0.05)))
-                break
+        shift = free_shifts(centre[None], x, z[None], width, scene, table_normal, table_offset)[0]
+        if not np.isnan(shift):
+            X = grasp_pose(centre - shift * z, x, z)
+            candidates.append(GraspCandidate(c.copy(), X[:3, 2].copy(), x.copy(), width, X,
+                                             float(grasps.confidence[i]) * (1.0 - shift / 0.05)))
     return sorted(candidates, key=lambda candidate: -candidate.quality)

@@ -31,6 +31,8 @@ SCORE_CAP_M = 0.01                    # an observed point farther than this from
 SCALE_STEPS = 5
 DENSE_SPACING_M = 0.003
 DENSE_MAX_PER_PART = 12000
+INSIDE_M = 0.001                      # a template point deeper than this inside a collision piece is inside
+TOUCH_M = 0.0003                      # ... and one this close to a piece's face, facing into it
 
 
 @dataclass(frozen=True)
@@ -93,8 +95,8 @@ def _surface_template(class_name: str, parts: tuple[str, ...], spacing_m: float 
         normals.append(np.asarray(mesh.face_normals[faces], float))
         labels.append(np.full(len(sampled), k))
     points, normals, labels = np.vstack(points), np.vstack(normals), np.concatenate(labels)
-    # Faces where convex pieces overlap lie inside the object: only the outer surface is kept.
-    outer = ~_inside_pieces(class_name, parts, points, depth_m=0.001)
+    # Faces where convex pieces overlap or touch lie inside the object: only the outer surface is kept.
+    outer = ~_inside_pieces(class_name, parts, points, normals)
     points, normals, labels = points[outer], normals[outer], labels[outer]
     cells = np.floor(points[:, :2] / 0.005).astype(np.int64)
     order = np.lexsort((-points[:, 2], cells[:, 1], cells[:, 0]))
@@ -104,8 +106,13 @@ def _surface_template(class_name: str, parts: tuple[str, ...], spacing_m: float 
                            top[:, :2].mean(axis=0))
 
 
-def _inside_pieces(class_name: str, parts: tuple[str, ...], points: np.ndarray, depth_m: float) -> np.ndarray:
-    """(N,) True where a point lies deeper than `depth_m` inside one of the class's convex collision pieces."""
+def _inside_pieces(class_name: str, parts: tuple[str, ...], points: np.ndarray, normals: np.ndarray,
+                   depth_m: float = INSIDE_M, touch_m: float = TOUCH_M) -> np.ndarray:
+    """(N,) True where a point lies inside the object: deeper than `depth_m` inside one of the class's
+    convex collision pieces, or on a face of one (within `touch_m` outside to `depth_m` inside) while
+    facing into it. The second are the faces where two pieces touch: a can's lid resting on its body, its
+    rim (14 sectors) against its lid (28 sides); their points would pair with the outer surface as grasps
+    whose fingers sit inside the can."""
     import trimesh
     from scipy.spatial import ConvexHull
 
@@ -113,7 +120,11 @@ def _inside_pieces(class_name: str, parts: tuple[str, ...], points: np.ndarray, 
     for part in parts:
         for path in sorted((OBJECTS_DIR / class_name).glob(f"{part}_*.obj")):
             equations = ConvexHull(trimesh.load(path, force="mesh").vertices).equations
-            inside |= np.all(points @ equations[:, :3].T + equations[:, 3] < -depth_m, axis=1)
+            signed = points @ equations[:, :3].T + equations[:, 3]          # < 0 inside each face's plane
+            nearest = np.argmax(signed, axis=1)                             # the face the point is closest to
+            distance = signed[np.arange(len(points)), nearest]
+            facing_in = np.einsum("ij,ij->i", normals, equations[nearest, :3]) < -0.5
+            inside |= (distance < -depth_m) | ((distance <= touch_m) & facing_in)
     return inside
 
 
