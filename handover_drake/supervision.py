@@ -45,6 +45,7 @@ PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "relea
 class SupervisorConfig:
     handover_xyz: tuple[float, float, float] = (0.35, 0.45, 0.25)
     person_xyz: tuple[float, float, float] = (0.35, 0.95, 0.25)
+    base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)     # the robot's base (`clear_of_person`)
     pregrasp_m: float = 0.10
     lift_m: float = 0.12
     retreat_m: float = 0.10
@@ -132,11 +133,35 @@ def _yaw(angle: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def clear_of_person(X: np.ndarray, handover_xyz, person_xyz, base_xyz=(0.0, 0.0, 0.0),
+                    min_level: float = 0.3, max_back: float = 0.5) -> bool:
+    """Whether a hand-over pose keeps the arm on the robot's side: a grasp from the side (its approach
+    more than `min_level` level) has its fingers pointing neither back at the robot's base nor its palm at
+    the person (cosine at least -`max_back` with each); a grasp from above always does. The wrist sits
+    14-24 cm behind the grasp along the approach: a spray bottle held out with its palm toward the person
+    put the wrist on their hand (the arm pushed off it, never arrived); fingers pointing back at the
+    robot took the arm round the object, turning the bottle down into the table."""
+    z = np.array(X[:2, 2], float)
+    if np.linalg.norm(z) <= min_level:
+        return True
+    z /= np.linalg.norm(z)
+    p = np.asarray(handover_xyz, float)[:2]
+    out, toward = p - np.asarray(base_xyz, float)[:2], np.asarray(person_xyz, float)[:2] - p
+    ok = True
+    for direction in (out, toward):
+        if np.linalg.norm(direction) > 1e-6:
+            ok &= float(z @ direction) / float(np.linalg.norm(direction)) >= -max_back
+    return bool(ok)
+
+
 def handover_pose(X_WG: np.ndarray, p_W_person_part: np.ndarray | None, handover_xyz, person_xyz,
-                  reachable=None, steps_deg: tuple[float, ...] = (0, 20, -20, 40, -40, 60, -60, 90, -90)) -> np.ndarray:
+                  reachable=None, steps_deg: tuple[float, ...] = (0, 20, -20, 40, -40, 60, -60, 90, -90, 120, -120,
+                                                                  150, -150, 180),
+                  base_xyz=(0.0, 0.0, 0.0)) -> np.ndarray:
     """G_U: the grasp turned about the vertical so the person's part faces the person, at handover_xyz.
 
-    `reachable(X) -> bool` (e.g. closed-form IK) picks the nearest turn the arm can reach.
+    The turns nearest that ideal first; of those that keep the arm on the robot's side (`clear_of_person`),
+    the first `reachable(X) -> bool` (e.g. closed-form IK) passes; then any reachable one.
     """
     p_U = np.asarray(handover_xyz, float)
     toward = np.asarray(person_xyz, float) - p_U
@@ -152,11 +177,12 @@ def handover_pose(X_WG: np.ndarray, p_W_person_part: np.ndarray | None, handover
         X[:3, :3] = _yaw(best + np.radians(step)) @ X_WG[:3, :3]
         X[:3, 3] = p_U
         candidates.append(X)
+    clear = [X for X in candidates if clear_of_person(X, handover_xyz, person_xyz, base_xyz)]
     if reachable is not None:
-        for X in candidates:
+        for X in clear + candidates:
             if reachable(X):
                 return X
-    return candidates[0]
+    return clear[0] if clear else candidates[0]
 
 
 def same_branch(q_a: np.ndarray, q_b: np.ndarray, max_rad: float = 1.5) -> bool:
@@ -179,7 +205,8 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
     IK branch, `same_branch`); when none does, the nearest any IK solution reaches (False).
     """
     if ik is None:
-        return handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz), True
+        return handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,
+                             base_xyz=config.base_xyz), True
     lift = _translated(X_WG, np.array([0.0, 0.0, config.lift_m]))
     q_lift = ik(lift, q_grasp) if q_grasp is not None else None
     if q_lift is not None:
@@ -190,12 +217,14 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
             if ok:
                 found.append(Y)
             return ok
-        X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, from_lift)
+        X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, from_lift,
+                          base_xyz=config.base_xyz)
         if found:
             return X, True
     reference = q_lift if q_lift is not None else q_grasp
     X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,
-                      None if reference is None else (lambda Y: ik(Y, reference) is not None))
+                      None if reference is None else (lambda Y: ik(Y, reference) is not None),
+                      base_xyz=config.base_xyz)
     return X, False
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from handover_drake.messages import Grasp, GraspResult
 from handover_drake.person.hand import HandConfig, HandModel, state_from_vector, state_to_vector
-from handover_drake.supervision import HandoverSupervisor, SupervisorConfig, handover_pose
+from handover_drake.supervision import HandoverSupervisor, SupervisorConfig, clear_of_person, handover_pose
 
 X_OBSERVE = np.eye(4)
 X_OBSERVE[:3, :3] = np.diag([1.0, -1.0, -1.0])       # pointing down
@@ -148,6 +148,28 @@ def test_the_handover_pose_turns_the_persons_part_toward_them():
     assert np.allclose(X_U[:3, 3], [0.35, 0.45, 0.25])
     assert r_W[1] > 0.059 and abs(r_W[0]) < 1e-6          # now it points at the person (+y)
     assert np.allclose(X_U[:3, 2], X[:3, 2])              # turned about the vertical only
+
+
+def test_a_side_grasp_is_held_out_with_its_fingers_toward_the_person_not_its_palm():
+    # e2e 70017/0: a standing spray bottle grasped from the side, its trigger on the palm's side. Turned
+    # so that the trigger faced the person, the palm did too and the wrist sat on their hand: the arm
+    # pushed off it for 10 s and never arrived. A turn that keeps the arm on the robot's side wins.
+    X = np.eye(4)
+    X[:3, :3] = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])   # approach +x, closing +y
+    X[:3, 3] = [0.5, 0.0, 0.09]
+    part = X[:3, 3] + [-0.03, 0.0, 0.1]                    # the trigger above, 3 cm toward the palm
+    handover, person = (0.35, 0.45, 0.25), (0.35, 0.95, 0.25)
+    ideal = handover_pose(X, part, handover, person, steps_deg=(0,))
+    assert ideal[1, 2] < -0.99                              # the part at the person: the palm at them too
+    X_U = handover_pose(X, part, handover, person)
+    z, out = X_U[:3, 2], np.array([0.35, 0.45]) / np.linalg.norm([0.35, 0.45])
+    assert z[1] >= -0.5 and z[:2] @ out >= -0.5 and abs(z[2]) < 1e-9
+    r_W = X_U[:3, :3] @ (X[:3, :3].T @ (part - X[:3, 3]))
+    assert r_W[1] >= -1e-9                                  # the trigger turned at most sideways, not away
+    assert clear_of_person(X_U, handover, person) and not clear_of_person(ideal, handover, person)
+    top = X_OBSERVE.copy()
+    top[:3, 3] = handover
+    assert clear_of_person(top, handover, person)          # from above: the wrist is over the object
 
 
 def test_the_hand_waits_reaches_and_holds():
