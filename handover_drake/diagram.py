@@ -19,6 +19,7 @@ from handover_drake.arm_model import ArmModel
 from handover_drake.messages import GraspResult
 from handover_drake.models.catalog import load_catalog
 from handover_drake.person.hand import HandConfig, HandModel
+from handover_drake.person.hand import hand_config as make_hand_config
 from handover_drake.rmp.policy import HandoverPolicy, PolicyConfig
 from handover_drake.scenario import Scenario
 from handover_drake.settings import intrinsics, make_ik, monitor_of, planner_config, policy_config, supervisor_config
@@ -87,7 +88,7 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
         mass = cls.mass_at(placed.scale)
         com_O = cls.com * placed.scale
         X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).GetAsMatrix4()
-        model = HandModel(hand_config or HandConfig(), hold_point(station, target, person_part), mass,
+        model = HandModel(hand_config or make_hand_config(scenario), hold_point(station, target, person_part), mass,
                           cls.inertia_unit_mass * mass * placed.scale ** 2, com_O,
                           rest_com_W=X_WO[:3, :3] @ com_O + X_WO[:3, 3])
         hand = builder.AddNamedSystem("simulated_hand", SimulatedHand(model, body.index()))
@@ -244,7 +245,7 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     builder.Connect(d.GetOutputPort("camera.depth_image"), planner.GetInputPort("depth_image"))
     builder.Connect(selector.GetOutputPort("selection"), planner.GetInputPort("selection"))
     builder.Connect(d.GetOutputPort("camera.X_WC"), planner.GetInputPort("X_WC"))
-    hand_config = HandConfig(willing=request.willing)
+    hand_config = make_hand_config(scenario, willing=request.willing)
     sup, ctrl, hand, arm = add_motion(builder, station, scenario, planner.GetOutputPort("grasp"), request.target,
                                       part, hand_config,
                                       supervisor_config(scenario, max_attempts=scenario.robot.grasp_attempts))

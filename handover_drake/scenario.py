@@ -118,12 +118,17 @@ class MonitorConfig:
     height_vector: list[float] = _vec(0.0, 0.0, 0.3)
 
 
+PERSON_XYZ = (0.35, 0.95, 0.25)     # the person across the table from the robot, in W (see UserConfig.person_xyz)
+
+
 @dataclass
 class UserConfig:
     """The person: head position in the user frame (calibrated), where they stand in W."""
 
     head_position: list[float] = _vec(0.0, -0.6, 0.2)
     handover_xyz: list[float] = _vec(0.35, 0.45, 0.25)   # where the object is presented, in W
+    person_xyz: list[float] = _vec(*PERSON_XYZ)          # the person's front, in W: the hand-over faces their part
+                                                         # to it; their hand rests 25 cm in front of it, 10 cm down
 
 
 @dataclass
@@ -241,6 +246,7 @@ def _validate(s: Scenario) -> None:
         _finite_list(f"monitor.{name}", getattr(s.monitor, name), 3)
     _finite_list("user.head_position", s.user.head_position, 3)
     _finite_list("user.handover_xyz", s.user.handover_xyz, 3)
+    _finite_list("user.person_xyz", s.user.person_xyz, 3)
     _need(s.planner.backend in GRASP_BACKENDS,
           f"planner.backend {s.planner.backend!r}: use one of {', '.join(GRASP_BACKENDS)}")
     g = s.gaze

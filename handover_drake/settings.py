@@ -34,6 +34,7 @@ def supervisor_config(scenario: Scenario, **changes) -> SupervisorConfig:
     """The supervisor's settings from the scenario (the hand-over point, the gripper's gain and force),
     with `changes` on top."""
     base = SupervisorConfig(handover_xyz=tuple(scenario.user.handover_xyz),
+                            person_xyz=tuple(float(v) for v in scenario.user.person_xyz),
                             base_xyz=tuple(float(v) for v in scenario.robot.base_xyz),
                             finger_kp_n_per_m=scenario.gripper.kp_n_per_m,
                             grip_force_limit_n=scenario.gripper.force_limit_n,

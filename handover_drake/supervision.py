@@ -34,9 +34,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handover_drake.gripper import STROKE_M
+from handover_drake.gripper import PREGRASP_M, STROKE_M
 from handover_drake.messages import Grasp, GraspResult
 from handover_drake.rmp.leaves import rotation_error
+from handover_drake.scenario import PERSON_XYZ
 
 PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "release", "retreat", "done", "failed")
 
@@ -44,9 +45,9 @@ PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "relea
 @dataclass(frozen=True)
 class SupervisorConfig:
     handover_xyz: tuple[float, float, float] = (0.35, 0.45, 0.25)
-    person_xyz: tuple[float, float, float] = (0.35, 0.95, 0.25)
+    person_xyz: tuple[float, float, float] = PERSON_XYZ
     base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)     # the robot's base (`clear_of_person`)
-    pregrasp_m: float = 0.10
+    pregrasp_m: float = PREGRASP_M
     lift_m: float = 0.12
     retreat_m: float = 0.10
     waypoint_tolerance_m: float = 0.01

@@ -331,3 +331,15 @@ def test_an_arm_at_rest_short_of_the_handover_pose_is_not_a_pull_a_pull_from_the
     for k in range(100, 130):
         s = core.step(s, 0.01 * k, np.zeros(6), pulled, 0.0, 0.03, grasp, grasp.person_point_W)
     assert s.phase == "release"
+
+
+def test_the_person_has_one_place_in_the_scenario_that_the_hand_and_the_supervisor_share(default_scenario):
+    from handover_drake.person.hand import hand_config
+    from handover_drake.settings import supervisor_config
+
+    moved = dataclasses.replace(default_scenario, user=dataclasses.replace(default_scenario.user,
+                                                                          person_xyz=[0.5, 0.9, 0.3]))
+    hand, supervisor = hand_config(moved, willing=False), supervisor_config(moved)
+    assert supervisor.person_xyz == (0.5, 0.9, 0.3) and not hand.willing
+    assert np.allclose(hand.rest_W, [0.5, 0.65, 0.2]) and np.allclose(hand.body_W, [0.5, 1.05, 0.3])
+    assert hand_config(default_scenario) == HandConfig()          # the defaults are the default person's

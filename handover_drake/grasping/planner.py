@@ -50,6 +50,7 @@ from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.reachability import (  # noqa: F401  (re-exported: the planner's reach)
     GRASP_FRAME_IN_TOOL0_M, X_tool0_G, free_route_turn, reach, straight_approach)
 from handover_drake.grasping.shape_prior import ShapePrior, fit_shape_prior, instance_from_mask
+from handover_drake.gripper import PREGRASP_M
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
@@ -74,7 +75,7 @@ class PlannerConfig:
     standard_clearance_m: float = 0.01     # with no preference stated: off the class's standard grasp area
     contact_tolerance_m: float = 0.008
     hands: int = 6
-    pregrasp_m: float = 0.10
+    pregrasp_m: float = PREGRASP_M
     max_ik_checks: int = 80
     runners_up: int = 9                   # alternatives the supervisor tries when an approach is blocked
     min_alternatives: int = 3             # fewer feasible grasps than this: more from another sample

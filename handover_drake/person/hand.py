@@ -19,14 +19,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from handover_drake.messages import Obstacle
+from handover_drake.scenario import PERSON_XYZ, Scenario
 from handover_drake.rmp.leaves import rotation_error
+
+
+REST_FROM_PERSON_M = (0.0, -0.25, -0.10)        # the hand at rest, from the person's front (`PERSON_XYZ`)
+SHOULDER_FROM_PERSON_M = (0.0, 0.0, 0.20)
+BODY_FROM_PERSON_M = (0.0, 0.15, 0.0)
+
+
+def _from_person(offset, person_xyz=PERSON_XYZ) -> tuple[float, float, float]:
+    return tuple(round(float(p + o), 9) for p, o in zip(person_xyz, offset))
 
 
 @dataclass(frozen=True)
 class HandConfig:
-    rest_W: tuple[float, float, float] = (0.35, 0.70, 0.15)
-    shoulder_W: tuple[float, float, float] = (0.35, 0.95, 0.45)
-    body_W: tuple[float, float, float] = (0.35, 1.10, 0.25)
+    rest_W: tuple[float, float, float] = _from_person(REST_FROM_PERSON_M)
+    shoulder_W: tuple[float, float, float] = _from_person(SHOULDER_FROM_PERSON_M)
+    body_W: tuple[float, float, float] = _from_person(BODY_FROM_PERSON_M)
     body_radius_m: float = 0.18
     willing: bool = True
     reach_m: float = 0.6                     # how far from rest the part it wants may be
@@ -44,6 +54,14 @@ class HandConfig:
     gentle_rate_per_s2: float = 400.0        # once it has let go: stiffness = mass x this
     max_force_n: float = 40.0
     rotational_rate_per_s2: float = 400.0
+
+
+def hand_config(scenario: Scenario, **changes) -> HandConfig:
+    """The hand of the scenario's person (`user.person_xyz`), with `changes` on top."""
+    person = scenario.user.person_xyz
+    return HandConfig(**{"rest_W": _from_person(REST_FROM_PERSON_M, person),
+                         "shoulder_W": _from_person(SHOULDER_FROM_PERSON_M, person),
+                         "body_W": _from_person(BODY_FROM_PERSON_M, person), **changes})
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from handover_drake.gripper import PREGRASP_M
 from handover_drake.messages import Obstacle
 from handover_drake.rmp.core import Rmp, pullback, resolve
 from handover_drake.rmp.leaves import (
@@ -77,7 +78,7 @@ class PolicyConfig:
     max_floor_drop_m: float = 0.02      # ... but never more than this under the table (a goal below it stays out)
     goal_neighbour_m: float = 0.03      # objects this close to a gripper sphere's place at the goal are not avoided
                                         # (the last sphere of the arm model is the point between the pads)
-    approach_corridor_m: float = 0.12   # ... within this of the goal (pre-grasp 10 cm + 2 cm)
+    approach_corridor_m: float = PREGRASP_M + 0.02   # ... within this of the goal (the pre-grasp and 2 cm)
     joint_limit_gain: float = 20.0
     max_joint_speed_rad_s: float = 2.0
     max_joint_accel_rad_s2: float = 8.0
