@@ -391,11 +391,7 @@ class HandoverSupervisor:
 
     def _on_observe(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        speed_m_s = seen.speed_m_s
-        grasp = seen.grasp
-        person_part_W = seen.person_part_W
+        t, X_WG, speed_m_s, grasp, person_part_W = seen.t, seen.X_WG, seen.speed_m_s, seen.grasp, seen.person_part_W
         elapsed = t - s.since_s
         if s.looking_again:
             # Back for another try: once at rest at the observation pose the camera sees the table
@@ -416,11 +412,7 @@ class HandoverSupervisor:
 
     def _on_approach(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        speed_m_s = seen.speed_m_s
-        q = seen.q
-        person_part_W = seen.person_part_W
+        t, X_WG, speed_m_s, q, person_part_W = seen.t, seen.X_WG, seen.speed_m_s, seen.q, seen.person_part_W
         # Progress: toward the set-point in space, or toward its arm configuration (a big turn of the
         # wrist first may not bring the gripper any closer).
         gap = float(np.linalg.norm(X_WG[:3, 3] - s.X_WD[:3, 3]))
@@ -478,9 +470,7 @@ class HandoverSupervisor:
 
     def _on_grasp(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        width_m = seen.width_m
+        t, X_WG, width_m = seen.t, seen.X_WG, seen.width_m
         elapsed = t - s.since_s
         if elapsed < c.close_settle_s:
             return s
@@ -515,9 +505,7 @@ class HandoverSupervisor:
 
     def _on_present(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        speed_m_s = seen.speed_m_s
+        t, X_WG, speed_m_s = seen.t, seen.X_WG, seen.speed_m_s
         elapsed = t - s.since_s
         if elapsed > c.patience_s:
             back = self._go(s, t, "approach", X_WD=s.X_WG_lift, placing_back=True,
@@ -538,9 +526,7 @@ class HandoverSupervisor:
 
     def _on_release(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        q = seen.q
+        t, X_WG, q = seen.t, seen.X_WG, seen.q
         elapsed = t - s.since_s
         if elapsed < c.release_s:
             return s
@@ -555,9 +541,7 @@ class HandoverSupervisor:
 
     def _on_retreat(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         c = self.config
-        t = seen.t
-        X_WG = seen.X_WG
-        speed_m_s = seen.speed_m_s
+        t, X_WG, speed_m_s = seen.t, seen.X_WG, seen.speed_m_s
         # Backed away from the person (or off the table after a failure): the episode is over; the arm
         # goes on home in done / failed.
         if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):

@@ -541,9 +541,9 @@ def rank(problem: _Problem, candidates: list[GraspCandidate]) -> Ranking:
     if not problem.config.load_check:
         return replace(ranking, scores=scores)
     loads = [candidate_load(problem, c) for c in candidates]
-    holds = np.array([holding(problem.config, load) for load in loads], bool)
+    held = np.array([holding(problem.config, load) for load in loads], bool)
     engagement = np.array([load.engagement for load in loads])
-    return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=holds)
+    return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=held)
 
 
 def within_load(config: PlannerConfig, load_ratio: float, engagement: float) -> bool:
@@ -617,13 +617,13 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
 
 
 def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int,
-           person_point: np.ndarray | None, holds: np.ndarray | None = None) -> _Found:
-    """The first of `tiers` of `stage` with a feasible grasp; the candidates that `holds` their load
+           person_point: np.ndarray | None, held: np.ndarray | None = None) -> _Found:
+    """The first of `tiers` of `stage` with a feasible grasp; the candidates `held` (whose pads resist their load)
     first (best score first within each)."""
     blocked, kept_any = 0, False
     by_score = np.argsort(-scores)
-    if holds is not None:
-        by_score = by_score[np.argsort(~holds[by_score], kind="stable")]
+    if held is not None:
+        by_score = by_score[np.argsort(~held[by_score], kind="stable")]
     for tier in tiers:
         if tier.stage != stage or not np.any(tier.keep):
             continue
