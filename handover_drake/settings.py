@@ -8,6 +8,8 @@ protocols and the tests all take their settings from these functions.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from handover_drake.grasping.planner import PlannerConfig
@@ -61,14 +63,13 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     arm = ArmModel.for_scenario(scenario)
     supervision = supervisor_config(scenario)
     z_mount = float(X_W_base[2, 3])
-    config = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
-                           accept_q=lambda q: arm.self_collision_free(q) and arm.links_above(q, z_mount),
-                           grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend)
+    reaching = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
+                             accept_q=lambda q: arm.self_collision_free(q) and arm.links_above(q, z_mount),
+                             grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend)
 
     def presentable(X_WG, q, p_W_person_part):
-        return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, config, q_near), supervision)[1]
-    config.presentable = presentable
-    return config
+        return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, reaching, q_near), supervision)[1]
+    return dataclasses.replace(reaching, presentable=presentable)
 
 
 def make_ik(scenario: Scenario):

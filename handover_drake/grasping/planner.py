@@ -29,7 +29,7 @@ and the tiered search over the preference tiers (`tiered_search`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -58,9 +58,10 @@ from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
 
 
-@dataclass
+@dataclass(frozen=True)
 class PlannerConfig:
-    """How the planner searches; the robot's base and reference pose for reachability."""
+    """How the planner searches; the robot's base and reference pose for reachability. Frozen: a change is
+    `dataclasses.replace`; its collaborators (`accept_q`, `presentable`) come in at construction."""
 
     X_W_base: np.ndarray                  # UR's `base` frame (DH frame 0) in W
     q_reference: np.ndarray               # the observation pose: IK picks the solution nearest it
@@ -111,7 +112,6 @@ class PlannerConfig:
                                           # (Table 6 tuning seeds, no part: 41 -> 42 of 45; 0 = any)
     lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
     backend: str = "antipodal"            # the candidates: antipodal pairs, or "contact_graspnet" (the network)
-    timing: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
