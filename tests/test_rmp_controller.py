@@ -137,3 +137,28 @@ def test_on_a_raised_table_the_controller_keeps_off_its_top_not_the_floor(defaul
             motion.controller.GetMyContextFromRoot(simulator.get_context()))
         table_clearance[height] = float(clearance[CLEARANCE_KINDS.index("table")])
     assert table_clearance[0.0] - table_clearance[0.1] == pytest.approx(0.1, abs=0.005)
+
+
+def test_a_route_that_asks_for_more_than_the_speed_cap_is_held_to_it_through_the_jerk_limit(arm, scenario):
+    # The safety net bounded the acceleration toward the cap by a horizon alone; the jerk-limited command
+    # then needed a / J to unwind it and a joint ran up to a^2 / 2J (0.2 rad/s) past the cap (2.21 rad/s
+    # in a handover pushed by the person's avoidance). An over-eager route attractor asks for more than
+    # the cap; the commanded motion, integrated on its own, stays under it.
+    from handover_drake.rmp.leaves import GoalAttractor
+    from handover_drake.rmp.policy import PolicyConfig
+    q0 = np.asarray(scenario.robot.observation_q, float)
+    eager = dataclasses.replace(PolicyConfig(), configuration=GoalAttractor(gain=100.0, damping=2.0,
+                                                                            softness_m=0.3, weight=10.0))
+    controller = RmpController(arm, HandoverPolicy(arm.lower, arm.upper, eager, posture_q=q0))
+    q_goal = q0.copy()
+    q_goal[5] += 3.0                                   # half a turn of the last wrist joint
+    X_WD = arm.grasp_pose(q_goal)
+    q, v, qdd, peak = q0.copy(), np.zeros(6), None, 0.0
+    for _ in range(500):                               # 1 s at the controller's 500 Hz
+        qdd = controller.torques(np.concatenate([q, v]), X_WD, q_goal=q_goal, last_qdd=qdd)[3]
+        v = v + qdd * 0.002
+        q = q + v * 0.002
+        peak = max(peak, float(np.abs(v).max()))
+    cap = controller.policy.cap.max()
+    assert peak > 0.95 * cap                           # it did run at the cap ...
+    assert peak <= 1.01 * cap                          # ... and not past it

@@ -91,6 +91,11 @@ class PolicyConfig:
     posture_weight: float = 1e-3
     blend_floor: float = 0.02
     velocity_horizon_s: float = 0.02    # accelerations are clipped to reach the cap no sooner than this
+    # The controller moves its commanded acceleration by at most this per second (`command.limit_jerk`).
+    # The safety net below allows for it: an acceleration toward the cap is bounded by sqrt(2 J room),
+    # so the jerk-limited command can still unwind it to zero before the speed reaches the cap (a
+    # bound on the acceleration alone let a joint overshoot by up to a^2 / 2J = 0.21 rad/s).
+    max_joint_jerk_rad_s3: float = 150.0
 
 
 @dataclass
@@ -145,9 +150,14 @@ class HandoverPolicy:
         M_avoid, h_avoid, clearance = self._avoidance(arm.points, X_WD, obstacles)
         rmps.append(Rmp(None, M_avoid, h_avoid, "avoidance"))
         qdd = resolve(rmps)
-        # Safety net: no joint reaches its velocity cap faster than the horizon allows.
-        high = np.minimum((self.cap - arm.v) / c.velocity_horizon_s, c.max_joint_accel_rad_s2)
-        low = np.maximum((-self.cap - arm.v) / c.velocity_horizon_s, -c.max_joint_accel_rad_s2)
+        # Safety net: no joint reaches its velocity cap faster than the horizon allows, nor faster
+        # than the jerk limit can unwind before it.
+        room_up, room_down = np.maximum(self.cap - arm.v, 0.0), np.maximum(self.cap + arm.v, 0.0)
+        unwind = 2.0 * c.max_joint_jerk_rad_s3
+        high = np.minimum.reduce([(self.cap - arm.v) / c.velocity_horizon_s, np.sqrt(unwind * room_up),
+                                  np.full(n, c.max_joint_accel_rad_s2)])
+        low = np.maximum.reduce([(-self.cap - arm.v) / c.velocity_horizon_s, -np.sqrt(unwind * room_down),
+                                 np.full(n, -c.max_joint_accel_rad_s2)])
         qdd = np.clip(qdd, np.minimum(low, high), np.maximum(low, high))
         return PolicyOutput(qdd, clearance)
 

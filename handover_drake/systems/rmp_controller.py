@@ -29,11 +29,11 @@ class RmpController(LeafSystem):
     """ur5e.state + X_WG_desired (+ obstacles, q_desired) -> ur5e.actuation, at `period_s`."""
 
     def __init__(self, arm: ArmModel, policy: HandoverPolicy, period_s: float = 0.002,
-                 integrator: GoalIntegrator | None = None, max_jerk_rad_s3: float = 150.0,
+                 integrator: GoalIntegrator | None = None,
                  payload: PayloadObserver | None = None):
         super().__init__()
         self._arm, self._policy, self._period = arm, policy, period_s
-        self._max_jerk = max_jerk_rad_s3
+        self._max_jerk = policy.config.max_joint_jerk_rad_s3     # the policy's safety net allows for it
         self._integrator = integrator or GoalIntegrator()
         self._payload = payload or PayloadObserver()
         self._optional = OptionalInputs()
