@@ -11,7 +11,7 @@ the replay and the summary picture.
 import argparse
 
 from handover_drake.diagram import default_request, request_for_target
-from handover_drake.episode import run_episode
+from handover_drake.evaluation.episode import run_episode
 from handover_drake.person.scene_truth import render_view
 from handover_drake.scenario import load_scenario, with_overrides
 

@@ -106,7 +106,8 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     from tqdm import tqdm
 
     from handover_drake.diagram import HandoverRequest, build_handover_diagram, default_request, request_for_target
-    from handover_drake.episode import MAX_EPISODE_S, judge, simulate_episode
+    from handover_drake.episode import MAX_EPISODE_S, simulate_episode
+    from handover_drake.evaluation.episode import EpisodeRecorder, judge
     from handover_drake.evaluation.summary_figure import save_summary
     from handover_drake.person.scene_truth import render_view
 
@@ -144,10 +145,11 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
         bar.n = round(t, 1)
         bar.refresh()
 
-    simulator = simulate_episode(handover, meshcat, rate, progress, args.duration or MAX_EPISODE_S)
+    recorder = EpisodeRecorder(handover)
+    simulator = simulate_episode(handover, rate, progress, args.duration or MAX_EPISODE_S, (recorder,))
     bar.close()
     context = simulator.get_context()
-    result = judge(handover, context, time.perf_counter() - start)
+    result = judge(handover, context, time.perf_counter() - start, recorder)
     if meshcat is not None and record is not None:
         meshcat.StopRecording()
         meshcat.PublishRecording()
@@ -232,7 +234,7 @@ def scene_description(scenario: Scenario) -> dict:
 
 def _bench_all(args, scenario: Scenario) -> int:
     """Every benchmark, then one whole handover: Table 7's stages on this machine."""
-    from handover_drake.episode import run_episode
+    from handover_drake.evaluation.episode import run_episode
     from handover_drake.evaluation.benchmarks import (
         bench_control,
         bench_gaze,

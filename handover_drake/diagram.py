@@ -154,10 +154,6 @@ class HandoverDiagram(MotionDiagram):
     selector: object = None
     planner: object = None
     view: object = None                 # the ground-truth camera view the person looked at (evaluation)
-    X_WO_per_try: dict = field(default_factory=dict)   # attempt -> the target's true pose as its approach began
-                                                       # (evaluation: where the part left free is judged)
-    grip_records: dict = field(default_factory=dict)   # attempt -> the pads' contacts and the object's motion in
-                                                       # the fingers (evaluation: `grasp_contacts.GripRecorder`)
 
 
 DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power_drill", "hammer")

@@ -1,58 +1,31 @@
-"""One simulated handover episode: build the Diagram, run it to the end, judge it, report it.
+"""Run one handover Diagram to its end: the supervisor done or failed, or a time cap.
 
-`run_episode` is what the demo and `evaluate --protocol e2e` run. An episode succeeds when
-the requested object ends in the person's hand, the part the person holds was left free
-by the robot's grasp, no robot sphere touched the table or the person, and the joint
-limits and speed cap held. The judgement reads ground truth (evaluation only).
+`simulate_episode` is the robot's side only; what an evaluation records while it runs (the pads'
+contacts, where the object lay as each try began) comes in as `observers`, and the judgement of the
+result is `evaluation/episode.py`'s (it reads ground truth).
 """
 
 from __future__ import annotations
 
-import dataclasses
-import time
-from dataclasses import asdict, dataclass, field
+from typing import Protocol
 
-import numpy as np
-
-from handover_drake.diagram import HandoverDiagram, HandoverRequest, build_handover_diagram
-from handover_drake.scenario import Scenario
+from handover_drake.diagram import HandoverDiagram
 
 MAX_EPISODE_S = 45.0
-OFF_TABLE_M = 0.03        # the object's resting plane this far above the table top: not standing on it
-IN_HAND_M = 0.03          # the object this close to where the hand holds it
 
 
-@dataclass
-class EpisodeResult:
-    request: dict
-    success: bool
-    outcome: str                       # "handed over", or what went wrong
-    phase: str
-    selected: str | None
-    selected_correct: bool
-    grasp_ok: bool
-    part_left_free: bool | None
-    in_hand: bool
-    clearance_ok: bool
-    limits_held: bool
-    stages_s: dict = field(default_factory=dict)       # selection, grasp prediction (wall); pick, handover (sim)
-    motion: dict = field(default_factory=dict)
-    wall_s: float = 0.0
-    sim_s: float = 0.0
-    notes: list = field(default_factory=list)
-    grip_force_n: float | None = None  # each pad's squeeze on the grasp tried last
-    grasp: dict = field(default_factory=dict)  # the grasp tried last: planned and closed widths, twist ratio
-    attempts: int = 1                  # tries at the request (a failed grasp, a new look: 2)
-    contacts: dict = field(default_factory=dict)  # per try: the pads' contacts at closing and the object's
-                                                  # motion in the fingers (`evaluation/grasp_contacts.py`)
+class EpisodeObserver(Protocol):
+    """Looks at the simulation every 0.1 s (`observe`) and once at its end (`finish`)."""
 
-    def as_dict(self) -> dict:
-        return asdict(self)
+    def observe(self, context, state) -> None: ...
+
+    def finish(self, context, state) -> None: ...
 
 
-def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: float = 0.0, progress=None,
-                     max_s: float = MAX_EPISODE_S):
-    """Run until the supervisor is done or failed (or `max_s`); returns the simulator."""
+def simulate_episode(handover: HandoverDiagram, realtime_rate: float = 0.0, progress=None,
+                     max_s: float = MAX_EPISODE_S, observers: tuple[EpisodeObserver, ...] = ()):
+    """Run until the supervisor is done or failed (or `max_s`); returns the simulator. `progress(t, phase)`
+    is called every 0.1 s; so is each observer, with the supervisor's state."""
     from pydrake.systems.analysis import Simulator
 
     simulator = Simulator(handover.diagram)
@@ -60,121 +33,17 @@ def simulate_episode(handover: HandoverDiagram, meshcat=None, realtime_rate: flo
     simulator.Initialize()
     context = simulator.get_context()
     sup_context = handover.supervisor.GetMyContextFromRoot(context)
-    recorder = grip_recorder(handover)
     state = handover.supervisor.state(sup_context)
     while context.get_time() < max_s:
         simulator.AdvanceTo(context.get_time() + 0.1)
         state = handover.supervisor.state(sup_context)
-        phase = state.phase
-        if recorder is not None:
-            recorder.observe(context, phase, state.attempt)
-        if phase == "approach" and state.attempt not in handover.X_WO_per_try and handover.target is not None:
-            handover.X_WO_per_try[state.attempt] = target_pose(handover, context)
+        for observer in observers:
+            observer.observe(context, state)
         if progress is not None:
-            progress(context.get_time(), phase)
-        if phase in ("done", "failed"):
+            progress(context.get_time(), state.phase)
+        if state.phase in ("done", "failed"):
             simulator.AdvanceTo(context.get_time() + 0.5)          # the person settles with the object
             break
-    if recorder is not None:
-        recorder.finish(context, state.attempt)
-        handover.grip_records.update({str(k): v for k, v in recorder.records.items() if v})
+    for observer in observers:
+        observer.finish(context, state)
     return simulator
-
-
-def grip_recorder(handover: HandoverDiagram):
-    """The recorder of the pads' contacts on the requested object (evaluation only; None without one)."""
-    from handover_drake.evaluation.grasp_contacts import GripRecorder
-    from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
-
-    if handover.target is None:
-        return None
-    plant = handover.station.plant
-    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(handover.target))
-    return GripRecorder(plant, body, plant.GetBodyByName("gripper_base", handover.station.gripper),
-                        GRASP_FRAME_IN_TOOL0_M)
-
-
-def target_pose(handover: HandoverDiagram, context):
-    """The requested object's true pose now (evaluation only)."""
-    plant = handover.station.plant
-    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(handover.target))
-    return handover.diagram.GetOutputPort("body_poses").Eval(context)[int(body.index())]
-
-
-def judge(handover: HandoverDiagram, context, wall_s: float) -> EpisodeResult:
-    from handover_drake.evaluation.grasp_protocol import grasp_contacts
-    from handover_drake.evaluation.part_truth import PartSurfaces
-    from handover_drake.evaluation.motion import report_from_loggers
-
-    request = handover.request
-    state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
-    # The selection and its timing are the first look's (the tables' measure, on the frame the truth is
-    # from); the part left free is judged on the last plan's grasp, the one that held.
-    selection = handover.selector.first_selection(handover.selector.GetMyContextFromRoot(context))
-    first_plan = handover.planner.first_result(handover.planner.GetMyContextFromRoot(context))
-    grasp = handover.planner.GetOutputPort("grasp").Eval(handover.planner.GetMyContextFromRoot(context))
-    truth = next(o for o in handover.view.objects if o.name == request.target)
-    selected_correct = bool(selection.ok and selection.object_mask is not None
-                            and (selection.object_mask & truth.mask).sum() > 0.5 * truth.mask.sum())
-    part_free = None
-    # The person's part must stay free, unless it is the whole object ("body" of a pear): nothing to leave.
-    constrained = request.hold_part in truth.part_masks and request.hold_part != "body"
-    if grasp.ok and grasp.grasp is not None and constrained:
-        tried = (grasp.grasp, *grasp.runners_up)[min(state.grasp_index, len(grasp.runners_up))]
-        placed = next(o for o in handover.station.objects if o.name == request.target)
-        if state.attempt in handover.X_WO_per_try:      # where it lay when this try's approach began
-            placed = dataclasses.replace(placed, X_WO=handover.X_WO_per_try[state.attempt])
-        part_free = PartSurfaces.of(placed).part_left_free(grasp_contacts(tried), request.hold_part)
-    X_WO = target_pose(handover, context)
-    hand = handover.hand.hand_state(handover.hand.GetMyContextFromRoot(context))
-    # Held: the hand holds it where it took hold of it, and its resting plane is off the table (a tall
-    # bottle held at its middle has its base a few centimetres up, not 8).
-    in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and X_WO.translation()[2] > OFF_TABLE_M
-                   and np.linalg.norm((handover.hand.model.X_WH(hand) @ hand.X_HO)[:3, 3]
-                                      - X_WO.translation()) < IN_HAND_M)
-    motion = report_from_loggers(handover, context)
-    clearance_ok = motion.min_clearance_m["table"] > -0.002 and motion.min_clearance_m["person"] > 0.0
-    limits = motion.joint_limits_held and motion.speed_cap_held
-    success = bool(state.phase == "done" and in_hand and selected_correct and part_free is not False
-                   and clearance_ok and limits)
-    if success:
-        outcome = "handed over"
-    elif state.reason:
-        outcome = state.reason
-    elif not selected_correct:
-        outcome = f"selected the wrong object ({selection.object_label})"
-    elif not in_hand:
-        outcome = "the object did not end in the person's hand"
-    elif part_free is False:
-        outcome = "the robot held the person's part"
-    else:
-        outcome = "clearance or limits violated"
-    stages = {"selection_s": round(selection.compute_s, 3),
-              "grasp_prediction_s": round(first_plan.timing_s.get("total_s", 0.0), 3),
-              "pick_s": motion.pick_s, "handover_s": motion.handover_s}
-    stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
-    return EpisodeResult(asdict(request), success, outcome, state.phase, selection.object_label, selected_correct,
-                         bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
-                         motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes),
-                         round(handover.supervisor.core.grip_force_n(state), 1) if state.planned else None,
-                         tried_grasp(state), state.attempt + 1, dict(handover.grip_records))
-
-
-def tried_grasp(state) -> dict:
-    """The grasp tried last, as planned (width, twist ratio) and as closed (the fingers' width), mm."""
-    if not state.planned or state.grasp_index >= len(state.planned):
-        return {}
-    planned = state.planned[state.grasp_index]
-    return {"index": state.grasp_index, "planned_width_mm": round(planned.width_m * 1000, 1),
-            "closed_width_mm": round(state.grasp_width_m * 1000, 1) if state.grasp_width_m else None,
-            "twist_ratio": None if planned.twist_ratio is None else round(planned.twist_ratio, 3),
-            "load_ratio": None if planned.load_ratio is None else round(planned.load_ratio, 3)}
-
-
-def run_episode(scenario: Scenario, request: HandoverRequest | None = None, meshcat=None,
-                realtime_rate: float = 0.0, progress=None) -> tuple[EpisodeResult, HandoverDiagram, object]:
-    start = time.perf_counter()
-    handover = build_handover_diagram(scenario, request, meshcat)
-    simulator = simulate_episode(handover, meshcat, realtime_rate, progress)
-    result = judge(handover, simulator.get_context(), time.perf_counter() - start)
-    return result, handover, simulator

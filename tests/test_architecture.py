@@ -25,3 +25,28 @@ def test_the_architecture_documents_every_connection_of_the_handover_diagram(def
     assert documented - built == set(), "in docs/ARCHITECTURE.md but not wired"
     exported = [diagram.get_output_port(k).get_name() for k in range(diagram.num_output_ports())]
     assert "Exported outputs: " + ", ".join(f"`{name}`" for name in exported) + "." in DOC.read_text()
+
+
+PACKAGE = Path(__file__).resolve().parents[1] / "handover_drake"
+IMPORT = re.compile(r"^\s*(?:from|import)\s+(handover_drake(?:\.\w+)*)", re.MULTILINE)
+
+
+def imports_of(path: Path) -> set[str]:
+    return set(IMPORT.findall(path.read_text()))
+
+
+def test_only_the_cli_and_the_evaluation_itself_import_the_evaluation():
+    importers = {str(path.relative_to(PACKAGE)) for path in PACKAGE.rglob("*.py")
+                 if any(name.startswith("handover_drake.evaluation") for name in imports_of(path))}
+    outside = {name for name in importers if not name.startswith("evaluation/") and name != "cli.py"}
+    assert outside == set()
+    assert "cli.py" in importers and len(importers) > 5           # the rule looks at real imports
+
+
+def test_the_robot_side_never_imports_the_simulated_person():
+    robot = [path for folder in ("perception", "grasping", "rmp", "systems") for path in (PACKAGE / folder).rglob("*.py")]
+    robot += [PACKAGE / name for name in ("supervision.py", "settings.py", "station.py", "messages.py", "episode.py")]
+    person_users = {str(path.relative_to(PACKAGE)) for path in robot
+                    if any(name.startswith("handover_drake.person") for name in imports_of(path))}
+    # The simulated person's LeafSystems are the person's front end, shells over person/.
+    assert person_users <= {"systems/simulated_user.py", "systems/simulated_hand.py", "systems/person_visualizer.py"}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from handover_drake.diagram import HandoverRequest
-from handover_drake.episode import run_episode
+from handover_drake.evaluation.episode import run_episode
 from handover_drake.evaluation.trials import run_trials
 from handover_drake.scenario import with_overrides
 

@@ -3,7 +3,7 @@
 50 scenes x 2 requests: in each scene two objects in view are asked for by a simulated
 participant (the three profiles in turn), who looks at it while saying a command; for
 objects with parts, the command says which part the person will hold. Each episode is
-the full Diagram (`episode.run_episode`), judged on ground truth. Per-episode results
+the full Diagram (`evaluation.episode.run_episode`), judged on ground truth. Per-episode results
 go to DIR/e2e.trials.jsonl as they finish (an interrupted run resumes), `workers`
 processes run episodes in parallel.
 """
@@ -47,7 +47,7 @@ def request_for(spec: dict, view):
 
 
 def run_e2e_episode(spec: dict) -> dict:
-    from handover_drake.episode import run_episode
+    from handover_drake.evaluation.episode import run_episode
     from handover_drake.person.scene_truth import render_view
     from handover_drake.scenario import load_scenario, with_overrides
 

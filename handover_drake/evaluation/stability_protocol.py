@@ -165,7 +165,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     from pydrake.systems.analysis import Simulator
 
     from handover_drake.diagram import build_motion_diagram
-    from handover_drake.episode import tried_grasp
+    from handover_drake.evaluation.episode import tried_grasp
     from handover_drake.evaluation.grasp_contacts import GripRecorder
     from handover_drake.evaluation.motion import report_from_loggers
     from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
