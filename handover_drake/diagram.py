@@ -228,7 +228,7 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     parser = builder.AddNamedSystem("command_parser", CommandParser())
     K = intrinsics(scenario)
     selector = builder.AddNamedSystem("object_selector", ObjectSelector(K))
-    planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(K, planner_config(scenario)))
+    planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(planner_config(scenario)))
     builder.Connect(user.GetOutputPort("gaze_direction"), heatmap.GetInputPort("gaze_direction"))
     builder.Connect(user.GetOutputPort("head_position"), heatmap.GetInputPort("head_position"))
     builder.Connect(heatmap.GetOutputPort("pixel_of_interest"), user.GetInputPort("displayed_gaze"))
@@ -238,9 +238,8 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     builder.Connect(heatmap.GetOutputPort("heatmap"), selector.GetInputPort("heatmap"))
     builder.Connect(parser.GetOutputPort("command"), selector.GetInputPort("command"))
     builder.Connect(d.GetOutputPort("camera.X_WC"), selector.GetInputPort("X_WC"))
-    builder.Connect(d.GetOutputPort("camera.depth_image"), planner.GetInputPort("depth_image"))
     builder.Connect(selector.GetOutputPort("selection"), planner.GetInputPort("selection"))
-    builder.Connect(d.GetOutputPort("camera.X_WC"), planner.GetInputPort("X_WC"))
+    builder.Connect(selector.GetOutputPort("segmentation"), planner.GetInputPort("segmentation"))
     hand_config = make_hand_config(scenario, willing=request.willing)
     sup, ctrl, hand, arm = add_motion(builder, station, scenario, planner.GetOutputPort("grasp"), request.target,
                                       part, hand_config,

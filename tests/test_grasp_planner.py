@@ -4,9 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from pydrake.math import RigidTransform
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.sensors import ImageDepth32F
 from scipy.spatial import cKDTree
 
 from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, touches
@@ -47,8 +45,7 @@ def selection_for(scene, name, part=None, holder=None):
 
 def plan_for(scene, name, config, part=None, holder=None):
     """Algorithm 2 on the object of class `name`, selected by gaze on it, with `config`."""
-    return plan_grasp(selection_for(scene, name, part, holder), scene["segmentation"].points_W, scene["depth"],
-                      scene["K"], scene["X_WC"], scene["segmentation"].table, config)
+    return plan_grasp(selection_for(scene, name, part, holder), scene["segmentation"], config)
 
 
 def test_the_cloud_lies_on_the_true_surface(scene):
@@ -81,16 +78,14 @@ def test_extrusion_closes_the_back_of_a_cylinder():
 
 
 def test_robot_part_grasps_land_on_the_part(scene):
-    result = plan_grasp(selection_for(scene, "mug", "handle", "robot"), scene["segmentation"].points_W, scene["depth"],
-                        scene["K"], scene["X_WC"], scene["segmentation"].table, scene["config"])
+    result = plan_grasp(selection_for(scene, "mug", "handle", "robot"), scene["segmentation"], scene["config"])
     assert result.ok, result.reason
     pixels = project(grasp_contacts(result.grasp)[:2], scene["X_WC"], scene["K"])
     assert touches(pixels, scene["truth"]["mug"].part_masks["handle"]).all()
 
 
 def test_human_part_grasps_keep_off_the_part(scene):
-    result = plan_grasp(selection_for(scene, "mug", "handle", "human"), scene["segmentation"].points_W, scene["depth"],
-                        scene["K"], scene["X_WC"], scene["segmentation"].table, scene["config"])
+    result = plan_grasp(selection_for(scene, "mug", "handle", "human"), scene["segmentation"], scene["config"])
     assert result.ok, result.reason
     handle = masked_points(scene["segmentation"].points_W, scene["truth"]["mug"].part_masks["handle"])
     from handover_drake.grasping.cograsp import gripper_points
@@ -111,8 +106,7 @@ def test_a_second_sample_where_the_preference_leaves_the_robot_only_when_the_fir
     for fallback in (False, True):
         config = dataclasses.replace(scene["config"], samples=samples, seed=seed, region_fallback=fallback,
                                      human_hold_clearance_m=1.0)     # no last resort: the second sample alone
-        result = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
-                            scene["segmentation"].table, config)
+        result = plan_grasp(selection, scene["segmentation"], config)
         plans[fallback] = (result.grasp, *result.runners_up) if result.ok else ()
         for grasp in plans[fallback]:
             clearance = cKDTree(handle).query(pad_points(grasp.X_WG, grasp.width_m))[0].min()
@@ -136,8 +130,7 @@ def test_a_plain_sample_whose_every_pair_collides_falls_back_to_the_robots_regio
     results = {}
     for fallback in (False, True):
         config = dataclasses.replace(scene["config"], samples=1, seed=6, region_fallback=fallback)
-        results[fallback] = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"],
-                                       scene["X_WC"], scene["segmentation"].table, config)
+        results[fallback] = plan_grasp(selection, scene["segmentation"], config)
     assert not results[False].ok and results[False].reason.startswith("no collision-free antipodal grasp")
     assert results[True].ok, results[True].reason
     for grasp in (results[True].grasp, *results[True].runners_up):
@@ -154,8 +147,7 @@ def test_a_plan_with_one_grasp_gets_alternatives_from_another_sample_and_keeps_i
     plans = {}
     for least in (0, 3):
         config = dataclasses.replace(scene["config"], samples=5, seed=1, min_alternatives=least)
-        result = plan_grasp(selection, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
-                            scene["segmentation"].table, config)
+        result = plan_grasp(selection, scene["segmentation"], config)
         assert result.ok, result.reason
         plans[least] = (result.grasp, *result.runners_up)
     assert len(plans[0]) == 1 and len(plans[3]) >= 3
@@ -183,9 +175,7 @@ def test_a_bowl_whose_rim_is_the_persons_is_held_low_on_its_wall(bowl_scene, par
     # 1.2 cm off the rim, the fingers pass it without touching it. Judged on the true part surfaces.
     from handover_drake.evaluation.part_truth import PartSurfaces
 
-    result = plan_grasp(selection_for(bowl_scene, "bowl", part, holder), bowl_scene["segmentation"].points_W,
-                        bowl_scene["depth"], bowl_scene["K"], bowl_scene["X_WC"], bowl_scene["segmentation"].table,
-                        bowl_scene["config"])
+    result = plan_grasp(selection_for(bowl_scene, "bowl", part, holder), bowl_scene["segmentation"], bowl_scene["config"])
     assert result.ok, result.reason
     surfaces = PartSurfaces.of(bowl_scene["station"].objects[0])
     for grasp in (result.grasp, *result.runners_up):
@@ -299,8 +289,7 @@ def test_an_apple_is_not_held_by_its_stem(default_scenario):
 
 
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
-    result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
-                        scene["X_WC"], scene["segmentation"].table, scene["config"])
+    result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"], scene["config"])
     assert result.ok and result.hands, result.reason
     pixels = project(grasp_contacts(result.grasp), scene["X_WC"], scene["K"])
     assert not touches(pixels, scene["truth"]["hammer"].part_masks["handle"]).any()
@@ -309,19 +298,15 @@ def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
 
 def test_nothing_to_grasp_is_a_defined_outcome(scene):
     missing = select_object(scene["segmentation"], None, ParsedCommand("", "teapot"), scene["detector"])
-    result = plan_grasp(missing, scene["segmentation"].points_W, scene["depth"], scene["K"], scene["X_WC"],
-                        scene["segmentation"].table, scene["config"])
+    result = plan_grasp(missing, scene["segmentation"], scene["config"])
     assert not result.ok and "teapot" in result.reason
 
 
 def test_grasp_planner_system_latches_a_plan_per_selection(scene):
     from handover_drake.systems.grasp_planner import GraspPlanner
-    system = GraspPlanner(scene["K"], scene["config"])
+    system = GraspPlanner(scene["config"])
     context = system.CreateDefaultContext()
-    depth = ImageDepth32F(640, 480)
-    depth.mutable_data[:, :, 0] = scene["depth"]
-    system.GetInputPort("depth_image").FixValue(context, depth)
-    system.GetInputPort("X_WC").FixValue(context, RigidTransform(scene["X_WC"]))
+    system.GetInputPort("segmentation").FixValue(context, scene["segmentation"])
     system.GetInputPort("selection").FixValue(context, selection_for(scene, "mug", "handle", "human"))
     simulator = Simulator(system, context)
     simulator.AdvanceTo(0.15)
@@ -371,8 +356,7 @@ def test_learned_backends_run_tiny_random_networks_from_paths(scene, tmp_path):
     cleaned, normals = clean_cloud(points, scene["X_WC"][:3, 3])
     completed = completion(cleaned, normals, scene["X_WC"][:3, 3])
     assert (~completed.observed).sum() == 64 and len(completed.normals) == len(completed.points)
-    result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"].points_W, scene["depth"], scene["K"],
-                        scene["X_WC"], scene["segmentation"].table, scene["config"],
+    result = plan_grasp(selection_for(scene, "hammer"), scene["segmentation"], scene["config"],
                         grasp_scorer=scorer, hand_predictor=hands)
     assert result.ok, result.reason
     assert len(result.hands) == 4                       # the network's hands were used

@@ -7,13 +7,12 @@ from pydrake.systems.analysis import Simulator
 from handover_drake.diagram import build_motion_diagram
 from handover_drake.evaluation.motion import report_from_loggers
 from handover_drake.evaluation.stability_protocol import run_stability_trial
-from handover_drake.grasping.planner import plan_grasp
 from handover_drake.messages import ParsedCommand
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import segment
-from handover_drake.perception.selection import select_object
 from handover_drake.person.scene_truth import camera_frame, objects_in_view
+from handover_drake.pipeline import select_and_plan
 from handover_drake.scenario import with_overrides
 from handover_drake.settings import intrinsics, planner_config
 
@@ -45,10 +44,9 @@ def handover(default_scenario):
     K = intrinsics(scenario)
     rgb, depth, labels, X_WC, station = camera_frame(scenario)
     target = objects_in_view(station, labels)[0]
-    segmentation = segment(rgb, depth, K, X_WC)
-    selection = select_object(segmentation, gaussian_heatmap(tuple(target.centroid), (K.width, K.height)),
-                              ParsedCommand("", target.class_name.replace("_", " ")), CatalogDetector())
-    grasp = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, planner_config(scenario))
+    _, grasp = select_and_plan(segment(rgb, depth, K, X_WC), gaussian_heatmap(tuple(target.centroid), (K.width, K.height)),
+                               ParsedCommand("", target.class_name.replace("_", " ")), CatalogDetector(),
+                               planner_config(scenario))
     assert grasp.ok, grasp.reason
     motion = build_motion_diagram(scenario, grasp, target=target.name)
     simulator = Simulator(motion.diagram)

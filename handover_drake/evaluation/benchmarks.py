@@ -126,7 +126,7 @@ def bench_grasp(scenario: Scenario, scenes: int = 6) -> dict:
             for key, command in (("none", ParsedCommand("", name)), ("part", ParsedCommand("", name, part, "human"))):
                 selection = select_object(segmentation, heatmap, command, detector)
                 start = time.perf_counter()
-                plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, config)
+                plan_grasp(selection, segmentation, config)
                 times[key].append(time.perf_counter() - start)
     return {key: {"median_s": round(statistics.median(v[1:]), 3), "p95_s": round(float(np.percentile(v[1:], 95)), 3),
                   "requests": len(v) - 1} for key, v in times.items()}

@@ -26,14 +26,14 @@ from __future__ import annotations
 import numpy as np
 
 from handover_drake.evaluation.part_truth import PartSurfaces
-from handover_drake.grasping.planner import hold_points, plan_grasp
+from handover_drake.grasping.planner import hold_points
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import grown, segment
-from handover_drake.perception.selection import select_object
 from handover_drake.person.scene_truth import camera_frame, objects_in_view
+from handover_drake.pipeline import select_and_plan
 from handover_drake.scenario import Scenario, with_overrides
 from handover_drake.settings import intrinsics, planner_config
 
@@ -103,8 +103,7 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
                         "human_part": ParsedCommand("", name, human_part, "human"),
                         "none": ParsedCommand("", name)}
             for setting, command in commands.items():
-                selection = select_object(segmentation, heatmap, command, detector, descriptions)
-                result = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, config)
+                _, result = select_and_plan(segmentation, heatmap, command, detector, config, descriptions)
                 trial = {"scene": s, "object": target.name, "class": cls.name, "setting": setting,
                          "part": command.part, "planned": result.ok, "reason": result.reason,
                          "latency_s": round(result.timing_s.get("total_s", 0.0), 4)}

@@ -51,14 +51,13 @@ def _scene(scenario, name: str, seed: int):
 def _plan_trial(spec: dict, scenario) -> tuple[dict, object, object]:
     """Stage 1: the object alone on the table, seen, selected and planned for. (result so far, the target's
     truth or None, the grasp result or None)."""
-    from handover_drake.grasping.planner import plan_grasp
     from handover_drake.messages import ParsedCommand
     from handover_drake.models.catalog import load_catalog
     from handover_drake.perception.detector import CatalogDetector
     from handover_drake.perception.gaze import gaussian_heatmap
     from handover_drake.perception.segmentation import segment
-    from handover_drake.perception.selection import select_object
     from handover_drake.person.scene_truth import camera_frame, objects_in_view
+    from handover_drake.pipeline import select_and_plan
     from handover_drake.settings import intrinsics, planner_config
 
     cls = load_catalog().get(spec["class"])
@@ -72,10 +71,8 @@ def _plan_trial(spec: dict, scenario) -> tuple[dict, object, object]:
     name = cls.name.replace("_", " ")
     command = ParsedCommand("", name) if spec["setting"] == "no_part" else \
         ParsedCommand("", name, cls.standard_part, "human")
-    segmentation = segment(rgb, depth, K, X_WC)
-    selection = select_object(segmentation, gaussian_heatmap(tuple(target.centroid), (K.width, K.height)), command,
-                              CatalogDetector())
-    grasp = plan_grasp(selection, segmentation.points_W, depth, K, X_WC, segmentation.table, planner_config(scenario))
+    _, grasp = select_and_plan(segment(rgb, depth, K, X_WC), gaussian_heatmap(tuple(target.centroid), (K.width, K.height)),
+                               command, CatalogDetector(), planner_config(scenario))
     result["planning_s"] = round(grasp.timing_s.get("total_s", 0.0), 3)
     if not grasp.ok:
         return {**result, "reason": f"no grasp: {grasp.reason}"}, target, None

@@ -53,7 +53,7 @@ from handover_drake.grasping.shape_prior import ShapePrior, fit_shape_prior, ins
 from handover_drake.gripper import PREGRASP_M
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
-from handover_drake.perception.segmentation import CameraIntrinsics, TablePlane
+from handover_drake.perception.segmentation import Segmentation, TablePlane
 
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
 
@@ -721,18 +721,19 @@ def no_candidate_reason(selection: Selection, cloud: ObjectCloud, table: TablePl
     return "no collision-free antipodal grasp on the object"
 
 
-def plan_grasp(selection: Selection, points_W: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics,
-               X_WC: np.ndarray, table: TablePlane | None, config: PlannerConfig,
+def plan_grasp(selection: Selection, segmentation: Segmentation, config: PlannerConfig,
                completion=None, standard_part_mask: np.ndarray | None = None,
                grasp_scorer=None, hand_predictor=None) -> GraspResult:
-    """Algorithm 2 for one selection, stage by stage. `standard_part_mask`: where people usually hold
-    this class.
+    """Algorithm 2 for one selection on the frame it was made in, stage by stage: `segmentation` gives
+    that frame's points, its table plane and the camera's pose. `standard_part_mask`: where people
+    usually hold this class.
 
     Optional learned backends (`grasping/learned.py`): `completion(points, normals, camera)`,
     `grasp_scorer(candidates, points) -> scores`, `hand_predictor(points, normals, rng, count, region)`.
     """
     timing = {}
     start = time.perf_counter()
+    points_W, table, X_WC = segmentation.points_W, segmentation.table, segmentation.X_WC
     if not selection.ok or selection.object_mask is None:
         return GraspResult(False, f"no object to grasp: {selection.reason}")
     if table is None:

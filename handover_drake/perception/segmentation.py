@@ -86,6 +86,7 @@ class Segmentation:
     foreground: np.ndarray    # (H, W) bool
     reason: str = ""
     image: np.ndarray | None = None   # the RGB frame, for detectors that look at pixels
+    X_WC: np.ndarray | None = None    # the camera's pose the frame was seen from (4 x 4)
 
 
 def depth_to_points(depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray) -> np.ndarray:
@@ -345,7 +346,8 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
     table = fit_table_plane(flat, X_WC[:3, 3])
     if table is None:
         empty = np.zeros(depth_m.shape, bool)
-        return Segmentation([], None, points, empty, reason="no table plane in the depth image", image=rgb)
+        return Segmentation([], None, points, empty, reason="no table plane in the depth image", image=rgb,
+                            X_WC=np.asarray(X_WC, float))
     valid = np.all(np.isfinite(points), axis=-1)
     heights = np.where(valid, table.height(np.nan_to_num(points)), np.nan)
     on_table = valid & (np.abs(heights) < TABLE_DISTANCE_M)
@@ -377,4 +379,4 @@ def segment(rgb: np.ndarray, depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.
             instances.append(Instance(len(instances), piece, (u0 + a0, v0 + b0, u0 + a1, v0 + b1),
                                       points[window][piece_crop], heights[window][piece_crop],
                                       rgb[window][piece_crop]))
-    return Segmentation(instances, table, points, foreground, image=rgb)
+    return Segmentation(instances, table, points, foreground, image=rgb, X_WC=np.asarray(X_WC, float))

@@ -4,18 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
-from pydrake.systems.sensors import ImageDepth32F
 
 from handover_drake.grasping.planner import PlannerConfig, plan_grasp
 from handover_drake.messages import GraspResult, Selection
-from handover_drake.perception.segmentation import (
-    CameraIntrinsics,
-    depth_to_points,
-    fit_table_plane,
-)
+from handover_drake.perception.segmentation import Segmentation
 from handover_drake.perception.template_fit import warm_up as warm_up_templates
 
 WAITING = GraspResult(False, "waiting for a selection", pending=True)
@@ -23,7 +18,8 @@ WAITING_SELECTION = "waiting for a command"
 
 
 class GraspPlanner(LeafSystem):
-    """Inputs ``depth_image``, ``selection``, ``X_WC``; output ``grasp`` (`GraspResult`).
+    """Inputs ``selection`` and ``segmentation`` (the selector's: the frame the selection was made on,
+    its table plane fitted once); output ``grasp`` (`GraspResult`).
 
     Checks every `period_s` whether the selection is new (a different object, or a fresh look for
     the supervisor's next attempt); plans once for it and latches the result with the runners-up and
@@ -32,16 +28,15 @@ class GraspPlanner(LeafSystem):
     A failed selection is passed on as a failed `GraspResult` with its reason.
     """
 
-    def __init__(self, intrinsics: CameraIntrinsics, config: PlannerConfig, period_s: float = 0.1,
-                 warm_up: bool = True):
+    def __init__(self, config: PlannerConfig, period_s: float = 0.1, warm_up: bool = True):
         """`warm_up`: build the class templates now, not in the first request for each class."""
         super().__init__()
         if warm_up:
             warm_up_templates()
-        self._K, self._config = intrinsics, config
-        self._depth = self.DeclareAbstractInputPort("depth_image", AbstractValue.Make(ImageDepth32F()))
+        self._config = config
         self._selection = self.DeclareAbstractInputPort("selection", AbstractValue.Make(Selection(False, "")))
-        self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
+        self._segmentation = self.DeclareAbstractInputPort(
+            "segmentation", AbstractValue.Make(Segmentation([], None, np.zeros((0, 0, 3)), np.zeros((0, 0), bool))))
         # (key, latest result, the first attempt's result)
         self._latched = self.DeclareAbstractState(AbstractValue.Make((None, WAITING, WAITING)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
@@ -66,12 +61,8 @@ class GraspPlanner(LeafSystem):
             state.get_mutable_abstract_state(self._latched).set_value(
                 (key, result, result if selection.attempt == 0 else first))
             return
-        depth = self._depth.Eval(context).data[:, :, 0]
-        X_WC = self._X_WC.Eval(context).GetAsMatrix4()
-        points = depth_to_points(depth, self._K, X_WC)
-        table = fit_table_plane(points.reshape(-1, 3), X_WC[:3, 3])
         config = dataclasses.replace(self._config, seed=self._config.seed + selection.attempt)
-        result = dataclasses.replace(plan_grasp(selection, points, depth, self._K, X_WC, table, config),
+        result = dataclasses.replace(plan_grasp(selection, self._segmentation.Eval(context), config),
                                      attempt=selection.attempt)
         state.get_mutable_abstract_state(self._latched).set_value(
             (key, result, result if selection.attempt == 0 else first))

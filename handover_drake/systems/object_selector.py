@@ -13,20 +13,22 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from handover_drake.messages import ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
-from handover_drake.perception.segmentation import CameraIntrinsics, segment
+from handover_drake.perception.segmentation import CameraIntrinsics, Segmentation, segment
 from handover_drake.perception.selection import select_object
 from handover_drake.perception.template_fit import warm_up as warm_up_templates
 from handover_drake.systems.ports import OptionalInputs
 
 WAITING = Selection(False, "waiting for a command")
+NO_FRAME = Segmentation([], None, np.zeros((0, 0, 3)), np.zeros((0, 0), bool), reason="no frame looked at yet")
 
 
 class ObjectSelector(LeafSystem):
     """Segments the frame, detects the named object, picks one by gaze, finds the part.
 
     Inputs ``rgb_image``, ``depth_image``, ``heatmap``, ``command``, ``X_WC`` and, optionally,
-    ``attempt`` (the supervisor's: it asks for a fresh look after a failed grasp); output
-    ``selection``. Checks for a new request every `period_s`; a command whose text differs from
+    ``attempt`` (the supervisor's: it asks for a fresh look after a failed grasp); outputs
+    ``selection`` and ``segmentation`` (the frame it was made on: its points, table plane and camera
+    pose, which the planner plans on). Checks for a new request every `period_s`; a command whose text differs from
     the last one's, or a new attempt, is processed once and the result latched in abstract state
     (never once per simulator step). The first selection stays latched beside the latest.
     """
@@ -46,14 +48,17 @@ class ObjectSelector(LeafSystem):
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         self._attempt = self.DeclareVectorInputPort("attempt", 1)
         self._optional = OptionalInputs()
-        # ((command text, attempt), latest selection, first selection)
-        self._latched = self.DeclareAbstractState(AbstractValue.Make((("", 0), WAITING, WAITING)))
+        # ((command text, attempt), latest selection, first selection, the latest selection's segmentation)
+        self._latched = self.DeclareAbstractState(AbstractValue.Make((("", 0), WAITING, WAITING, NO_FRAME)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
+        latched = {self.abstract_state_ticket(self._latched)}
         self.DeclareAbstractOutputPort("selection", lambda: AbstractValue.Make(WAITING), self._calc,
-                                       prerequisites_of_calc={self.abstract_state_ticket(self._latched)})
+                                       prerequisites_of_calc=latched)
+        self.DeclareAbstractOutputPort("segmentation", lambda: AbstractValue.Make(NO_FRAME), self._calc_segmentation,
+                                       prerequisites_of_calc=latched)
 
-    def compute(self, context) -> Selection:
-        """Algorithm 1 on the current inputs (what the update event latches)."""
+    def compute(self, context) -> tuple[Selection, Segmentation]:
+        """Algorithm 1 on the current inputs and the frame's segmentation (what the update event latches)."""
         command = self._command.Eval(context)
         rgb = self._rgb.Eval(context).data[:, :, :3]
         depth = self._depth.Eval(context).data[:, :, 0]
@@ -64,7 +69,7 @@ class ObjectSelector(LeafSystem):
         start = time.perf_counter()
         segmentation = segment(rgb, depth, self._intrinsics, X_WC)
         selection = select_object(segmentation, heatmap, command, self._detector)
-        return dataclasses.replace(selection, compute_s=time.perf_counter() - start)
+        return dataclasses.replace(selection, compute_s=time.perf_counter() - start), segmentation
 
     def first_selection(self, context) -> Selection:
         """The selection made on the first attempt (what the selection protocols judge)."""
@@ -73,14 +78,19 @@ class ObjectSelector(LeafSystem):
     def _update(self, context, state) -> None:
         command = self._command.Eval(context)
         attempt = int(self._optional.eval(self._attempt, context, [0])[0])
-        key, _, first = context.get_abstract_state(self._latched).get_value()
+        key, _, first, _ = context.get_abstract_state(self._latched).get_value()
         if not command.text or (command.text, attempt) == key:
             return
         if command.object is None and not command.text.strip():
             return
-        selection = dataclasses.replace(self.compute(context), attempt=attempt)
+        selection, segmentation = self.compute(context)
+        selection = dataclasses.replace(selection, attempt=attempt)
         first = selection if attempt == 0 else first
-        state.get_mutable_abstract_state(self._latched).set_value(((command.text, attempt), selection, first))
+        state.get_mutable_abstract_state(self._latched).set_value(
+            ((command.text, attempt), selection, first, segmentation))
 
     def _calc(self, context, output: AbstractValue) -> None:
         output.set_value(context.get_abstract_state(self._latched).get_value()[1])
+
+    def _calc_segmentation(self, context, output: AbstractValue) -> None:
+        output.set_value(context.get_abstract_state(self._latched).get_value()[3])
