@@ -38,9 +38,9 @@ def imports_of(path: Path) -> set[str]:
 def test_only_the_cli_and_the_evaluation_itself_import_the_evaluation():
     importers = {str(path.relative_to(PACKAGE)) for path in PACKAGE.rglob("*.py")
                  if any(name.startswith("handover_drake.evaluation") for name in imports_of(path))}
-    outside = {name for name in importers if not name.startswith("evaluation/") and name != "cli.py"}
+    outside = {name for name in importers if not name.startswith(("evaluation/", "cli/"))}
     assert outside == set()
-    assert "cli.py" in importers and len(importers) > 5           # the rule looks at real imports
+    assert "cli/evaluate.py" in importers and len(importers) > 5   # the rule looks at real imports
 
 
 def test_the_robot_side_never_imports_the_simulated_person():

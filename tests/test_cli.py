@@ -79,3 +79,37 @@ def test_parse_prints_json_and_fails_without_an_object(capsys):
     captured = capsys.readouterr()
     assert json.loads(captured.out) == {"object": None, "part": None, "holder": None}
     assert "no object" in captured.err
+
+
+def test_evaluate_gives_each_protocol_its_own_trial_count_and_all_of_them_one_report(tmp_path, monkeypatch, capsys):
+    import dataclasses
+
+    from handover_drake.cli import evaluate
+    seen = {}
+
+    def recording(name):
+        def run(args, scenario, out):
+            seen[name] = args.trials
+            out.mkdir(parents=True, exist_ok=True)
+            (out / f"{name}.md").write_text(f"## {name}\n")
+            return f"## {name}\n"
+        return run
+
+    monkeypatch.setattr(evaluate, "PROTOCOLS", {name: dataclasses.replace(p, run=recording(name))
+                                                for name, p in evaluate.PROTOCOLS.items()})
+    assert main(["evaluate", "--protocol", "stability", "--out", str(tmp_path), "--quiet"]) == 0
+    assert seen == {"stability": 3}                              # Table 6: 3 trials per object and setting
+    assert main(["evaluate", "--protocol", "all", "--out", str(tmp_path), "--quiet"]) == 0
+    assert seen["gaze-margin"] == 10 and seen["stability"] == 3 and seen["e2e"] is None
+    assert main(["evaluate", "--protocol", "stability", "--trials", "1", "--out", str(tmp_path), "--quiet"]) == 0
+    assert seen["stability"] == 1
+    report = (tmp_path / "report.md").read_text()
+    assert report.index("## gaze\n") < report.index("## stability\n") < report.index("## e2e\n")
+
+
+def test_bench_prints_one_target_and_its_figures_as_json(capsys):
+    import json
+    assert main(["bench", "language", "--json"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].startswith("language bench") and "ms median" in lines[1]
+    assert json.loads(lines[-1])["median_ms"] > 0

@@ -1,0 +1,126 @@
+"""`bench`: performance figures, one target each, or all of them as the paper's Table 7."""
+
+from __future__ import annotations
+
+import json
+
+from handover_drake.cli.common import add_scenario_flags, scenario_of
+from handover_drake.scenario import Scenario
+
+
+def add(verbs) -> None:
+    """The `bench` verb's flags."""
+    bench = verbs.add_parser("bench", help="print performance figures",
+                             description="Benchmarks. `station`: realtime factor of a simulation with the "
+                                         "wrist camera rendering colour and depth at 10 Hz, and the "
+                                         "median render time per frame. `gaze`: the face gaze estimator's "
+                                         "ms per frame and the heatmap's ms per sample. `language`: median "
+                                         "parse latency of a command. `selection`: latency of one object selection request. `grasp`: latency "
+                                         "of one grasp plan. `control`: the RMP controller's step time. `all`: "
+                                         "every one of these and a whole handover, as the paper's Table 7.")
+    bench.add_argument("target", choices=[*TARGETS, "all"],
+                       help="what to measure")
+    add_scenario_flags(bench)
+    bench.add_argument("--duration", type=float, default=5.0, help="simulated seconds (default 5)")
+    bench.add_argument("--camera-hz", type=float, default=10.0, help="camera frame rate (default 10)")
+    bench.add_argument("--json", action="store_true", help="also print the figures as one JSON line")
+    bench.set_defaults(func=run)
+
+
+def _grasp(result: dict) -> list[str]:
+    return ["grasp bench (Algorithm 2 per request on 640x480 frames)",
+            f"  with hand prediction (no part)  {result['none']['median_s'] * 1000:.0f} ms median, "
+            f"{result['none']['p95_s'] * 1000:.0f} ms p95   (goal < 500 ms)",
+            f"  with a stated part              {result['part']['median_s'] * 1000:.0f} ms median, "
+            f"{result['part']['p95_s'] * 1000:.0f} ms p95"]
+
+
+def _control(result: dict) -> list[str]:
+    return [f"control bench (RmpController step: arm kinematics, RMP tree with {result['obstacles']} obstacle "
+            f"spheres, inverse dynamics, payload observer; {result['steps']} steps)",
+            f"  step time   {result['median_ms']:.3f} ms median, {result['p95_ms']:.3f} ms p95   (goal < 1 ms; "
+            "runs at 500 Hz)"]
+
+
+def _selection(result: dict) -> list[str]:
+    return [f"selection bench ({result['requests']} requests on 640x480 frames: segmentation, detection, "
+            "gaze scoring, part)",
+            f"  latency   {result['median_s'] * 1000:.0f} ms median, {result['p95_s'] * 1000:.0f} ms p95 "
+            f"(segmentation {result['segmentation_median_s'] * 1000:.0f} ms)   (goal < 300 ms)"]
+
+
+def _language(result: dict) -> list[str]:
+    return [f"language bench ({result['commands']} commands x 3, spaCy backend)",
+            f"  parse latency   {result['median_ms']:.2f} ms median, {result['p95_ms']:.2f} ms p95   (goal < 10 ms)"]
+
+
+def _gaze(result: dict) -> list[str]:
+    return [f"gaze bench ({result['frames']} frames of a {result['image']} face photo, "
+            f"heatmap {result['heatmap_size']})",
+            f"  estimator (MediaPipe + iris model)   {result['estimator_ms_median']:.1f} ms/frame median",
+            f"  heatmap (Eq. 2-4 + Gaussian)          {result['heatmap_ms_median']:.2f} ms/frame median"]
+
+
+def _station(result: dict) -> list[str]:
+    return [f"station bench ({result['objects']} objects, {result['sim_time_s']} s simulated, "
+            f"camera at {result['camera_hz']} Hz: colour + depth)",
+            f"  realtime factor     {result['realtime_factor']:.2f}   (goal >= 1)",
+            f"  wall time           {result['wall_time_s']:.2f} s",
+            f"  render per frame    {result['render_ms_median']:.1f} ms median "
+            f"({result['frames']} frames; first {result['render_ms_first']:.1f} ms)",
+            f"  build               {result['build_s']:.2f} s"]
+
+
+def _measure(target: str, scenario: Scenario, args) -> dict:
+    from handover_drake.evaluation import benchmarks as b
+
+    if target == "station":
+        return b.bench_station(scenario, args.duration, args.camera_hz)
+    if target == "language":
+        return b.bench_language()
+    return getattr(b, f"bench_{target}")(scenario)
+
+
+TARGETS = {"station": _station, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
+           "control": _control}      # what each measures is `evaluation/benchmarks.bench_<target>`
+
+
+def run(args) -> int:
+    scenario = scenario_of(args)
+    if args.target == "all":
+        return _bench_all(args, scenario)
+    result = _measure(args.target, scenario, args)
+    print("\n".join(TARGETS[args.target](result)))
+    if args.json:
+        print(json.dumps(result))
+    return 0
+
+
+def _bench_all(args, scenario: Scenario) -> int:
+    """Every benchmark, then one whole handover: Table 7's stages on this machine."""
+    from handover_drake.evaluation.episode import run_episode
+
+    figures = {target: _measure(target, scenario, args) for target in ("language", "gaze", "selection", "grasp",
+                                                                       "control")}
+    result, _, _ = run_episode(scenario)
+    figures["handover"] = {"outcome": result.outcome, **result.stages_s, "wall_s": result.wall_s,
+                           "sim_s": result.sim_s}
+    g, sel, h = figures["grasp"], figures["selection"], figures["handover"]
+    print("| stage (paper, Table 7) | this machine | paper |")
+    print("|---|---|---|")
+    print(f"| object selection (median / p95) | {sel['median_s']:.2f} / {sel['p95_s']:.2f} s | 4 s (7 s with part) |")
+    print(f"| robot grasp prediction with hands (median / p95) | {g['none']['median_s']:.2f} / "
+          f"{g['none']['p95_s']:.2f} s | 17 s (32 s with hands) |")
+    print(f"| language parse (median) | {figures['language']['median_ms']:.1f} ms | - |")
+    print(f"| gaze estimator per frame (median) | {figures['gaze']['estimator_ms_median']:.1f} ms | - |")
+    print(f"| RMP controller step (median) | {figures['control']['median_ms']:.2f} ms | - |")
+    print(f"| arm picks up the object (demo, simulated) | {h['pick_s']:.1f} s | 5 s |")
+    print(f"| handover to the person (demo, simulated) | {h['handover_s']:.1f} s | 14 s |")
+    print(f"| demo episode: perception + planning / wall | {h['perception_planning_s']:.2f} s / {h['wall_s']:.1f} s "
+          f"| 55 s total |")
+    print(f"demo outcome: {h['outcome']}")
+    if args.json:
+        print(json.dumps(figures, default=float))
+    return 0
+
+

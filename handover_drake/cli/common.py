@@ -1,0 +1,69 @@
+"""What the verbs share: the scenario flags, a run of a Diagram with a progress bar, Meshcat."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from handover_drake.scenario import Scenario, load_scenario, with_overrides
+
+
+def scenario_of(args) -> Scenario:
+    """The scenario the flags name (`--scenario`), its objects replaced by the seeded randomizer's (`--seed`)."""
+    scenario = load_scenario(args.scenario)
+    return with_overrides(scenario, seed=args.seed, count=args.count)
+
+
+def add_scenario_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the shipped default.yaml)")
+    parser.add_argument("--seed", type=int, help="scene randomizer seed (replaces the scenario's objects)")
+    parser.add_argument("--count", type=int, help="number of objects for the randomizer (8-10 in the paper)")
+
+
+@contextmanager
+def meshcat_recording(meshcat, record: Path | None):
+    """Record what Meshcat shows while the block runs and save it as a static HTML replay to `record`
+    (nothing without Meshcat or a file)."""
+    recording = meshcat is not None and record is not None
+    if recording:
+        meshcat.StartRecording(set_visualizations_while_recording=True)
+    yield
+    if recording:
+        meshcat.StopRecording()
+        meshcat.PublishRecording()
+        record.parent.mkdir(parents=True, exist_ok=True)
+        record.write_text(meshcat.StaticHtml())
+
+
+def run_simulation(diagram, duration_s: float, realtime_rate: float, progress: bool,
+                   meshcat=None, record: Path | None = None):
+    """Simulate `diagram` for `duration_s` (progress bar in 0.1 s steps); (simulator, wall seconds)."""
+    from pydrake.systems.analysis import Simulator
+    from tqdm import tqdm
+
+    simulator = Simulator(diagram)
+    simulator.set_target_realtime_rate(realtime_rate)
+    with meshcat_recording(meshcat, record):
+        simulator.Initialize()
+        start = time.perf_counter()
+        steps = max(1, int(round(duration_s / 0.1)))
+        bar = tqdm(range(1, steps + 1), desc=f"simulating {duration_s:g} s", unit="step", disable=not progress,
+                   leave=False)
+        for k in bar:
+            simulator.AdvanceTo(duration_s * k / steps)
+        wall = time.perf_counter() - start
+    return simulator, wall
+
+
+def keep_meshcat_up(meshcat, args) -> None:
+    """With --meshcat, keep the server up until Ctrl+C (--wait, or by default from a terminal)."""
+    if meshcat is not None and args.meshcat and (args.wait or (args.wait is None and sys.stdin.isatty())):
+        print("Meshcat stays up; press Ctrl+C to quit.")
+        try:
+            while True:
+                time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
