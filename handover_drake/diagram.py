@@ -24,8 +24,7 @@ from handover_drake.rmp.policy import HandoverPolicy, PolicyConfig
 from handover_drake.scenario import Scenario
 from handover_drake.settings import intrinsics, make_ik, monitor_of, planner_config, policy_config, supervisor_config
 from handover_drake.station import Station, build_station
-from handover_drake.supervision import HandoverSupervisor as SupervisorCore
-from handover_drake.supervision import SupervisorConfig
+from handover_drake.supervision import HandoverSequence, SupervisorConfig
 from handover_drake.systems.handover_supervisor import HandoverSupervisor
 from handover_drake.systems.ports import constant_source
 from handover_drake.systems.rmp_controller import RmpController
@@ -64,7 +63,7 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
     """Supervisor, RMP controller and (with a target) the person's hand, wired to the station."""
     arm = ArmModel.for_scenario(scenario)
     q0 = np.asarray(scenario.robot.observation_q, float)
-    core = SupervisorCore(arm.grasp_pose(q0), q0, supervisor or supervisor_config(scenario), make_ik(scenario))
+    core = HandoverSequence(arm.grasp_pose(q0), q0, supervisor or supervisor_config(scenario), make_ik(scenario))
     sup = builder.AddNamedSystem("handover_supervisor", HandoverSupervisor(core, arm))
     ctrl = builder.AddNamedSystem("rmp_controller", RmpController(
         arm, HandoverPolicy(arm.lower, arm.upper, policy or policy_config(scenario), posture_q=q0)))

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from enum import IntEnum, StrEnum
 
 import numpy as np
 
@@ -39,7 +40,31 @@ from handover_drake.messages import Grasp, GraspResult
 from handover_drake.rmp.leaves import rotation_error
 from handover_drake.scenario import PERSON_XYZ
 
-PHASES = ("observe", "approach", "grasp", "lift", "transport", "present", "release", "retreat", "done", "failed")
+class Phase(StrEnum):
+    """The handover's phases, in order (a str: "lift" == Phase.LIFT; the `phase` port carries the index)."""
+
+    OBSERVE = "observe"
+    APPROACH = "approach"
+    GRASP = "grasp"
+    LIFT = "lift"
+    TRANSPORT = "transport"
+    PRESENT = "present"
+    RELEASE = "release"
+    RETREAT = "retreat"
+    DONE = "done"
+    FAILED = "failed"
+
+
+PHASES = tuple(Phase)
+
+
+class Waypoint(IntEnum):
+    """Where an approach is heading (`SupervisorState.waypoint`)."""
+
+    PREGRASP = 0        # to the grasp's pre-grasp, `pregrasp_m` back along its approach
+    GRASP = 1           # from the pre-grasp straight onto the grasp
+    BACK_OUT = 2        # out of a blocked (or missed) grasp to its pre-grasp, then the next grasp
+    OVER = 3            # above a pre-grasp blocked on the way, to come straight down onto it
 
 
 @dataclass(frozen=True)
@@ -96,9 +121,9 @@ class _Seen:
 
 @dataclass(frozen=True)
 class SupervisorState:
-    phase: str = "observe"
+    phase: Phase = Phase.OBSERVE
     since_s: float = 0.0
-    waypoint: int = 0
+    waypoint: Waypoint = Waypoint.PREGRASP
     X_WD: np.ndarray | None = None          # the set-point now
     q_D: np.ndarray | None = None           # the arm configuration reaching it (closed-form IK), the route hint
     width_command_m: float = STROKE_M
@@ -229,8 +254,12 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
     return X, False
 
 
-class HandoverSupervisor:
-    """step(state, t, X_WG, speed, width, grasp) -> the next state; outputs are in the state."""
+HAND_SPHERES = ("hand", "forearm")     # the person's spheres that come to take the object
+
+
+class HandoverSequence:
+    """The supervisor's pure core: step(state, t, X_WG, speed, width, grasp) -> the next state; outputs
+    are in the state (`systems/handover_supervisor.HandoverSupervisor` is its Drake shell)."""
 
     def __init__(self, X_WG_observe: np.ndarray, q_observe: np.ndarray, config: SupervisorConfig = SupervisorConfig(),
                  ik=None):
@@ -258,6 +287,14 @@ class HandoverSupervisor:
             new = dataclasses.replace(new, q_D=q_D)
         return dataclasses.replace(new, width_m=width_m)
 
+    @staticmethod
+    def obstacles(s: SupervisorState, scene: tuple, person: tuple) -> tuple:
+        """What the controller keeps clear of: the grasp plan's scene spheres and the person's, but not the
+        hand and forearm while the object is presented, released and the arm backs away (they come to take it)."""
+        if s.phase in (Phase.PRESENT, Phase.RELEASE, Phase.RETREAT):
+            person = tuple(o for o in person if o.name not in HAND_SPHERES)
+        return tuple(scene) + tuple(person)
+
     def grip_force_n(self, s: SupervisorState) -> float:
         """Each pad's squeeze for the grasp being tried: the planner's, within the gripper's limit."""
         limit = self.config.grip_force_limit_n
@@ -281,9 +318,9 @@ class HandoverSupervisor:
             return target                      # opening, or the gripper's own limit does it
         return float(max(target, s.width_m - 4.0 * force / self.config.finger_kp_n_per_m))
 
-    def _go(self, state: SupervisorState, t: float, phase: str, **changes) -> SupervisorState:
-        fields = {"waypoint": 0, "settled_since_s": None, "pull_since_s": None, "rest_W": None, "best_gap_m": np.inf,
-                  "best_since_s": t, **changes}
+    def _go(self, state: SupervisorState, t: float, phase: Phase, **changes) -> SupervisorState:
+        fields = {"waypoint": Waypoint.PREGRASP, "settled_since_s": None, "pull_since_s": None, "rest_W": None,
+                  "best_gap_m": np.inf, "best_since_s": t, **changes}
         return dataclasses.replace(state, phase=phase, since_s=t, **fields)
 
     def _fail(self, state: SupervisorState, t: float, reason: str, holding: bool, X_WG: np.ndarray) -> SupervisorState:
@@ -294,15 +331,15 @@ class HandoverSupervisor:
         observation pose. Not after the person declined the object (it was put back), nor when the
         protocol stops after the lift."""
         if holding:
-            return self._go(state, t, "failed", reason=reason, X_WD=X_WG.copy())
+            return self._go(state, t, Phase.FAILED, reason=reason, X_WD=X_WG.copy())
         c = self.config
         again = not c.stop_after and not state.placing_back and state.attempt + 1 < c.max_attempts
         up = _translated(X_WG, np.array([0.0, 0.0, 0.05]))
         if again:
             note = f"try {state.attempt + 1}: {reason}; looking again"
-            return self._go(dataclasses.replace(state, notes=state.notes + (note,)), t, "retreat", retry=True,
+            return self._go(dataclasses.replace(state, notes=state.notes + (note,)), t, Phase.RETREAT, retry=True,
                             width_command_m=STROKE_M, X_WD=up)
-        return self._go(state, t, "retreat", reason=reason, width_command_m=STROKE_M, X_WD=up)
+        return self._go(state, t, Phase.RETREAT, reason=reason, width_command_m=STROKE_M, X_WD=up)
 
     def _start_approach(self, s: SupervisorState, t: float, index: int, person_part_W) -> SupervisorState:
         """Set up grasp `index` of the list: pre-grasp, lift and hand-over poses; go to its pre-grasp."""
@@ -322,7 +359,7 @@ class HandoverSupervisor:
                                      self.ik, c)
         hint = {} if q_planned is None or q_pre is None else {"q_D": q_pre}
         opening = planned.opening_m
-        return self._go(s, t, "approach", X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
+        return self._go(s, t, Phase.APPROACH, X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
                         grasp_index=index, detoured=False,
                         width_command_m=STROKE_M if opening is None else opening, **hint)
 
@@ -362,31 +399,33 @@ class HandoverSupervisor:
         c = self.config
         t, X_WG, width_m, person_part_W = seen.t, seen.X_WG, seen.width_m, seen.person_part_W
         elapsed = t - s.since_s
-        carrying = s.phase in ("lift", "transport", "present") or (s.phase == "approach" and s.placing_back)
+        carrying = s.phase in (Phase.LIFT, Phase.TRANSPORT, Phase.PRESENT) \
+            or (s.phase == Phase.APPROACH and s.placing_back)
         slipping = width_m < s.grasp_width_m - c.slip_width_m or width_m < c.min_hold_width_m
-        if slipping and s.phase == "present":
+        if slipping and s.phase == Phase.PRESENT:
             # Held out to the person, the object turning in the fingers is the person taking it (a
             # round fruit rolls out of the pads as they pull): open for them; the episode's judge says
             # whether it ended in their hand.
             note = f"moved in the fingers at the handover pose ({width_m * 1000:.0f} mm): opened for the person"
-            return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "release",
+            return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, Phase.RELEASE,
                             width_command_m=STROKE_M)
         if carrying and slipping:
             return self._fail(s, t, f"the object slipped or dropped during {s.phase} (finger width "
                                     f"{width_m * 1000:.0f} mm, held at {s.grasp_width_m * 1000:.0f} mm)", holding=False,
                               X_WG=X_WG)
-        if (s.phase == "approach" and elapsed > c.phase_timeout_s and not s.placing_back
+        if (s.phase == Phase.APPROACH and elapsed > c.phase_timeout_s and not s.placing_back
                 and s.grasp_index + 1 < len(s.planned)):
             note = f"grasp {s.grasp_index + 1}: approach timed out"
-            if s.waypoint != 1:                      # not at the object: straight on to the next pre-grasp
+            if s.waypoint != Waypoint.GRASP:                      # not at the object: straight on to the next pre-grasp
                 return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t, s.grasp_index + 1,
                                             person_part_W)
             back = self._pregrasp(s.X_WG_grasp)
-            return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back, waypoint=2)
-        if s.phase in ("approach", "lift", "transport", "retreat") and elapsed > c.phase_timeout_s:
+            return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, Phase.APPROACH, X_WD=back,
+                            waypoint=Waypoint.BACK_OUT)
+        if s.phase in (Phase.APPROACH, Phase.LIFT, Phase.TRANSPORT, Phase.RETREAT) and elapsed > c.phase_timeout_s:
             # Stuck: stop where it is (a stuck retreat too: backing off again would only repeat it).
             return self._fail(s, t, s.reason or f"could not reach the {s.phase} pose in {c.phase_timeout_s:.0f} s",
-                              holding=carrying or s.phase == "retreat", X_WG=X_WG)
+                              holding=carrying or s.phase == Phase.RETREAT, X_WG=X_WG)
         return None
 
     def _on_observe(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
@@ -399,13 +438,13 @@ class HandoverSupervisor:
             if self._arrived(X_WG, speed_m_s, s.X_WD, c.waypoint_tolerance_m):
                 return dataclasses.replace(s, looking_again=False, attempt=s.attempt + 1, since_s=t)
             if elapsed > c.phase_timeout_s:
-                return self._go(s, t, "failed", reason="could not return to the observation pose to look again",
+                return self._go(s, t, Phase.FAILED, reason="could not return to the observation pose to look again",
                                 X_WD=X_WG.copy())
             return s
         if grasp is None or grasp.attempt != s.attempt:
             return s
         if not grasp.ok or grasp.grasp is None:
-            return self._go(s, t, "failed", reason=f"no grasp: {grasp.reason}")
+            return self._go(s, t, Phase.FAILED, reason=f"no grasp: {grasp.reason}")
         chosen = (grasp.grasp, *grasp.runners_up)
         s = dataclasses.replace(s, planned=chosen)
         return self._start_approach(s, t, 0, person_part_W)
@@ -424,21 +463,21 @@ class HandoverSupervisor:
             # On its way round something: not stuck (the phase timeout bounds it).
             s = dataclasses.replace(s, best_since_s=t)
         stalled = not s.placing_back and t - s.best_since_s > c.stall_s
-        final = s.waypoint == 1
+        final = s.waypoint == Waypoint.GRASP
         target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
-        if s.waypoint == 2:                  # backing out of a blocked approach, to its pre-grasp
+        if s.waypoint == Waypoint.BACK_OUT:                  # backing out of a blocked approach, to its pre-grasp
             if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
                 return self._start_approach(s, t, s.grasp_index + 1, person_part_W)
             return s
-        if s.waypoint == 3:                  # over a blocked pre-grasp: now straight down onto it
+        if s.waypoint == Waypoint.OVER:                  # over a blocked pre-grasp: now straight down onto it
             if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
                 pre = self._pregrasp(s.X_WG_grasp)
-                return dataclasses.replace(s, waypoint=0, X_WD=pre, best_gap_m=np.inf, best_since_s=t)
+                return dataclasses.replace(s, waypoint=Waypoint.PREGRASP, X_WD=pre, best_gap_m=np.inf, best_since_s=t)
             return s
         if not final:
             if self._arrived(X_WG, speed_m_s, s.X_WD, (2 if s.placing_back else 1) * c.waypoint_tolerance_m,
                              passing=True):
-                return dataclasses.replace(s, waypoint=1, X_WD=target, best_gap_m=np.inf,
+                return dataclasses.replace(s, waypoint=Waypoint.GRASP, X_WD=target, best_gap_m=np.inf,
                                            best_since_s=t)
             if stalled and s.grasp_index + 1 < len(s.planned):
                 note = f"pre-grasp {s.grasp_index + 1} not reached"
@@ -448,15 +487,15 @@ class HandoverSupervisor:
                 # The last grasp: its pre-grasp is clear (the fingers stand over the grasp), the way
                 # there is not. Rise over it and come down; the phase's clock starts again.
                 note = f"pre-grasp {s.grasp_index + 1} blocked on the way: approached from above"
-                return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach",
-                                X_WD=_translated(s.X_WD, np.array([0.0, 0.0, c.detour_rise_m])), waypoint=3,
+                return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, Phase.APPROACH,
+                                X_WD=_translated(s.X_WD, np.array([0.0, 0.0, c.detour_rise_m])), waypoint=Waypoint.OVER,
                                 detoured=True)
             return s
         close_enough = stalled and self._short_on_approach(X_WG, target)
         if close_enough or self._arrived(X_WG, speed_m_s, target, c.goal_tolerance_m * (3 if s.placing_back else 1)):
             if s.placing_back:
-                return self._go(s, t, "release", width_command_m=STROKE_M)
-            return self._go(s, t, "grasp", width_command_m=self.full_squeeze_m())
+                return self._go(s, t, Phase.RELEASE, width_command_m=STROKE_M)
+            return self._go(s, t, Phase.GRASP, width_command_m=self.full_squeeze_m())
         if stalled:
             note = f"grasp {s.grasp_index + 1} blocked {np.linalg.norm(X_WG[:3, 3] - target[:3, 3]) * 100:.1f} cm short"
             if s.grasp_index + 1 >= len(s.planned):
@@ -464,8 +503,8 @@ class HandoverSupervisor:
                                   f"every grasp was blocked on the approach ({len(s.planned)} tried)",
                                   holding=False, X_WG=X_WG)
             back = self._pregrasp(target)
-            return dataclasses.replace(s, waypoint=2, X_WD=back, notes=s.notes + (note,), best_gap_m=np.inf,
-                                       best_since_s=t)
+            return dataclasses.replace(s, waypoint=Waypoint.BACK_OUT, X_WD=back, notes=s.notes + (note,),
+                                       best_gap_m=np.inf, best_since_s=t)
         return s
 
     def _on_grasp(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
@@ -483,24 +522,24 @@ class HandoverSupervisor:
             note = f"grasp {s.grasp_index + 1} closed on nothing"
             if s.grasp_index + 1 < len(s.planned):       # open, back out along the approach, try the next
                 back = self._pregrasp(s.X_WG_grasp)
-                return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, "approach", X_WD=back,
-                                width_command_m=STROKE_M, waypoint=2)
+                return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, Phase.APPROACH, X_WD=back,
+                                width_command_m=STROKE_M, waypoint=Waypoint.BACK_OUT)
             return self._fail(dataclasses.replace(s, notes=s.notes + (note,)), t,
                               "the gripper closed on nothing (grasp missed)", holding=False, X_WG=X_WG)
-        return self._go(s, t, "lift", grasp_width_m=width_m, X_WD=s.X_WG_lift)
+        return self._go(s, t, Phase.LIFT, grasp_width_m=width_m, X_WD=s.X_WG_lift)
 
     def _on_lift(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
-        if self.config.stop_after == "lift":
+        if self.config.stop_after == Phase.LIFT:
             return s
         if self._arrived(seen.X_WG, seen.speed_m_s, s.X_WD, 2 * self.config.waypoint_tolerance_m, passing=True):
-            return self._go(s, seen.t, "transport", X_WD=s.X_WG_handover)
+            return self._go(s, seen.t, Phase.TRANSPORT, X_WD=s.X_WG_handover)
         return s
 
     def _on_transport(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         # At the hand-over pose, moving or not: a person who takes hold early (their pull keeps the
         # arm from settling) is felt from here on.
         if self._arrived(seen.X_WG, seen.speed_m_s, s.X_WD, self.config.waypoint_tolerance_m, passing=True):
-            return self._go(s, seen.t, "present")
+            return self._go(s, seen.t, Phase.PRESENT)
         return s
 
     def _on_present(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
@@ -508,7 +547,7 @@ class HandoverSupervisor:
         t, X_WG, speed_m_s = seen.t, seen.X_WG, seen.speed_m_s
         elapsed = t - s.since_s
         if elapsed > c.patience_s:
-            back = self._go(s, t, "approach", X_WD=s.X_WG_lift, placing_back=True,
+            back = self._go(s, t, Phase.APPROACH, X_WD=s.X_WG_lift, placing_back=True,
                             reason=f"the person did not take the object within {c.patience_s:.0f} s; put back")
             return back
         if s.rest_W is None and speed_m_s <= c.settled_speed_m_s:
@@ -521,7 +560,7 @@ class HandoverSupervisor:
             return dataclasses.replace(s, pull_since_s=None)
         since = s.pull_since_s if s.pull_since_s is not None else t
         if t - since >= c.pull_hold_s:
-            return self._go(s, t, "release", width_command_m=STROKE_M)
+            return self._go(s, t, Phase.RELEASE, width_command_m=STROKE_M)
         return dataclasses.replace(s, pull_since_s=since)
 
     def _on_release(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
@@ -537,7 +576,7 @@ class HandoverSupervisor:
             # over (a swing through the person): straight up instead, or else home.
             up = _translated(s.X_WD, np.array([0.0, 0.0, c.retreat_m]))
             back = up if on_branch(self.ik, up, q) else self.X_WG_observe.copy()
-        return self._go(s, t, "retreat", X_WD=back)
+        return self._go(s, t, Phase.RETREAT, X_WD=back)
 
     def _on_retreat(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:
         c = self.config
@@ -546,7 +585,7 @@ class HandoverSupervisor:
         # goes on home in done / failed.
         if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
             if s.retry:
-                return self._go(s, t, "observe", X_WD=self.X_WG_observe.copy(), retry=False, looking_again=True,
+                return self._go(s, t, Phase.OBSERVE, X_WD=self.X_WG_observe.copy(), retry=False, looking_again=True,
                                 planned=(), grasp_index=0, grasp_width_m=0.0)
-            return self._go(s, t, "failed" if s.reason else "done", X_WD=self.X_WG_observe.copy())
+            return self._go(s, t, Phase.FAILED if s.reason else Phase.DONE, X_WD=self.X_WG_observe.copy())
         return s

@@ -108,14 +108,14 @@ def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
     """A 40 mm block between the pads; the supervisor's width command, refreshed every 10 ms, closes on it."""
     from handover_drake.messages import Grasp
     from handover_drake.supervision import (
-        HandoverSupervisor,
+        HandoverSequence,
         SupervisorConfig,
         SupervisorState,
     )
 
     diagram, plant, simulator = _gripper_round_a_block(scenario)
     context = simulator.get_mutable_context()
-    core = HandoverSupervisor(np.eye(4), np.zeros(6), SupervisorConfig(
+    core = HandoverSequence(np.eye(4), np.zeros(6), SupervisorConfig(
         finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
     grasp = Grasp(np.eye(4), 0.03, np.zeros(3), np.zeros(3), np.zeros(3), 1.0, grip_force_n=grip_force_n)
     state = SupervisorState(phase="grasp", width_command_m=core.full_squeeze_m(), planned=(grasp,))

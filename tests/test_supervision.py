@@ -6,7 +6,7 @@ import numpy as np
 
 from handover_drake.messages import Grasp, GraspResult
 from handover_drake.person.hand import HandConfig, HandModel, state_from_vector, state_to_vector
-from handover_drake.supervision import HandoverSupervisor, SupervisorConfig, clear_of_person, handover_pose
+from handover_drake.supervision import HandoverSequence, SupervisorConfig, clear_of_person, handover_pose
 
 X_OBSERVE = np.eye(4)
 X_OBSERVE[:3, :3] = np.diag([1.0, -1.0, -1.0])       # pointing down
@@ -25,7 +25,7 @@ def run(grasp, width_of, pull_at_s=None, steps=4000, dt=0.01, drop_at_s=None, st
     """A perfect arm (it is where it is told; `stuck_G`: stopped this far short of the final approach's
     set-point, in the grasp frame) and a scripted gripper and person. `grasp` may be a function of the
     try (perception's plan for it); `drop_tries`: the tries the object drops on (None: every one)."""
-    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), config or SupervisorConfig(patience_s=5.0))
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), config or SupervisorConfig(patience_s=5.0))
     s = core.initial_state()
     plan_for = grasp if callable(grasp) else (lambda attempt: grasp)
     phases = [s.phase]
@@ -99,7 +99,7 @@ def test_an_object_the_person_did_not_take_is_put_back_not_tried_again():
 
 def test_a_blocked_way_to_the_last_pre_grasp_rises_over_it_and_comes_down():
     """The arm stuck on a tall neighbour short of the pre-grasp: up and over it, then straight down."""
-    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig())
     grasp = a_grasp()
     grasp = dataclasses.replace(grasp, runners_up=())        # one grasp: nothing else to try
     s = core.initial_state()
@@ -231,7 +231,7 @@ def test_a_final_approach_stopped_short_on_its_line_closes_and_one_stopped_besid
 
 def test_arriving_at_the_handover_pose_while_still_moving_presents():
     """A person who takes hold early keeps the arm from settling: it presents as soon as it is there."""
-    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig())
     s = core.initial_state()
     grasp = a_grasp()
     s = core.step(s, 0.0, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
@@ -269,7 +269,7 @@ def test_a_retreat_out_of_reach_along_the_fingers_goes_straight_up():
 
     def ik(X, q_reference):                 # only what is above 30 cm is reachable
         return None if X[2, 3] < 0.3 else np.zeros(6)
-    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(), ik=ik)
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig(), ik=ik)
     s = dataclasses.replace(core.initial_state(), phase="release", since_s=0.0, X_WD=X_U)
     s = core.step(s, 1.0, np.zeros(6), X_U, 0.0, 0.085, grasp, None)
     assert s.phase == "retreat"
@@ -288,7 +288,7 @@ def test_a_retreat_reached_only_by_turning_the_arm_over_goes_home_instead():
 
     def ik(X, q_reference):                 # every pose but home only on the far branch
         return np.zeros(6) if np.allclose(X, X_OBSERVE) else flipped
-    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig(), ik=ik)
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig(), ik=ik)
     s = dataclasses.replace(core.initial_state(), phase="release", since_s=0.0, X_WD=X_U)
     s = core.step(s, 1.0, np.zeros(6), X_U, 0.0, 0.085, a_grasp(), None)
     assert s.phase == "retreat" and np.allclose(s.X_WD, X_OBSERVE)
@@ -306,7 +306,7 @@ def test_the_approach_follows_the_planned_branch_with_the_fingers_opened_for_the
     result = a_grasp()
     planned = dataclasses.replace(result.grasp, q=far, opening_m=0.047)
     result = dataclasses.replace(result, grasp=planned, runners_up=())
-    core = HandoverSupervisor(X_OBSERVE, near, SupervisorConfig(), ik=ik)
+    core = HandoverSequence(X_OBSERVE, near, SupervisorConfig(), ik=ik)
     s = core.step(core.initial_state(), 0.0, near, X_OBSERVE, 0.0, 0.085, result, result.person_point_W)
     assert s.phase == "approach" and np.allclose(s.q_D, far, atol=0.01)
     assert s.width_command_m == 0.047
@@ -317,7 +317,7 @@ def test_the_approach_follows_the_planned_branch_with_the_fingers_opened_for_the
 def test_an_arm_at_rest_short_of_the_handover_pose_is_not_a_pull_a_pull_from_there_is():
     # Measured: a toy plane held by its wing left the arm 13 mm short of the hand-over pose at rest;
     # against the set-point that read as the person pulling (12 mm), and the robot let go into the air.
-    core = HandoverSupervisor(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig())
     grasp = a_grasp()
     s = core.step(core.initial_state(), 0.0, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
     s = dataclasses.replace(s, phase="present", since_s=0.0, X_WD=s.X_WG_handover, grasp_width_m=0.03)
@@ -343,3 +343,17 @@ def test_the_person_has_one_place_in_the_scenario_that_the_hand_and_the_supervis
     assert supervisor.person_xyz == (0.5, 0.9, 0.3) and not hand.willing
     assert np.allclose(hand.rest_W, [0.5, 0.65, 0.2]) and np.allclose(hand.body_W, [0.5, 1.05, 0.3])
     assert hand_config(default_scenario) == HandConfig()          # the defaults are the default person's
+
+
+def test_the_persons_hand_is_avoided_on_the_way_and_not_while_it_takes_the_object():
+    from handover_drake.messages import Obstacle
+    from handover_drake.supervision import PHASES, Phase, SupervisorState
+    scene = (Obstacle(np.zeros(3), 0.03, "object", "mug"),)
+    person = tuple(Obstacle(np.ones(3), 0.05, "person", name) for name in ("hand", "forearm", "upper_arm", "torso"))
+    kept = {phase: [o.name for o in HandoverSequence.obstacles(SupervisorState(phase=phase), scene, person)]
+            for phase in PHASES}
+    assert kept[Phase.TRANSPORT] == ["mug", "hand", "forearm", "upper_arm", "torso"]
+    for phase in (Phase.PRESENT, Phase.RELEASE, Phase.RETREAT):
+        assert kept[phase] == ["mug", "upper_arm", "torso"]
+    assert sum(len(names) == 5 for names in kept.values()) == len(PHASES) - 3
+    assert Phase.LIFT == "lift" and PHASES.index("present") == 5          # the phase port's index, as logged

@@ -1,13 +1,11 @@
 """`HandoverSupervisor`: the handover phases as a Drake system, a shell over `supervision.py`.
 
-Inputs ``grasp`` (`GraspResult`), ``ur5e.state``, ``gripper.state`` (width, rate),
-``hand_pose`` (shown, not needed to decide) and, optionally, ``person`` (spheres of the
-person, from the person tracker or `SimulatedHand`). Outputs ``X_WG_desired``,
+Inputs ``grasp`` (`GraspResult`), ``ur5e.state``, ``gripper.state`` (width, rate) and,
+optionally, ``person`` (spheres of the person, from the person tracker or `SimulatedHand`). Outputs ``X_WG_desired``,
 ``gripper.command``, ``q_desired`` (the IK solution of the set-point, the route hint),
 ``phase`` (index into `supervision.PHASES`), ``attempt`` (the try at the request: the
-selector looks again when it grows) and ``obstacles`` for the RMP controller: the scene
-spheres of the grasp plan and the person, without the hand and forearm while the object
-is presented (the hand comes to take it).
+selector looks again when it grows) and ``obstacles`` for the RMP controller
+(`HandoverSequence.obstacles`: the scene spheres of the grasp plan and the person's).
 """
 
 from __future__ import annotations
@@ -19,16 +17,17 @@ from pydrake.systems.framework import LeafSystem
 
 from handover_drake.arm_model import ArmModel
 from handover_drake.messages import GraspResult
-from handover_drake.supervision import PHASES
-from handover_drake.supervision import HandoverSupervisor as SupervisorCore
+from handover_drake.supervision import PHASES, HandoverSequence
 from handover_drake.systems.ports import OptionalInputs
 
 PENDING = GraspResult(False, "waiting for a grasp", pending=True)
-HAND_SPHERES = ("hand", "forearm")
 
 
 class HandoverSupervisor(LeafSystem):
-    def __init__(self, core: SupervisorCore, arm: ArmModel, period_s: float = 0.01):
+    """The Drake shell over `supervision.HandoverSequence`: it latches the sequence's state and decides
+    every `period_s`."""
+
+    def __init__(self, core: HandoverSequence, arm: ArmModel, period_s: float = 0.01):
         super().__init__()
         self._core, self._arm = core, arm
         self._optional = OptionalInputs()
@@ -56,7 +55,7 @@ class HandoverSupervisor(LeafSystem):
                                                               self._grasp.ticket(), self._person.ticket()})
 
     @property
-    def core(self) -> SupervisorCore:
+    def core(self) -> HandoverSequence:
         """The pure decision code this system wraps."""
         return self._core
 
@@ -85,6 +84,4 @@ class HandoverSupervisor(LeafSystem):
         result = self._grasp_result(context)
         scene = () if result is None else result.obstacles
         person = self._optional.eval(self._person, context, ())
-        if self.state(context).phase in ("present", "release", "retreat"):
-            person = tuple(o for o in person if o.name not in HAND_SPHERES)
-        output.set_value(tuple(scene) + tuple(person))
+        output.set_value(self._core.obstacles(self.state(context), scene, person))
