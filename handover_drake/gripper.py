@@ -9,5 +9,7 @@ PAD_HALF_DEPTH_M = 0.018        # the pads span +-18 mm along the approach about
 FINGER_HALF_WIDTH_M = 0.011     # ... and +-11 mm across it, along the pads' width
 FINGER_THICKNESS_M = 0.021      # pad (6 mm) plus finger (15 mm) outside the pad face
 GRASP_FRAME_IN_TOOL0_M = 0.135  # the grasp frame (between the pads' centres) along tool0's z
+FORCE_LIMIT_N = 60.0            # each pad's squeeze at most, the gripper's own setting (a 2F-85: 20-235 N)
+FINGER_KP_N_PER_M = 20000.0     # the fingers' position gain (implicit PD): the force saturates within 6 mm
 PREGRASP_M = 0.10               # the pre-grasp: this far back along the approach from the grasp (planner's
                                 # straight-line check, supervisor's waypoint, controller's approach corridor)

@@ -17,7 +17,7 @@ from pathlib import Path
 import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
-from handover_drake.gripper import STROKE_M
+from handover_drake.gripper import FINGER_KP_N_PER_M, FORCE_LIMIT_N, STROKE_M
 from handover_drake.models.catalog import CatalogError, load_catalog
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -55,9 +55,9 @@ class RobotConfig:
 class GripperConfig:
     """The parallel gripper's command limits."""
 
-    force_limit_n: float = 60.0        # squeeze force of each finger at most
+    force_limit_n: float = FORCE_LIMIT_N   # squeeze force of each finger at most
     initial_width_m: float = STROKE_M  # fully open
-    kp_n_per_m: float = 20000.0         # finger position gain (implicit PD): saturates within 6 mm
+    kp_n_per_m: float = FINGER_KP_N_PER_M  # finger position gain (implicit PD): saturates within 6 mm
     kd_ns_per_m: float = 800.0          # limits the closing speed to about 2 F / kd (0.15 m/s at 60 N)
     squeeze_at_any_opening: bool = True  # close with the full force at any opening, as a 2F-85 does (False:
                                          # command 0, which below 4 F / kp = 12 mm squeezes with kp width / 4)
@@ -118,6 +118,7 @@ class MonitorConfig:
     height_vector: list[float] = _vec(0.0, 0.0, 0.3)
 
 
+HANDOVER_XYZ = (0.35, 0.45, 0.25)  # where the object is presented, in W (see UserConfig.handover_xyz)
 PERSON_XYZ = (0.35, 0.95, 0.25)     # the person across the table from the robot, in W (see UserConfig.person_xyz)
 
 
@@ -126,7 +127,7 @@ class UserConfig:
     """The person: head position in the user frame (calibrated), where they stand in W."""
 
     head_position: list[float] = _vec(0.0, -0.6, 0.2)
-    handover_xyz: list[float] = _vec(0.35, 0.45, 0.25)   # where the object is presented, in W
+    handover_xyz: list[float] = _vec(*HANDOVER_XYZ)      # where the object is presented, in W
     person_xyz: list[float] = _vec(*PERSON_XYZ)          # the person's front, in W: the hand-over faces their part
                                                          # to it; their hand rests 25 cm in front of it, 10 cm down
 

@@ -35,10 +35,10 @@ from enum import IntEnum, StrEnum
 
 import numpy as np
 
-from handover_drake.gripper import PREGRASP_M, STROKE_M
+from handover_drake.gripper import FINGER_KP_N_PER_M, FORCE_LIMIT_N, PREGRASP_M, STROKE_M
 from handover_drake.messages import Grasp, GraspResult
 from handover_drake.rmp.leaves import rotation_error
-from handover_drake.scenario import PERSON_XYZ
+from handover_drake.scenario import HANDOVER_XYZ, PERSON_XYZ
 
 class Phase(StrEnum):
     """The handover's phases, in order (a str: "lift" == Phase.LIFT; the `phase` port carries the index)."""
@@ -69,7 +69,7 @@ class Waypoint(IntEnum):
 
 @dataclass(frozen=True)
 class SupervisorConfig:
-    handover_xyz: tuple[float, float, float] = (0.35, 0.45, 0.25)
+    handover_xyz: tuple[float, float, float] = HANDOVER_XYZ
     person_xyz: tuple[float, float, float] = PERSON_XYZ
     base_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)     # the robot's base (`clear_of_person`)
     pregrasp_m: float = PREGRASP_M
@@ -101,8 +101,9 @@ class SupervisorConfig:
     max_attempts: int = 1             # tries at the request: after a grasp that slipped, missed or was blocked,
                                       # back to the observation pose for a new look and a new plan (the
                                       # diagram with perception sets the scenario's robot.grasp_attempts)
-    finger_kp_n_per_m: float = 20000.0   # the gripper's position gain (station): the width command sets the force
-    grip_force_limit_n: float = 60.0     # the gripper's own limit on each pad's squeeze
+    finger_kp_n_per_m: float = FINGER_KP_N_PER_M   # the gripper's position gain (station): the width command
+                                                   # sets the force
+    grip_force_limit_n: float = FORCE_LIMIT_N      # the gripper's own limit on each pad's squeeze
     squeeze_at_any_opening: bool = True  # close with -4 F / kp (the full force at any opening), else with 0
 
 

@@ -50,7 +50,7 @@ from handover_drake.grasping.hands import predict_hands
 from handover_drake.grasping.reachability import (  # noqa: F401  (re-exported: the planner's reach)
     GRASP_FRAME_IN_TOOL0_M, X_tool0_G, free_route_turn, reach, straight_approach)
 from handover_drake.grasping.shape_prior import ShapePrior, fit_shape_prior, instance_from_mask
-from handover_drake.gripper import PREGRASP_M
+from handover_drake.gripper import FORCE_LIMIT_N, PREGRASP_M
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Segmentation, TablePlane
@@ -94,7 +94,7 @@ class PlannerConfig:
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
                                           # (with only the full stroke: e2e 40 -> 37 of the first 52)
-    grip_force_limit_n: float = 60.0      # each pad's squeeze at most (the scenario's gripper)
+    grip_force_limit_n: float = FORCE_LIMIT_N   # each pad's squeeze at most (the scenario's gripper)
     density_kg_m3: float = 1000.0         # the object's weight guessed from its cloud's hull: the catalog's
                                           # classes weigh 250-3500 kg/m3 of their meshes (median 800)
     pad_friction: float = 0.8             # the friction the pads are counted on (the antipodal cone's)
