@@ -17,7 +17,8 @@ def add(verbs) -> None:
                                          "ms per frame and the heatmap's ms per sample. `language`: median "
                                          "parse latency of a command. `selection`: latency of one object "
                                          "selection request. `grasp`: latency of one grasp plan. `control`: "
-                                         "the RMP controller's step time. `all`: every one of these and a whole handover, as the paper's Table 7.")
+                                         "the RMP controller's step time. `all`: every one of these and a "
+                                         "whole handover, as the paper's Table 7.")
     bench.add_argument("target", choices=[*TARGETS, "all"],
                        help="what to measure")
     add_scenario_flags(bench)
