@@ -1,7 +1,10 @@
 """The handover Diagram (paper, Algorithm 3): the station and the LeafSystems, wired.
 
+`build_handover_diagram` is the station, the robot's side (`add_robot_side`: heatmap, parser,
+selector, planner, supervisor, controller), built once, and a person front end plugged into its
+ports (`add_simulated_person`: the simulated user and hand; the live person is another).
 `build_motion_diagram` wires the motion half: station + `HandoverSupervisor` +
-`RmpController` + `SimulatedHand`, with the grasp from a source port (a fixed
+`RmpController` (+ the person's `SimulatedHand`), with the grasp from a source port (a fixed
 `GraspResult`, e.g. the stability protocol or a test). Loggers record the arm state,
 gripper width, phase and clearances for the motion report (`evaluation/motion.py`).
 """
@@ -25,10 +28,15 @@ from handover_drake.scenario import Scenario
 from handover_drake.settings import intrinsics, make_ik, monitor_of, planner_config, policy_config, supervisor_config
 from handover_drake.station import Station, build_station
 from handover_drake.supervision import HandoverSequence, SupervisorConfig
+from handover_drake.systems.command_parser import CommandParser
+from handover_drake.systems.gaze_heatmap import GazeHeatmap
+from handover_drake.systems.grasp_planner import GraspPlanner
 from handover_drake.systems.handover_supervisor import HandoverSupervisor
+from handover_drake.systems.object_selector import ObjectSelector
 from handover_drake.systems.ports import constant_source
 from handover_drake.systems.rmp_controller import RmpController
 from handover_drake.systems.simulated_hand import SimulatedHand
+from handover_drake.systems.simulated_user import SimulatedUser
 
 LOG_PERIOD_S = 0.01
 
@@ -55,12 +63,11 @@ def hold_point(station: Station, target: str, part: str | None) -> np.ndarray:
     return 0.5 * (np.array(info.aabb_min) + np.array(info.aabb_max)) * placed.scale
 
 
-def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, grasp_port,
-               target: str | None = None, person_part: str | None = None,
-               hand_config: HandConfig | None = None, supervisor: SupervisorConfig | None = None,
-               policy: PolicyConfig | None = None) -> tuple[HandoverSupervisor, RmpController, SimulatedHand | None,
-                                                            ArmModel]:
-    """Supervisor, RMP controller and (with a target) the person's hand, wired to the station."""
+def add_arm_control(builder: DiagramBuilder, station: Station, scenario: Scenario, grasp_port,
+                    supervisor: SupervisorConfig | None = None,
+                    policy: PolicyConfig | None = None) -> tuple[HandoverSupervisor, RmpController, ArmModel]:
+    """The robot's motion: the supervisor and the RMP controller, wired to the station and to `grasp_port`.
+    The supervisor's ``person`` input is left for a person front end (`add_person_hand`)."""
     arm = ArmModel.for_scenario(scenario)
     q0 = np.asarray(scenario.robot.observation_q, float)
     core = HandoverSequence(arm.grasp_pose(q0), q0, supervisor or supervisor_config(scenario), make_ik(scenario))
@@ -78,25 +85,31 @@ def add_motion(builder: DiagramBuilder, station: Station, scenario: Scenario, gr
     builder.Connect(d.GetOutputPort("ur5e.state"), sup.GetInputPort("ur5e.state"))
     builder.Connect(d.GetOutputPort("gripper.state"), sup.GetInputPort("gripper.state"))
     builder.Connect(grasp_port, sup.GetInputPort("grasp"))
-    hand = None
-    if target is not None:
-        plant = station.plant
-        body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target))
-        placed = next(o for o in station.objects if o.name == target)
-        cls = load_catalog().get(placed.class_name)
-        mass = cls.mass_at(placed.scale)
-        com_O = cls.com * placed.scale
-        X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).GetAsMatrix4()
-        model = HandModel(hand_config or make_hand_config(scenario), hold_point(station, target, person_part), mass,
-                          cls.inertia_unit_mass * mass * placed.scale ** 2, com_O,
-                          rest_com_W=X_WO[:3, :3] @ com_O + X_WO[:3, 3])
-        hand = builder.AddNamedSystem("simulated_hand", SimulatedHand(model, body.index()))
-        builder.Connect(d.GetOutputPort("body_poses"), hand.GetInputPort("body_poses"))
-        builder.Connect(d.GetOutputPort("body_spatial_velocities"), hand.GetInputPort("body_spatial_velocities"))
-        builder.Connect(d.GetOutputPort("gripper.state"), hand.GetInputPort("gripper.state"))
-        builder.Connect(hand.GetOutputPort("applied_spatial_force"), d.GetInputPort("applied_spatial_force"))
-        builder.Connect(hand.GetOutputPort("person"), sup.GetInputPort("person"))
-    return sup, ctrl, hand, arm
+    return sup, ctrl, arm
+
+
+def add_person_hand(builder: DiagramBuilder, station: Station, scenario: Scenario, supervisor: HandoverSupervisor,
+                    target: str, person_part: str | None = None,
+                    hand_config: HandConfig | None = None) -> SimulatedHand:
+    """The simulated person's hand that takes `target` by `person_part`: it reads the station, pushes on
+    the object and tells the supervisor where the person is (its ``person`` input)."""
+    d, plant = station.diagram, station.plant
+    body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target))
+    placed = next(o for o in station.objects if o.name == target)
+    cls = load_catalog().get(placed.class_name)
+    mass = cls.mass_at(placed.scale)
+    com_O = cls.com * placed.scale
+    X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).GetAsMatrix4()
+    model = HandModel(hand_config or make_hand_config(scenario), hold_point(station, target, person_part), mass,
+                      cls.inertia_unit_mass * mass * placed.scale ** 2, com_O,
+                      rest_com_W=X_WO[:3, :3] @ com_O + X_WO[:3, 3])
+    hand = builder.AddNamedSystem("simulated_hand", SimulatedHand(model, body.index()))
+    builder.Connect(d.GetOutputPort("body_poses"), hand.GetInputPort("body_poses"))
+    builder.Connect(d.GetOutputPort("body_spatial_velocities"), hand.GetInputPort("body_spatial_velocities"))
+    builder.Connect(d.GetOutputPort("gripper.state"), hand.GetInputPort("gripper.state"))
+    builder.Connect(hand.GetOutputPort("applied_spatial_force"), d.GetInputPort("applied_spatial_force"))
+    builder.Connect(hand.GetOutputPort("person"), supervisor.GetInputPort("person"))
+    return hand
 
 
 def add_motion_loggers(builder: DiagramBuilder, station: Station, sup, ctrl) -> dict:
@@ -118,8 +131,9 @@ def build_motion_diagram(scenario: Scenario, grasp: GraspResult, target: str | N
     station = build_station(scenario, meshcat)
     builder.AddNamedSystem("station", station.diagram)
     source = builder.AddSystem(constant_source(grasp, "grasp_source"))
-    sup, ctrl, hand, arm = add_motion(builder, station, scenario, source.get_output_port(), target, person_part,
-                                      hand_config, supervisor)
+    sup, ctrl, arm = add_arm_control(builder, station, scenario, source.get_output_port(), supervisor)
+    hand = None if target is None else add_person_hand(builder, station, scenario, sup, target, person_part,
+                                                       hand_config)
     loggers = add_motion_loggers(builder, station, sup, ctrl)
     for name in ("body_poses", "gripper.state", "ur5e.state"):
         builder.ExportOutput(station.diagram.GetOutputPort(name), name)
@@ -191,47 +205,33 @@ def request_for_target(view, target: str) -> HandoverRequest:
     return HandoverRequest(f"Please give me the {cls.name.replace('_', ' ')}.", match[0], cls.standard_part)
 
 
-def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
-                           meshcat: Meshcat | None = None) -> HandoverDiagram:
-    """Station + SimulatedUser + GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner +
-    HandoverSupervisor + RmpController + SimulatedHand (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
-    from handover_drake.perception.gaze import GazeSmoother
-    from handover_drake.person.participants import PARTICIPANTS, UTTERANCE_S, FixationTargets, GazeSimulator
-    from handover_drake.person.scene_truth import render_view
-    from handover_drake.systems.command_parser import CommandParser
-    from handover_drake.systems.gaze_heatmap import GazeHeatmap
-    from handover_drake.systems.grasp_planner import GraspPlanner
-    from handover_drake.systems.object_selector import ObjectSelector
-    from handover_drake.systems.simulated_user import SimulatedUser
+@dataclass
+class RobotSide:
+    """The robot's systems of the handover Diagram, and the inputs a person front end drives: the gaze
+    heatmap's ``gaze_direction`` and ``head_position``, the parser's ``utterance`` and the supervisor's
+    ``person``; the heatmap's ``pixel_of_interest`` is what the monitor shows the person."""
 
-    view = render_view(scenario)                      # what the monitor shows: the person's ground truth
-    request = request or default_request(scenario, view)
-    truth = next((o for o in view.objects if o.name == request.target), None)
-    if truth is None:
-        raise ValueError(f"the person's target {request.target!r} is not in the camera's view; in view: "
-                         + ", ".join(o.name for o in view.objects))
-    builder = DiagramBuilder()
-    station = build_station(scenario, meshcat)
-    builder.AddNamedSystem("station", station.diagram)
+    heatmap: GazeHeatmap
+    parser: CommandParser
+    selector: ObjectSelector
+    planner: GraspPlanner
+    supervisor: HandoverSupervisor
+    controller: RmpController
+    arm: ArmModel
+
+
+def add_robot_side(builder: DiagramBuilder, station: Station, scenario: Scenario) -> RobotSide:
+    """GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner + HandoverSupervisor + RmpController,
+    wired to each other and the station (the robot's side, whoever the person is)."""
+    from handover_drake.perception.gaze import GazeSmoother
+
     d = station.diagram
     image_size = (scenario.camera.width, scenario.camera.height)
-    profile = next(p for p in PARTICIPANTS if p.name == request.participant)
-    others = np.array([o.centroid for o in view.objects if o.name != truth.name]).reshape(-1, 2)
-    part = request.hold_part
-    gaze = GazeSimulator(profile, monitor_of(scenario), image_size, scenario.user.head_position,
-                         FixationTargets(truth.pixels, truth.part_pixels(part), others), alpha=scenario.gaze.alpha,
-                         rate_hz=scenario.gaze.rate_hz, seed=request.seed, max_frames=int(60 * scenario.gaze.rate_hz))
-    user = builder.AddNamedSystem("simulated_user", SimulatedUser(gaze, request.command, UTTERANCE_S))
     heatmap = builder.AddNamedSystem("gaze_heatmap", GazeHeatmap(GazeSmoother(
         monitor_of(scenario), image_size, scenario.gaze.beta, scenario.gaze.sigma_px), 1.0 / scenario.gaze.rate_hz))
     parser = builder.AddNamedSystem("command_parser", CommandParser())
-    K = intrinsics(scenario)
-    selector = builder.AddNamedSystem("object_selector", ObjectSelector(K))
+    selector = builder.AddNamedSystem("object_selector", ObjectSelector(intrinsics(scenario)))
     planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(planner_config(scenario)))
-    builder.Connect(user.GetOutputPort("gaze_direction"), heatmap.GetInputPort("gaze_direction"))
-    builder.Connect(user.GetOutputPort("head_position"), heatmap.GetInputPort("head_position"))
-    builder.Connect(heatmap.GetOutputPort("pixel_of_interest"), user.GetInputPort("displayed_gaze"))
-    builder.Connect(user.GetOutputPort("utterance"), parser.GetInputPort("utterance"))
     for name in ("rgb_image", "depth_image"):
         builder.Connect(d.GetOutputPort(f"camera.{name}"), selector.GetInputPort(name))
     builder.Connect(heatmap.GetOutputPort("heatmap"), selector.GetInputPort("heatmap"))
@@ -239,19 +239,61 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     builder.Connect(d.GetOutputPort("camera.X_WC"), selector.GetInputPort("X_WC"))
     builder.Connect(selector.GetOutputPort("selection"), planner.GetInputPort("selection"))
     builder.Connect(selector.GetOutputPort("segmentation"), planner.GetInputPort("segmentation"))
-    hand_config = make_hand_config(scenario, willing=request.willing)
-    sup, ctrl, hand, arm = add_motion(builder, station, scenario, planner.GetOutputPort("grasp"), request.target,
-                                      part, hand_config,
-                                      supervisor_config(scenario, max_attempts=scenario.robot.grasp_attempts))
+    sup, ctrl, arm = add_arm_control(builder, station, scenario, planner.GetOutputPort("grasp"),
+                                     supervisor_config(scenario, max_attempts=scenario.robot.grasp_attempts))
     builder.Connect(sup.GetOutputPort("attempt"), selector.GetInputPort("attempt"))   # look again after a failed try
-    loggers = add_motion_loggers(builder, station, sup, ctrl)
+    return RobotSide(heatmap, parser, selector, planner, sup, ctrl, arm)
+
+
+def add_simulated_person(builder: DiagramBuilder, station: Station, scenario: Scenario, request: HandoverRequest,
+                         view, robot: RobotSide) -> tuple[SimulatedUser, SimulatedHand]:
+    """The simulated person as a front end of the robot's side: their gaze on the monitor and their words
+    (`SimulatedUser`), and the hand that takes the object (`SimulatedHand`)."""
+    from handover_drake.person.participants import PARTICIPANTS, UTTERANCE_S, FixationTargets, GazeSimulator
+
+    truth = next((o for o in view.objects if o.name == request.target), None)
+    if truth is None:
+        raise ValueError(f"the person's target {request.target!r} is not in the camera's view; in view: "
+                         + ", ".join(o.name for o in view.objects))
+    image_size = (scenario.camera.width, scenario.camera.height)
+    profile = next(p for p in PARTICIPANTS if p.name == request.participant)
+    others = np.array([o.centroid for o in view.objects if o.name != truth.name]).reshape(-1, 2)
+    gaze = GazeSimulator(profile, monitor_of(scenario), image_size, scenario.user.head_position,
+                         FixationTargets(truth.pixels, truth.part_pixels(request.hold_part), others),
+                         alpha=scenario.gaze.alpha, rate_hz=scenario.gaze.rate_hz, seed=request.seed,
+                         max_frames=int(60 * scenario.gaze.rate_hz))
+    user = builder.AddNamedSystem("simulated_user", SimulatedUser(gaze, request.command, UTTERANCE_S))
+    builder.Connect(user.GetOutputPort("gaze_direction"), robot.heatmap.GetInputPort("gaze_direction"))
+    builder.Connect(user.GetOutputPort("head_position"), robot.heatmap.GetInputPort("head_position"))
+    builder.Connect(robot.heatmap.GetOutputPort("pixel_of_interest"), user.GetInputPort("displayed_gaze"))
+    builder.Connect(user.GetOutputPort("utterance"), robot.parser.GetInputPort("utterance"))
+    hand = add_person_hand(builder, station, scenario, robot.supervisor, request.target, request.hold_part,
+                           make_hand_config(scenario, willing=request.willing))
+    return user, hand
+
+
+def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
+                           meshcat: Meshcat | None = None) -> HandoverDiagram:
+    """Station + the robot's side (`add_robot_side`) + the simulated person (`add_simulated_person`)
+    (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
+    from handover_drake.person.scene_truth import render_view
+
+    view = render_view(scenario)                      # what the monitor shows: the person's ground truth
+    request = request or default_request(scenario, view)
+    builder = DiagramBuilder()
+    station = build_station(scenario, meshcat)
+    builder.AddNamedSystem("station", station.diagram)
+    robot = add_robot_side(builder, station, scenario)
+    user, hand = add_simulated_person(builder, station, scenario, request, view, robot)
+    loggers = add_motion_loggers(builder, station, robot.supervisor, robot.controller)
     if meshcat is not None:
         from handover_drake.systems.person_visualizer import PersonVisualizer
         visualizer = builder.AddNamedSystem("person_visualizer", PersonVisualizer(meshcat))
         builder.Connect(hand.GetOutputPort("person"), visualizer.GetInputPort("person"))
     for name in ("body_poses", "gripper.state", "ur5e.state", "camera.rgb_image"):
-        builder.ExportOutput(d.GetOutputPort(name), name)
+        builder.ExportOutput(station.diagram.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("handover")
-    return HandoverDiagram(diagram, station, arm, sup, ctrl, hand, loggers, request.target, request, user, heatmap,
-                           parser, selector, planner, view)
+    return HandoverDiagram(diagram, station, robot.arm, robot.supervisor, robot.controller, hand, loggers,
+                           request.target, request, user, robot.heatmap, robot.parser, robot.selector, robot.planner,
+                           view)

@@ -50,3 +50,44 @@ def test_the_robot_side_never_imports_the_simulated_person():
                     if any(name.startswith("handover_drake.person") for name in imports_of(path))}
     # The simulated person's LeafSystems are the person's front end, shells over person/.
     assert person_users <= {"systems/simulated_user.py", "systems/simulated_hand.py", "systems/person_visualizer.py"}
+
+
+def test_another_person_front_end_plugs_into_the_robot_side_and_is_heard(default_scenario):
+    # The robot's side is built once, whoever the person is: here a "person" who only types a command and
+    # stares at one point (constant sources), no simulated user, no hand. The robot hears the command, and
+    # the heatmap turns the fixed gaze into a pixel on the monitor.
+    import dataclasses
+
+    import numpy as np
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from handover_drake.diagram import add_robot_side
+    from handover_drake.scenario import ObjectPlacement
+    from handover_drake.station import build_station
+    from handover_drake.systems.ports import constant_source
+
+    scenario = dataclasses.replace(default_scenario, objects=[ObjectPlacement("mug", xy=[0.0, 0.0])]).validate()
+    builder = DiagramBuilder()
+    station = build_station(scenario)
+    builder.AddNamedSystem("station", station.diagram)
+    robot = add_robot_side(builder, station, scenario)
+    head = np.asarray(scenario.user.head_position, float)
+    m = scenario.monitor
+    monitor_centre = np.asarray(m.bottom_left, float) + 0.5 * (np.asarray(m.width_vector, float)
+                                                               + np.asarray(m.height_vector, float))
+    direction = (monitor_centre - head) / np.linalg.norm(monitor_centre - head)
+    for port, value in (("gaze_direction", direction), ("head_position", head)):
+        builder.Connect(builder.AddSystem(ConstantVectorSource(value)).get_output_port(),
+                        robot.heatmap.GetInputPort(port))
+    typed = builder.AddSystem(constant_source("hand me the mug", "typed_command"))
+    builder.Connect(typed.get_output_port(), robot.parser.GetInputPort("utterance"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(0.5)
+    context = simulator.get_context()
+    command = robot.parser.GetOutputPort("command").Eval(robot.parser.GetMyContextFromRoot(context))
+    assert command.object == "mug"
+    pixel = robot.heatmap.GetOutputPort("pixel_of_interest").Eval(robot.heatmap.GetMyContextFromRoot(context))
+    assert np.allclose(pixel, [scenario.camera.width / 2, scenario.camera.height / 2], atol=2.0)
