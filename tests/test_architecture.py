@@ -91,3 +91,41 @@ def test_another_person_front_end_plugs_into_the_robot_side_and_is_heard(default
     assert command.object == "mug"
     pixel = robot.heatmap.GetOutputPort("pixel_of_interest").Eval(robot.heatmap.GetMyContextFromRoot(context))
     assert np.allclose(pixel, [scenario.camera.width / 2, scenario.camera.height / 2], atol=2.0)
+
+
+def module_imports() -> dict[str, set[str]]:
+    """Each module of the package and the package modules it imports, function-local imports included."""
+    import ast
+    modules = {}
+    for path in PACKAGE.rglob("*.py"):
+        parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+        name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        found = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("handover_drake"):
+                found |= {node.module} | {f"{node.module}.{alias.name}" for alias in node.names}
+            elif isinstance(node, ast.Import):
+                found |= {alias.name for alias in node.names if alias.name.startswith("handover_drake")}
+        modules[name] = found
+    return {name: {m for m in found if m in modules and m != name} for name, found in modules.items()}
+
+
+def test_no_module_imports_itself_round_a_cycle():
+    graph = module_imports()
+    assert len(graph) > 60 and graph["handover_drake.diagram"]          # the graph is the real one
+    done, on_path, cycles = set(), [], []
+
+    def visit(module):
+        on_path.append(module)
+        for other in sorted(graph[module]):
+            if other in on_path:
+                cycles.append(on_path[on_path.index(other):] + [other])
+            elif other not in done:
+                visit(other)
+        on_path.pop()
+        done.add(module)
+
+    for module in sorted(graph):
+        if module not in done:
+            visit(module)
+    assert cycles == []

@@ -10,13 +10,8 @@ import pytest
 import torch
 from scipy.spatial import cKDTree
 
-from handover_drake.grasping.contact_graspnet import (
-    ContactGraspNet,
-    ball_query,
-    checkpoint_path,
-    farthest_points,
-    knn_interpolate,
-)
+from handover_drake.grasping.cgn_network import ball_query, farthest_points, knn_interpolate
+from handover_drake.grasping.contact_graspnet import ContactGraspNet, checkpoint_path
 from handover_drake.scenario import ObjectPlacement, ScenarioError
 
 # The weights are an optional install for users; scripts/test.sh (CI) sets HANDOVER_REQUIRE_OPTIONAL=1, so
