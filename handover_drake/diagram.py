@@ -113,10 +113,11 @@ def add_person_hand(builder: DiagramBuilder, station: Station, scenario: Scenari
 
 
 def add_motion_loggers(builder: DiagramBuilder, station: Station, sup, ctrl) -> dict:
-    """Loggers of the arm, the gripper, the phase and the clearances, named `log.<key>`."""
+    """Loggers of the arm, the gripper, the phase, the clearances and the commanded torques, named `log.<key>`."""
     d = station.diagram
     ports = {"state": d.GetOutputPort("ur5e.state"), "gripper": d.GetOutputPort("gripper.state"),
-             "phase": sup.GetOutputPort("phase"), "clearance": ctrl.GetOutputPort("clearance")}
+             "phase": sup.GetOutputPort("phase"), "clearance": ctrl.GetOutputPort("clearance"),
+             "torque": ctrl.GetOutputPort("ur5e.actuation")}
     loggers = {key: LogVectorOutput(port, builder, LOG_PERIOD_S) for key, port in ports.items()}
     for key, logger in loggers.items():
         logger.set_name(f"log.{key}")

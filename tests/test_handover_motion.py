@@ -78,6 +78,18 @@ def test_the_motion_report_of_that_handover(handover):
     assert report.min_clearance_m["table"] > 0.0 and report.min_clearance_m["person"] > 0.05
     assert 0 < report.pick_s < 8.0 and 0 < report.handover_s < 8.0
     assert set(report.phases_s) >= {"approach", "grasp", "lift", "transport", "present", "release", "retreat"}
+    assert report.peak_speed_phase in {"approach", "lift", "transport", "retreat", "done"}     # in free motion
+    assert 0.05 < report.peak_torque_ratio <= 1.0 and report.torque_limited_s >= 0.0
+
+
+def test_the_torque_use_counts_the_time_a_command_sits_at_its_limit():
+    from handover_drake.evaluation.motion import _torque_use
+    times = np.arange(0.0, 1.0, 0.01)
+    torques = np.zeros((6, len(times)))
+    torques[5, 20:30] = -28.0                     # wrist 3 at its 28 N m limit for 0.1 s
+    torques[0, :] = 75.0                          # the base at half of its 150 N m
+    use = _torque_use(torques, np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0]), times)
+    assert use == {"peak_torque_ratio": 1.0, "torque_limited_s": 0.1}
 
 
 def test_a_stability_trial_runs_with_the_scenario_file_it_was_given(tmp_path):

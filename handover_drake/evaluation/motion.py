@@ -3,8 +3,9 @@
 Durations of the pick (approach, grasp, lift) and the handover (transport, present,
 release), peak joint velocity, acceleration and jerk (finite differences of the logged
 velocities at 100 Hz), the grasp frame's path length, and the smallest clearance of the
-robot's spheres to the table, the person and the other objects; and whether the joint
-position and velocity limits held.
+robot's spheres to the table, the person and the other objects; whether the joint
+position and velocity limits held, the phase of the peak speed, and how much of its torque
+limits the controller used (a clipped command is where the arm stops following it).
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ class MotionReport:
     joint_limits_held: bool
     speed_cap_held: bool
     final_phase: str
+    peak_speed_phase: str = ""            # the phase the peak joint speed came in
+    peak_torque_ratio: float | None = None   # the largest |torque| commanded over its joint's effort limit
+    torque_limited_s: float | None = None    # time some joint's commanded torque sat at its limit (clipped)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -51,8 +55,10 @@ def phase_durations(times: np.ndarray, phases: np.ndarray) -> dict[str, float]:
 
 
 def motion_report(times: np.ndarray, states: np.ndarray, phases: np.ndarray, clearances: np.ndarray,
-                  grasp_pose, lower: np.ndarray, upper: np.ndarray, speed_cap: float) -> MotionReport:
-    """`states` (12, T) q and v; `phases` (T,); `clearances` (3, T) table/person/object; grasp_pose(q) -> X_WG."""
+                  grasp_pose, lower: np.ndarray, upper: np.ndarray, speed_cap: float,
+                  torques: np.ndarray | None = None, effort_limits: np.ndarray | None = None) -> MotionReport:
+    """`states` (12, T) q and v; `phases` (T,); `clearances` (3, T) table/person/object; grasp_pose(q) -> X_WG;
+    `torques` (6, T') the controller's commands (sampled as the states), with the joints' `effort_limits`."""
     n = states.shape[0] // 2
     q, v = states[:n], states[n:]
     dt = np.diff(times)
@@ -75,7 +81,19 @@ def motion_report(times: np.ndarray, states: np.ndarray, phases: np.ndarray, cle
         joint_limits_held=bool(np.all(q >= lower[:, None] - 1e-6) and np.all(q <= upper[:, None] + 1e-6)),
         speed_cap_held=bool(np.abs(v).max() <= speed_cap * 1.02),
         final_phase=PHASES[int(round(phases[-1]))],
+        peak_speed_phase=PHASES[int(round(phases[min(int(np.argmax(np.abs(v).max(axis=0))), len(phases) - 1)]))],
+        **_torque_use(torques, effort_limits, times),
     )
+
+
+def _torque_use(torques: np.ndarray | None, effort_limits: np.ndarray | None, times: np.ndarray) -> dict:
+    """The peak commanded torque over its limit and how long some joint's command sat at the limit."""
+    if torques is None or effort_limits is None or not np.size(torques):
+        return {}
+    ratio = np.abs(torques) / np.asarray(effort_limits, float)[:, None]
+    dt = float(np.median(np.diff(times))) if len(times) > 1 else 0.0
+    return {"peak_torque_ratio": round(float(ratio.max()), 3),
+            "torque_limited_s": round(float((ratio.max(axis=0) >= 0.999).sum() * dt), 3)}
 
 
 def report_from_loggers(motion, context) -> MotionReport:
@@ -83,5 +101,7 @@ def report_from_loggers(motion, context) -> MotionReport:
     logs = {k: logger.FindLog(context) for k, logger in motion.loggers.items()}
     state = logs["state"]
     policy = motion.controller.policy
+    torques = logs["torque"].data() if "torque" in logs else None
     return motion_report(state.sample_times(), state.data(), logs["phase"].data()[0], logs["clearance"].data(),
-                         motion.arm.grasp_pose, motion.arm.lower, motion.arm.upper, float(policy.cap.max()))
+                         motion.arm.grasp_pose, motion.arm.lower, motion.arm.upper, float(policy.cap.max()),
+                         torques, motion.arm.effort_limits)
