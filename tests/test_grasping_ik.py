@@ -85,3 +85,14 @@ def test_a_route_that_folds_the_wrist_into_the_forearm_turns_it_the_other_way(de
     assert q[4] == pytest.approx(q_short[4] + 2 * np.pi)
     assert all(arm.self_collision_free(q_observe + s * (q - q_observe)) for s in np.linspace(0, 1, 41))
     assert free_route_turn(q_observe, q_short, lambda q_: False) is None
+
+
+def test_batched_forward_kinematics_is_the_one_pose_forward_and_reaches_every_inverse_solution():
+    from handover_drake.grasping.ur5e_ik import forward, forward_many, inverse
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(-np.pi, np.pi, (50, 6))
+    assert np.array_equal(forward_many(Q), np.array([forward(q) for q in Q]))
+    for q in Q[:10]:
+        solutions = inverse(forward(q))
+        assert 1 <= len(solutions) <= 8
+        assert np.allclose(forward_many(np.array(solutions)), forward(q), atol=1e-9)

@@ -4,7 +4,7 @@ The published DH table (d1 0.1625, a2 -0.425, a3 -0.3922, d4 0.1333, d5 0.0997,
 d6 0.0996), frames as UR's controller: the `base` frame to `tool0`. The inverse
 follows the standard geometric solution for this arm family (shoulder from the
 wrist centre, wrist 2 and 3 from the tool axes, the elbow as a planar two-link
-problem): pure numpy, about a millisecond per pose (all solutions, each checked by forward kinematics).
+problem): pure numpy, under a millisecond per pose (all solutions, checked by forward kinematics at once).
 """
 
 from __future__ import annotations
@@ -47,6 +47,21 @@ def forward(q) -> np.ndarray:
     return X
 
 
+def forward_many(Q: np.ndarray) -> np.ndarray:
+    """X_base_tool0 (k, 4, 4) for k rows of joint angles at once (`forward`, batched)."""
+    Q = np.asarray(Q, float).reshape(-1, 6)
+    c, s = np.cos(Q), np.sin(Q)
+    T = np.zeros((len(Q), 6, 4, 4))
+    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = c, -s * _CA, s * _SA, A * c
+    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = s, c * _CA, -c * _SA, A * s
+    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = _SA, _CA, D
+    T[..., 3, 3] = 1.0
+    X = np.broadcast_to(np.eye(4), (len(Q), 4, 4))
+    for i in range(6):
+        X = X @ T[:, i]
+    return X
+
+
 def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
     """All joint solutions (angles wrapped to [-pi, pi)) reaching X_base_tool0; empty if out of reach."""
     X = np.asarray(X_BT, float)
@@ -78,27 +93,30 @@ def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
                 q2 = np.arctan2(y, x) - np.arctan2(A[2] * np.sin(q3), A[1] + A[2] * np.cos(q3))
                 X34 = _rigid_inverse(dh(1, q2) @ dh(2, q3)) @ X14
                 q4 = np.arctan2(X34[1, 0], X34[0, 0])
-                q = (np.array([q1, q2, q3, q4, q5, q6]) + np.pi) % (2 * np.pi) - np.pi
-                if np.all(np.abs(forward(q) - X) <= 1e-6 + 1e-5 * np.abs(X)):      # np.allclose(atol=1e-6)
-                    solutions.append(q)
-    return solutions
+                solutions.append((np.array([q1, q2, q3, q4, q5, q6]) + np.pi) % (2 * np.pi) - np.pi)
+    if not solutions:
+        return []
+    # Each checked by forward kinematics (all at once): np.allclose(atol=1e-6) with the pose asked for.
+    reached = np.all(np.abs(forward_many(np.array(solutions)) - X) <= 1e-6 + 1e-5 * np.abs(X), axis=(1, 2))
+    return [q for q, ok in zip(solutions, reached) if ok]
 
 
 def within_limits(solutions: list[np.ndarray], q_reference, limits: np.ndarray = JOINT_LIMITS) -> list[np.ndarray]:
     """Each solution turned to the one nearest `q_reference` that respects the limits (each joint may add
     2 pi turns), nearest first; solutions no turn brings within the limits are left out."""
+    if not len(solutions):
+        return []
     reference = np.asarray(q_reference, float)
-    choices = []
-    for q in solutions:
-        options = np.stack([q - 2 * np.pi, q, q + 2 * np.pi])
-        options = np.where(np.abs(options) <= limits + 1e-9, options, np.nan)
-        if np.all(np.isnan(options), axis=0).any():
-            continue
-        choice = options[np.nanargmin(np.abs(options - reference), axis=0), np.arange(6)]
-        if np.any(np.isnan(choice)):
-            continue
-        choices.append((float(np.sum((choice - reference) ** 2)), choice))
-    return [choice for _, choice in sorted(choices, key=lambda item: item[0])]
+    Q = np.asarray(solutions, float).reshape(-1, 6)
+    options = np.stack([Q - 2 * np.pi, Q, Q + 2 * np.pi], axis=1)                  # (k, 3, 6)
+    options = np.where(np.abs(options) <= limits + 1e-9, options, np.nan)
+    distance = np.where(np.isnan(options), np.inf, np.abs(options - reference))
+    pick = np.argmin(distance, axis=1)                                              # (k, 6)
+    choice = np.take_along_axis(options, pick[:, None, :], axis=1)[:, 0]
+    valid = ~np.isnan(choice).any(axis=1)
+    cost = np.sum((choice - reference) ** 2, axis=1)
+    order = [k for k in np.argsort(cost, kind="stable") if valid[k]]
+    return [choice[k] for k in order]
 
 
 def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_LIMITS,
