@@ -89,6 +89,9 @@ class Segmentation:
     X_WC: np.ndarray | None = None    # the camera's pose the frame was seen from (4 x 4)
 
 
+NO_SEGMENTATION = Segmentation([], None, np.zeros((0, 0, 3)), np.zeros((0, 0), bool), reason="no frame looked at yet")
+
+
 def depth_to_points(depth_m: np.ndarray, K: CameraIntrinsics, X_WC: np.ndarray) -> np.ndarray:
     """(H, W, 3) points in W (NaN where the depth is missing, zero or infinite)."""
     height, width = depth_m.shape

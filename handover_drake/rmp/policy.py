@@ -154,10 +154,10 @@ class HandoverPolicy:
         # than the jerk limit can unwind before it.
         room_up, room_down = np.maximum(self.cap - arm.v, 0.0), np.maximum(self.cap + arm.v, 0.0)
         unwind = 2.0 * c.max_joint_jerk_rad_s3
-        high = np.minimum.reduce([(self.cap - arm.v) / c.velocity_horizon_s, np.sqrt(unwind * room_up),
-                                  np.full(n, c.max_joint_accel_rad_s2)])
-        low = np.maximum.reduce([(-self.cap - arm.v) / c.velocity_horizon_s, -np.sqrt(unwind * room_down),
-                                 np.full(n, -c.max_joint_accel_rad_s2)])
+        high = np.minimum(np.minimum((self.cap - arm.v) / c.velocity_horizon_s, np.sqrt(unwind * room_up)),
+                          c.max_joint_accel_rad_s2)
+        low = np.maximum(np.maximum((-self.cap - arm.v) / c.velocity_horizon_s, -np.sqrt(unwind * room_down)),
+                         -c.max_joint_accel_rad_s2)
         qdd = np.clip(qdd, np.minimum(low, high), np.maximum(low, high))
         return PolicyOutput(qdd, clearance)
 

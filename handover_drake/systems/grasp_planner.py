@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
 from handover_drake.grasping.planner import PlannerConfig, plan_grasp
 from handover_drake.messages import GraspResult, Selection
-from handover_drake.perception.segmentation import Segmentation
+from handover_drake.perception.segmentation import NO_SEGMENTATION
 from handover_drake.perception.template_fit import warm_up as warm_up_templates
 
 WAITING = GraspResult(False, "waiting for a selection", pending=True)
@@ -35,8 +34,7 @@ class GraspPlanner(LeafSystem):
             warm_up_templates()
         self._config = config
         self._selection = self.DeclareAbstractInputPort("selection", AbstractValue.Make(Selection(False, "")))
-        self._segmentation = self.DeclareAbstractInputPort(
-            "segmentation", AbstractValue.Make(Segmentation([], None, np.zeros((0, 0, 3)), np.zeros((0, 0), bool))))
+        self._segmentation = self.DeclareAbstractInputPort("segmentation", AbstractValue.Make(NO_SEGMENTATION))
         # (key, latest result, the first attempt's result)
         self._latched = self.DeclareAbstractState(AbstractValue.Make((None, WAITING, WAITING)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)

@@ -13,13 +13,12 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 
 from handover_drake.messages import ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
-from handover_drake.perception.segmentation import CameraIntrinsics, Segmentation, segment
+from handover_drake.perception.segmentation import NO_SEGMENTATION, CameraIntrinsics, Segmentation, segment
 from handover_drake.perception.selection import select_object
 from handover_drake.perception.template_fit import warm_up as warm_up_templates
 from handover_drake.systems.ports import OptionalInputs
 
 WAITING = Selection(False, "waiting for a command")
-NO_FRAME = Segmentation([], None, np.zeros((0, 0, 3)), np.zeros((0, 0), bool), reason="no frame looked at yet")
 
 
 class ObjectSelector(LeafSystem):
@@ -49,12 +48,12 @@ class ObjectSelector(LeafSystem):
         self._attempt = self.DeclareVectorInputPort("attempt", 1)
         self._optional = OptionalInputs()
         # ((command text, attempt), latest selection, first selection, the latest selection's segmentation)
-        self._latched = self.DeclareAbstractState(AbstractValue.Make((("", 0), WAITING, WAITING, NO_FRAME)))
+        self._latched = self.DeclareAbstractState(AbstractValue.Make((("", 0), WAITING, WAITING, NO_SEGMENTATION)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
         latched = {self.abstract_state_ticket(self._latched)}
         self.DeclareAbstractOutputPort("selection", lambda: AbstractValue.Make(WAITING), self._calc,
                                        prerequisites_of_calc=latched)
-        self.DeclareAbstractOutputPort("segmentation", lambda: AbstractValue.Make(NO_FRAME), self._calc_segmentation,
+        self.DeclareAbstractOutputPort("segmentation", lambda: AbstractValue.Make(NO_SEGMENTATION), self._calc_segmentation,
                                        prerequisites_of_calc=latched)
 
     def compute(self, context) -> tuple[Selection, Segmentation]:
