@@ -15,6 +15,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
+from handover_drake.grasping.ur5e_ik import forward, frames_many
 from handover_drake.gripper import STROKE_M
 from handover_drake.rmp.policy import ArmSnapshot, ControlPoints
 from handover_drake.scenario import Scenario
@@ -93,6 +94,8 @@ class ArmModel:
         self.lower = plant.GetPositionLowerLimits()
         self.upper = plant.GetPositionUpperLimits()
         self.velocity_limits = plant.GetVelocityUpperLimits()
+        self._chain = _dh_chain(self, [*(s.frame for s in spheres), "shoulder_link"],
+                                np.array([*(s.p_F for s in spheres), (0.0, 0.0, 0.0)], float))
 
     @classmethod
     def for_scenario(cls, scenario: Scenario) -> ArmModel:
@@ -161,6 +164,38 @@ class ArmModel:
                                                   np.zeros((3, 1)), self.world)[:, 0]
         return bool(np.all(np.linalg.norm(p[a] - shoulder, axis=1) - self._radii[a] > 0.08 + margin_m))
 
+    def self_collision_free_many(self, Q: np.ndarray, margin_m: float = 0.015) -> np.ndarray:
+        """`self_collision_free` for k rows of joint angles at once, (k,) bool (the planner's route checks)."""
+        return self._free_of_itself(self.sphere_positions_many(Q), margin_m)
+
+    def links_above_many(self, Q: np.ndarray, z_m: float) -> np.ndarray:
+        """`links_above` for k rows of joint angles at once, (k,) bool."""
+        return self._above(self.sphere_positions_many(Q), z_m)
+
+    def free_and_above_many(self, Q: np.ndarray, z_m: float, margin_m: float = 0.015) -> np.ndarray:
+        """`self_collision_free_many` and `links_above_many` from one evaluation of the spheres."""
+        p = self.sphere_positions_many(Q)
+        return self._free_of_itself(p, margin_m) & self._above(p, z_m)
+
+    def _free_of_itself(self, p: np.ndarray, margin_m: float) -> np.ndarray:
+        a, b = self._self_pairs
+        gaps = np.linalg.norm(p[:, a] - p[:, b], axis=2) - self._radii[a] - self._radii[b]
+        shoulder = np.linalg.norm(p[:, a] - p[:, -1:], axis=2) - self._radii[a]
+        return np.all(gaps >= margin_m, axis=1) & np.all(shoulder > 0.08 + margin_m, axis=1)
+
+    def _above(self, p: np.ndarray, z_m: float) -> np.ndarray:
+        z = p[:, :len(self.spheres)][:, self._long_links, 2]
+        return np.all(z - self._radii[self._long_links] >= z_m, axis=1)
+
+    def sphere_positions_many(self, Q: np.ndarray) -> np.ndarray:
+        """(k, P + 1, 3): the control spheres' centres for k rows of joint angles, the shoulder's origin
+        last; by the UR5e's closed-form kinematics (`_dh_chain`), 1e-15 m from the plant's."""
+        Q = np.asarray(Q, float).reshape(-1, 6)
+        X_W0, joint, p_J = self._chain
+        X = frames_many(Q)[:, joint]                                          # (k, P + 1, 4, 4)
+        p_0 = np.einsum("kpij,pj->kpi", X[..., :3, :3], p_J) + X[..., :3, 3]
+        return p_0 @ X_W0[:3, :3].T + X_W0[:3, 3]
+
     def links_above(self, q: np.ndarray, z_m: float) -> bool:
         """The upper arm's and forearm's spheres above the plane z = `z_m` (the surface the base stands
         on): the UR5e reaches some poses with its upper arm swung down behind the base, through it."""
@@ -179,3 +214,42 @@ class ArmModel:
         """X_WG (4 x 4) at joint angles q."""
         self.plant.SetPositions(self.context, q)
         return self.plant.CalcRelativeTransform(self.context, self.world, self.grasp_frame).GetAsMatrix4()
+
+
+def _dh_chain(arm: ArmModel, frames: list[str], p_F: np.ndarray, tolerance_m: float = 1e-9):
+    """(X_W_base, the DH frame each point moves with, each point in that frame): the points `p_F` on
+    `frames` by the closed-form kinematics (`ur5e_ik.frames_many`) for batches of configurations. A plant
+    that is not the UR5e's DH chain (a point's offset changes with q) is a ValueError.
+
+    Calibrated from the plant: tool0 is DH frame 6, so X_W_base = X_W_tool0(q) forward(q)^-1; a point on
+    a frame that moves with joint i sits fixed in DH frame i, checked at three random configurations.
+    """
+    plant, context, world = arm.plant, arm.context, arm.world
+    qs = np.random.default_rng(0).uniform(-np.pi, np.pi, (3, 6))
+    tool0 = plant.GetFrameByName("tool0")
+    X_W0 = []
+    for q in qs:
+        plant.SetPositions(context, q)
+        X_W0.append(plant.CalcRelativeTransform(context, world, tool0).GetAsMatrix4() @ np.linalg.inv(forward(q)))
+    if not all(np.allclose(X, X_W0[0], atol=tolerance_m) for X in X_W0):
+        raise ValueError("ArmModel: tool0 does not follow the UR5e's DH table (ur5e_ik); is the plant a UR5e?")
+    X_W0 = X_W0[0]
+    chain = frames_many(qs)
+    joints, points = [], []
+    for name, p in zip(frames, p_F):
+        frame = plant.GetFrameByName(name)
+        seen = []
+        for q in qs:
+            plant.SetPositions(context, q)
+            seen.append(plant.CalcPointsPositions(context, frame, p.reshape(3, 1), world)[:, 0])
+        for i in range(7):                       # the DH frame in which the point stays put
+            X_Wi = [X_W0 @ chain[k, i] for k in range(len(qs))]
+            local = [np.linalg.solve(X, np.append(w, 1.0))[:3] for X, w in zip(X_Wi, seen)]
+            if all(np.allclose(v, local[0], atol=tolerance_m) for v in local):
+                joints.append(i)
+                points.append(local[0])
+                break
+        else:
+            raise ValueError(f"ArmModel: the frame {name!r} moves with no UR5e DH frame (ur5e_ik); "
+                             "is the plant a UR5e?")
+    return X_W0, np.array(joints), np.array(points)

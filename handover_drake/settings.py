@@ -64,7 +64,7 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     supervision = supervisor_config(scenario)
     z_mount = float(X_W_base[2, 3])
     reaching = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
-                             accept_q=lambda q: arm.self_collision_free(q) and arm.links_above(q, z_mount),
+                             accept_q=lambda Q: arm.free_and_above_many(Q, z_mount),
                              grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend)
 
     def presentable(X_WG, q, p_W_person_part):

@@ -65,7 +65,7 @@ def test_an_approach_that_would_fold_the_elbow_past_its_limit_is_taken_on_anothe
         assert np.allclose(forward(q_end) @ X_tool0_G(), X_WG, atol=1e-6)
         q_start = reach(pre, config, q_end)
         assert np.max(np.abs(q_start - q_end)) < 1.2              # the same branch at both ends
-        refused = dataclasses.replace(config, accept_q=lambda q_, q_end=q_end: np.linalg.norm(q_ - q_end) > 1.0)
+        refused = dataclasses.replace(config, accept_q=lambda Q, q_end=q_end: np.linalg.norm(Q - q_end, axis=-1) > 1.0)
         other = straight_approach(X_WG, refused)                  # that branch ruled out: another or none
         assert other is None or np.linalg.norm(other - q_end) > 1.0
 
@@ -80,11 +80,29 @@ def test_a_route_that_folds_the_wrist_into_the_forearm_turns_it_the_other_way(de
     q_short = np.array([-0.97, -1.57, 2.21, 0.93, -4.71, 0.6])
     route = [arm.self_collision_free(q_observe + s * (q_short - q_observe)) for s in np.linspace(0, 1, 21)]
     assert route[0] and route[-1] and not all(route)
-    q = free_route_turn(q_observe, q_short, arm.self_collision_free)
+    q = free_route_turn(q_observe, q_short, arm.self_collision_free_many)
     assert q is not None and np.allclose(np.delete(q, 4), np.delete(q_short, 4))
     assert q[4] == pytest.approx(q_short[4] + 2 * np.pi)
     assert all(arm.self_collision_free(q_observe + s * (q - q_observe)) for s in np.linspace(0, 1, 41))
-    assert free_route_turn(q_observe, q_short, lambda q_: False) is None
+    assert free_route_turn(q_observe, q_short, lambda Q: np.zeros(len(Q), bool)) is None
+
+
+def test_the_planners_batched_self_collision_check_gives_the_plants_answer_at_every_configuration(default_scenario):
+    # The route checks evaluate the arm's spheres for many configurations at once by the closed-form DH
+    # chain (calibrated from the plant): the same sphere centres to 1e-12 m and the same answers as the
+    # one-configuration checks through the plant, on 3000 random configurations.
+    from handover_drake.arm_model import ArmModel
+    arm = ArmModel.for_scenario(default_scenario)
+    Q = np.random.default_rng(11).uniform(-np.pi, np.pi, (3000, 6))
+    z = arm.grasp_pose(np.asarray(default_scenario.robot.observation_q, float))[2, 3] - 0.6
+    assert np.abs(arm.sphere_positions_many(Q[:200])[:, :-1]
+                  - np.array([arm.sphere_positions(q) for q in Q[:200]])).max() < 1e-12
+    free = np.array([arm.self_collision_free(q) for q in Q])
+    above = np.array([arm.links_above(q, z) for q in Q])
+    assert 0.2 < free.mean() < 0.95 and 0.2 < above.mean() < 0.95       # both answers occur
+    assert np.array_equal(arm.self_collision_free_many(Q), free)
+    assert np.array_equal(arm.links_above_many(Q, z), above)
+    assert np.array_equal(arm.free_and_above_many(Q, z), free & above)
 
 
 def test_batched_forward_kinematics_is_the_one_pose_forward_and_reaches_every_inverse_solution():

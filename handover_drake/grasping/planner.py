@@ -86,7 +86,7 @@ class PlannerConfig:
     region_fallback: bool = True          # ... only when the plain sample leaves no feasible grasp
     max_pad_pressure_pa: float = MAX_PAD_PRESSURE_PA  # the grip force on a thin plate: this over the patch
     seed: int = 0
-    accept_q: object = None               # q -> bool, e.g. the arm model's self-collision check
+    accept_q: object = None               # Q (k, 6) -> (k,) bool, e.g. the arm model's self-collision check
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach

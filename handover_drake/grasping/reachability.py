@@ -11,7 +11,7 @@ from typing import Protocol
 
 import numpy as np
 
-from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution, inverse, within_limits
+from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS, closest_solution, first_accepted, inverse, within_limits
 from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
 
 
@@ -19,7 +19,7 @@ class ReachConfig(Protocol):
     X_W_base: np.ndarray            # UR's `base` frame (DH frame 0) in W
     q_reference: np.ndarray         # the observation pose: IK picks the solution nearest it
     pregrasp_m: float               # the pre-grasp, back along the approach
-    accept_q: object                # q -> bool (the arm model's self-collision check), or None
+    accept_q: object                # Q (k, 6) -> (k,) bool (the arm model's self-collision check), or None
 
 
 def X_tool0_G() -> np.ndarray:
@@ -40,8 +40,7 @@ def _follow(lines: list, q_start: np.ndarray, accept, max_step_rad: float) -> np
     """Down the line's IK solutions from `q_start`, each nearest the last, no jump over `max_step_rad`."""
     q_last = q_start
     for solutions in lines[1:]:
-        q = next((q for q in within_limits(solutions, q_last, PLANNING_LIMITS) if accept is None or accept(q)),
-                 None)
+        q = first_accepted(within_limits(solutions, q_last, PLANNING_LIMITS), accept)
         if q is None or np.max(np.abs(q - q_last)) > max_step_rad:
             return None
         q_last = q
@@ -64,9 +63,9 @@ def straight_approach(X_WG: np.ndarray, config: ReachConfig, steps: int = 2,
         X[:3, 3] -= back * X_WG[:3, 2]
         lines.append(inverse(np.linalg.inv(config.X_W_base) @ X @ np.linalg.inv(X_tool0_G())))
     accept = config.accept_q
-    for q_start in within_limits(lines[0], config.q_reference, PLANNING_LIMITS):
-        if accept is not None and not accept(q_start):
-            continue
+    starts = within_limits(lines[0], config.q_reference, PLANNING_LIMITS)
+    passed = np.ones(len(starts), bool) if accept is None or not starts else accept(np.array(starts))
+    for q_start in (q for q, ok in zip(starts, passed) if ok):
         if _follow(lines, q_start, accept, max_step_rad) is None:   # the line first (cheap); the route only
             continue                                                  # for a branch that reaches
         if accept is not None:
@@ -82,15 +81,15 @@ def straight_approach(X_WG: np.ndarray, config: ReachConfig, steps: int = 2,
 def free_route_turn(q_from: np.ndarray, q_to: np.ndarray, accept, checks: int = 20,
                     tries: int = 8) -> np.ndarray | None:
     """`q_to` with each joint turned by 0 or 2 pi (within the planning limits) so that the straight
-    joint-space route from `q_from` passes `accept` at `checks` points along it: of the `tries` nearest
-    turns, the nearest that does; None if none does (or `q_to` itself fails).
+    joint-space route from `q_from` passes `accept` (Q (k, 6) -> (k,) bool) at `checks` points along it: of
+    the `tries` nearest turns, the nearest that does; None if none does (or `q_to` itself fails).
 
     The RMP controller's configuration attractor leads the arm about that route: turning the wrist the
     short way round may fold the gripper into the forearm when the other way is clear (measured: a
     knife by the base, the wrist stuck against the arm for 10 s).
     """
     q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
-    if not accept(q_to):
+    if not accept(q_to[None])[0]:
         return None
     other = q_to - np.sign(q_to) * 2 * np.pi
     free = np.abs(other) <= PLANNING_LIMITS + 1e-9
@@ -102,7 +101,8 @@ def free_route_turn(q_from: np.ndarray, q_to: np.ndarray, accept, checks: int = 
             if bits >> k & 1:
                 q[j] = other[j]
         options.append((float(np.sum((q - q_from) ** 2)), bits, q))
+    along = np.linspace(0.0, 1.0, checks)[1:-1, None]
     for _, _, q in sorted(options, key=lambda item: item[:2])[:tries]:
-        if all(accept(q_from + s * (q - q_from)) for s in np.linspace(0.0, 1.0, checks)[1:-1]):
+        if np.all(accept(q_from + along * (q - q_from))):
             return q
     return None

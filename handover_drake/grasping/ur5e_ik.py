@@ -49,6 +49,12 @@ def forward(q) -> np.ndarray:
 
 def forward_many(Q: np.ndarray) -> np.ndarray:
     """X_base_tool0 (k, 4, 4) for k rows of joint angles at once (`forward`, batched)."""
+    return frames_many(Q)[:, 6]
+
+
+def frames_many(Q: np.ndarray) -> np.ndarray:
+    """Every DH frame in `base`, (k, 7, 4, 4), for k rows of joint angles: frame 0 (the base itself) to
+    frame 6 (tool0); frame i moves with joint i."""
     Q = np.asarray(Q, float).reshape(-1, 6)
     c, s = np.cos(Q), np.sin(Q)
     T = np.zeros((len(Q), 6, 4, 4))
@@ -56,10 +62,13 @@ def forward_many(Q: np.ndarray) -> np.ndarray:
     T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = s, c * _CA, -c * _SA, A * s
     T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = _SA, _CA, D
     T[..., 3, 3] = 1.0
+    frames = np.empty((len(Q), 7, 4, 4))
+    frames[:, 0] = np.eye(4)
     X = np.broadcast_to(np.eye(4), (len(Q), 4, 4))
     for i in range(6):
         X = X @ T[:, i]
-    return X
+        frames[:, i + 1] = X
+    return frames
 
 
 def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
@@ -123,6 +132,17 @@ def closest_solution(X_BT: np.ndarray, q_reference, limits: np.ndarray = JOINT_L
                      accept=None) -> np.ndarray | None:
     """The inverse solution within the joint limits nearest `q_reference` (each joint may add 2 pi turns).
 
-    `accept(q) -> bool` (e.g. a self-collision check) rules solutions out; the nearest accepted one wins.
+    `accept(Q (k, 6)) -> (k,) bool` (e.g. a self-collision check) rules solutions out; the nearest accepted
+    one wins.
     """
-    return next((q for q in within_limits(inverse(X_BT), q_reference, limits) if accept is None or accept(q)), None)
+    return first_accepted(within_limits(inverse(X_BT), q_reference, limits), accept)
+
+
+def first_accepted(solutions: list[np.ndarray], accept) -> np.ndarray | None:
+    """The first of `solutions` that `accept` (all of them checked in one batch; None: accept all) passes."""
+    if not len(solutions):
+        return None
+    if accept is None:
+        return solutions[0]
+    passed = np.flatnonzero(accept(np.array(solutions)))
+    return solutions[passed[0]] if len(passed) else None
