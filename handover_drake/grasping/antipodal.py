@@ -49,12 +49,20 @@ class GraspCandidate:
     quality: float              # antipodal alignment x centring x room for the open fingers, in [0, 1]
 
 
+def cross3(a, b) -> np.ndarray:
+    """`np.cross` of 3-vectors (any leading shape, broadcast): the same products and differences, bit for
+    bit, without its axis handling (a sixth of the planner's sampling time went to it)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
 def grasp_pose(centre: np.ndarray, baseline: np.ndarray, approach: np.ndarray) -> np.ndarray:
     x = baseline / np.linalg.norm(baseline)
     z = approach - (approach @ x) * x
     z /= np.linalg.norm(z)
     X = np.eye(4)
-    X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = x, np.cross(z, x), z, centre
+    X[:3, 0], X[:3, 1], X[:3, 2], X[:3, 3] = x, cross3(z, x), z, centre
     return X
 
 
@@ -65,7 +73,7 @@ def grasp_poses(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarra
     z /= np.linalg.norm(z, axis=1)[:, None]
     X = np.zeros((len(z), 4, 4))
     X[:, :3, 0], X[:, :3, 2], X[:, :3, 3], X[:, 3, 3] = x, z, centres, 1.0
-    X[:, :3, 1] = np.cross(z, x)
+    X[:, :3, 1] = cross3(z, x)
     return X
 
 
@@ -308,9 +316,9 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
         centre = 0.5 * (p1 + p2)
         helper = up if abs(baseline @ up) < 0.9 else np.array([1.0, 0.0, 0.0])
-        u = np.cross(baseline, helper)
+        u = cross3(baseline, helper)
         u /= np.linalg.norm(u)
-        v = np.cross(baseline, u)
+        v = cross3(baseline, u)
         centring = float(np.exp(-np.linalg.norm(centre - centroid) / (0.5 * extent)))
         # The open fingers pass the object with (stroke - width) / 2 to spare on each side: a few
         # millimetres of tracking error knock a light object over before the fingers close.

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M, WIDTH_MARGIN_M
+from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M, WIDTH_MARGIN_M, cross3
 from handover_drake.grasping.grip_force import GRAVITY_DIRECTION_W, torsion_radius
 from handover_drake.perception.segmentation import TablePlane
 
@@ -88,7 +88,7 @@ def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     R = X_WG[:3, :3]
     f_W = weight_n * (1.0 + lift_accel_m_s2 / G_M_S2) * np.asarray(gravity_W, float)
     f_G = R.T @ f_W
-    tau_G = R.T @ np.cross(com - X_WG[:3, 3], f_W)
+    tau_G = R.T @ cross3(com - X_WG[:3, 3], f_W)
     force_n = max(force_n, 1e-9)
     radius = sum(torsion_radius(h, l) for h, l in zip(np.maximum(heights, 0.001), lengths))
     slide = float(np.hypot(np.hypot(f_G[1], f_G[2]) / (2 * friction * force_n),

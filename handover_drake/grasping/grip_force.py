@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M
+from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M, cross3
 from handover_drake.perception.segmentation import TablePlane
 
 THIN_PLATE_M = 0.005             # an object between the pads no higher than this above the table
@@ -114,7 +114,7 @@ def twist_ratio(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: T
     """Gravity's twist about the closing axis (the object's weight at its cloud's centroid) over what
     the two pads' friction resists with `force_n` each: above 1 the object turns out of the pads."""
     points_W = np.asarray(points_W, float).reshape(-1, 3)
-    lever = float(X_WG[:3, 0] @ np.cross(points_W.mean(axis=0) - X_WG[:3, 3], gravity_W))
+    lever = float(X_WG[:3, 0] @ cross3(points_W.mean(axis=0) - X_WG[:3, 3], gravity_W))
     height, length = contact_patch(X_WG, width_m, points_W, table)
     radius = torsion_radius(height, max(length, 0.005))
     return abs(lever) * weight_n / max(2.0 * friction * force_n * radius, 1e-9)
