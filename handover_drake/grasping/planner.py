@@ -133,9 +133,20 @@ def _combined(before: _Found, tried: list[_Found]) -> _Found:
                    kept_any=before.kept_any or any(f.kept_any for f in tried))
 
 
+def cell_keys(points: np.ndarray, cell_m: float) -> np.ndarray:
+    """Each point's voxel as one integer, in the voxels' lexicographic (x, y, z) order: `np.unique` of these
+    is `np.unique(axis=0)` of the voxel indices, which sorts rows as records (20 ms for a frame's points)."""
+    cells = np.floor(points / cell_m).astype(np.int64)
+    if not len(cells):
+        return np.zeros(0, np.int64)
+    cells -= cells.min(axis=0)
+    span = cells.max(axis=0) + 1
+    return (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
+
+
 def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:
     """One point per occupied voxel (the first): a cheap, deterministic downsampling."""
-    _, first = np.unique(np.floor(points / cell_m).astype(np.int64), axis=0, return_index=True)
+    _, first = np.unique(cell_keys(points, cell_m), return_index=True)
     return points[np.sort(first)]
 
 
@@ -207,9 +218,7 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
     points = points[table.height(points) > 0.01]
     if not len(points):
         return ()
-    _, cell_of, counts = np.unique(np.floor(points / cell_m).astype(np.int64), axis=0, return_inverse=True,
-                                   return_counts=True)
-    cell_of = cell_of.ravel()
+    _, cell_of, counts = np.unique(cell_keys(points, cell_m), return_inverse=True, return_counts=True)
     spheres = []
     for k in np.flatnonzero(counts >= min_points):
         members = points[cell_of == k]
