@@ -399,3 +399,18 @@ def test_an_object_wider_than_the_stroke_everywhere_is_refused_with_its_width():
     across_cm = float(reason.split(" is ")[1].split(" cm")[0])
     assert reason.startswith("the paint drum is ") and 8.6 <= across_cm <= 9.3, reason
     assert reason.endswith("the gripper opens 8.5 cm")
+
+
+def test_voxel_keys_order_and_group_points_as_the_voxel_rows_do():
+    # `cell_keys` stands in for np.unique(axis=0) of the voxel indices (which sorts rows as records): the same
+    # first point per voxel, the same voxel of each point and the same counts, negative coordinates included.
+    from handover_drake.grasping.planner import cell_keys
+    rng = np.random.default_rng(4)
+    for cell_m in (0.005, 0.04):
+        points = rng.normal(size=(5000, 3)) * 0.2 + [-0.3, 0.1, 0.8]
+        rows = np.unique(np.floor(points / cell_m).astype(np.int64), axis=0, return_index=True,
+                         return_inverse=True, return_counts=True)
+        keys = np.unique(cell_keys(points, cell_m), return_index=True, return_inverse=True, return_counts=True)
+        assert len(keys[0]) > 100
+        for a, b in zip(rows[1:], keys[1:]):
+            assert np.array_equal(np.ravel(a), b)
