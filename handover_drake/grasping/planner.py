@@ -29,7 +29,7 @@ and the tiered search over the preference tiers (`tiered_search`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -329,6 +329,10 @@ class _Problem:
     scene_tree: cKDTree | None = None
     neighbour_tree: cKDTree | None = None
     weight_n: float = 0.0
+    # Per candidate (by identity, the candidate kept beside its answer): its squeeze and load check, which
+    # every ranking of a growing sample and the reach stage ask for again; the same inputs, the same answer.
+    forces: dict = field(default_factory=dict)
+    loads: dict = field(default_factory=dict)
 
 
 def object_cloud(selection: Selection, points_W: np.ndarray, camera_W: np.ndarray, table: TablePlane,
@@ -573,17 +577,28 @@ def holds(config: PlannerConfig, grasp: Grasp) -> bool:
 
 def grasp_force(problem: _Problem, candidate: GraspCandidate) -> float | None:
     """Each pad's squeeze for the candidate (`grip_force`; None: the gripper's limit)."""
-    return grip_force(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table,
-                      problem.config.max_pad_pressure_pa)
+    known = problem.forces.get(id(candidate))
+    if known is not None and known[0] is candidate:
+        return known[1]
+    force = grip_force(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table,
+                       problem.config.max_pad_pressure_pa)
+    problem.forces[id(candidate)] = (candidate, force)
+    return force
 
 
 def candidate_load(problem: _Problem, candidate: GraspCandidate, force_n: float | None = None) -> LoadCheck:
-    """The load check (`grasp_quality.load_check`) of a candidate at its squeeze."""
+    """The load check (`grasp_quality.load_check`) of a candidate at its squeeze (`force_n`, default
+    `grasp_force`'s)."""
     c = problem.config
     force = grasp_force(problem, candidate) if force_n is None else force_n
-    return load_check(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table, problem.weight_n,
+    known = problem.loads.get(id(candidate))
+    if known is not None and known[0] is candidate and known[1] == force:
+        return known[2]
+    load = load_check(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table, problem.weight_n,
                       c.grip_force_limit_n if force is None else force, c.pad_friction,
                       lift_accel_m_s2=c.lift_accel_m_s2)
+    problem.loads[id(candidate)] = (candidate, force, load)
+    return load
 
 
 def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, order: list[int],
