@@ -333,14 +333,18 @@ class HandoverSequence:
         protocol stops after the lift."""
         if holding:
             return self._go(state, t, Phase.FAILED, reason=reason, X_WD=X_WG.copy())
-        c = self.config
-        again = not c.stop_after and not state.placing_back and state.attempt + 1 < c.max_attempts
         up = _translated(X_WG, np.array([0.0, 0.0, 0.05]))
-        if again:
+        if self._can_look_again(state):
             note = f"try {state.attempt + 1}: {reason}; looking again"
             return self._go(dataclasses.replace(state, notes=state.notes + (note,)), t, Phase.RETREAT, retry=True,
                             width_command_m=STROKE_M, X_WD=up)
         return self._go(state, t, Phase.RETREAT, reason=reason, width_command_m=STROKE_M, X_WD=up)
+
+    def _can_look_again(self, state: SupervisorState) -> bool:
+        """A failed grasp leaves a try for a new look and a new plan (`max_attempts`; not when the protocol
+        stops after the lift, nor while the object is put back)."""
+        c = self.config
+        return not c.stop_after and not state.placing_back and state.attempt + 1 < c.max_attempts
 
     def _start_approach(self, s: SupervisorState, t: float, index: int, person_part_W) -> SupervisorState:
         """Set up grasp `index` of the list: pre-grasp, lift and hand-over poses; go to its pre-grasp."""
@@ -521,7 +525,11 @@ class HandoverSequence:
             return s
         if width_m < c.min_hold_width_m:
             note = f"grasp {s.grasp_index + 1} closed on nothing"
-            if s.grasp_index + 1 < len(s.planned):       # open, back out along the approach, try the next
+            # The object is not where the plan has it (pushed by a blocked approach, or seen wrong): the plan's
+            # other grasps aim at the same place. A new look while a try is left; the next grasp only on the
+            # last try (tuning e2e: each of the 4 episodes in 100 with a grasp that closed on nothing failed,
+            # the runners-up closing on nothing up to 6 more times, pushing the object out of view).
+            if s.grasp_index + 1 < len(s.planned) and not self._can_look_again(s):   # open, back out, the next
                 back = self._pregrasp(s.X_WG_grasp)
                 return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, Phase.APPROACH, X_WD=back,
                                 width_command_m=STROKE_M, waypoint=Waypoint.BACK_OUT)

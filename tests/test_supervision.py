@@ -133,6 +133,25 @@ def test_a_missed_grasp_is_a_failure_not_a_lift():
     assert "lift" not in phases and "closed on nothing" in s.reason
 
 
+def test_a_grasp_that_closed_on_nothing_looks_again_before_the_plans_other_grasps():
+    # The object is not where the plan had it: with a try left the arm looks again at once (a new plan),
+    # not down onto the runner-up aimed at the same place; on the last try the runner-up is still tried.
+    missed_first = lambda s, t: 0.085 if s.width_command_m > 0.08 else (0.0 if s.grasp_index == 0 else 0.03)
+    two = dataclasses.replace(a_grasp(), runners_up=(a_grasp(y=0.08).grasp,))
+    config = SupervisorConfig(patience_s=5.0, max_attempts=2)
+    looked = []
+
+    def perception(attempt):
+        looked.append(attempt)
+        return dataclasses.replace(two, attempt=attempt)
+    phases, s = run(perception, missed_first, pull_at_s=1.0, config=config)
+    assert phases[:6] == ["observe", "approach", "grasp", "retreat", "observe", "approach"]
+    assert "try 1: the gripper closed on nothing" in s.notes[1] and 1 in looked
+    phases, s = run(two, missed_first, pull_at_s=1.0, config=SupervisorConfig(patience_s=5.0))   # one try
+    assert phases[:5] == ["observe", "approach", "grasp", "approach", "grasp"] and phases[-1] == "done"
+    assert s.notes[0] == "grasp 1 closed on nothing" and s.grasp_index == 1
+
+
 def test_no_grasp_ends_at_once_with_the_reason_and_the_arm_still():
     result = GraspResult(False, "no object to grasp: no 'teapot' on the table")
     phases, s = run(result, holding)
