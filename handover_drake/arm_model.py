@@ -154,15 +154,9 @@ class ArmModel:
 
     def self_collision_free(self, q: np.ndarray, margin_m: float = 0.015) -> bool:
         """No sphere of the gripper or the wrist comes within `margin_m` of the upper arm, the shoulder
-        or the far end of the forearm (the UR5e folds its gripper into itself at large elbow angles)."""
-        p = self.sphere_positions(q)
-        a, b = self._self_pairs
-        gaps = np.linalg.norm(p[a] - p[b], axis=1) - self._radii[a] - self._radii[b]
-        if np.any(gaps < margin_m):
-            return False
-        shoulder = self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName("shoulder_link"),
-                                                  np.zeros((3, 1)), self.world)[:, 0]
-        return bool(np.all(np.linalg.norm(p[a] - shoulder, axis=1) - self._radii[a] > 0.08 + margin_m))
+        or the far end of the forearm (the UR5e folds its gripper into itself at large elbow angles).
+        Through the plant; the planner checks many configurations at once (`self_collision_free_many`)."""
+        return bool(self._free_of_itself(self._plant_points(q), margin_m)[0])
 
     def self_collision_free_many(self, Q: np.ndarray, margin_m: float = 0.015) -> np.ndarray:
         """`self_collision_free` for k rows of joint angles at once, (k,) bool (the planner's route checks)."""
@@ -178,12 +172,14 @@ class ArmModel:
         return self._free_of_itself(p, margin_m) & self._above(p, z_m)
 
     def _free_of_itself(self, p: np.ndarray, margin_m: float) -> np.ndarray:
+        """(k,) on (k, P + 1, 3) sphere centres (the shoulder last): `self_collision_free`'s rule."""
         a, b = self._self_pairs
         gaps = np.linalg.norm(p[:, a] - p[:, b], axis=2) - self._radii[a] - self._radii[b]
         shoulder = np.linalg.norm(p[:, a] - p[:, -1:], axis=2) - self._radii[a]
         return np.all(gaps >= margin_m, axis=1) & np.all(shoulder > 0.08 + margin_m, axis=1)
 
     def _above(self, p: np.ndarray, z_m: float) -> np.ndarray:
+        """(k,) on (k, P + 1, 3) sphere centres: `links_above`'s rule."""
         z = p[:, :len(self.spheres)][:, self._long_links, 2]
         return np.all(z - self._radii[self._long_links] >= z_m, axis=1)
 
@@ -199,8 +195,15 @@ class ArmModel:
     def links_above(self, q: np.ndarray, z_m: float) -> bool:
         """The upper arm's and forearm's spheres above the plane z = `z_m` (the surface the base stands
         on): the UR5e reaches some poses with its upper arm swung down behind the base, through it."""
+        return bool(self._above(self._plant_points(q), z_m)[0])
+
+    def _plant_points(self, q: np.ndarray) -> np.ndarray:
+        """(1, P + 1, 3): `sphere_positions` through the plant and the shoulder's origin, as
+        `sphere_positions_many` lays them out."""
         p = self.sphere_positions(q)
-        return bool(np.all(p[self._long_links, 2] - self._radii[self._long_links] >= z_m))
+        shoulder = self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName("shoulder_link"),
+                                                  np.zeros((3, 1)), self.world).T
+        return np.vstack([p, shoulder])[None]
 
     def sphere_positions(self, q: np.ndarray) -> np.ndarray:
         """(P, 3) centres of the control spheres at joint angles q."""

@@ -48,17 +48,11 @@ def frames_many(Q: np.ndarray) -> np.ndarray:
     """Every DH frame in `base`, (k, 7, 4, 4), for k rows of joint angles: frame 0 (the base itself) to
     frame 6 (tool0); frame i moves with joint i."""
     Q = np.asarray(Q, float).reshape(-1, 6)
-    c, s = np.cos(Q), np.sin(Q)
-    T = np.zeros((len(Q), 6, 4, 4))
-    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = c, -s * _CA, s * _SA, A * c
-    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = s, c * _CA, -c * _SA, A * s
-    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = _SA, _CA, D
-    T[..., 3, 3] = 1.0
     frames = np.empty((len(Q), 7, 4, 4))
     frames[:, 0] = np.eye(4)
     X = np.broadcast_to(np.eye(4), (len(Q), 4, 4))
     for i in range(6):
-        X = X @ T[:, i]
+        X = X @ _dh_many(i, Q[:, i])
         frames[:, i + 1] = X
     return frames
 

@@ -53,8 +53,8 @@ class ObjectSelector(LeafSystem):
         latched = {self.abstract_state_ticket(self._latched)}
         self.DeclareAbstractOutputPort("selection", lambda: AbstractValue.Make(WAITING), self._calc,
                                        prerequisites_of_calc=latched)
-        self.DeclareAbstractOutputPort("segmentation", lambda: AbstractValue.Make(NO_SEGMENTATION), self._calc_segmentation,
-                                       prerequisites_of_calc=latched)
+        self.DeclareAbstractOutputPort("segmentation", lambda: AbstractValue.Make(NO_SEGMENTATION),
+                                       self._calc_segmentation, prerequisites_of_calc=latched)
 
     def compute(self, context) -> tuple[Selection, Segmentation]:
         """Algorithm 1 on the current inputs and the frame's segmentation (what the update event latches)."""
