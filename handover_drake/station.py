@@ -160,6 +160,20 @@ def _filter_gripper_wrist_collisions(plant: MultibodyPlant, scene_graph, ur5e, g
     scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(geometries))
 
 
+def _filter_pads_from_the_table(plant: MultibodyPlant, scene_graph, gripper, table: ModelInstanceIndex) -> None:
+    """The pads' compliant boxes reach `gripper.PAD_FIELD_PAST_TIP_M` past their tips (so their pressure field
+    presses across a thin edge pinched at the tips instead of pushing it out): that reach is no pad to the
+    table, which meets the fingers' rigid boxes at the real tips."""
+    inspector = scene_graph.model_inspector()
+    pads = [g for name in ("left_finger", "right_finger")
+            for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(plant.GetBodyByName(name, gripper).index()),
+                                             Role.kProximity)
+            if inspector.GetName(g).split("::")[-1] == "pad"]
+    table_geometries = plant.CollectRegisteredGeometries([plant.get_body(b) for b in plant.GetBodyIndices(table)])
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeBetween(GeometrySet(pads), table_geometries))
+
+
 def _filter_feet_from_the_robot(plant: MultibodyPlant, scene_graph, models: list[ModelInstanceIndex], ur5e,
                                 gripper) -> None:
     """The objects' support spheres (`foot_k`) touch the table, never the robot. They are a simulation
@@ -270,6 +284,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     label_names.update({LABEL_TABLE: "table", LABEL_ROBOT: "ur5e", LABEL_GRIPPER: "gripper"})
     _filter_gripper_wrist_collisions(plant, scene_graph, ur5e, gripper)
     _filter_feet_from_the_robot(plant, scene_graph, models, ur5e, gripper)
+    _filter_pads_from_the_table(plant, scene_graph, gripper, table)
     plant.Finalize()
     plant.SetDefaultPositions(ur5e, np.asarray(scenario.robot.observation_q, float))
 

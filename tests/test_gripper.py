@@ -9,6 +9,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
+from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M, PAD_HALF_DEPTH_M
 from handover_drake.station import (
     add_gripper,
     add_gripper_interface,
@@ -49,24 +50,31 @@ def test_gripper_reaches_commanded_widths(small_scenario):
         assert abs(rate) < 1e-2
 
 
-def _gripper_round_a_block(scenario, block_m: float = 0.04):
-    """(diagram, plant, simulator): the gripper alone, no gravity, open round a welded block `block_m`
-    across; the diagram's input `command` is the opening (as the station clips it), its output `width`
-    the measured one."""
+def _gripper_rig(scenario, object_sdf: str, weld_at_z: float | None = None):
+    """(diagram, plant, simulator): the gripper alone at z = 0.5 m pointing up, no gravity, open round an
+    object (`object_sdf`, welded at `weld_at_z` or free); the diagram's input `command` is the opening (as
+    the station clips it), its output `width` the measured one."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
                                                       discrete_contact_approximation="lagged"), builder)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     gripper = add_gripper(plant, plant.world_frame(), RigidTransform([0.0, 0.0, 0.5]))
     configure_gripper_actuator(plant, gripper, scenario)
-    block = make_parser(plant).AddModelsFromString(BLOCK_SDF.format(w=block_m), "sdf")[0]
-    plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("block", block), RigidTransform([0.0, 0.0, 0.635]))
+    model = make_parser(plant).AddModelsFromString(object_sdf, "sdf")[0]
+    if weld_at_z is not None:
+        body = plant.get_body(plant.GetBodyIndices(model)[0])
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), RigidTransform([0.0, 0.0, weld_at_z]))
     plant.Finalize()
     command, width = add_gripper_interface(builder, plant, gripper, full_squeeze_command_m(scenario.gripper))
     builder.ExportInput(command.get_input_port(), "command")
     builder.ExportOutput(width.get_output_port(), "width")
     diagram = builder.Build()
     return diagram, plant, Simulator(diagram)
+
+
+def _gripper_round_a_block(scenario, block_m: float = 0.04):
+    """`_gripper_rig` round a welded block `block_m` across, between the pads."""
+    return _gripper_rig(scenario, BLOCK_SDF.format(w=block_m), weld_at_z=0.635)
 
 
 def _pad_forces(plant, context) -> list[float]:
@@ -149,10 +157,70 @@ def test_the_gripper_module_has_the_models_stroke_and_pads():
     model = ET.parse(GRIPPER_SDF).getroot().find("model")
     joint = model.find("joint[@name='left_finger_joint']")
     assert 2 * float(joint.find("axis/limit/upper").text) == pytest.approx(gripper.STROKE_M)
-    pad = model.find("link[@name='left_finger']/collision[@name='pad']")
+    pad = model.find("link[@name='left_finger']/visual[@name='pad']")
     x, _, z = (float(v) for v in pad.find("pose").text.split()[:3])
     size = [float(v) for v in pad.find("geometry/box/size").text.split()]
     assert z == pytest.approx(gripper.GRASP_FRAME_IN_TOOL0_M)
     assert size[1] / 2 == pytest.approx(gripper.FINGER_HALF_WIDTH_M) and size[2] / 2 == pytest.approx(gripper.PAD_HALF_DEPTH_M)
-    finger = model.find("link[@name='left_finger']/collision[@name='finger']/geometry/box/size").text.split()
-    assert size[0] + float(finger[0]) == pytest.approx(gripper.FINGER_THICKNESS_M)
+    finger = model.find("link[@name='left_finger']/collision[@name='finger']")
+    thickness = float(finger.find("geometry/box/size").text.split()[0])
+    assert size[0] + thickness == pytest.approx(gripper.FINGER_THICKNESS_M)
+    # The compliant pad reaches past the tip by its half thickness; the rigid finger to the tip itself.
+    field = model.find("link[@name='left_finger']/collision[@name='pad']")
+    field_z = float(field.find("pose").text.split()[2])
+    field_depth = float(field.find("geometry/box/size").text.split()[2])
+    assert field_z + field_depth / 2 == pytest.approx(z + gripper.PAD_HALF_DEPTH_M + gripper.PAD_FIELD_PAST_TIP_M)
+    assert field_z - field_depth / 2 == pytest.approx(z - gripper.PAD_HALF_DEPTH_M)
+    assert gripper.PAD_FIELD_PAST_TIP_M == pytest.approx(size[0] / 2)
+    finger_z = float(finger.find("pose").text.split()[2])
+    finger_depth = float(finger.find("geometry/box/size").text.split()[2])
+    assert finger_z + finger_depth / 2 == pytest.approx(z + gripper.PAD_HALF_DEPTH_M)
+
+
+PLATE_SDF = """<?xml version="1.0"?>
+<sdf version="1.9" xmlns:drake="http://drake.mit.edu"><model name="plate"><link name="plate">
+  <inertial><pose>0 {com_y} 0 0 0 0</pose><mass>{mass}</mass>
+    <inertia><ixx>2e-4</ixx><iyy>1e-5</iyy><izz>2e-4</izz><ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>
+  <collision name="c"><geometry><box><size>0.02 0.06 0.003</size></box></geometry>
+    <drake:proximity_properties><drake:compliant_hydroelastic/>
+      <drake:hydroelastic_modulus>5e7</drake:hydroelastic_modulus>
+      <drake:mu_dynamic>0.8</drake:mu_dynamic></drake:proximity_properties></collision>
+</link></model></sdf>"""
+
+
+def _plate_slid_in_the_tips(scenario, inside_m: float, grip_force_n: float, mass_kg: float, com_y_m: float) -> float:
+    """How far (m) a 3 mm plate, its centre `inside_m` inside the pads' tips and its centre of mass `com_y_m` along
+    the pads' width, slides in 3 s once gravity pulls it toward the tips (a blade lying flat, taken from above and
+    lifted), squeezed with the supervisor's command for `grip_force_n`."""
+    from handover_drake.messages import Grasp
+    from handover_drake.supervision import HandoverSequence, SupervisorConfig, SupervisorState
+
+    diagram, plant, simulator = _gripper_rig(scenario, PLATE_SDF.format(mass=mass_kg, com_y=com_y_m))
+    context = simulator.get_mutable_context()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plate = plant.GetBodyByName("plate")
+    z0 = 0.5 + GRASP_FRAME_IN_TOOL0_M + PAD_HALF_DEPTH_M - inside_m
+    plant.SetFreeBodyPose(plant_context, plate, RigidTransform([0.0, 0.0, z0]))
+    core = HandoverSequence(np.eye(4), np.zeros(6), SupervisorConfig(
+        finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
+    grasp = Grasp(np.eye(4), 0.024, np.zeros(3), np.zeros(3), np.zeros(3), 1.0, grip_force_n=grip_force_n)
+    state = SupervisorState(phase="grasp", width_command_m=core.full_squeeze_m(), planned=(grasp,))
+    for k in range(400):
+        if k == 100:                                  # squeezed and settled: now its weight
+            plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 9.81])
+        measured = float(diagram.GetOutputPort("width").Eval(context)[0])
+        diagram.GetInputPort("command").FixValue(context, [core.gripper_command(dataclasses.replace(state, width_m=measured))])
+        simulator.AdvanceTo(0.01 * (k + 1))
+    return float(plant.EvalBodyPoseInWorld(plant_context, plate).translation()[2] - z0)
+
+
+@pytest.mark.parametrize("inside_m, grip_force_n, mass_kg, com_y_m", [
+    (0.0005, 60.0, 0.03, 0.07),    # a knife's blade at the full squeeze: shot out of the tips (94 mm in 1 s)
+    (0.0015, 15.0, 0.15, 0.07),    # a heavier blade at the pressure bound's squeeze: slid out within 2 s
+    (0.0015, 60.0, 0.10, 0.07),    # crept, then fell out at 4 s
+])
+def test_a_plate_pinched_in_the_pads_tips_stays_in_them(default_scenario, inside_m, grip_force_n, mass_kg, com_y_m):
+    # A compliant box's pressure field falls to zero toward its tip face, so in its last 3 mm the contact
+    # pushed a thin edge out along the approach (e2e: knives and spatulas lying flat dropped in transport).
+    # The pads' compliant boxes now reach past their tips (the SDF): the edge is pressed across the pad.
+    assert abs(_plate_slid_in_the_tips(default_scenario, inside_m, grip_force_n, mass_kg, com_y_m)) < 0.0005
