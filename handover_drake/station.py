@@ -165,7 +165,8 @@ def _filter_pads_from_the_table(plant: MultibodyPlant, scene_graph, gripper, tab
     presses across a thin edge pinched at the tips instead of pushing it out): that reach is no pad to the
     table, which meets the fingers' rigid boxes at the real tips."""
     inspector = scene_graph.model_inspector()
-    pads = [g for name in ("left_finger", "right_finger")
+    fingers = [name for name in GRIPPER_BODIES if name.endswith("_finger")]
+    pads = [g for name in fingers
             for g in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(plant.GetBodyByName(name, gripper).index()),
                                              Role.kProximity)
             if inspector.GetName(g).split("::")[-1] == "pad"]

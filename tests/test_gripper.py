@@ -112,27 +112,33 @@ def test_a_narrow_object_is_squeezed_with_the_full_force(default_scenario, block
     assert forces == pytest.approx([60.0, 60.0], rel=0.05)
 
 
-def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
-    """A 40 mm block between the pads; the supervisor's width command, refreshed every 10 ms, closes on it."""
+def _squeeze_with_the_supervisor(scenario, diagram, simulator, grip_force_n, steps: int, then=None) -> list[float]:
+    """The supervisor's width command for a grasp squeezing with `grip_force_n`, refreshed every 10 ms from
+    the measured opening for `steps` steps (`then(k)` before step k); the commands sent."""
     from handover_drake.messages import Grasp
-    from handover_drake.supervision import (
-        HandoverSequence,
-        SupervisorConfig,
-        SupervisorState,
-    )
+    from handover_drake.supervision import HandoverSequence, SupervisorConfig, SupervisorState
 
-    diagram, plant, simulator = _gripper_round_a_block(scenario)
     context = simulator.get_mutable_context()
     core = HandoverSequence(np.eye(4), np.zeros(6), SupervisorConfig(
         finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
     grasp = Grasp(np.eye(4), 0.03, np.zeros(3), np.zeros(3), np.zeros(3), 1.0, grip_force_n=grip_force_n)
     state = SupervisorState(phase="grasp", width_command_m=core.full_squeeze_m(), planned=(grasp,))
     commands = []
-    for k in range(150):
+    for k in range(steps):
+        if then is not None:
+            then(k)
         measured = float(diagram.GetOutputPort("width").Eval(context)[0])
         commands.append(core.gripper_command(dataclasses.replace(state, width_m=measured)))
         diagram.GetInputPort("command").FixValue(context, [commands[-1]])
         simulator.AdvanceTo(0.01 * (k + 1))
+    return commands
+
+
+def _block_squeezed_by_the_supervisor(scenario, grip_force_n):
+    """A 40 mm block between the pads; the supervisor's width command, refreshed every 10 ms, closes on it."""
+    diagram, plant, simulator = _gripper_round_a_block(scenario)
+    commands = _squeeze_with_the_supervisor(scenario, diagram, simulator, grip_force_n, 150)
+    context = simulator.get_context()
     forces = _pad_forces(plant, context)
     return forces, commands, float(diagram.GetOutputPort("width").Eval(context)[0])
 
@@ -192,25 +198,16 @@ def _plate_slid_in_the_tips(scenario, inside_m: float, grip_force_n: float, mass
     """How far (m) a 3 mm plate, its centre `inside_m` inside the pads' tips and its centre of mass `com_y_m` along
     the pads' width, slides in 3 s once gravity pulls it toward the tips (a blade lying flat, taken from above and
     lifted), squeezed with the supervisor's command for `grip_force_n`."""
-    from handover_drake.messages import Grasp
-    from handover_drake.supervision import HandoverSequence, SupervisorConfig, SupervisorState
-
     diagram, plant, simulator = _gripper_rig(scenario, PLATE_SDF.format(mass=mass_kg, com_y=com_y_m))
-    context = simulator.get_mutable_context()
-    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
     plate = plant.GetBodyByName("plate")
     z0 = 0.5 + GRASP_FRAME_IN_TOOL0_M + PAD_HALF_DEPTH_M - inside_m
     plant.SetFreeBodyPose(plant_context, plate, RigidTransform([0.0, 0.0, z0]))
-    core = HandoverSequence(np.eye(4), np.zeros(6), SupervisorConfig(
-        finger_kp_n_per_m=scenario.gripper.kp_n_per_m, grip_force_limit_n=scenario.gripper.force_limit_n))
-    grasp = Grasp(np.eye(4), 0.024, np.zeros(3), np.zeros(3), np.zeros(3), 1.0, grip_force_n=grip_force_n)
-    state = SupervisorState(phase="grasp", width_command_m=core.full_squeeze_m(), planned=(grasp,))
-    for k in range(400):
-        if k == 100:                                  # squeezed and settled: now its weight
+
+    def weigh_after_the_squeeze(k):                   # squeezed and settled: now its weight
+        if k == 100:
             plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 9.81])
-        measured = float(diagram.GetOutputPort("width").Eval(context)[0])
-        diagram.GetInputPort("command").FixValue(context, [core.gripper_command(dataclasses.replace(state, width_m=measured))])
-        simulator.AdvanceTo(0.01 * (k + 1))
+    _squeeze_with_the_supervisor(scenario, diagram, simulator, grip_force_n, 400, weigh_after_the_squeeze)
     return float(plant.EvalBodyPoseInWorld(plant_context, plate).translation()[2] - z0)
 
 
