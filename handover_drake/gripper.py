@@ -7,6 +7,8 @@ SDF's finger joints travel 0-42.5 mm each (a test checks the stroke against it).
 STROKE_M = 0.085                # fully open, between the pads
 PAD_HALF_DEPTH_M = 0.018        # the pads span +-18 mm along the approach about the grasp frame
 PAD_FIELD_PAST_TIP_M = 0.003    # the pads' compliant collision boxes reach this far past their tips (the SDF)
+PAD_MODULUS_PA = 2.0e6          # the pads' hydroelastic modulus (the SDF): their pressure rises by it over half
+                                # their 6 mm thickness (a compliant box's field), 6.7e8 Pa for each metre pressed in
 FINGER_HALF_WIDTH_M = 0.011     # ... and +-11 mm across it, along the pads' width
 FINGER_THICKNESS_M = 0.021      # pad (6 mm) plus finger (15 mm) outside the pad face
 GRASP_FRAME_IN_TOOL0_M = 0.135  # the grasp frame (between the pads' centres) along tool0's z

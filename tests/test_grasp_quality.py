@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from handover_drake.grasping.antipodal import PAD_HALF_DEPTH_M, grasp_pose
-from handover_drake.grasping.grasp_quality import load_check
+from handover_drake.grasping.grasp_quality import load_check, pad_pressure
 from handover_drake.perception.segmentation import TablePlane
 from test_grip_force import box_cloud      # points on a box's top and sides, resting on the table
 
@@ -18,6 +18,52 @@ def sphere_cloud(radius, centre, count=3000):
     z = 1 - 2 * (k + 0.5) / count
     r = np.sqrt(1 - z ** 2)
     return np.column_stack([r * np.cos(golden * k), r * np.sin(golden * k), z]) * radius + centre
+
+
+def cylinder_cloud(radius, length, spacing=0.002):
+    """Points on a cylinder's side, its axis along y through the origin."""
+    turns, along = np.meshgrid(np.arange(0, 2 * np.pi, spacing / radius), np.arange(-length / 2, length / 2, spacing))
+    return np.column_stack([radius * np.cos(turns.ravel()), along.ravel(), radius * np.sin(turns.ravel())])
+
+
+# The gripper rig (`test_gripper.test_the_load_checks_twist_limit_is_the_simulators`): 60 N on each pad, the
+# object's weight 7 cm along the pads' width from the grasp, pulling toward the tips.
+RIG_X_WG = np.eye(4)
+RIG_GRAVITY = np.array([0.0, 0.0, 1.0])
+
+
+def rig_load(cloud, width_m, mass_kg):
+    return load_check(RIG_X_WG, width_m, cloud, None, mass_kg * 9.81, 60.0, 0.8, com_W=np.array([0.0, 0.07, 0.0]),
+                      lift_accel_m_s2=0.0, gravity_W=RIG_GRAVITY)
+
+
+def test_the_pads_press_a_round_object_where_it_reaches_them_first():
+    # The pads sink in where the object reaches them first: a flat face fills them; a 2 cm bar across them is
+    # pressed on a strip about 11 mm wide and a 3 cm ball on a disc 15 mm across (the simulator's contact
+    # surfaces: 241 and 218 mm2, the objects' own give included), so their friction's lever against a twist
+    # is shorter; the ball's about half of what the patch within 4 mm of the pads' faces gave.
+    block = box_cloud((0.03, 0.06, 0.03), (0.0, 0.0, -0.015), spacing=0.002)
+    bar, ball = cylinder_cloud(0.02, 0.08), sphere_cloud(0.03, np.zeros(3))
+    face = pad_pressure(RIG_X_WG, 0.034, block, 60.0, 1.0)
+    strip, disc = pad_pressure(RIG_X_WG, 0.044, bar, 60.0, 1.0), pad_pressure(RIG_X_WG, 0.064, ball, 60.0, -1.0)
+    assert face.area_m2 == pytest.approx(0.022 * 0.030, rel=0.05)
+    assert strip.area_m2 == pytest.approx(216e-6, rel=0.15) and disc.area_m2 == pytest.approx(np.pi * 0.0075 ** 2, rel=0.15)
+    assert face.centre_m == pytest.approx((0.0, 0.0), abs=0.0015) and disc.centre_m == pytest.approx((0.0, 0.0), abs=5e-4)
+    assert disc.torsion_m < strip.torsion_m < 0.7 * face.torsion_m
+    assert disc.torsion_m == pytest.approx(8 / 15 * 0.0075, rel=0.1)   # a paraboloid over a disc: 8/15 of its radius
+    # Twice the pads' squeeze presses a wider disc: more lever.
+    assert pad_pressure(RIG_X_WG, 0.064, ball, 120.0, -1.0).torsion_m > 1.15 * disc.torsion_m
+    # 1 kg 7 cm off (0.69 N m) turns the bar out of the pads and not the block (the simulator: 28 and 1.8
+    # degrees in 3 s).
+    assert rig_load(bar, 0.044, 1.0).utilisation > 1.0 > rig_load(block, 0.034, 1.0).utilisation
+
+
+def test_a_pad_on_nothing_presses_nothing():
+    ball = sphere_cloud(0.03, np.zeros(3))
+    X_WG = RIG_X_WG.copy()
+    X_WG[:3, 3] = [0.0, 0.05, 0.0]                 # the pads' faces beside the ball
+    assert pad_pressure(X_WG, 0.064, ball, 60.0, 1.0) is None
+    assert rig_load(ball[ball[:, 0] < 0.0], 0.064, 0.1).utilisation == np.inf     # one pad's side only
 
 
 def test_a_bar_pinched_off_its_centre_of_mass_twists_out_of_the_pads():

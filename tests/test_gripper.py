@@ -221,3 +221,59 @@ def test_a_plate_pinched_in_the_pads_tips_stays_in_them(default_scenario, inside
     # pushed a thin edge out along the approach (e2e: knives and spatulas lying flat dropped in transport).
     # The pads' compliant boxes now reach past their tips (the SDF): the edge is pressed across the pad.
     assert abs(_plate_slid_in_the_tips(default_scenario, inside_m, grip_force_n, mass_kg, com_y_m)) < 0.0005
+
+
+
+ROUND_SDF = """<?xml version="1.0"?>
+<sdf version="1.9" xmlns:drake="http://drake.mit.edu"><model name="round"><link name="round">
+  <inertial><pose>0 0.07 0 0 0 0</pose><mass>{mass}</mass>
+    <inertia><ixx>2e-4</ixx><iyy>1e-4</iyy><izz>2e-4</izz><ixy>0</ixy><ixz>0</ixz><iyz>0</iyz></inertia></inertial>
+  <collision name="c"><geometry><mesh><drake:declare_convex/><uri>file://{mesh}</uri></mesh></geometry>
+    <drake:proximity_properties><drake:compliant_hydroelastic/>
+      <drake:hydroelastic_modulus>5e7</drake:hydroelastic_modulus>
+      <drake:hunt_crossley_dissipation>5.0</drake:hunt_crossley_dissipation>
+      <drake:mu_dynamic>0.8</drake:mu_dynamic><drake:mu_static>0.8</drake:mu_static></drake:proximity_properties></collision>
+</link></model></sdf>"""
+
+
+def _turned_in_the_pads_deg(scenario, mesh_path, mass_kg: float) -> float:
+    """How far (degrees) a round object (a convex mesh, as the catalog's), squeezed at 60 N in the pads' middle,
+    turns about the closing axis in 3 s once its weight pulls toward the tips 7 cm along the pads' width."""
+    from pydrake.math import RollPitchYaw
+
+    diagram, plant, simulator = _gripper_rig(scenario, ROUND_SDF.format(mass=mass_kg, mesh=mesh_path))
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    body = plant.GetBodyByName("round")
+    plant.SetFreeBodyPose(plant_context, body, RigidTransform([0.0, 0.0, 0.5 + GRASP_FRAME_IN_TOOL0_M]))
+
+    def weigh_after_the_squeeze(k):
+        if k == 100:
+            plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 9.81])
+    _squeeze_with_the_supervisor(scenario, diagram, simulator, 60.0, 400, weigh_after_the_squeeze)
+    return float(np.degrees(abs(RollPitchYaw(plant.EvalBodyPoseInWorld(plant_context, body).rotation()).vector()[0])))
+
+
+@pytest.mark.parametrize("shape, held_kg, turned_kg", [
+    ("bar", 0.5, 1.0),     # 2 cm across the pads' width: pressed on an 11 mm strip
+    ("ball", 0.3, 0.8),    # 3 cm: pressed on a disc 15 mm across; the patch the pads would cover within 4 mm of
+                           # their faces (the check before) said 0.73 for 0.8 kg, which turned 55 degrees
+])
+def test_the_load_checks_twist_limit_is_the_simulators(default_scenario, tmp_path, shape, held_kg, turned_kg):
+    # The planner's load check (`grasp_quality.pad_pressure`) against the simulated pads, the weight 7 cm off
+    # the grasp: where the check says it holds it stays; where it says it turns it does.
+    import trimesh
+
+    from test_grasp_quality import cylinder_cloud, rig_load, sphere_cloud
+
+    mesh = tmp_path / f"{shape}.obj"
+    if shape == "bar":
+        cloud, width = cylinder_cloud(0.02, 0.08), 0.044
+        solid = trimesh.creation.cylinder(radius=0.02, height=0.08, sections=48)
+        solid.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))   # its axis along y
+    else:
+        cloud, width = sphere_cloud(0.03, np.zeros(3)), 0.064
+        solid = trimesh.creation.icosphere(subdivisions=4, radius=0.03)
+    solid.export(mesh)
+    assert rig_load(cloud, width, held_kg).utilisation < 1.0 < rig_load(cloud, width, turned_kg).utilisation
+    assert _turned_in_the_pads_deg(default_scenario, mesh, held_kg) < 3.0
+    assert _turned_in_the_pads_deg(default_scenario, mesh, turned_kg) > 20.0

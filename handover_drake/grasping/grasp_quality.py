@@ -3,14 +3,19 @@
 A planning stage of its own (`planner.rank` uses it in every setting). Each pad presses the object
 with the grip force F over a contact patch: its height `h` along the approach (within the pads' 36 mm
 depth) and its length `L` along the pads' 22 mm width, read off the object's completed cloud: its
-points within `CONTACT_BAND_M` of the pad's face once closed (`pad_patches`). The load is the object's weight at its estimated centre of mass
+points within `CONTACT_BAND_M` of the pad's face once closed (`pad_patches`: the levers of the tilts and the
+engagement; the twist's is where the pad presses, below). The load is the object's weight at its estimated
+centre of mass
 (the cloud's centroid; the weight from its convex hull, `grip_force.hull_weight_n`), times
 (1 + a / g) for the lift's upward acceleration a. At the grasp frame G (x closing, y along the pads'
 width, z along the approach) it is a force f and a moment tau = (c - p_G) x f. What the two pads resist:
 
 * sliding and twisting (soft-finger contacts, the elliptic limit surface of each patch): the force
-  across the closing axis, |f_yz| <= 2 mu F, and the twist about it, |tau_x| <= mu F (r1 + r2), with r a
-  patch's mean distance from its centre (`grip_force.torsion_radius`); combined
+  across the closing axis, |f_yz| <= 2 mu F, and the twist about it through the pads' pressure centres,
+  |tau_x| <= mu F (r1 + r2), with r a pad's pressure-weighted mean distance from its centre
+  (`pad_pressure`: where the soft pad is actually pressed in, an 11 mm strip on a 2 cm bar, a 15 mm disc
+  on a 3 cm ball; the patch within 4 mm of the faces gave a 3 cm ball twice the lever, and a ball the
+  simulator turned out of the pads passed); combined
   sqrt((|f_yz| / 2 mu F)^2 + (tau_x / mu F (r1 + r2))^2) <= 1 (Howe and Cutkosky, "Practical force-motion
   models for sliding manipulation", IJRR 1996, the ellipse approximation);
 * tilting about the two axes across the closing axis: the pressure's centre moves within the patches,
@@ -31,7 +36,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M, WIDTH_MARGIN_M, cross3
-from handover_drake.grasping.grip_force import GRAVITY_DIRECTION_W, torsion_radius
+from handover_drake.grasping.grip_force import GRAVITY_DIRECTION_W
+from handover_drake.gripper import PAD_FIELD_PAST_TIP_M, PAD_MODULUS_PA
 from handover_drake.perception.segmentation import TablePlane
 
 G_M_S2 = 9.81
@@ -40,6 +46,10 @@ LIFT_ACCEL_M_S2 = 2.0     # the lift's upward acceleration the grasp is sized fo
                           # braking at the top 0.6-0.7
 CONTACT_BAND_M = WIDTH_MARGIN_M / 2 + 0.002   # how far inside a pad's face, once closed, the object touches it
 EDGE_BAND_M = 0.003       # the pads' half thickness: within it of their tip face the pressure falls away
+PAD_STIFFNESS_PA_PER_M = PAD_MODULUS_PA / PAD_FIELD_PAST_TIP_M   # pressure per metre a pad is pressed in
+SURFACE_BAND_M = 0.006    # the object's surface facing a pad: within this of its nearest point (`pad_pressure`)
+ENVELOPE_CELL_M = 0.002   # the grid the surface facing a pad is read on (the cloud's spacing) ...
+PRESSURE_CELL_M = 0.001   # ... and the grid its pressure is summed on
 
 
 @dataclass(frozen=True)
@@ -58,14 +68,120 @@ def pad_patches(X_WG: np.ndarray, width_m: float, points_W: np.ndarray) -> np.nd
     the pads' width, in the grasp frame, m; NaN where a pad touches nothing. The patch is the object's
     points within `CONTACT_BAND_M` of the pad's face once closed (the grasp's width keeps 2 mm a side;
     the pads sink about 2 mm into what they squeeze) and inside the pad's face."""
+    return _patches(_on_the_pads(X_WG, points_W), width_m)
+
+
+def _on_the_pads(X_WG: np.ndarray, points_W: np.ndarray) -> np.ndarray:
+    """The cloud's points across the pads' faces (within their width and depth), in the grasp frame."""
     local = (np.asarray(points_W, float).reshape(-1, 3) - X_WG[:3, 3]) @ X_WG[:3, :3]
-    on_face = (np.abs(local[:, 1]) <= FINGER_HALF_WIDTH_M) & (np.abs(local[:, 2]) <= PAD_HALF_DEPTH_M)
+    return local[(np.abs(local[:, 1]) <= FINGER_HALF_WIDTH_M) & (np.abs(local[:, 2]) <= PAD_HALF_DEPTH_M)]
+
+
+def _patches(local: np.ndarray, width_m: float) -> np.ndarray:
     patches = np.full((2, 4), np.nan)
     for k, sign in enumerate((1.0, -1.0)):
-        touching = local[on_face & (sign * local[:, 0] >= width_m / 2 - CONTACT_BAND_M)]
+        touching = local[sign * local[:, 0] >= width_m / 2 - CONTACT_BAND_M]
         if len(touching):
             patches[k] = (touching[:, 2].min(), touching[:, 2].max(), touching[:, 1].min(), touching[:, 1].max())
     return patches
+
+
+@dataclass(frozen=True)
+class PadPressure:
+    """One pad's pressure on the object once it squeezes with its force: where it presses and how far its
+    friction's lever reaches against a twist about the closing axis."""
+
+    centre_m: tuple[float, float]   # the pressure's centre on the pad face (along the pads' width, along the approach)
+    torsion_m: float                # the pressure-weighted mean distance from it: twist resisted = mu F x this
+    area_m2: float                  # where the pad presses
+
+
+def _cell_index(values: np.ndarray, low: float, cell: float, count: int) -> np.ndarray:
+    return np.clip(np.floor((values - low) / cell).astype(int), 0, count - 1)
+
+
+def pad_pressure(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, force_n: float, sign: float,
+                 reach_m: float | None = None, stiffness_pa_per_m: float = PAD_STIFFNESS_PA_PER_M) -> PadPressure | None:
+    """The pressure of the pad on the `sign` side of the closing axis (+1: +x) squeezing the object's cloud with
+    `force_n`, None where it touches nothing: an elastic foundation (pressure = stiffness x how far the pad is
+    pressed in, the pads' own hydroelastic field; K. L. Johnson, Contact Mechanics, 1985, the Winkler
+    foundation), the object rigid. The object's surface facing the pad is read off the cloud on a 2 mm grid
+    (each cell's point nearest the pad, within `SURFACE_BAND_M` of the nearest of all), smoothed by a quadratic
+    (noise of a few tenths of a mm is the size of how far the pad sinks in), and the pad pressed in until the
+    pressure sums to the force. A flat face gets the whole face, a 2 cm cylinder across the pads a strip 11 mm
+    wide (the simulator's contact surface: 10.9 mm). `reach_m`: the object, resting on the table, goes on
+    down to this far along the approach between the pads, seen or not."""
+    return _pressure(_on_the_pads(X_WG, points_W), width_m, force_n, sign, reach_m, stiffness_pa_per_m)
+
+
+def _pressure(local: np.ndarray, width_m: float, force_n: float, sign: float, reach_m: float | None,
+              stiffness_pa_per_m: float = PAD_STIFFNESS_PA_PER_M) -> PadPressure | None:
+    """`pad_pressure` on the points across the pads' faces, in the grasp frame (`_on_the_pads`)."""
+    toward = sign * local[:, 0]
+    on_face = toward <= width_m / 2
+    if not on_face.any():
+        return None
+    near = on_face & (toward >= toward[on_face].max() - SURFACE_BAND_M)
+    y, z, h = local[near, 1], local[near, 2], toward[near]
+    ny, nz = int(round(2 * FINGER_HALF_WIDTH_M / ENVELOPE_CELL_M)), int(round(2 * PAD_HALF_DEPTH_M / ENVELOPE_CELL_M))
+    cells = _cell_index(y, -FINGER_HALF_WIDTH_M, ENVELOPE_CELL_M, ny) * nz + \
+        _cell_index(z, -PAD_HALF_DEPTH_M, ENVELOPE_CELL_M, nz)
+    envelope = np.full(ny * nz, -np.inf)
+    np.maximum.at(envelope, cells, h)
+    seen = np.isfinite(envelope).reshape(ny, nz)
+    seen = _closed(seen)
+    if reach_m is not None:                              # down to the table below what is seen
+        last = np.where(seen.any(axis=1), nz - 1 - np.argmax(seen[:, ::-1], axis=1), -1)
+        z_cells = -PAD_HALF_DEPTH_M + (np.arange(nz) + 0.5) * ENVELOPE_CELL_M
+        seen |= (last[:, None] >= 0) & (np.arange(nz)[None, :] >= last[:, None]) & (z_cells[None, :] <= reach_m)
+    occupied = np.flatnonzero(np.isfinite(envelope))
+    cy = -FINGER_HALF_WIDTH_M + (occupied // nz + 0.5) * ENVELOPE_CELL_M
+    cz = -PAD_HALF_DEPTH_M + (occupied % nz + 0.5) * ENVELOPE_CELL_M
+    surface = _quadratic(cy, cz, envelope[occupied])
+    fine = int(round(ENVELOPE_CELL_M / PRESSURE_CELL_M))
+    mask = np.repeat(np.repeat(seen, fine, axis=0), fine, axis=1)
+    iy, iz = np.nonzero(mask)
+    py = -FINGER_HALF_WIDTH_M + (iy + 0.5) * PRESSURE_CELL_M
+    pz = -PAD_HALF_DEPTH_M + (iz + 0.5) * PRESSURE_CELL_M
+    reach = surface(py, np.clip(pz, cz.min(), cz.max()))
+    depth = _pressed_in(reach, force_n / (stiffness_pa_per_m * PRESSURE_CELL_M ** 2))
+    weights = depth / depth.sum()
+    centre = np.array([weights @ py, weights @ pz])
+    lever = float(weights @ np.hypot(py - centre[0], pz - centre[1]))
+    return PadPressure((float(centre[0]), float(centre[1])), lever, float(np.count_nonzero(depth) * PRESSURE_CELL_M ** 2))
+
+
+def _closed(mask: np.ndarray) -> np.ndarray:
+    """A cell between two seen ones along either axis counts as seen (the cloud's spacing leaves holes)."""
+    filled = mask.copy()
+    filled[1:-1, :] |= mask[:-2, :] & mask[2:, :]
+    filled[:, 1:-1] |= mask[:, :-2] & mask[:, 2:]
+    return filled
+
+
+def _quadratic(y: np.ndarray, z: np.ndarray, h: np.ndarray):
+    """The least-squares quadratic h(y, z) through the samples (a plane, or their top, with too few)."""
+    if len(h) >= 10:
+        terms = lambda a, b: np.column_stack([np.ones_like(a), a, b, a * a, a * b, b * b])
+    elif len(h) >= 4:
+        terms = lambda a, b: np.column_stack([np.ones_like(a), a, b])
+    else:
+        top = float(h.max())
+        return lambda a, b: np.full(np.shape(a), top)
+    coefficients = np.linalg.lstsq(terms(y, z), h, rcond=None)[0]
+    return lambda a, b: terms(np.asarray(a, float), np.asarray(b, float)) @ coefficients
+
+
+def _pressed_in(reach: np.ndarray, total: float) -> np.ndarray:
+    """How far each cell is pressed in when the pad's face stops where the cells' depths sum to `total`
+    (the force over the stiffness and a cell's area): the pad meets the farthest-reaching cells first."""
+    order = np.sort(reach)[::-1]
+    # With the face at a (between order[k] and order[k+1]), the k + 1 cells beyond it hold sum(order[:k+1]) - (k+1) a.
+    sums = np.cumsum(order) - np.arange(1, len(order) + 1) * np.append(order[1:], -np.inf)
+    k = int(np.searchsorted(sums, total))                  # the first k whose depths hold the total
+    k = min(k, len(order) - 1)
+    face = (np.sum(order[:k + 1]) - total) / (k + 1)
+    return np.maximum(reach - face, 0.0)
 
 
 def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane | None,
@@ -75,12 +191,18 @@ def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     `table`: an object resting on it, taken from above, reaches down to it between the pads, seen or not."""
     points_W = np.asarray(points_W, float).reshape(-1, 3)
     com = points_W.mean(axis=0) if com_W is None else np.asarray(com_W, float)
-    patches = pad_patches(X_WG, width_m, points_W)
+    local = _on_the_pads(X_WG, points_W)
+    patches = _patches(local, width_m)
     if np.isnan(patches).any():                     # a pad on nothing: no hold at all
         return LoadCheck(np.inf, np.inf, np.inf, 0.0, (0.0, 0.0))
+    reach_m = None
     if table is not None and -float(X_WG[:3, 2] @ table.normal) > 0.5:
         reach_m = float(table.height(X_WG[:3, 3])) / -float(X_WG[:3, 2] @ table.normal)
         patches[:, 1] = np.maximum(patches[:, 1], min(reach_m, PAD_HALF_DEPTH_M) - 0.001)
+    force_n = max(force_n, 1e-9)
+    pressures = [_pressure(local, width_m, force_n, sign, reach_m) for sign in (1.0, -1.0)]
+    if any(p is None for p in pressures):
+        return LoadCheck(np.inf, np.inf, np.inf, 0.0, (0.0, 0.0))
     heights = patches[:, 1] - patches[:, 0]
     lengths = np.maximum(patches[:, 3] - patches[:, 2], 0.005)   # a row of points still has some length
     in_band = np.maximum(0.0, patches[:, 1] - np.maximum(patches[:, 0], PAD_HALF_DEPTH_M - EDGE_BAND_M))
@@ -88,11 +210,13 @@ def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     R = X_WG[:3, :3]
     f_W = weight_n * (1.0 + lift_accel_m_s2 / G_M_S2) * np.asarray(gravity_W, float)
     f_G = R.T @ f_W
+    # The twist about the closing axis through the pads' pressure centres, the tilts about the grasp frame.
+    centre_G = np.array([0.0, *np.mean([p.centre_m for p in pressures], axis=0)])
     tau_G = R.T @ cross3(com - X_WG[:3, 3], f_W)
-    force_n = max(force_n, 1e-9)
-    radius = sum(torsion_radius(h, l) for h, l in zip(np.maximum(heights, 0.001), lengths))
+    twist = float(R[:, 0] @ cross3(com - (X_WG[:3, 3] + R @ centre_G), f_W))
+    radius = sum(max(p.torsion_m, 0.0005) for p in pressures)
     slide = float(np.hypot(np.hypot(f_G[1], f_G[2]) / (2 * friction * force_n),
-                           tau_G[0] / (friction * force_n * radius)))
+                           twist / (friction * force_n * radius)))
     tilt = float(max(abs(tau_G[1]) / (force_n * levers.mean()), abs(tau_G[2]) / (force_n * lengths.mean())))
     engagement = float(np.clip(levers.min() / (2 * PAD_HALF_DEPTH_M), 0.0, 1.0))
     return LoadCheck(max(slide, tilt), slide, tilt, engagement, (float(heights.min()), float(lengths.min())))
