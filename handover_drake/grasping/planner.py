@@ -219,9 +219,11 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
     if not len(points):
         return ()
     _, cell_of, counts = np.unique(cell_keys(points, cell_m), return_inverse=True, return_counts=True)
+    by_cell = points[np.argsort(cell_of, kind="stable")]       # each cell's points together, in their order
+    starts = np.concatenate([[0], np.cumsum(counts)])
     spheres = []
     for k in np.flatnonzero(counts >= min_points):
-        members = points[cell_of == k]
+        members = by_cell[starts[k]:starts[k + 1]]
         centre = members.mean(axis=0)
         radius = float(np.linalg.norm(members - centre, axis=1).max())
         spheres.append(Obstacle(centre, radius, "object", f"scene cell {k}"))
