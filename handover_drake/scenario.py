@@ -150,6 +150,11 @@ class PlantConfig:
     time_step_s: float = 0.002
     discrete_contact_approximation: str = "lagged"
     contact_model: str = "hydroelastic_with_fallback"
+    stiction_tolerance_m_s: float = 1e-5   # the slip Drake's regularised friction allows at the friction limit, and
+                                           # in proportion below it: with its default 1e-4 a grasp held at 60-80 %
+                                           # of its limit crept (a large clamp turned 1.5 deg/s in the pads until
+                                           # the trial gave up; a 2 cm bar at 80 %: 4.6 deg in 3 s, now 1.4). A real
+                                           # pad's static friction does not creep; the run time is the same
 
 
 GRASP_BACKENDS = ("antipodal", "contact_graspnet")
@@ -264,6 +269,8 @@ def _validate(s: Scenario) -> None:
     _need(s.plant.discrete_contact_approximation in ("sap", "lagged", "similar"),
           "plant.discrete_contact_approximation must be sap, lagged or similar "
           "(the gripper's coupler and PD need a SAP solver)")
+    _need(1e-6 <= s.plant.stiction_tolerance_m_s <= 1e-2,
+          f"plant.stiction_tolerance_m_s = {s.plant.stiction_tolerance_m_s} must be within 1e-6-1e-2 m/s")
     _need(s.plant.contact_model in ("point", "hydroelastic_with_fallback"),
           "plant.contact_model must be point or hydroelastic_with_fallback")
 

@@ -252,7 +252,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder = DiagramBuilder()
     config = MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
                                   discrete_contact_approximation=scenario.plant.discrete_contact_approximation,
-                                  contact_model=scenario.plant.contact_model)
+                                  contact_model=scenario.plant.contact_model,
+                                  stiction_tolerance=scenario.plant.stiction_tolerance_m_s)
     plant, scene_graph = AddMultibodyPlant(config, builder)
     ur5e, gripper = add_arm_and_gripper(plant, scenario)
     configure_gripper_actuator(plant, gripper, scenario)

@@ -56,7 +56,8 @@ def _gripper_rig(scenario, object_sdf: str, weld_at_z: float | None = None):
     the station clips it), its output `width` the measured one."""
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
-                                                      discrete_contact_approximation="lagged"), builder)
+                                                      discrete_contact_approximation="lagged",
+                                                      stiction_tolerance=scenario.plant.stiction_tolerance_m_s), builder)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     gripper = add_gripper(plant, plant.world_frame(), RigidTransform([0.0, 0.0, 0.5]))
     configure_gripper_actuator(plant, gripper, scenario)
@@ -254,13 +255,15 @@ def _turned_in_the_pads_deg(scenario, mesh_path, mass_kg: float) -> float:
 
 
 @pytest.mark.parametrize("shape, held_kg, turned_kg", [
-    ("bar", 0.5, 1.0),     # 2 cm across the pads' width: pressed on an 11 mm strip
-    ("ball", 0.3, 0.8),    # 3 cm: pressed on a disc 15 mm across; the patch the pads would cover within 4 mm of
+    ("bar", 0.8, 1.0),     # 2 cm across the pads' width: pressed on an 11 mm strip
+    ("ball", 0.45, 0.8),   # 3 cm: pressed on a disc 15 mm across; the patch the pads would cover within 4 mm of
                            # their faces (the check before) said 0.73 for 0.8 kg, which turned 55 degrees
 ])
 def test_the_load_checks_twist_limit_is_the_simulators(default_scenario, tmp_path, shape, held_kg, turned_kg):
     # The planner's load check (`grasp_quality.pad_pressure`) against the simulated pads, the weight 7 cm off
-    # the grasp: where the check says it holds it stays; where it says it turns it does.
+    # the grasp: where the check says it holds it stays; where it says it turns it does. Held at 80-90 % of
+    # the limit it stays, too: with Drake's default stiction tolerance (1e-4 m/s) the bar crept 4.6 degrees in
+    # 3 s and the ball 3.0 (`plant.stiction_tolerance_m_s`).
     import trimesh
 
     from test_grasp_quality import cylinder_cloud, rig_load, sphere_cloud
