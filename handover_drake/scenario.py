@@ -151,9 +151,9 @@ class PlantConfig:
     discrete_contact_approximation: str = "lagged"
     contact_model: str = "hydroelastic_with_fallback"
     stiction_tolerance_m_s: float = 1e-5   # the slip Drake's regularised friction allows at the friction limit, and
-                                           # in proportion below it: with its default 1e-4 a grasp held at 60-80 %
-                                           # of its limit crept (a large clamp turned 1.5 deg/s in the pads until
-                                           # the trial gave up; a 2 cm bar at 80 %: 4.6 deg in 3 s, now 1.4). A real
+                                           # in proportion below it: with its default 1e-4 a grasp within its limit
+                                           # crept (a large clamp at 57 % turned 1.5 deg/s in the pads until the
+                                           # trial gave up; a 2 cm bar at 95 %: 4.6 deg in 3 s, now 1.4). A real
                                            # pad's static friction does not creep; the run time is the same
 
 

@@ -55,9 +55,9 @@ def _gripper_rig(scenario, object_sdf: str, weld_at_z: float | None = None):
     object (`object_sdf`, welded at `weld_at_z` or free); the diagram's input `command` is the opening (as
     the station clips it), its output `width` the measured one."""
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
-                                                      discrete_contact_approximation="lagged",
-                                                      stiction_tolerance=scenario.plant.stiction_tolerance_m_s), builder)
+    config = MultibodyPlantConfig(time_step=scenario.plant.time_step_s, discrete_contact_approximation="lagged",
+                                  stiction_tolerance=scenario.plant.stiction_tolerance_m_s)
+    plant, _ = AddMultibodyPlant(config, builder)
     plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     gripper = add_gripper(plant, plant.world_frame(), RigidTransform([0.0, 0.0, 0.5]))
     configure_gripper_actuator(plant, gripper, scenario)
@@ -168,7 +168,8 @@ def test_the_gripper_module_has_the_models_stroke_and_pads():
     x, _, z = (float(v) for v in pad.find("pose").text.split()[:3])
     size = [float(v) for v in pad.find("geometry/box/size").text.split()]
     assert z == pytest.approx(gripper.GRASP_FRAME_IN_TOOL0_M)
-    assert size[1] / 2 == pytest.approx(gripper.FINGER_HALF_WIDTH_M) and size[2] / 2 == pytest.approx(gripper.PAD_HALF_DEPTH_M)
+    assert size[1] / 2 == pytest.approx(gripper.FINGER_HALF_WIDTH_M)
+    assert size[2] / 2 == pytest.approx(gripper.PAD_HALF_DEPTH_M)
     finger = model.find("link[@name='left_finger']/collision[@name='finger']")
     thickness = float(finger.find("geometry/box/size").text.split()[0])
     assert size[0] + thickness == pytest.approx(gripper.FINGER_THICKNESS_M)
@@ -182,6 +183,22 @@ def test_the_gripper_module_has_the_models_stroke_and_pads():
     finger_z = float(finger.find("pose").text.split()[2])
     finger_depth = float(finger.find("geometry/box/size").text.split()[2])
     assert finger_z + finger_depth / 2 == pytest.approx(z + gripper.PAD_HALF_DEPTH_M)
+
+
+def _weighed_after_the_squeeze(scenario, object_sdf: str, body_name: str, z0: float, grip_force_n: float):
+    """The object's pose after `_gripper_rig` squeezes it with the supervisor's command for `grip_force_n` (its
+    centre started `z0` up, between the pads) for 1 s, then 3 s of its weight pulling toward the pads' tips (an
+    object taken from above and lifted)."""
+    diagram, plant, simulator = _gripper_rig(scenario, object_sdf)
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    body = plant.GetBodyByName(body_name)
+    plant.SetFreeBodyPose(plant_context, body, RigidTransform([0.0, 0.0, z0]))
+
+    def weigh_after_the_squeeze(k):                   # squeezed and settled: now its weight
+        if k == 100:
+            plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 9.81])
+    _squeeze_with_the_supervisor(scenario, diagram, simulator, grip_force_n, 400, weigh_after_the_squeeze)
+    return plant.EvalBodyPoseInWorld(plant_context, body)
 
 
 PLATE_SDF = """<?xml version="1.0"?>
@@ -199,17 +216,9 @@ def _plate_slid_in_the_tips(scenario, inside_m: float, grip_force_n: float, mass
     """How far (m) a 3 mm plate, its centre `inside_m` inside the pads' tips and its centre of mass `com_y_m` along
     the pads' width, slides in 3 s once gravity pulls it toward the tips (a blade lying flat, taken from above and
     lifted), squeezed with the supervisor's command for `grip_force_n`."""
-    diagram, plant, simulator = _gripper_rig(scenario, PLATE_SDF.format(mass=mass_kg, com_y=com_y_m))
-    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
-    plate = plant.GetBodyByName("plate")
     z0 = 0.5 + GRASP_FRAME_IN_TOOL0_M + PAD_HALF_DEPTH_M - inside_m
-    plant.SetFreeBodyPose(plant_context, plate, RigidTransform([0.0, 0.0, z0]))
-
-    def weigh_after_the_squeeze(k):                   # squeezed and settled: now its weight
-        if k == 100:
-            plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 9.81])
-    _squeeze_with_the_supervisor(scenario, diagram, simulator, grip_force_n, 400, weigh_after_the_squeeze)
-    return float(plant.EvalBodyPoseInWorld(plant_context, plate).translation()[2] - z0)
+    X = _weighed_after_the_squeeze(scenario, PLATE_SDF.format(mass=mass_kg, com_y=com_y_m), "plate", z0, grip_force_n)
+    return float(X.translation()[2] - z0)
 
 
 @pytest.mark.parametrize("inside_m, grip_force_n, mass_kg, com_y_m", [
@@ -222,7 +231,6 @@ def test_a_plate_pinched_in_the_pads_tips_stays_in_them(default_scenario, inside
     # pushed a thin edge out along the approach (e2e: knives and spatulas lying flat dropped in transport).
     # The pads' compliant boxes now reach past their tips (the SDF): the edge is pressed across the pad.
     assert abs(_plate_slid_in_the_tips(default_scenario, inside_m, grip_force_n, mass_kg, com_y_m)) < 0.0005
-
 
 
 ROUND_SDF = """<?xml version="1.0"?>
@@ -242,16 +250,9 @@ def _turned_in_the_pads_deg(scenario, mesh_path, mass_kg: float) -> float:
     turns about the closing axis in 3 s once its weight pulls toward the tips 7 cm along the pads' width."""
     from pydrake.math import RollPitchYaw
 
-    diagram, plant, simulator = _gripper_rig(scenario, ROUND_SDF.format(mass=mass_kg, mesh=mesh_path))
-    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
-    body = plant.GetBodyByName("round")
-    plant.SetFreeBodyPose(plant_context, body, RigidTransform([0.0, 0.0, 0.5 + GRASP_FRAME_IN_TOOL0_M]))
-
-    def weigh_after_the_squeeze(k):
-        if k == 100:
-            plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 9.81])
-    _squeeze_with_the_supervisor(scenario, diagram, simulator, 60.0, 400, weigh_after_the_squeeze)
-    return float(np.degrees(abs(RollPitchYaw(plant.EvalBodyPoseInWorld(plant_context, body).rotation()).vector()[0])))
+    X = _weighed_after_the_squeeze(scenario, ROUND_SDF.format(mass=mass_kg, mesh=mesh_path), "round",
+                                   0.5 + GRASP_FRAME_IN_TOOL0_M, 60.0)
+    return float(np.degrees(abs(RollPitchYaw(X.rotation()).vector()[0])))
 
 
 @pytest.mark.parametrize("shape, held_kg, turned_kg", [
@@ -261,7 +262,7 @@ def _turned_in_the_pads_deg(scenario, mesh_path, mass_kg: float) -> float:
 ])
 def test_the_load_checks_twist_limit_is_the_simulators(default_scenario, tmp_path, shape, held_kg, turned_kg):
     # The planner's load check (`grasp_quality.pad_pressure`) against the simulated pads, the weight 7 cm off
-    # the grasp: where the check says it holds it stays; where it says it turns it does. Held at 80-90 % of
+    # the grasp: where the check says it holds it stays; where it says it turns it does. Held at 80-95 % of
     # the limit it stays, too: with Drake's default stiction tolerance (1e-4 m/s) the bar crept 4.6 degrees in
     # 3 s and the ball 3.0 (`plant.stiction_tolerance_m_s`).
     import trimesh

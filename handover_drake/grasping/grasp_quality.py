@@ -63,21 +63,18 @@ class LoadCheck:
     patch_m: tuple[float, float]  # (height along the approach, length along the pads' width)
 
 
-def pad_patches(X_WG: np.ndarray, width_m: float, points_W: np.ndarray) -> np.ndarray:
-    """Each pad's contact patch on the cloud, (2, 4): (near, far) along the approach and (low, high) along
-    the pads' width, in the grasp frame, m; NaN where a pad touches nothing. The patch is the object's
-    points within `CONTACT_BAND_M` of the pad's face once closed (the grasp's width keeps 2 mm a side;
-    the pads sink about 2 mm into what they squeeze) and inside the pad's face."""
-    return _patches(_on_the_pads(X_WG, points_W), width_m)
-
-
 def _on_the_pads(X_WG: np.ndarray, points_W: np.ndarray) -> np.ndarray:
     """The cloud's points across the pads' faces (within their width and depth), in the grasp frame."""
     local = (np.asarray(points_W, float).reshape(-1, 3) - X_WG[:3, 3]) @ X_WG[:3, :3]
     return local[(np.abs(local[:, 1]) <= FINGER_HALF_WIDTH_M) & (np.abs(local[:, 2]) <= PAD_HALF_DEPTH_M)]
 
 
-def _patches(local: np.ndarray, width_m: float) -> np.ndarray:
+def pad_patches(local: np.ndarray, width_m: float) -> np.ndarray:
+    """Each pad's contact patch on the cloud, (2, 4): (near, far) along the approach and (low, high) along
+    the pads' width, in the grasp frame, m; NaN where a pad touches nothing. `local`: the points across the
+    pads' faces in the grasp frame (`_on_the_pads`). The patch is the object's points within `CONTACT_BAND_M`
+    of the pad's face once closed (the grasp's width keeps 2 mm a side; the pads sink about 2 mm into what
+    they squeeze)."""
     patches = np.full((2, 4), np.nan)
     for k, sign in enumerate((1.0, -1.0)):
         touching = local[sign * local[:, 0] >= width_m / 2 - CONTACT_BAND_M]
@@ -101,7 +98,8 @@ def _cell_index(values: np.ndarray, low: float, cell: float, count: int) -> np.n
 
 
 def pad_pressure(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, force_n: float, sign: float,
-                 reach_m: float | None = None, stiffness_pa_per_m: float = PAD_STIFFNESS_PA_PER_M) -> PadPressure | None:
+                 reach_m: float | None = None,
+                 stiffness_pa_per_m: float = PAD_STIFFNESS_PA_PER_M) -> PadPressure | None:
     """The pressure of the pad on the `sign` side of the closing axis (+1: +x) squeezing the object's cloud with
     `force_n`, None where it touches nothing: an elastic foundation (pressure = stiffness x how far the pad is
     pressed in, the pads' own hydroelastic field; K. L. Johnson, Contact Mechanics, 1985, the Winkler
@@ -148,7 +146,8 @@ def _pressure(local: np.ndarray, width_m: float, force_n: float, sign: float, re
     weights = depth / depth.sum()
     centre = np.array([weights @ py, weights @ pz])
     lever = float(weights @ np.hypot(py - centre[0], pz - centre[1]))
-    return PadPressure((float(centre[0]), float(centre[1])), lever, float(np.count_nonzero(depth) * PRESSURE_CELL_M ** 2))
+    area = float(np.count_nonzero(depth) * PRESSURE_CELL_M ** 2)
+    return PadPressure((float(centre[0]), float(centre[1])), lever, area)
 
 
 def _closed(mask: np.ndarray) -> np.ndarray:
@@ -192,7 +191,7 @@ def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     points_W = np.asarray(points_W, float).reshape(-1, 3)
     com = points_W.mean(axis=0) if com_W is None else np.asarray(com_W, float)
     local = _on_the_pads(X_WG, points_W)
-    patches = _patches(local, width_m)
+    patches = pad_patches(local, width_m)
     if np.isnan(patches).any():                     # a pad on nothing: no hold at all
         return LoadCheck(np.inf, np.inf, np.inf, 0.0, (0.0, 0.0))
     reach_m = None
