@@ -11,11 +11,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
-from handover_drake.grasping.ur5e_ik import forward, frames_many
+from handover_drake.grasping.ur5e_ik import forward, frames_many, points_many
 from handover_drake.gripper import STROKE_M
 from handover_drake.rmp.policy import ArmSnapshot, ControlPoints
 from handover_drake.scenario import Scenario
@@ -174,9 +175,7 @@ class ArmModel:
     def _free_of_itself(self, p: np.ndarray, margin_m: float) -> np.ndarray:
         """(k,) on (k, P + 1, 3) sphere centres (the shoulder last): `self_collision_free`'s rule."""
         a, b = self._self_pairs
-        gaps = np.linalg.norm(p[:, a] - p[:, b], axis=2) - self._radii[a] - self._radii[b]
-        shoulder = np.linalg.norm(p[:, a] - p[:, -1:], axis=2) - self._radii[a]
-        return np.all(gaps >= margin_m, axis=1) & np.all(shoulder > 0.08 + margin_m, axis=1)
+        return _free_of_itself(np.ascontiguousarray(p), self._radii, a, b, float(margin_m))
 
     def _above(self, p: np.ndarray, z_m: float) -> np.ndarray:
         """(k,) on (k, P + 1, 3) sphere centres: `links_above`'s rule."""
@@ -186,11 +185,8 @@ class ArmModel:
     def sphere_positions_many(self, Q: np.ndarray) -> np.ndarray:
         """(k, P + 1, 3): the control spheres' centres for k rows of joint angles, the shoulder's origin
         last; by the UR5e's closed-form kinematics (`_dh_chain`), 1e-15 m from the plant's."""
-        Q = np.asarray(Q, float).reshape(-1, 6)
         X_W0, joint, p_J = self._chain
-        X = frames_many(Q)[:, joint]                                          # (k, P + 1, 4, 4)
-        p_0 = np.einsum("kpij,pj->kpi", X[..., :3, :3], p_J) + X[..., :3, 3]
-        return p_0 @ X_W0[:3, :3].T + X_W0[:3, 3]
+        return points_many(Q, joint, p_J) @ X_W0[:3, :3].T + X_W0[:3, 3]
 
     def links_above(self, q: np.ndarray, z_m: float) -> bool:
         """The upper arm's and forearm's spheres above the plane z = `z_m` (the surface the base stands
@@ -217,6 +213,24 @@ class ArmModel:
         """X_WG (4 x 4) at joint angles q."""
         self.plant.SetPositions(self.context, q)
         return self.plant.CalcRelativeTransform(self.context, self.world, self.grasp_frame).GetAsMatrix4()
+
+
+@numba.njit(cache=True)
+def _free_of_itself(p, radii, a, b, margin_m):   # pragma: no cover (compiled)
+    """(k,): every pair (a, b) `margin_m` apart, and every sphere `a` 8 cm plus that from the shoulder (last)."""
+    free = np.ones(p.shape[0], np.bool_)
+    shoulder = p.shape[1] - 1
+    for k in range(p.shape[0]):
+        for n in range(a.shape[0]):
+            i, j = a[n], b[n]
+            gap = np.sqrt((p[k, i, 0] - p[k, j, 0]) ** 2 + (p[k, i, 1] - p[k, j, 1]) ** 2
+                          + (p[k, i, 2] - p[k, j, 2]) ** 2) - radii[i] - radii[j]
+            away = np.sqrt((p[k, i, 0] - p[k, shoulder, 0]) ** 2 + (p[k, i, 1] - p[k, shoulder, 1]) ** 2
+                           + (p[k, i, 2] - p[k, shoulder, 2]) ** 2) - radii[i]
+            if not (gap >= margin_m and away > 0.08 + margin_m):
+                free[k] = False
+                break
+    return free
 
 
 def _dh_chain(arm: ArmModel, frames: list[str], p_F: np.ndarray, tolerance_m: float = 1e-9):

@@ -10,6 +10,7 @@ from scipy.spatial import cKDTree
 from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, touches
 from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.planner import plan_grasp
+from handover_drake.grasping.point_grid import PointGrid
 from handover_drake.messages import ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
@@ -196,14 +197,14 @@ def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
     X_WG = grasp_pose(np.array([0.5, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
     candidate = GraspCandidate(np.array([0.49, 0.0, 0.01]), X_WG[:3, 2], X_WG[:3, 0], 0.024, X_WG, 1.0)
     xs, ys, zs = np.meshgrid(np.arange(0.535, 0.555, 0.003), np.arange(-0.01, 0.01, 0.003), np.arange(0.0, 0.01, 0.003))
-    neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
+    neighbour = PointGrid(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
     config = scene["config"]
     assert config.open_fingers_at_grasp
     unchecked = dataclasses.replace(config, open_fingers_at_grasp=False)     # only down to 3 cm above it
     assert approach_opening(candidate, neighbour, neighbour, table, unchecked) == (pytest.approx(0.085), True)
     # Checked down to the grasp, no opening clears it: the narrowest, ranked after every clear grasp.
     assert approach_opening(candidate, neighbour, neighbour, table, config) == (pytest.approx(0.044), False)
-    far = cKDTree(neighbour.data + [0.05, 0.0, 0.0])                  # 8.5 cm away: clear fully open
+    far = PointGrid(neighbour.data + [0.05, 0.0, 0.0])                  # 8.5 cm away: clear fully open
     assert approach_opening(candidate, far, far, table, config) == (pytest.approx(0.085), True)
 
 
@@ -221,7 +222,7 @@ def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(
     for near_m, opening in ((0.05, 0.054), (0.045, 0.044), (0.034, None)):     # None: blocked on the way down
         xs, ys, zs = np.meshgrid(np.arange(0.5 + near_m, 0.51 + near_m, 0.003), np.arange(-0.01, 0.01, 0.003),
                                  np.arange(0.0, 0.04, 0.003))
-        neighbour = cKDTree(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
+        neighbour = PointGrid(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))
         found = approach_opening(candidate, neighbour, neighbour, table, config)
         assert found == ((None, False) if opening is None else (pytest.approx(opening), True)), near_m
 

@@ -114,3 +114,23 @@ def test_batched_forward_kinematics_is_the_one_pose_forward_and_reaches_every_in
         solutions = inverse(forward(q))
         assert 1 <= len(solutions) <= 8
         assert np.allclose(forward_many(np.array(solutions)), forward(q), atol=1e-9)
+
+
+def test_the_compiled_inverse_gives_the_numpy_solutions_bit_for_bit():
+    # The planner solves thousands of poses a plan with the compiled `inverse`; `inverse_numpy` is the
+    # reference: the same solutions in the same order, exactly, reachable, singular and out of reach.
+    from handover_drake.grasping.ur5e_ik import forward, inverse, inverse_numpy
+    rng = np.random.default_rng(7)
+    counts = []
+    for k in range(3000):
+        q = rng.uniform(-np.pi, np.pi, 6)
+        if k % 7 == 0:
+            q[4] = 0.0                                  # the wrist singular: q6 free
+        X = forward(q)
+        if k % 11 == 0:
+            X[:3, 3] *= 3.0                             # out of reach
+        compiled, reference = inverse(X), inverse_numpy(X)
+        assert len(compiled) == len(reference)
+        assert all(np.array_equal(a, b) for a, b in zip(compiled, reference))
+        counts.append(len(compiled))
+    assert {0, 8} <= set(counts)

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from handover_drake.grasping.point_grid import PointGrid, boxes_hit
 from handover_drake.gripper import FINGER_HALF_WIDTH_M, FINGER_THICKNESS_M, PAD_HALF_DEPTH_M
 from handover_drake.gripper import STROKE_M as MAX_WIDTH_M
 
@@ -99,13 +100,20 @@ def _gripper_geometry(width_mm: int, inflate_mm: int = 0) -> tuple[np.ndarray, n
     return corners, np.array([[b[0] for b in box] for box in boxes]), np.array([[b[1] for b in box] for box in boxes])
 
 
-def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, table_normal: np.ndarray | None,
-                  table_offset: float, clearance_m: float = TABLE_CLEARANCE_M, max_points: int = 2,
-                  inflate_m: float = 0.0) -> np.ndarray:
-    """(N,) True where a gripper pose (N, 4, 4) dips below the table (plus clearance) or holds scene points.
-
-    Each box gathers only the scene points within its circumscribed sphere (one batched KD-tree query).
-    """
+def collides_many(X_WGs: np.ndarray, width_m: float | np.ndarray, scene: PointGrid | None,
+                  table_normal: np.ndarray | None, table_offset: float, clearance_m: float = TABLE_CLEARANCE_M,
+                  max_points: int = 2, inflate_m: float = 0.0) -> np.ndarray:
+    """(N,) True where a gripper pose (N, 4, 4), opened to `width_m` (one, or (N,) each its own), dips below the
+    table (plus clearance) or holds more than `max_points` scene points in one of its boxes
+    (`point_grid.boxes_hit`)."""
+    if np.ndim(width_m) == 1:
+        hit = np.zeros(len(X_WGs), bool)
+        millimetres = np.ceil(np.asarray(width_m, float) * 1000.0)
+        for width_mm in np.unique(millimetres):
+            group = np.flatnonzero(millimetres == width_mm)
+            hit[group] = collides_many(X_WGs[group], width_mm / 1000.0, scene, table_normal, table_offset,
+                                       clearance_m, max_points, inflate_m)
+        return hit
     R, p = X_WGs[:, :3, :3], X_WGs[:, :3, 3]
     corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)), int(round(inflate_m * 1000.0)))
     hit = np.zeros(len(X_WGs), bool)
@@ -115,18 +123,7 @@ def collides_many(X_WGs: np.ndarray, width_m: float, scene: cKDTree | None, tabl
     check = np.flatnonzero(~hit)
     if scene is None or not scene.n or not len(check):
         return hit
-    centres_local, radii = 0.5 * (lows + highs), 0.5 * np.linalg.norm(highs - lows, axis=1)
-    centres_W = (centres_local @ R[check].transpose(0, 2, 1) + p[check, None, :]).reshape(-1, 3)
-    groups = scene.query_ball_point(centres_W, np.tile(radii, len(check)))
-    for n, index in enumerate(check):
-        for b in range(len(radii)):
-            near = groups[n * len(radii) + b]
-            if len(near) <= max_points:
-                continue
-            local = (scene.data[near] - p[index]) @ R[index]
-            if np.count_nonzero(np.all((local >= lows[b]) & (local <= highs[b]), axis=1)) > max_points:
-                hit[index] = True
-                break
+    hit[check] = boxes_hit(scene, R[check], p[check], lows, highs, max_points)
     return hit
 
 
@@ -155,27 +152,49 @@ def depth_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarr
     (N, 3) approaching along `approaches` (N, 3): where the tips just clear the table (`table_shifts`), then
     each of `SHIFTS_M` beyond it (a neighbour in the way), at most `MAX_SHIFT_M`; NaN rows where the table
     needs more."""
-    base = table_shifts(grasp_poses(centres, baseline, approaches), width_m, table_normal, table_offset)
+    return _shift_tries(table_shifts(grasp_poses(centres, baseline, approaches), width_m, table_normal, table_offset))
+
+
+def _shift_tries(base: np.ndarray) -> np.ndarray:
+    """`depth_shifts` from where the tips just clear the table."""
     shifts = np.minimum(base[:, None] + np.asarray(SHIFTS_M)[None, :], MAX_SHIFT_M)
     shifts[base > MAX_SHIFT_M] = np.nan
     return shifts
 
 
 def free_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarray, width_m: float,
-                scene: cKDTree | None, table_normal: np.ndarray | None, table_offset: float,
+                scene: PointGrid | None, table_normal: np.ndarray | None, table_offset: float,
                 refine: int = 3) -> np.ndarray:
     """(N,) the least shift back along each approach at which the gripper is free of the table and the
     scene, NaN where none up to `MAX_SHIFT_M` is: the tries of `depth_shifts` in order, the first free one
     then narrowed by bisection toward the blocked try before it (`refine` halvings of the 6 mm step). A
     can's rim pinched from above: the finger in the recess stops just above the lid, not up to 6 mm
-    short of it with the rim in the pads' last millimetre."""
-    centres = np.asarray(centres, float).reshape(-1, 3)
+    short of it with the rim in the pads' last millimetre. `free_shifts_of_pairs` for many pairs at once."""
+    return free_shifts_of_pairs([(centres, baseline, approaches, width_m)], scene, table_normal, table_offset,
+                                refine)[0]
+
+
+def free_shifts_of_pairs(pairs: list, scene: PointGrid | None, table_normal: np.ndarray | None,
+                         table_offset: float, refine: int = 3) -> list[np.ndarray]:
+    """`free_shifts` for each of `pairs` ((centres (n, 3), baseline, approaches (n, 3), width) each), every
+    try and bisection step one collision check over all of their poses (a pair at a time, its few poses a
+    call, the checks' per-call cost was most of the sampling's)."""
+    if not pairs:
+        return []
+    centres = np.vstack([np.asarray(c, float).reshape(-1, 3) for c, _, _, _ in pairs])
+    approaches = np.vstack([np.asarray(a, float).reshape(-1, 3) for _, _, a, _ in pairs])
+    sizes = [len(np.asarray(a).reshape(-1, 3)) for _, _, a, _ in pairs]
+    widths = np.repeat([w for *_, w in pairs], sizes)
+    poses = np.concatenate([grasp_poses(np.asarray(c, float).reshape(-1, 3), b, np.asarray(a, float).reshape(-1, 3))
+                            for c, b, a, _ in pairs])        # a pose's rotation does not change as it slides back
+    tries = _shift_tries(np.concatenate([table_shifts(poses[start:start + n], w, table_normal, table_offset)
+                                         for start, n, (*_, w) in zip(np.cumsum([0, *sizes[:-1]]), sizes, pairs)]))
 
     def free(index: np.ndarray, shift: np.ndarray) -> np.ndarray:
-        poses = grasp_poses(centres[index] - shift[:, None] * approaches[index], baseline, approaches[index])
-        return ~collides_many(poses, width_m, scene, table_normal, table_offset)
+        moved = poses[index].copy()
+        moved[:, :3, 3] = centres[index] - shift[:, None] * approaches[index]
+        return ~collides_many(moved, widths[index], scene, table_normal, table_offset)
 
-    tries = depth_shifts(centres, baseline, approaches, width_m, table_normal, table_offset)
     found, blocked = np.full(len(centres), np.nan), np.full(len(centres), np.nan)
     todo = ~np.isnan(tries[:, 0])
     for k in range(tries.shape[1]):
@@ -194,16 +213,16 @@ def free_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarra
         ok = free(index, middle)
         high, low = np.where(ok, middle, high), np.where(ok, low, middle)
     found[index] = high
-    return found
+    return np.split(found, np.cumsum(sizes)[:-1])
 
 
-def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | cKDTree, table_normal: np.ndarray | None,
+def collides(X_WG: np.ndarray, width_m: float, scene_W: np.ndarray | PointGrid, table_normal: np.ndarray | None,
              table_offset: float, clearance_m: float = TABLE_CLEARANCE_M, max_points: int = 2, inflate_m: float = 0.0) -> bool:
     """True if the gripper's boxes dip below the table (plus clearance) or hold scene points.
 
-    `scene_W` may be a prebuilt cKDTree of the scene points (much faster over many poses).
+    `scene_W` may be a prebuilt `PointGrid` of the scene points (much faster over many poses).
     """
-    scene = scene_W if isinstance(scene_W, cKDTree) else cKDTree(np.asarray(scene_W).reshape(-1, 3))
+    scene = scene_W if isinstance(scene_W, PointGrid) else PointGrid(scene_W)
     return bool(collides_many(X_WG[None], width_m, scene, table_normal, table_offset, clearance_m, max_points,
                               inflate_m)[0])
 
@@ -305,12 +324,10 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
     """
     centroid = points.mean(axis=0)
     # Only the scene near the object can touch the gripper (fingers and palm reach about 0.2 m).
-    scene_W = cKDTree(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
+    scene_W = PointGrid(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
     extent = max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 1e-3)
-    candidates = []
+    pairs = []
     for i, j, alignment in antipodal_pairs(points, normals, rng, samples, friction, seeds=seeds):
-        if len(candidates) >= max_candidates:
-            break
         p1, p2 = points[i], points[j]
         baseline = (p2 - p1) / np.linalg.norm(p2 - p1)
         width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
@@ -326,16 +343,23 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         thetas = 2 * np.pi * np.arange(approaches) / approaches
         directions = np.cos(thetas)[:, None] * u + np.sin(thetas)[:, None] * v
         directions = directions[directions @ up <= 0.2]           # never from below the object
-        if not len(directions):
-            continue
-        # A low object, or its own lid in the way (a can's rim pinched from above): slide the pads back along
-        # the approach (the contact stays on the pads) as little as frees the gripper (`free_shifts`).
-        shifts = free_shifts(np.tile(centre, (len(directions), 1)), baseline, directions, width, scene_W,
-                             table_normal, table_offset)
-        for direction, shift in zip(directions, shifts):
+        if len(directions):
+            pairs.append((p1, baseline, width, centre, directions, alignment * centring, room))
+    if not pairs:
+        return []
+    # A low object, or its own lid in the way (a can's rim pinched from above): slide the pads back along the
+    # approach (the contact stays on the pads) as little as frees the gripper (`free_shifts`), every pair at once.
+    shifts = free_shifts_of_pairs([(np.tile(centre, (len(directions), 1)), baseline, directions, width)
+                                   for _, baseline, width, centre, directions, _, _ in pairs],
+                                  scene_W, table_normal, table_offset)
+    candidates = []
+    for (p1, baseline, width, centre, directions, aligned, room), shift_of in zip(pairs, shifts):
+        if len(candidates) >= max_candidates:
+            break
+        for direction, shift in zip(directions, shift_of):
             if np.isnan(shift):
                 continue
             X_WG = grasp_pose(centre - shift * direction, baseline, direction)
             candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
-                                             float(alignment * centring * (1.0 - shift / 0.05) * room)))
+                                             float(aligned * (1.0 - shift / 0.05) * room)))
     return sorted(candidates, key=lambda c: -c.quality)

@@ -140,6 +140,7 @@ def network_candidates(grasps: NetGrasps, object_points: np.ndarray, scene_W: np
 
     from handover_drake.grasping.antipodal import (MAX_WIDTH_M, WIDTH_MARGIN_M, GraspCandidate, free_shifts,
                                                    grasp_pose)
+    from handover_drake.grasping.point_grid import PointGrid
 
     object_points = np.asarray(object_points, float)
     near, _ = cKDTree(object_points if contact_points is None else contact_points).query(grasps.contacts)
@@ -147,7 +148,7 @@ def network_candidates(grasps: NetGrasps, object_points: np.ndarray, scene_W: np
                           & (grasps.approaches @ up <= 0.2))
     keep = keep[np.argsort(-grasps.confidence[keep], kind="stable")]
     centroid = object_points.mean(axis=0)
-    scene = cKDTree(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
+    scene = PointGrid(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
     candidates = []
     for i in keep:
         c, x, z = grasps.contacts[i], grasps.baselines[i], grasps.approaches[i]

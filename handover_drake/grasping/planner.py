@@ -47,6 +47,7 @@ from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand
 from handover_drake.grasping.grasp_quality import LIFT_ACCEL_M_S2, LoadCheck, load_check
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force, hull_weight_n, twist_ratio
 from handover_drake.grasping.hands import predict_hands
+from handover_drake.grasping.point_grid import PointGrid
 from handover_drake.grasping.reachability import (  # noqa: F401  (re-exported: the planner's reach)
     GRASP_FRAME_IN_TOOL0_M, X_tool0_G, free_route_turn, reach, straight_approach)
 from handover_drake.grasping.shape_prior import ShapePrior, fit_shape_prior, instance_from_mask
@@ -238,12 +239,12 @@ def approach_openings(candidate: GraspCandidate, config: PlannerConfig) -> list[
     return [MAX_WIDTH_M, *sorted(narrower, reverse=True)]
 
 
-def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, neighbour_tree: cKDTree | None,
+def approach_opening(candidate: GraspCandidate, scene: PointGrid, neighbours: PointGrid | None,
                      table: TablePlane, config: PlannerConfig) -> tuple[float | None, bool]:
     """(opening, clear down to the grasp): the widest opening (`approach_openings`) with which the
     gripper, grown by `approach_margin_m` (the arm follows the line only so closely), clears the scene
     along the approach from the pre-grasp in and, when `open_fingers_at_grasp`, the neighbours
-    (`neighbour_tree`) still open down to the grasp (the fingers close only there; on the object itself
+    (`neighbours`) still open down to the grasp (the fingers close only there; on the object itself
     a finger stopped short still closes). When no opening clears the neighbours down to the grasp, the
     narrowest that clears the approach, and False (such a grasp ranks after the others). (None, False)
     if none clears the approach, or if the gripper fully open comes within 1 cm of the table on it (the
@@ -257,11 +258,11 @@ def approach_opening(candidate: GraspCandidate, scene_tree: cKDTree, neighbour_t
     down[0, :3, 3] -= 0.015 * candidate.approach_W
     passed = None
     for opening in approach_openings(candidate, config):
-        if np.any(collides_many(line, opening, scene_tree, None, 0.0, inflate_m=config.approach_margin_m)):
+        if np.any(collides_many(line, opening, scene, None, 0.0, inflate_m=config.approach_margin_m)):
             continue
         passed = float(opening)
-        if (not config.open_fingers_at_grasp or neighbour_tree is None
-                or not np.any(collides_many(down, opening, neighbour_tree, None, 0.0))):
+        if (not config.open_fingers_at_grasp or neighbours is None
+                or not np.any(collides_many(down, opening, neighbours, None, 0.0))):
             return passed, True
     return passed, False
 
@@ -328,8 +329,8 @@ class _Problem:
     grasp_scorer: object = None
     hands: tuple[np.ndarray, ...] = ()
     standard_tree: cKDTree | None = None
-    scene_tree: cKDTree | None = None
-    neighbour_tree: cKDTree | None = None
+    scene_grid: PointGrid | None = None
+    neighbour_grid: PointGrid | None = None
     weight_n: float = 0.0
     # Per candidate (by identity, the candidate kept beside its answer): its squeeze and load check, which
     # every ranking of a growing sample and the reach stage ask for again; the same inputs, the same answer.
@@ -621,7 +622,7 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
             continue
         if c.presentable is not None and not c.presentable(candidate.X_WG, q, person_point):
             continue
-        opening, clear_down = approach_opening(candidate, problem.scene_tree, problem.neighbour_tree, table, c)
+        opening, clear_down = approach_opening(candidate, problem.scene_grid, problem.neighbour_grid, table, c)
         if opening is None:
             blocked += 1
             continue
@@ -785,7 +786,7 @@ def plan_grasp(selection: Selection, segmentation: Segmentation, config: Planner
         problem.hands = tuple(h.X_WH for h in predicted)
         if preference.enforced:
             problem.standard_tree = cKDTree(cloud.points[preference.region])
-    problem.scene_tree, problem.neighbour_tree = cKDTree(scene), cKDTree(neighbours.reshape(-1, 3))
+    problem.scene_grid, problem.neighbour_grid = PointGrid(scene), PointGrid(neighbours.reshape(-1, 3))
     problem.weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
     timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
     found, feasible, ranking, ranked = tiered_search(problem, candidates)

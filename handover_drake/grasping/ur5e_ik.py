@@ -9,6 +9,7 @@ problem): pure numpy, under a millisecond per pose (all solutions, checked by fo
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 D = np.array([0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996])
@@ -58,15 +59,54 @@ def frames_many(Q: np.ndarray) -> np.ndarray:
 
 
 def _dh_many(i: int, theta) -> np.ndarray:
-    """`dh` for an array of angles, (..., 4, 4)."""
+    """`dh` for an array of angles, (..., 4, 4): the constant part plus cos and sin times theirs (the same
+    products as `dh`'s entries, bit for bit but the sign of a zero; a fifth of the time of filling each)."""
     theta = np.asarray(theta, float)
-    c, s = np.cos(theta), np.sin(theta)
-    T = np.zeros((*theta.shape, 4, 4))
-    T[..., 0, 0], T[..., 0, 1], T[..., 0, 2], T[..., 0, 3] = c, -s * _CA[i], s * _SA[i], A[i] * c
-    T[..., 1, 0], T[..., 1, 1], T[..., 1, 2], T[..., 1, 3] = s, c * _CA[i], -c * _SA[i], A[i] * s
-    T[..., 2, 1], T[..., 2, 2], T[..., 2, 3] = _SA[i], _CA[i], D[i]
-    T[..., 3, 3] = 1.0
-    return T
+    constant, with_cos, with_sin = _DH_PARTS[i]
+    return constant + np.cos(theta)[..., None, None] * with_cos + np.sin(theta)[..., None, None] * with_sin
+
+
+def _dh_parts(i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`dh(i, theta)` = constant + cos(theta) with_cos + sin(theta) with_sin."""
+    constant = np.zeros((4, 4))
+    constant[2, 1], constant[2, 2], constant[2, 3], constant[3, 3] = _SA[i], _CA[i], D[i], 1.0
+    with_cos = np.zeros((4, 4))
+    with_cos[0, 0], with_cos[0, 3], with_cos[1, 1], with_cos[1, 2] = 1.0, A[i], _CA[i], -_SA[i]
+    with_sin = np.zeros((4, 4))
+    with_sin[0, 1], with_sin[0, 2], with_sin[1, 0], with_sin[1, 3] = -_CA[i], _SA[i], 1.0, A[i]
+    return constant, with_cos, with_sin
+
+
+_DH_PARTS = [_dh_parts(i) for i in range(6)]
+
+
+def points_many(Q: np.ndarray, joint: np.ndarray, p_J: np.ndarray) -> np.ndarray:
+    """(k, n, 3) in `base`: n points, each fixed in DH frame `joint[i]` (0 the base, 6 tool0) at `p_J[i]`, for k
+    rows of joint angles: `frames_many`'s chain, compiled (the planner's self-collision checks take thousands
+    of small batches a plan, where numpy's per-call overhead was most of the cost)."""
+    return _points_many(np.ascontiguousarray(np.asarray(Q, float).reshape(-1, 6)), np.asarray(joint, np.int64),
+                        np.ascontiguousarray(p_J, dtype=float))
+
+
+@numba.njit(cache=True)
+def _points_many(Q, joint, p_J):   # pragma: no cover (compiled)
+    out = np.empty((Q.shape[0], p_J.shape[0], 3))
+    frames = np.empty((7, 4, 4))
+    for k in range(Q.shape[0]):
+        frames[0] = np.eye(4)
+        for i in range(6):
+            c, s = np.cos(Q[k, i]), np.sin(Q[k, i])
+            T = np.array([[c, -s * _CA[i], s * _SA[i], A[i] * c], [s, c * _CA[i], -c * _SA[i], A[i] * s],
+                          [0.0, _SA[i], _CA[i], D[i]], [0.0, 0.0, 0.0, 1.0]])
+            for r in range(4):
+                for col in range(4):
+                    frames[i + 1, r, col] = frames[i, r, 0] * T[0, col] + frames[i, r, 1] * T[1, col] \
+                        + frames[i, r, 2] * T[2, col] + frames[i, r, 3] * T[3, col]
+        for m in range(p_J.shape[0]):
+            F = frames[joint[m]]
+            for r in range(3):
+                out[k, m, r] = F[r, 0] * p_J[m, 0] + F[r, 1] * p_J[m, 1] + F[r, 2] * p_J[m, 2] + F[r, 3]
+    return out
 
 
 def _rigid_inverse_many(X: np.ndarray) -> np.ndarray:
@@ -81,6 +121,79 @@ def _rigid_inverse_many(X: np.ndarray) -> np.ndarray:
 
 def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
     """All joint solutions (angles wrapped to [-pi, pi)) reaching X_base_tool0; empty if out of reach.
+
+    The shoulder's two angles, then each one's two wrist-2 angles, then each of those's two elbows, in that
+    order; each checked by forward kinematics (np.allclose(atol=1e-6) with the pose asked for). Compiled
+    (`_inverse`); `inverse_numpy` is the same solution in numpy, which the tests hold it to.
+    """
+    Q, count = _inverse(np.ascontiguousarray(np.asarray(X_BT, float)))
+    return list(Q[:count])
+
+
+@numba.njit(cache=True)
+def _dh_one(i, theta):   # pragma: no cover (compiled)
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s * _CA[i], s * _SA[i], A[i] * c], [s, c * _CA[i], -c * _SA[i], A[i] * s],
+                     [0.0, _SA[i], _CA[i], D[i]], [0.0, 0.0, 0.0, 1.0]])
+
+
+@numba.njit(cache=True)
+def _rigid_inverse_one(X):   # pragma: no cover (compiled)
+    inv = np.zeros((4, 4))
+    inv[3, 3] = 1.0
+    for r in range(3):
+        for c in range(3):
+            inv[r, c] = X[c, r]
+        inv[r, 3] = -(X[0, r] * X[0, 3] + X[1, r] * X[1, 3] + X[2, r] * X[2, 3])
+    return inv
+
+
+@numba.njit(cache=True)
+def _inverse(X):   # pragma: no cover (compiled)
+    Q = np.empty((8, 6))
+    count = 0
+    p05 = X[:, 3] - D[5] * X[:, 2]
+    radius = np.hypot(p05[0], p05[1])
+    if radius < abs(D[3]):
+        return Q, 0
+    psi = np.arctan2(p05[1], p05[0])
+    phi = np.arccos(min(max(D[3] / radius, -1.0), 1.0))
+    for q1 in (psi + phi + np.pi / 2, psi - phi + np.pi / 2):
+        s1, c1 = np.sin(q1), np.cos(q1)
+        cos5 = (X[0, 3] * s1 - X[1, 3] * c1 - D[3]) / D[5]
+        if abs(cos5) > 1.0 + 1e-9:
+            continue
+        a5 = np.arccos(min(max(cos5, -1.0), 1.0))
+        for q5 in (a5, -a5):
+            s5 = np.sin(q5)
+            if abs(s5) < 1e-9:
+                q6 = 0.0                                   # wrist singularity: q6 is free; pick 0
+            else:
+                q6 = np.arctan2((-X[0, 1] * s1 + X[1, 1] * c1) / s5, (X[0, 0] * s1 - X[1, 0] * c1) / s5)
+            X14 = _rigid_inverse_one(_dh_one(0, q1)) @ X @ _rigid_inverse_one(_dh_one(4, q5) @ _dh_one(5, q6))
+            x = -D[3] * X14[0, 1] + X14[0, 3]
+            y = -D[3] * X14[1, 1] + X14[1, 3]
+            cos3 = (x * x + y * y - A[1] ** 2 - A[2] ** 2) / (2 * A[1] * A[2])
+            if abs(cos3) > 1.0 + 1e-9:
+                continue
+            a3 = np.arccos(min(max(cos3, -1.0), 1.0))
+            for q3 in (a3, -a3):
+                q2 = np.arctan2(y, x) - np.arctan2(A[2] * np.sin(q3), A[1] + A[2] * np.cos(q3))
+                X34 = _rigid_inverse_one(_dh_one(1, q2) @ _dh_one(2, q3)) @ X14
+                q4 = np.arctan2(X34[1, 0], X34[0, 0])
+                q = np.array([q1, q2, q3, q4, q5, q6])
+                q = (q + np.pi) % (2 * np.pi) - np.pi
+                F = np.eye(4)
+                for i in range(6):
+                    F = F @ _dh_one(i, q[i])
+                if np.all(np.abs(F - X) <= 1e-6 + 1e-5 * np.abs(X)):
+                    Q[count] = q
+                    count += 1
+    return Q, count
+
+
+def inverse_numpy(X_BT: np.ndarray) -> list[np.ndarray]:
+    """`inverse` in numpy, one array per step over the branches (the reference the compiled one is held to).
 
     The shoulder's two angles, then each one's two wrist-2 angles, then each of those's two elbows, as
     arrays (one branch a row, in that order); the same operations as one branch at a time, bit for bit
