@@ -112,3 +112,26 @@ def test_a_spheres_antipodal_grasp_resists_more_than_a_glancing_one():
     b = load_check(glancing, chord, orange, TABLE, weight_n=2.0, force_n=20.0, friction=0.8, com_W=centre)
     assert a.slide_twist < 0.2
     assert b.utilisation > 3 * a.utilisation
+
+
+def test_the_compiled_pad_pressure_is_the_numpy_one():
+    # Every candidate's two pads are pressed in at planning time by the compiled `_pressure`; the numpy
+    # `_pressure_numpy` is its reference: the same centres, levers and areas to 1e-12 on a bar, a ball, a
+    # flat face, the table's reach and a pad on nothing.
+    from handover_drake.grasping.grasp_quality import _on_the_pads, _pressure, _pressure_numpy
+    rng = np.random.default_rng(2)
+    ball = rng.normal(size=(3000, 3))
+    ball = 0.015 * ball / np.linalg.norm(ball, axis=1)[:, None]
+    y, z = np.meshgrid(np.arange(-0.02, 0.02, 0.002), np.arange(-0.03, 0.03, 0.002))
+    face = np.column_stack([np.full(y.size, 0.012), y.ravel(), z.ravel()])
+    checked = 0
+    for cloud in (cylinder_cloud(0.01, 0.08), ball, np.vstack([face, face * [-1, 1, 1]]), ball + [0.0, 0.0, 0.2]):
+        local = _on_the_pads(np.eye(4), cloud + rng.normal(0.0, 2e-4, cloud.shape))
+        for width, force, sign, reach in ((0.024, 40.0, 1.0, None), (0.034, 60.0, -1.0, 0.01), (0.03, 5.0, 1.0, 0.0)):
+            a, b = _pressure_numpy(local, width, force, sign, reach), _pressure(local, width, force, sign, reach)
+            assert (a is None) == (b is None)
+            if a is not None:
+                checked += 1
+                assert np.allclose([*a.centre_m, a.torsion_m, a.area_m2], [*b.centre_m, b.torsion_m, b.area_m2],
+                                   rtol=1e-12, atol=1e-15)
+    assert checked >= 6

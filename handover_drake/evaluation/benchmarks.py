@@ -111,10 +111,12 @@ def bench_grasp(scenario: Scenario, scenes: int = 6) -> dict:
     from handover_drake.perception.gaze import gaussian_heatmap
     from handover_drake.perception.segmentation import segment
     from handover_drake.perception.selection import select_object
+    from handover_drake.perception.template_fit import warm_up
     from handover_drake.person.scene_truth import camera_frame, objects_in_view
     from handover_drake.settings import intrinsics, planner_config
 
     detector, config, K = CatalogDetector(), planner_config(scenario), intrinsics(scenario)
+    warm_up()                    # the class templates, as the GraspPlanner system builds them at construction
     times = {"none": [], "part": []}
     for k in range(scenes):
         rgb, depth, labels, X_WC, station = camera_frame(with_overrides(scenario, seed=950 + k))

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M, WIDTH_MARGIN_M, cross3
@@ -114,7 +115,125 @@ def pad_pressure(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, force_n
 
 def _pressure(local: np.ndarray, width_m: float, force_n: float, sign: float, reach_m: float | None,
               stiffness_pa_per_m: float = PAD_STIFFNESS_PA_PER_M) -> PadPressure | None:
-    """`pad_pressure` on the points across the pads' faces, in the grasp frame (`_on_the_pads`)."""
+    """`pad_pressure` on the points across the pads' faces, in the grasp frame (`_on_the_pads`); compiled
+    (`_pressure_compiled`: the planner checks every candidate's two pads), `_pressure_numpy` the reference."""
+    found, cy, cz, lever, area = _pressure_compiled(
+        np.ascontiguousarray(local, dtype=float), float(width_m), float(force_n), float(sign),
+        np.nan if reach_m is None else float(reach_m), float(stiffness_pa_per_m))
+    return PadPressure((cy, cz), lever, area) if found else None
+
+
+@numba.njit(cache=True)
+def _pressure_compiled(local, width_m, force_n, sign, reach_m, stiffness_pa_per_m):   # pragma: no cover (compiled)
+    """`_pressure_numpy`'s steps in order, one loop each: (found, centre y, centre z, lever, area)."""
+    ny = int(round(2 * FINGER_HALF_WIDTH_M / ENVELOPE_CELL_M))
+    nz = int(round(2 * PAD_HALF_DEPTH_M / ENVELOPE_CELL_M))
+    top = -np.inf
+    for k in range(local.shape[0]):
+        toward = sign * local[k, 0]
+        if toward <= width_m / 2 and toward > top:
+            top = toward
+    if top == -np.inf:
+        return False, 0.0, 0.0, 0.0, 0.0
+    envelope = np.full(ny * nz, -np.inf)
+    for k in range(local.shape[0]):
+        toward = sign * local[k, 0]
+        if toward <= width_m / 2 and toward >= top - SURFACE_BAND_M:
+            iy = min(max(int(np.floor((local[k, 1] - -FINGER_HALF_WIDTH_M) / ENVELOPE_CELL_M)), 0), ny - 1)
+            iz = min(max(int(np.floor((local[k, 2] - -PAD_HALF_DEPTH_M) / ENVELOPE_CELL_M)), 0), nz - 1)
+            envelope[iy * nz + iz] = max(envelope[iy * nz + iz], toward)
+    found = np.isfinite(envelope).reshape(ny, nz)
+    seen = found.copy()                                            # `_closed`
+    for i in range(1, ny - 1):
+        for j in range(nz):
+            seen[i, j] |= found[i - 1, j] & found[i + 1, j]
+    for i in range(ny):
+        for j in range(1, nz - 1):
+            seen[i, j] |= found[i, j - 1] & found[i, j + 1]
+    if not np.isnan(reach_m):                                      # down to the table below what is seen
+        closed = seen.copy()
+        for i in range(ny):
+            last = -1
+            for j in range(nz):
+                if closed[i, j]:
+                    last = j
+            if last >= 0:
+                for j in range(last, nz):
+                    if -PAD_HALF_DEPTH_M + (j + 0.5) * ENVELOPE_CELL_M <= reach_m:
+                        seen[i, j] = True
+    occupied = np.flatnonzero(np.isfinite(envelope))
+    cy = -FINGER_HALF_WIDTH_M + (occupied // nz + 0.5) * ENVELOPE_CELL_M
+    cz = -PAD_HALF_DEPTH_M + (occupied % nz + 0.5) * ENVELOPE_CELL_M
+    h = envelope[occupied]
+    n = len(h)
+    if n >= 10:
+        terms = 6
+    elif n >= 4:
+        terms = 3
+    else:
+        terms = 0
+    coefficients = np.zeros(6)
+    if terms:
+        M = np.empty((n, terms))
+        for k in range(n):
+            M[k, 0], M[k, 1], M[k, 2] = 1.0, cy[k], cz[k]
+            if terms == 6:
+                M[k, 3], M[k, 4], M[k, 5] = cy[k] * cy[k], cy[k] * cz[k], cz[k] * cz[k]
+        coefficients[:terms] = np.linalg.lstsq(M, h, rcond=np.finfo(np.float64).eps * max(n, terms))[0]
+    fine = int(round(ENVELOPE_CELL_M / PRESSURE_CELL_M))
+    z_low, z_high = cz.min(), cz.max()
+    count = 0
+    for i in range(ny * fine):
+        for j in range(nz * fine):
+            if seen[i // fine, j // fine]:
+                count += 1
+    py, pz, reach = np.empty(count), np.empty(count), np.empty(count)
+    m = 0
+    for i in range(ny * fine):
+        for j in range(nz * fine):
+            if seen[i // fine, j // fine]:
+                y = -FINGER_HALF_WIDTH_M + (i + 0.5) * PRESSURE_CELL_M
+                z = -PAD_HALF_DEPTH_M + (j + 0.5) * PRESSURE_CELL_M
+                py[m], pz[m] = y, z
+                z = min(max(z, z_low), z_high)
+                if terms == 0:
+                    reach[m] = h.max()
+                elif terms == 3:
+                    reach[m] = coefficients[0] + y * coefficients[1] + z * coefficients[2]
+                else:
+                    reach[m] = coefficients[0] + y * coefficients[1] + z * coefficients[2] + y * y * coefficients[3] \
+                        + y * z * coefficients[4] + z * z * coefficients[5]
+                m += 1
+    # `_pressed_in`: the pad's face stops where the cells' depths sum to the force over stiffness x area.
+    total = force_n / (stiffness_pa_per_m * PRESSURE_CELL_M ** 2)
+    order = np.sort(reach)[::-1]
+    running, k = 0.0, count - 1
+    for j in range(count):
+        running += order[j]
+        below = order[j + 1] if j + 1 < count else -np.inf
+        if running - (j + 1) * below >= total:
+            k = j
+            break
+    face = (order[:k + 1].sum() - total) / (k + 1)
+    depth_sum = 0.0
+    depth = np.empty(count)
+    for j in range(count):
+        depth[j] = max(reach[j] - face, 0.0)
+        depth_sum += depth[j]
+    c0, c1, pressed = 0.0, 0.0, 0
+    for j in range(count):
+        c0 += depth[j] / depth_sum * py[j]
+        c1 += depth[j] / depth_sum * pz[j]
+        pressed += depth[j] > 0.0
+    lever = 0.0
+    for j in range(count):
+        lever += depth[j] / depth_sum * np.hypot(py[j] - c0, pz[j] - c1)
+    return True, c0, c1, lever, pressed * PRESSURE_CELL_M ** 2
+
+
+def _pressure_numpy(local: np.ndarray, width_m: float, force_n: float, sign: float, reach_m: float | None,
+              stiffness_pa_per_m: float = PAD_STIFFNESS_PA_PER_M) -> PadPressure | None:
+    """`_pressure` in numpy (the reference the compiled one is held to)."""
     toward = sign * local[:, 0]
     on_face = toward <= width_m / 2
     if not on_face.any():
