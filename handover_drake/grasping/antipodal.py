@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from handover_drake.grasping.point_grid import PointGrid, boxes_hit
+from handover_drake.grasping.point_grid import PointGrid, boxes_hit, farthest_partners
 from handover_drake.gripper import FINGER_HALF_WIDTH_M, FINGER_THICKNESS_M, PAD_HALF_DEPTH_M
 from handover_drake.gripper import STROKE_M as MAX_WIDTH_M
 
@@ -252,7 +252,7 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
     the stroke pairs only on its 5 mm rim, about one contact in twelve), up to `EXTRA_SEED_ROUNDS` more
     rounds of as many untried contacts (from `seeds` when given), until a quarter of `samples` have paired.
     """
-    tree = cKDTree(points)
+    grid = PointGrid(points, cell_m=4 * line_radius_m)
     cone = np.cos(np.arctan(friction))
     steps = np.arange(0.004, MAX_WIDTH_M - WIDTH_MARGIN_M, 0.003)
     pairs = []
@@ -260,22 +260,11 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
     batch = seed_indices(len(points), rng, samples, seeds)
     for _ in range(EXTRA_SEED_ROUNDS + 1):
         tried[batch] = True
-        for i in batch:
-            p1, n1 = points[i], normals[i]
-            along = p1[None, :] - steps[:, None] * n1[None, :]
-            groups = tree.query_ball_point(along, line_radius_m)
-            near = np.unique(np.concatenate([np.asarray(g, dtype=np.int64) for g in groups]))
-            if not len(near):
-                continue
-            d = points[near] - p1
-            distance = np.linalg.norm(d, axis=1)
-            ok = (distance >= 0.004) & (distance <= MAX_WIDTH_M - WIDTH_MARGIN_M)
-            u = d / np.maximum(distance, 1e-12)[:, None]
-            a1, a2 = -(u @ n1), np.einsum("ij,ij->i", normals[near], u)      # both normals point out of the object
-            ok &= (a1 >= cone) & (a2 >= cone)
-            if ok.any():
-                k = np.flatnonzero(ok)[np.argmax(distance[ok])]          # the farthest: across the whole object
-                pairs.append((int(i), int(near[k]), float(0.5 * (a1[k] + a2[k]))))
+        # Each first contact's line into the object (along -n1), the farthest point within 3 mm of it.
+        lines = points[batch][:, None, :] - steps[None, :, None] * normals[batch][:, None, :]
+        partners, alignment = farthest_partners(grid, normals, batch, lines, line_radius_m, cone, 0.004,
+                                                MAX_WIDTH_M - WIDTH_MARGIN_M)
+        pairs += [(int(i), int(j), float(a)) for i, j, a in zip(batch, partners, alignment) if j >= 0]
         pool = np.flatnonzero(~tried & (seeds if seeds is not None and seeds.any() else True))
         if len(pairs) >= samples // 4 or not len(pool):
             break

@@ -28,6 +28,7 @@ class PointGrid:
         self.dims = (cells.max(axis=0) + 1) if self.n else np.ones(3, np.int64)
         flat = (cells[:, 0] * self.dims[1] + cells[:, 1]) * self.dims[2] + cells[:, 2]
         order = np.argsort(flat, kind="stable")
+        self.order = order                       # data[k] is the k-th point given: points[order[k]]
         self.data = points[order]
         self.starts = np.searchsorted(flat[order], np.arange(int(np.prod(self.dims)) + 1))
 
@@ -99,3 +100,73 @@ def _boxes_hit(points, starts, low, cell, dims, R, p, lows, highs, max_points): 
                 hit[n] = True
                 break
     return hit
+
+
+def farthest_partners(grid: PointGrid, normals: np.ndarray, firsts: np.ndarray, centres: np.ndarray,
+                      radius_m: float, cone: float, min_m: float, max_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """For each first contact `firsts[s]` (an index into the points the grid was built from, with outward
+    `normals`), the farthest point within `radius_m` of one of its `centres[s]` (a line into the object,
+    (m, c, 3)), between `min_m` and `max_m` from it, whose direction from the first lies in both normals'
+    friction cones (cosine at least `cone`): (partner index or -1 (m,), the mean of the two cosines (m,)).
+    The lowest index wins a tie, as numpy's argmax over the sorted neighbours does."""
+    if not grid.n or not len(firsts):
+        return np.full(len(firsts), -1), np.zeros(len(firsts))
+    return _farthest_partners(grid.data, grid.order, grid.starts, grid.low, grid.cell_m,
+                              np.asarray(grid.dims, np.int64), np.ascontiguousarray(normals, dtype=float),
+                              np.asarray(firsts, np.int64), np.ascontiguousarray(centres, dtype=float),
+                              float(radius_m), float(cone), float(min_m), float(max_m))
+
+
+@numba.njit(cache=True)
+def _farthest_partners(data, order, starts, low, cell, dims, normals, firsts, centres, radius, cone, min_m,
+                       max_m):   # pragma: no cover (compiled)
+    partners = np.full(firsts.shape[0], -1)
+    alignment = np.zeros(firsts.shape[0])
+    first_point = np.empty(3)
+    seen = np.full(data.shape[0], -1)
+    where = np.empty(data.shape[0], np.int64)
+    for k in range(data.shape[0]):
+        where[order[k]] = k
+    for s in range(firsts.shape[0]):
+        i = firsts[s]
+        first_point[:] = data[where[i]]
+        best, best_j, best_a = -1.0, -1, 0.0
+        for c in range(centres.shape[1]):
+            lo = np.empty(3, np.int64)
+            hi = np.empty(3, np.int64)
+            empty = False
+            for a in range(3):
+                lo[a] = max(int(np.floor((centres[s, c, a] - radius - low[a]) / cell)), 0)
+                hi[a] = min(int(np.floor((centres[s, c, a] + radius - low[a]) / cell)), dims[a] - 1)
+                if lo[a] > hi[a]:
+                    empty = True
+            if empty:
+                continue
+            for x in range(lo[0], hi[0] + 1):
+                for y in range(lo[1], hi[1] + 1):
+                    row = (x * dims[1] + y) * dims[2]
+                    for k in range(starts[row + lo[2]], starts[row + hi[2] + 1]):
+                        if seen[k] == s:
+                            continue
+                        e0 = data[k, 0] - centres[s, c, 0]
+                        e1 = data[k, 1] - centres[s, c, 1]
+                        e2 = data[k, 2] - centres[s, c, 2]
+                        if e0 * e0 + e1 * e1 + e2 * e2 > radius * radius:
+                            continue
+                        seen[k] = s
+                        d0 = data[k, 0] - first_point[0]
+                        d1 = data[k, 1] - first_point[1]
+                        d2 = data[k, 2] - first_point[2]
+                        distance = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                        if distance < min_m or distance > max_m:
+                            continue
+                        scale = max(distance, 1e-12)
+                        u0, u1, u2 = d0 / scale, d1 / scale, d2 / scale
+                        j = order[k]
+                        a1 = -(u0 * normals[i, 0] + u1 * normals[i, 1] + u2 * normals[i, 2])
+                        a2 = normals[j, 0] * u0 + normals[j, 1] * u1 + normals[j, 2] * u2
+                        if a1 >= cone and a2 >= cone and (distance > best or (distance == best and j < best_j)):
+                            best, best_j, best_a = distance, j, 0.5 * (a1 + a2)
+        partners[s] = best_j
+        alignment[s] = best_a
+    return partners, alignment
