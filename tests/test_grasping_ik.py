@@ -134,3 +134,19 @@ def test_the_compiled_inverse_gives_the_numpy_solutions_bit_for_bit():
         assert all(np.array_equal(a, b) for a, b in zip(compiled, reference))
         counts.append(len(compiled))
     assert {0, 8} <= set(counts)
+
+
+def test_the_compiled_limits_turn_gives_the_numpy_choices_bit_for_bit():
+    from handover_drake.grasping.ur5e_ik import JOINT_LIMITS, PLANNING_LIMITS, within_limits, within_limits_numpy
+    rng = np.random.default_rng(8)
+    kept = []
+    for k in range(2000):
+        solutions = inverse(forward(rng.uniform(-np.pi, np.pi, 6)))
+        reference = rng.uniform(-7.0, 7.0, 6)                        # beyond the limits too
+        limits = PLANNING_LIMITS if k % 2 else JOINT_LIMITS
+        compiled, reference_answer = within_limits(solutions, reference, limits), \
+            within_limits_numpy(solutions, reference, limits)
+        assert len(compiled) == len(reference_answer)
+        assert all(np.array_equal(a, b) for a, b in zip(compiled, reference_answer))
+        kept.append(len(compiled) / max(len(solutions), 1))
+    assert 0.0 < np.mean(kept) < 1.0                               # some solutions turned out of the limits

@@ -105,6 +105,7 @@ def bench_selection(scenario: Scenario, scenes: int = 8) -> dict:
 
 def bench_grasp(scenario: Scenario, scenes: int = 6) -> dict:
     """Algorithm 2 latency per request (with hand prediction in the 'none' setting), 640 x 480 frames."""
+    from handover_drake.grasping.kernels import compile_kernels
     from handover_drake.grasping.planner import plan_grasp
     from handover_drake.messages import ParsedCommand
     from handover_drake.perception.detector import CatalogDetector
@@ -116,7 +117,8 @@ def bench_grasp(scenario: Scenario, scenes: int = 6) -> dict:
     from handover_drake.settings import intrinsics, planner_config
 
     detector, config, K = CatalogDetector(), planner_config(scenario), intrinsics(scenario)
-    warm_up()                    # the class templates, as the GraspPlanner system builds them at construction
+    warm_up()                    # the class templates and compiled kernels, as the GraspPlanner system loads them
+    compile_kernels()
     times = {"none": [], "part": []}
     for k in range(scenes):
         rgb, depth, labels, X_WC, station = camera_frame(with_overrides(scenario, seed=950 + k))

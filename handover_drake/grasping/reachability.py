@@ -7,6 +7,7 @@ these functions read (`PlannerConfig` is one).
 
 from __future__ import annotations
 
+import functools
 from typing import Protocol
 
 import numpy as np
@@ -28,10 +29,23 @@ def X_tool0_G() -> np.ndarray:
     return X
 
 
+@functools.lru_cache(maxsize=16)
+def _inverse_of(X_bytes: bytes) -> np.ndarray:
+    """np.linalg.inv of a 4 x 4 pose given as its bytes (the base's and the grasp frame's, asked thousands of
+    times a plan)."""
+    return np.linalg.inv(np.frombuffer(X_bytes).reshape(4, 4))
+
+
+def _base_tool0(X_WG: np.ndarray, config: ReachConfig) -> np.ndarray:
+    """X_base_tool0 for the grasp frame at X_WG."""
+    return _inverse_of(np.ascontiguousarray(config.X_W_base, float).tobytes()) @ X_WG \
+        @ _inverse_of(X_tool0_G().tobytes())
+
+
 def reach(X_WG: np.ndarray, config: ReachConfig, q_near: np.ndarray | None = None) -> np.ndarray | None:
     """Joint angles putting the grasp frame at X_WG nearest `q_near` (default the reference), or None
     (out of reach or limits)."""
-    X_base_tool0 = np.linalg.inv(config.X_W_base) @ X_WG @ np.linalg.inv(X_tool0_G())
+    X_base_tool0 = _base_tool0(X_WG, config)
     reference = config.q_reference if q_near is None else q_near
     return closest_solution(X_base_tool0, reference, PLANNING_LIMITS, config.accept_q)
 
@@ -61,7 +75,7 @@ def straight_approach(X_WG: np.ndarray, config: ReachConfig, steps: int = 2,
     for back in np.linspace(config.pregrasp_m, 0.0, steps + 1):
         X = X_WG.copy()
         X[:3, 3] -= back * X_WG[:3, 2]
-        lines.append(inverse(np.linalg.inv(config.X_W_base) @ X @ np.linalg.inv(X_tool0_G())))
+        lines.append(inverse(_base_tool0(X, config)))
     accept = config.accept_q
     starts = within_limits(lines[0], config.q_reference, PLANNING_LIMITS)
     passed = np.ones(len(starts), bool) if accept is None or not starts else accept(np.array(starts))

@@ -244,7 +244,39 @@ def inverse_numpy(X_BT: np.ndarray) -> list[np.ndarray]:
 
 def within_limits(solutions: list[np.ndarray], q_reference, limits: np.ndarray = JOINT_LIMITS) -> list[np.ndarray]:
     """Each solution turned to the one nearest `q_reference` that respects the limits (each joint may add
-    2 pi turns), nearest first; solutions no turn brings within the limits are left out."""
+    2 pi turns), nearest first; solutions no turn brings within the limits are left out. Compiled
+    (`within_limits_numpy` the reference, bit for bit)."""
+    if not len(solutions):
+        return []
+    choice, order = _within_limits(np.ascontiguousarray(np.asarray(solutions, float).reshape(-1, 6)),
+                                   np.asarray(q_reference, float).reshape(6), np.asarray(limits, float).reshape(6))
+    return [choice[k] for k in order]
+
+
+@numba.njit(cache=True)
+def _within_limits(Q, reference, limits):   # pragma: no cover (compiled)
+    choice = np.empty_like(Q)
+    cost = np.empty(Q.shape[0])
+    valid = np.ones(Q.shape[0], np.bool_)
+    for k in range(Q.shape[0]):
+        total = 0.0
+        for j in range(6):
+            best, pick = np.inf, np.nan
+            for turn in (-2 * np.pi, 0.0, 2 * np.pi):
+                option = Q[k, j] + turn if turn != 0.0 else Q[k, j]
+                if abs(option) <= limits[j] + 1e-9 and abs(option - reference[j]) < best:
+                    best, pick = abs(option - reference[j]), option
+            choice[k, j] = pick
+            if np.isnan(pick):
+                valid[k] = False
+            total += (pick - reference[j]) ** 2
+        cost[k] = total
+    order = np.argsort(cost, kind="mergesort")
+    return choice, order[valid[order]]
+
+
+def within_limits_numpy(solutions: list[np.ndarray], q_reference, limits: np.ndarray = JOINT_LIMITS) -> list[np.ndarray]:
+    """`within_limits` in numpy (the reference the compiled one is held to)."""
     if not len(solutions):
         return []
     reference = np.asarray(q_reference, float)

@@ -7,6 +7,7 @@ import dataclasses
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
+from handover_drake.grasping.kernels import compile_kernels
 from handover_drake.grasping.planner import PlannerConfig, plan_grasp
 from handover_drake.messages import GraspResult, Selection
 from handover_drake.perception.segmentation import NO_SEGMENTATION
@@ -28,10 +29,11 @@ class GraspPlanner(LeafSystem):
     """
 
     def __init__(self, config: PlannerConfig, period_s: float = 0.1, warm_up: bool = True):
-        """`warm_up`: build the class templates now, not in the first request for each class."""
+        """`warm_up`: build the class templates and load the compiled kernels now, not in the first request."""
         super().__init__()
         if warm_up:
             warm_up_templates()
+            compile_kernels()
         self._config = config
         self._selection = self.DeclareAbstractInputPort("selection", AbstractValue.Make(Selection(False, "")))
         self._segmentation = self.DeclareAbstractInputPort("segmentation", AbstractValue.Make(NO_SEGMENTATION))

@@ -1,0 +1,37 @@
+"""The planner's compiled kernels (numba), compiled ahead of the first request.
+
+numba compiles each kernel on its first call and caches the machine code beside the module
+(`__pycache__/*.nbi`, `*.nbc`; where the package is read-only, in `NUMBA_CACHE_DIR`). Compiling
+them all takes about half a minute on 2 cores, once per install; loading them from the cache about
+a second. `scripts/setup.sh` runs `python -m handover_drake.grasping.kernels` after installing, and
+the planner's systems call `compile_kernels` at construction, so no request pays for either.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+
+def compile_kernels() -> float:
+    """Call every kernel once on a tiny input (compiling it, or loading it from the cache); the seconds taken."""
+    from handover_drake.arm_model import _free_of_itself
+    from handover_drake.grasping.grasp_quality import _pressure
+    from handover_drake.grasping.point_grid import PointGrid, boxes_hit, farthest_partners
+    from handover_drake.grasping.ur5e_ik import forward, inverse, points_many
+
+    start = time.perf_counter()
+    points = np.random.default_rng(0).uniform(-0.02, 0.02, (50, 3))
+    grid = PointGrid(points)
+    boxes_hit(grid, np.eye(3)[None], np.zeros((1, 3)), -np.ones((1, 3)), np.ones((1, 3)), 2)
+    farthest_partners(grid, points, np.array([0]), points[None, :2], 0.003, 0.6, 0.004, 0.08)
+    inverse(forward(np.full(6, 0.5)))
+    points_many(np.zeros((1, 6)), np.array([6]), np.zeros((1, 3)))
+    _free_of_itself(np.zeros((1, 3, 3)), np.ones(3), np.array([0]), np.array([1]), 0.01)
+    _pressure(points, 0.03, 10.0, 1.0, None)
+    return time.perf_counter() - start
+
+
+if __name__ == "__main__":
+    print(f"[setup] the planner's compiled kernels ready in {compile_kernels():.1f} s")
