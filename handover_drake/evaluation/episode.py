@@ -68,8 +68,10 @@ class EpisodeRecorder:
         if handover.target is not None:
             plant = handover.station.plant
             body = plant.GetBodyByName("body", plant.GetModelInstanceByName(handover.target))
-            self._grip = GripRecorder(plant, body, plant.GetBodyByName("gripper_base", handover.station.gripper),
-                                      GRASP_FRAME_IN_TOOL0_M)
+            station = handover.station
+            self._grip = GripRecorder(plant, body, plant.GetBodyByName("gripper_base", station.gripper),
+                                      GRASP_FRAME_IN_TOOL0_M, (station.ur5e, station.gripper),
+                                      (plant.GetModelInstanceByName("table"),))
 
     def observe(self, context, state) -> None:
         if self._grip is None:

@@ -3,7 +3,8 @@
 Each trial's record carries the pads' contacts when they had closed and the object's motion in the
 fingers while they closed and while it was lifted (`grasp_contacts.GripRecorder`). `failure_class`
 names what those say: no grasp (and why), never closed, pushed while closing, pinched at the pads'
-tips, on one pad only, touching the table, turned or slid in the pads on the lift.
+tips, on one pad only, touching the table, turned or slid in the pads on the lift; and what the robot
+touched most on the way down (the target or a neighbour, and with which body: a blocked approach).
 
     python -m handover_drake.evaluation.failures out/eval/stability.trials.jsonl [--trials]
 
@@ -37,8 +38,10 @@ def failure_class(result: dict) -> str:
     if contacts and all(key.isdigit() for key in contacts):           # an episode: per try, the last one
         contacts = contacts[max(contacts, key=int)] if contacts else {}
     closed = contacts.get("at_close")
+    touched = [f"the {t['robot']} touched {'the target' if t['with'] == 'target' else 'a neighbour'} on the approach"
+               for t in contacts.get("approach_touches", [])[:1]]
     if closed is None:
-        return "never closed: " + reason.split(" (")[0]
+        return "; ".join(["never closed: " + reason.split(" (")[0], *touched])
     tags = []
     closing, lifting = contacts.get("while_closing", {}), contacts.get("while_lifting", {})
     if closing.get("moved_mm", 0) > PUSHED_MM or closing.get("turned_deg", 0) > PUSHED_DEG:
@@ -54,7 +57,7 @@ def failure_class(result: dict) -> str:
         tags.append("turned in the pads on the lift")
     elif lifting.get("moved_mm", 0) > SLID_MM:
         tags.append("slid in the pads on the lift")
-    return "; ".join(tags) or reason.split(" (")[0]
+    return "; ".join(tags + touched) or reason.split(" (")[0]
 
 
 def failures(path: Path) -> list[tuple[dict, dict, str]]:

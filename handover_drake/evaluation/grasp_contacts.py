@@ -77,6 +77,30 @@ def grip_contacts(plant, plant_context, contact_results, object_body, X_WG: np.n
             "squeeze_n": {finger: round(float(f), 2) for finger, f in squeeze.items()}}
 
 
+def robot_touches(plant, plant_context, contact_results, robot_instances, ignore_instances=()) -> list[tuple[str, str]]:
+    """(robot body, what it touches as "instance/body") for every contact now between a body of
+    `robot_instances` and anything but the robot itself and `ignore_instances` (the table)."""
+    inspector = plant.EvalSceneGraphInspector(plant_context)
+    robot, ignored = set(robot_instances), set(ignore_instances) | set(robot_instances)
+
+    def pair(body_a, body_b):
+        if body_a.model_instance() not in robot:
+            body_a, body_b = body_b, body_a
+        if body_a.model_instance() not in robot or body_b.model_instance() in ignored:
+            return None
+        return body_a.name(), f"{plant.GetModelInstanceName(body_b.model_instance())}/{body_b.name()}"
+
+    found = []
+    for i in range(contact_results.num_hydroelastic_contacts()):
+        surface = contact_results.hydroelastic_contact_info(i).contact_surface()
+        found.append(pair(plant.GetBodyFromFrameId(inspector.GetFrameId(surface.id_M())),
+                          plant.GetBodyFromFrameId(inspector.GetFrameId(surface.id_N()))))
+    for i in range(contact_results.num_point_pair_contacts()):
+        info = contact_results.point_pair_contact_info(i)
+        found.append(pair(plant.get_body(info.bodyA_index()), plant.get_body(info.bodyB_index())))
+    return sorted({f for f in found if f is not None})
+
+
 def pose_change(X_GO_before, X_GO_after) -> dict:
     """How the object moved in the gripper between two of its poses there: mm and degrees."""
     delta = X_GO_before.inverse() @ X_GO_after
@@ -86,14 +110,20 @@ def pose_change(X_GO_before, X_GO_after) -> dict:
 
 
 class GripRecorder:
-    """Per try at a grasp: the pads' contacts when they had closed (`at_close`), the object's motion in
-    the fingers while they closed and while it was lifted, and the contacts at the end (`finish`).
+    """Per try at a grasp: what the robot touched on the approach (`approach_touches`: its body, "target"
+    or the other "instance/body", how many 0.1 s samples; a blocked approach), the pads' contacts when they
+    had closed (`at_close`), the object's motion in the fingers while they closed and while it was lifted,
+    and the contacts at the end (`finish`).
     `observe` is called as the simulation goes (it notes phase changes); poses are ground truth."""
 
-    def __init__(self, plant, object_body, gripper_body, grasp_frame_in_gripper_m: float):
+    def __init__(self, plant, object_body, gripper_body, grasp_frame_in_gripper_m: float,
+                 robot_instances=(), table_instances=()):
         self.plant, self.object_body, self.gripper_body = plant, object_body, gripper_body
         self.offset_m = grasp_frame_in_gripper_m
+        self.robot_instances = tuple(robot_instances) or (gripper_body.model_instance(),)
+        self.table_instances = tuple(table_instances)
         self.records: dict[int, dict] = {}
+        self._approach: dict[int, dict] = {}      # per try: (robot body, what it touched) -> 0.1 s samples
         self._closing: dict[int, object] = {}
         self._closed: dict[int, object] = {}
 
@@ -111,6 +141,17 @@ class GripRecorder:
 
     def observe(self, context, phase: str, attempt: int = 0) -> None:
         record = self.records.setdefault(attempt, {})
+        if phase == "approach":                 # what the robot touches on the way down (a blocked approach)
+            plant_context = self.plant.GetMyContextFromRoot(context)
+            touching = self._approach.setdefault(attempt, {})
+            for touch in robot_touches(self.plant, plant_context,
+                                       self.plant.get_contact_results_output_port().Eval(plant_context),
+                                       self.robot_instances, self.table_instances):
+                touching[touch] = touching.get(touch, 0) + 1
+            target = f"{self.plant.GetModelInstanceName(self.object_body.model_instance())}/"
+            record["approach_touches"] = [{"robot": robot, "with": "target" if other.startswith(target) else other,
+                                           "samples": n}
+                                          for (robot, other), n in sorted(touching.items(), key=lambda item: -item[1])[:4]]
         if phase == "grasp" and attempt not in self._closing:
             self._closing[attempt] = self._poses(context)[2]
         elif phase == "lift" and attempt not in self._closed:
