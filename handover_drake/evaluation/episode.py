@@ -68,10 +68,7 @@ class EpisodeRecorder:
         if handover.target is not None:
             plant = handover.station.plant
             body = plant.GetBodyByName("body", plant.GetModelInstanceByName(handover.target))
-            station = handover.station
-            self._grip = GripRecorder(plant, body, plant.GetBodyByName("gripper_base", station.gripper),
-                                      GRASP_FRAME_IN_TOOL0_M, (station.ur5e, station.gripper),
-                                      (plant.GetModelInstanceByName("table"),))
+            self._grip = GripRecorder.for_station(handover.station, body, GRASP_FRAME_IN_TOOL0_M)
 
     def observe(self, context, state) -> None:
         if self._grip is None:

@@ -127,6 +127,13 @@ class GripRecorder:
         self._closing: dict[int, object] = {}
         self._closed: dict[int, object] = {}
 
+    @classmethod
+    def for_station(cls, station, object_body, grasp_frame_in_gripper_m: float) -> GripRecorder:
+        """The recorder of a station's gripper on `object_body`, the arm and gripper its robot, the table ignored."""
+        plant = station.plant
+        return cls(plant, object_body, plant.GetBodyByName("gripper_base", station.gripper), grasp_frame_in_gripper_m,
+                   (station.ur5e, station.gripper), (plant.GetModelInstanceByName("table"),))
+
     def _poses(self, context):
         plant_context = self.plant.GetMyContextFromRoot(context)
         X_WB = self.plant.EvalBodyPoseInWorld(plant_context, self.gripper_body)
@@ -148,10 +155,6 @@ class GripRecorder:
                                        self.plant.get_contact_results_output_port().Eval(plant_context),
                                        self.robot_instances, self.table_instances):
                 touching[touch] = touching.get(touch, 0) + 1
-            target = f"{self.plant.GetModelInstanceName(self.object_body.model_instance())}/"
-            record["approach_touches"] = [{"robot": robot, "with": "target" if other.startswith(target) else other,
-                                           "samples": n}
-                                          for (robot, other), n in sorted(touching.items(), key=lambda item: -item[1])[:4]]
         if phase == "grasp" and attempt not in self._closing:
             self._closing[attempt] = self._poses(context)[2]
         elif phase == "lift" and attempt not in self._closed:
@@ -163,8 +166,18 @@ class GripRecorder:
         elif phase in ("transport", "present") and attempt in self._closed and "while_lifting" not in record:
             record["while_lifting"] = pose_change(self._closed[attempt], self._poses(context)[2])
 
+    def _approach_touches(self, attempt: int) -> list[dict]:
+        """The try's four most touched (robot body, what) pairs on the approach, the target named "target"."""
+        target = f"{self.plant.GetModelInstanceName(self.object_body.model_instance())}/"
+        return [{"robot": robot, "with": "target" if other.startswith(target) else other, "samples": n}
+                for (robot, other), n in sorted(self._approach[attempt].items(), key=lambda item: -item[1])[:4]]
+
     def finish(self, context, attempt: int = 0) -> dict:
-        """The record of `attempt`, with the contacts at the end (and the lift's motion, if it never ended)."""
+        """The record of `attempt`, with the contacts at the end (and the lift's motion, if it never ended);
+        every try's record gets what the robot touched on its approach."""
+        for tried in self._approach:
+            if self._approach[tried]:
+                self.records.setdefault(tried, {})["approach_touches"] = self._approach_touches(tried)
         record = self.records.setdefault(attempt, {})
         if attempt in self._closed:
             plant_context, X_WB, X_BO = self._poses(context)

@@ -179,7 +179,7 @@ def run_stability_trial(spec: dict, scenario=None, hold_s: float = 1.5, max_s: f
     gripper_body = plant.GetBodyByName("gripper_base", motion.station.gripper)
     simulator = Simulator(motion.diagram)
     simulator.Initialize()
-    recorder = GripRecorder(plant, body, gripper_body, GRASP_FRAME_IN_TOOL0_M)
+    recorder = GripRecorder.for_station(motion.station, body, GRASP_FRAME_IN_TOOL0_M)
     seen = _lift_and_hold(motion, simulator, body, gripper_body, recorder, hold_s, max_s)
     context = simulator.get_context()
     state = motion.supervisor.state(motion.supervisor.GetMyContextFromRoot(context))

@@ -181,14 +181,15 @@ def free_shifts_of_pairs(pairs: list, scene: PointGrid | None, table_normal: np.
     call, the checks' per-call cost was most of the sampling's)."""
     if not pairs:
         return []
-    centres = np.vstack([np.asarray(c, float).reshape(-1, 3) for c, _, _, _ in pairs])
-    approaches = np.vstack([np.asarray(a, float).reshape(-1, 3) for _, _, a, _ in pairs])
-    sizes = [len(np.asarray(a).reshape(-1, 3)) for _, _, a, _ in pairs]
+    pairs = [(np.asarray(c, float).reshape(-1, 3), b, np.asarray(a, float).reshape(-1, 3), w) for c, b, a, w in pairs]
+    centres, approaches = np.vstack([c for c, *_ in pairs]), np.vstack([a for _, _, a, _ in pairs])
+    sizes = [len(c) for c, *_ in pairs]
     widths = np.repeat([w for *_, w in pairs], sizes)
-    poses = np.concatenate([grasp_poses(np.asarray(c, float).reshape(-1, 3), b, np.asarray(a, float).reshape(-1, 3))
-                            for c, b, a, _ in pairs])        # a pose's rotation does not change as it slides back
-    tries = _shift_tries(np.concatenate([table_shifts(poses[start:start + n], w, table_normal, table_offset)
-                                         for start, n, (*_, w) in zip(np.cumsum([0, *sizes[:-1]]), sizes, pairs)]))
+    # Per pair, as one pair at a time did (a pose's rotation does not change as it slides back).
+    per_pair = [grasp_poses(c, b, a) for c, b, a, _ in pairs]
+    poses = np.concatenate(per_pair)
+    tries = _shift_tries(np.concatenate([table_shifts(X, w, table_normal, table_offset)
+                                         for X, (*_, w) in zip(per_pair, pairs)]))
 
     def free(index: np.ndarray, shift: np.ndarray) -> np.ndarray:
         moved = poses[index].copy()

@@ -125,7 +125,25 @@ def _pressure(local: np.ndarray, width_m: float, force_n: float, sign: float, re
 
 @numba.njit(cache=True)
 def _pressure_compiled(local, width_m, force_n, sign, reach_m, stiffness_pa_per_m):   # pragma: no cover (compiled)
-    """`_pressure_numpy`'s steps in order, one loop each: (found, centre y, centre z, lever, area)."""
+    """`_pressure_numpy`'s stages in order: (found, centre y, centre z, lever, area)."""
+    envelope = _facing_envelope(local, width_m, sign)
+    if envelope is None:
+        return False, 0.0, 0.0, 0.0, 0.0
+    seen = _pressing_cells(envelope, reach_m)
+    occupied = np.flatnonzero(np.isfinite(envelope.ravel()))
+    nz = envelope.shape[1]
+    cy = -FINGER_HALF_WIDTH_M + (occupied // nz + 0.5) * ENVELOPE_CELL_M
+    cz = -PAD_HALF_DEPTH_M + (occupied % nz + 0.5) * ENVELOPE_CELL_M
+    h = envelope.ravel()[occupied]
+    py, pz, reach = _fine_surface(seen, cy, cz, h, _quadratic_fit(cy, cz, h))
+    depth = _pressed_depths(reach, force_n / (stiffness_pa_per_m * PRESSURE_CELL_M ** 2))
+    return (True, *_pressure_centre(depth, py, pz))
+
+
+@numba.njit(cache=True)
+def _facing_envelope(local, width_m, sign):   # pragma: no cover (compiled)
+    """(ny, nz): each 2 mm cell's point nearest the pad within `SURFACE_BAND_M` of the nearest of all (-inf:
+    none); None when no point is on the pad's side of its face."""
     ny = int(round(2 * FINGER_HALF_WIDTH_M / ENVELOPE_CELL_M))
     nz = int(round(2 * PAD_HALF_DEPTH_M / ENVELOPE_CELL_M))
     top = -np.inf
@@ -134,23 +152,31 @@ def _pressure_compiled(local, width_m, force_n, sign, reach_m, stiffness_pa_per_
         if toward <= width_m / 2 and toward > top:
             top = toward
     if top == -np.inf:
-        return False, 0.0, 0.0, 0.0, 0.0
-    envelope = np.full(ny * nz, -np.inf)
+        return None
+    envelope = np.full((ny, nz), -np.inf)
     for k in range(local.shape[0]):
         toward = sign * local[k, 0]
         if toward <= width_m / 2 and toward >= top - SURFACE_BAND_M:
             iy = min(max(int(np.floor((local[k, 1] - -FINGER_HALF_WIDTH_M) / ENVELOPE_CELL_M)), 0), ny - 1)
             iz = min(max(int(np.floor((local[k, 2] - -PAD_HALF_DEPTH_M) / ENVELOPE_CELL_M)), 0), nz - 1)
-            envelope[iy * nz + iz] = max(envelope[iy * nz + iz], toward)
-    found = np.isfinite(envelope).reshape(ny, nz)
-    seen = found.copy()                                            # `_closed`
+            envelope[iy, iz] = max(envelope[iy, iz], toward)
+    return envelope
+
+
+@numba.njit(cache=True)
+def _pressing_cells(envelope, reach_m):   # pragma: no cover (compiled)
+    """The cells the pad presses: the seen ones, a cell between two seen ones (`_closed`), and below the
+    lowest seen cell of a row down to `reach_m` (the table's reach; NaN: none)."""
+    ny, nz = envelope.shape
+    found = np.isfinite(envelope)
+    seen = found.copy()
     for i in range(1, ny - 1):
         for j in range(nz):
             seen[i, j] |= found[i - 1, j] & found[i + 1, j]
     for i in range(ny):
         for j in range(1, nz - 1):
             seen[i, j] |= found[i, j - 1] & found[i, j + 1]
-    if not np.isnan(reach_m):                                      # down to the table below what is seen
+    if not np.isnan(reach_m):
         closed = seen.copy()
         for i in range(ny):
             last = -1
@@ -161,34 +187,37 @@ def _pressure_compiled(local, width_m, force_n, sign, reach_m, stiffness_pa_per_
                 for j in range(last, nz):
                     if -PAD_HALF_DEPTH_M + (j + 0.5) * ENVELOPE_CELL_M <= reach_m:
                         seen[i, j] = True
-    occupied = np.flatnonzero(np.isfinite(envelope))
-    cy = -FINGER_HALF_WIDTH_M + (occupied // nz + 0.5) * ENVELOPE_CELL_M
-    cz = -PAD_HALF_DEPTH_M + (occupied % nz + 0.5) * ENVELOPE_CELL_M
-    h = envelope[occupied]
+    return seen
+
+
+@numba.njit(cache=True)
+def _quadratic_fit(cy, cz, h):   # pragma: no cover (compiled)
+    """`_quadratic`'s least-squares coefficients (6: a quadratic, 3: a plane, 0: too few samples: their top)."""
     n = len(h)
-    if n >= 10:
-        terms = 6
-    elif n >= 4:
-        terms = 3
-    else:
-        terms = 0
-    coefficients = np.zeros(6)
-    if terms:
-        M = np.empty((n, terms))
-        for k in range(n):
-            M[k, 0], M[k, 1], M[k, 2] = 1.0, cy[k], cz[k]
-            if terms == 6:
-                M[k, 3], M[k, 4], M[k, 5] = cy[k] * cy[k], cy[k] * cz[k], cz[k] * cz[k]
-        coefficients[:terms] = np.linalg.lstsq(M, h, rcond=np.finfo(np.float64).eps * max(n, terms))[0]
+    terms = 6 if n >= 10 else 3 if n >= 4 else 0
+    if not terms:
+        return np.zeros(0)
+    M = np.empty((n, terms))
+    for k in range(n):
+        M[k, 0], M[k, 1], M[k, 2] = 1.0, cy[k], cz[k]
+        if terms == 6:
+            M[k, 3], M[k, 4], M[k, 5] = cy[k] * cy[k], cy[k] * cz[k], cz[k] * cz[k]
+    return np.linalg.lstsq(M, h, rcond=np.finfo(np.float64).eps * max(n, terms))[0]
+
+
+@numba.njit(cache=True)
+def _fine_surface(seen, cy, cz, h, coefficients):   # pragma: no cover (compiled)
+    """The 1 mm cells under the pressing ones, (y, z, how far the surface reaches toward the pad), the fit's
+    z clipped to the samples'."""
+    ny, nz = seen.shape
     fine = int(round(ENVELOPE_CELL_M / PRESSURE_CELL_M))
-    z_low, z_high = cz.min(), cz.max()
     count = 0
     for i in range(ny * fine):
         for j in range(nz * fine):
             if seen[i // fine, j // fine]:
                 count += 1
     py, pz, reach = np.empty(count), np.empty(count), np.empty(count)
-    m = 0
+    z_low, z_high, m = cz.min(), cz.max(), 0
     for i in range(ny * fine):
         for j in range(nz * fine):
             if seen[i // fine, j // fine]:
@@ -196,16 +225,21 @@ def _pressure_compiled(local, width_m, force_n, sign, reach_m, stiffness_pa_per_
                 z = -PAD_HALF_DEPTH_M + (j + 0.5) * PRESSURE_CELL_M
                 py[m], pz[m] = y, z
                 z = min(max(z, z_low), z_high)
-                if terms == 0:
+                if len(coefficients) == 0:
                     reach[m] = h.max()
-                elif terms == 3:
+                elif len(coefficients) == 3:
                     reach[m] = coefficients[0] + y * coefficients[1] + z * coefficients[2]
                 else:
                     reach[m] = coefficients[0] + y * coefficients[1] + z * coefficients[2] + y * y * coefficients[3] \
                         + y * z * coefficients[4] + z * z * coefficients[5]
                 m += 1
-    # `_pressed_in`: the pad's face stops where the cells' depths sum to the force over stiffness x area.
-    total = force_n / (stiffness_pa_per_m * PRESSURE_CELL_M ** 2)
+    return py, pz, reach
+
+
+@numba.njit(cache=True)
+def _pressed_depths(reach, total):   # pragma: no cover (compiled)
+    """`_pressed_in`: the pad's face stops where the cells' depths sum to `total` (force over stiffness x area)."""
+    count = len(reach)
     order = np.sort(reach)[::-1]
     running, k = 0.0, count - 1
     for j in range(count):
@@ -215,20 +249,27 @@ def _pressure_compiled(local, width_m, force_n, sign, reach_m, stiffness_pa_per_
             k = j
             break
     face = (order[:k + 1].sum() - total) / (k + 1)
-    depth_sum = 0.0
     depth = np.empty(count)
     for j in range(count):
         depth[j] = max(reach[j] - face, 0.0)
+    return depth
+
+
+@numba.njit(cache=True)
+def _pressure_centre(depth, py, pz):   # pragma: no cover (compiled)
+    """(centre y, centre z, the pressure-weighted mean distance from it, the area pressed)."""
+    depth_sum = 0.0
+    for j in range(len(depth)):
         depth_sum += depth[j]
     c0, c1, pressed = 0.0, 0.0, 0
-    for j in range(count):
+    for j in range(len(depth)):
         c0 += depth[j] / depth_sum * py[j]
         c1 += depth[j] / depth_sum * pz[j]
         pressed += depth[j] > 0.0
     lever = 0.0
-    for j in range(count):
+    for j in range(len(depth)):
         lever += depth[j] / depth_sum * np.hypot(py[j] - c0, pz[j] - c1)
-    return True, c0, c1, lever, pressed * PRESSURE_CELL_M ** 2
+    return c0, c1, lever, pressed * PRESSURE_CELL_M ** 2
 
 
 def _pressure_numpy(local: np.ndarray, width_m: float, force_n: float, sign: float, reach_m: float | None,

@@ -2,7 +2,7 @@
 
 numba compiles each kernel on its first call and caches the machine code beside the module
 (`__pycache__/*.nbi`, `*.nbc`; where the package is read-only, in `NUMBA_CACHE_DIR`). Compiling
-them all takes about half a minute on 2 cores, once per install; loading them from the cache about
+them all takes about 45 s on 2 cores, once per install; loading them from the cache about
 a second. `scripts/setup.sh` runs `python -m handover_drake.grasping.kernels` after installing, and
 the planner's systems call `compile_kernels` at construction, so no request pays for either.
 """

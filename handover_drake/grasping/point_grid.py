@@ -28,7 +28,7 @@ class PointGrid:
         self.dims = (cells.max(axis=0) + 1) if self.n else np.ones(3, np.int64)
         flat = (cells[:, 0] * self.dims[1] + cells[:, 1]) * self.dims[2] + cells[:, 2]
         order = np.argsort(flat, kind="stable")
-        self.order = order                       # data[k] is the k-th point given: points[order[k]]
+        self.order = order                       # data[k] is points[order[k]], the given points' k-th in cell order
         self.data = points[order]
         self.starts = np.searchsorted(flat[order], np.arange(int(np.prod(self.dims)) + 1))
 

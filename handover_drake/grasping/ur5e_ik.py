@@ -4,7 +4,8 @@ The published DH table (d1 0.1625, a2 -0.425, a3 -0.3922, d4 0.1333, d5 0.0997,
 d6 0.0996), frames as UR's controller: the `base` frame to `tool0`. The inverse
 follows the standard geometric solution for this arm family (shoulder from the
 wrist centre, wrist 2 and 3 from the tool axes, the elbow as a planar two-link
-problem): pure numpy, under a millisecond per pose (all solutions, checked by forward kinematics at once).
+problem): compiled by numba (`inverse`, `within_limits`, `points_many`), each beside its numpy reference
+(`inverse_numpy`, `within_limits_numpy`, `frames_many`).
 """
 
 from __future__ import annotations
@@ -80,6 +81,14 @@ def _dh_parts(i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 _DH_PARTS = [_dh_parts(i) for i in range(6)]
 
 
+@numba.njit(cache=True)
+def _dh_one(i, theta):   # pragma: no cover (compiled)
+    """`dh`, compiled."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s * _CA[i], s * _SA[i], A[i] * c], [s, c * _CA[i], -c * _SA[i], A[i] * s],
+                     [0.0, _SA[i], _CA[i], D[i]], [0.0, 0.0, 0.0, 1.0]])
+
+
 def points_many(Q: np.ndarray, joint: np.ndarray, p_J: np.ndarray) -> np.ndarray:
     """(k, n, 3) in `base`: n points, each fixed in DH frame `joint[i]` (0 the base, 6 tool0) at `p_J[i]`, for k
     rows of joint angles: `frames_many`'s chain, compiled (the planner's self-collision checks take thousands
@@ -95,9 +104,7 @@ def _points_many(Q, joint, p_J):   # pragma: no cover (compiled)
     for k in range(Q.shape[0]):
         frames[0] = np.eye(4)
         for i in range(6):
-            c, s = np.cos(Q[k, i]), np.sin(Q[k, i])
-            T = np.array([[c, -s * _CA[i], s * _SA[i], A[i] * c], [s, c * _CA[i], -c * _SA[i], A[i] * s],
-                          [0.0, _SA[i], _CA[i], D[i]], [0.0, 0.0, 0.0, 1.0]])
+            T = _dh_one(i, Q[k, i])
             for r in range(4):
                 for col in range(4):
                     frames[i + 1, r, col] = frames[i, r, 0] * T[0, col] + frames[i, r, 1] * T[1, col] \
@@ -128,13 +135,6 @@ def inverse(X_BT: np.ndarray) -> list[np.ndarray]:
     """
     Q, count = _inverse(np.ascontiguousarray(np.asarray(X_BT, float)))
     return list(Q[:count])
-
-
-@numba.njit(cache=True)
-def _dh_one(i, theta):   # pragma: no cover (compiled)
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s * _CA[i], s * _SA[i], A[i] * c], [s, c * _CA[i], -c * _SA[i], A[i] * s],
-                     [0.0, _SA[i], _CA[i], D[i]], [0.0, 0.0, 0.0, 1.0]])
 
 
 @numba.njit(cache=True)
