@@ -20,7 +20,6 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from handover_drake.arm_model import ArmModel
 from handover_drake.messages import GraspResult
-from handover_drake.models.catalog import load_catalog
 from handover_drake.person.hand import HandConfig, HandModel
 from handover_drake.person.hand import hand_config as make_hand_config
 from handover_drake.rmp.policy import HandoverPolicy, PolicyConfig
@@ -58,7 +57,7 @@ class MotionDiagram:
 def hold_point(station: Station, target: str, part: str | None) -> np.ndarray:
     """Where the person holds the object, in its frame: the part's box centre (the standard part if none)."""
     placed = next(o for o in station.objects if o.name == target)
-    cls = load_catalog().get(placed.class_name)
+    cls = station.catalog.get(placed.class_name)
     info = cls.parts.get(part or cls.standard_part) or next(iter(cls.parts.values()))
     return 0.5 * (np.array(info.aabb_min) + np.array(info.aabb_max)) * placed.scale
 
@@ -96,7 +95,7 @@ def add_person_hand(builder: DiagramBuilder, station: Station, scenario: Scenari
     d, plant = station.diagram, station.plant
     body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target))
     placed = next(o for o in station.objects if o.name == target)
-    cls = load_catalog().get(placed.class_name)
+    cls = station.catalog.get(placed.class_name)
     mass = cls.mass_at(placed.scale)
     com_O = cls.com * placed.scale
     X_WO = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), body).GetAsMatrix4()
@@ -176,11 +175,11 @@ DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power
 def default_request(scenario: Scenario, view=None) -> HandoverRequest:
     """The demo's request: the person asks for an object in view (one with parts to choose between,
     by `DEMO_PREFERENCE`) and says which part they will hold: not the one the robot should take."""
-    from handover_drake.models.catalog import load_catalog
     from handover_drake.person.scene_truth import render_view
+    from handover_drake.scenario import catalog_of
 
     view = view or render_view(scenario)
-    catalog = load_catalog()
+    catalog = catalog_of(scenario)
     ranked = sorted(view.objects, key=lambda o: DEMO_PREFERENCE.index(o.class_name)
                     if o.class_name in DEMO_PREFERENCE else len(DEMO_PREFERENCE))
     target = ranked[0]
@@ -193,16 +192,16 @@ def default_request(scenario: Scenario, view=None) -> HandoverRequest:
     return HandoverRequest(f"Please give me the {name}.", target.name, cls.standard_part)
 
 
-def request_for_target(view, target: str) -> HandoverRequest:
+def request_for_target(view, target: str, scenario: Scenario) -> HandoverRequest:
     """"Please give me the X." for the object in view named `target`: a class ("banana") or an instance
     ("obj0_banana"). Raises ValueError naming what is in view when it is not there."""
-    from handover_drake.models.catalog import load_catalog
+    from handover_drake.scenario import catalog_of
 
     names = [o.name for o in view.objects]
     match = [n for n in names if n == target or n.split("_", 1)[1] == target.replace(" ", "_")]
     if not match:
         raise ValueError(f"{target!r} is not in view; in view: {', '.join(names)}")
-    cls = load_catalog().get(match[0].split("_", 1)[1])
+    cls = catalog_of(scenario).get(match[0].split("_", 1)[1])
     return HandoverRequest(f"Please give me the {cls.name.replace('_', ' ')}.", match[0], cls.standard_part)
 
 

@@ -18,7 +18,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from handover_drake.gripper import FINGER_KP_N_PER_M, FORCE_LIMIT_N, STROKE_M
-from handover_drake.models.catalog import CatalogError, load_catalog
+from handover_drake.models.catalog import Catalog, CatalogError
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIOS_DIR / "default.yaml"
@@ -185,6 +185,10 @@ class Scenario:
     gaze: GazeConfig = field(default_factory=GazeConfig)
     plant: PlantConfig = field(default_factory=PlantConfig)
     planner: PlannerSection = field(default_factory=PlannerSection)
+    # User catalog files (YAML, `models/user_catalog.py`), read after the shipped catalog: their classes can be
+    # placed in `objects` and drawn by the randomizer like shipped ones. A relative path is relative to the
+    # scenario file (made absolute when the file is loaded).
+    catalogs: list[str] = field(default_factory=list)
 
     def validate(self) -> "Scenario":
         """Raise ScenarioError naming the first bad value; return self when all hold."""
@@ -224,7 +228,10 @@ def _validate(s: Scenario) -> None:
     _need(c.fx > 0 and c.fy > 0, f"camera focal lengths must be positive, got fx={c.fx} fy={c.fy}")
     _need(0 < c.depth_min_m < c.depth_max_m, f"camera depth range [{c.depth_min_m}, {c.depth_max_m}] is empty")
     _need(c.renderer_backend in ("EGL", "GLX", ""), f"camera.renderer_backend {c.renderer_backend!r}: use EGL or GLX")
-    catalog = load_catalog()
+    try:
+        catalog = catalog_of(s)
+    except CatalogError as error:
+        raise ScenarioError(f"catalogs: {error}") from None
     half = [v / 2 for v in s.table.size_m]
     for i, o in enumerate(s.objects):
         where = f"objects[{i}] ({o.class_name or 'no class'})"
@@ -281,9 +288,9 @@ def load_scenario(source: str | Path | None = None, text: str | None = None) -> 
         path = Path(source) if source is not None else DEFAULT_SCENARIO
         if not path.exists():
             raise ScenarioError(f"scenario file not found: {path}")
-        text, where = path.read_text(), str(path)
+        text, where, base = path.read_text(), str(path), path.resolve().parent   # base: of relative catalogs
     else:
-        where = "scenario text"
+        where, base = "scenario text", Path.cwd()
     try:
         parsed = yaml.safe_load(text)
     except yaml.YAMLError as error:
@@ -296,10 +303,18 @@ def load_scenario(source: str | Path | None = None, text: str | None = None) -> 
         scenario = yaml_load_typed(schema=Scenario, data=text, defaults=Scenario()) if parsed else Scenario()
     except (RuntimeError, ValueError, TypeError) as error:
         raise ScenarioError(f"{where}: {error}") from None
+    scenario.catalogs = [str((base / Path(c).expanduser()).resolve()) for c in scenario.catalogs]
     try:
         return scenario.validate()
     except ScenarioError as error:
         raise ScenarioError(f"{where}: {error}") from None
+
+
+def catalog_of(scenario: Scenario) -> Catalog:
+    """The world's catalog of a scenario: the shipped classes and its `catalogs`' (cached)."""
+    from handover_drake.models.user_catalog import catalog_with
+
+    return catalog_with(tuple(str(Path(c).expanduser().resolve()) for c in scenario.catalogs))
 
 
 def dump_scenario(scenario: Scenario) -> str:

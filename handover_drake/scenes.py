@@ -15,7 +15,7 @@ import dataclasses
 import numpy as np
 
 from handover_drake.models.catalog import Catalog, ObjectClass, load_catalog
-from handover_drake.scenario import ObjectPlacement, Scenario, ScenarioError, SceneRandomizerConfig
+from handover_drake.scenario import ObjectPlacement, Scenario, ScenarioError, SceneRandomizerConfig, catalog_of
 
 MAX_RESTARTS = 25
 PACKING_LIMIT = 0.6   # footprints may cover at most this share of the usable table
@@ -124,7 +124,7 @@ def randomize_scene(config: SceneRandomizerConfig, table_size_m: tuple[float, fl
 
 def resolve_objects(scenario: Scenario, catalog: Catalog | None = None) -> list[ObjectPlacement]:
     """The scenario's objects: the explicit list if given, else the seeded randomizer's."""
-    catalog = catalog or load_catalog()
+    catalog = catalog or catalog_of(scenario)
     if scenario.objects:
         objects = [dataclasses.replace(o, colour=o.colour or next(iter(catalog.get(o.class_name).colours)))
                    for o in scenario.objects]

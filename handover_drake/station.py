@@ -51,8 +51,8 @@ from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, 
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
 from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M, STROKE_M
-from handover_drake.models.catalog import MODELS_DIR, PACKAGE_NAME, load_catalog, object_sdf
-from handover_drake.scenario import ObjectPlacement, Scenario
+from handover_drake.models.catalog import MODELS_DIR, PACKAGE_NAME, Catalog, object_sdf
+from handover_drake.scenario import ObjectPlacement, Scenario, catalog_of
 from handover_drake.scenes import resolve_objects
 
 UR5E_URDF = MODELS_DIR / "ur5e" / "ur5e.urdf"
@@ -93,6 +93,7 @@ class Station:
     label_names: dict[int, str] = field(default_factory=dict)   # label -> "obj3_mug/handle"
     meshcat: Meshcat | None = None
     control_plants: list[MultibodyPlant] = field(default_factory=list)  # models borrowed by controllers
+    catalog: Catalog | None = None       # the world's classes (the shipped and the scenario's catalogs)
 
 
 def table_pose(scenario: Scenario) -> RigidTransform:
@@ -247,7 +248,7 @@ def camera_cores(scenario: Scenario) -> tuple[ColorRenderCamera, DepthRenderCame
 
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
     """Build the station Diagram for a validated scenario."""
-    catalog = load_catalog()
+    catalog = catalog_of(scenario)
     placements = resolve_objects(scenario, catalog)
     builder = DiagramBuilder()
     config = MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
@@ -323,7 +324,7 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
     diagram = builder.Build()
     diagram.set_name("station")
-    return Station(diagram, plant, scene_graph, scenario, objects, ur5e, gripper, label_names, meshcat)
+    return Station(diagram, plant, scene_graph, scenario, objects, ur5e, gripper, label_names, meshcat, catalog=catalog)
 
 
 def make_arm_plant(scenario: Scenario) -> MultibodyPlant:

@@ -11,6 +11,8 @@ Verbs
             `selection`, `grasp-preference`, `stability`, `e2e`, or `all`)
   bench     print performance figures (`bench station`, `gaze`, `language`, `selection`, `grasp`,
             `control`, or `all`)
+  catalog   check a user catalog file (your own objects as meshes: `catalog check FILE`) or render
+            its classes and parts (`catalog show FILE --out DIR`)
 
 One module per verb in this package (`add(verbs)` its flags, `run(args)` the verb), listed in
 `VERBS`; the protocols are `evaluate.PROTOCOLS`, the benchmarks `bench.TARGETS`.
@@ -24,11 +26,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from handover_drake.cli import bench, evaluate, gaze, parse, render, scene, simulate
+from handover_drake.cli import bench, catalog, evaluate, gaze, parse, render, scene, simulate
 from handover_drake.models.catalog import CatalogError
 from handover_drake.scenario import ScenarioError
 
-VERBS = (simulate, render, scene, parse, gaze, evaluate, bench)   # each module: add(verbs) and run(args)
+VERBS = (simulate, render, scene, parse, gaze, evaluate, bench, catalog)   # each module: add(verbs) and run(args)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -29,11 +29,11 @@ def scene_description(scenario: Scenario) -> dict:
     """The scene as plain data: each object's class, colour, scale, parts and pose in W."""
     from pydrake.math import RollPitchYaw
 
-    from handover_drake.models.catalog import load_catalog
+    from handover_drake.scenario import catalog_of
     from handover_drake.scenes import resolve_objects
     from handover_drake.station import object_pose, table_pose
 
-    catalog = load_catalog()
+    catalog = catalog_of(scenario)
     X_WT = table_pose(scenario)
     objects = []
     for k, placement in enumerate(resolve_objects(scenario, catalog)):

@@ -89,7 +89,7 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     request = default_request(scenario, view)
     if args.target:
         try:
-            request = request_for_target(view, args.target)
+            request = request_for_target(view, args.target, scenario)
         except ValueError as error:
             print(f"error: --target {error}", file=sys.stderr)
             return 2

@@ -65,6 +65,9 @@ class ObjectClass:
     footprint: np.ndarray  # (K, 2) convex hull of the object's xy projection
     feet: np.ndarray       # (F, 3) centres of the support spheres under the base
     foot_radius_m: float
+    asset_dir: str | None = None   # a user class's processed mesh files (None: the package's generated ones)
+    robot_knows: bool = True       # False: in the world, unknown to the robot's perception
+    source: str = ""               # the user catalog file it came from ("": the shipped catalog)
 
     def part_rgb(self, part: str, colour: str, named: dict[str, list[float]]) -> tuple[float, float, float]:
         """The rgb of ``part`` when the instance has colour variant ``colour``."""
@@ -104,9 +107,26 @@ class Catalog:
                                f"{', '.join(sorted(self.classes))}") from None
 
 
+def object_class(name: str, *, ycb, mass_kg: float, size_range, standard_part: str, synonyms, colours: dict,
+                 part_roles: dict[str, str], geometry: dict, asset_dir: str | None = None, robot_knows: bool = True,
+                 source: str = "") -> ObjectClass:
+    """One class from its declared fields and its geometry (a ``geometry.yaml``'s fields)."""
+    parts = {part: PartInfo(part, role, geometry["parts"][part]["pieces"],
+                            tuple(geometry["parts"][part]["aabb_min"]), tuple(geometry["parts"][part]["aabb_max"]))
+             for part, role in part_roles.items()}
+    return ObjectClass(
+        name=name, ycb=ycb, mass_kg=float(mass_kg), size_range=tuple(size_range), standard_part=standard_part,
+        synonyms=tuple(synonyms), colours=colours, parts=parts, volume_m3=geometry["volume_m3"],
+        com=np.array(geometry["com"]), inertia_unit_mass=np.array(geometry["inertia_unit_mass"]),
+        aabb_min=np.array(geometry["aabb_min"]), aabb_max=np.array(geometry["aabb_max"]),
+        footprint=np.array(geometry["footprint"]), feet=np.array(geometry["feet"]),
+        foot_radius_m=float(geometry["foot_radius_m"]), asset_dir=asset_dir, robot_knows=robot_knows, source=source)
+
+
 @functools.lru_cache(maxsize=1)
 def load_catalog() -> Catalog:
-    """Read the catalog from the package's model files (cached)."""
+    """Read the shipped catalog from the package's model files (cached); a scenario's user catalogs join it in
+    `user_catalog.catalog_with`."""
     path = OBJECTS_DIR / "classes.yaml"
     if not path.exists():
         raise CatalogError(f"object catalog missing: {path}")
@@ -123,27 +143,22 @@ def load_catalog() -> Catalog:
                                f"differ from the generated meshes {sorted(geometry['parts'])}")
         if spec["standard_part"] not in spec["parts"]:
             raise CatalogError(f"class {name!r}: standard part {spec['standard_part']!r} is not a part")
-        parts = {part: PartInfo(part, role, geometry["parts"][part]["pieces"],
-                                tuple(geometry["parts"][part]["aabb_min"]),
-                                tuple(geometry["parts"][part]["aabb_max"]))
-                 for part, role in spec["parts"].items()}
-        classes[name] = ObjectClass(
-            name=name, ycb=spec["ycb"], mass_kg=float(spec["mass_kg"]),
-            size_range=tuple(spec["size_range"]), standard_part=spec["standard_part"],
-            synonyms=tuple(spec["synonyms"]), colours=spec["colours"], parts=parts,
-            volume_m3=geometry["volume_m3"], com=np.array(geometry["com"]),
-            inertia_unit_mass=np.array(geometry["inertia_unit_mass"]),
-            aabb_min=np.array(geometry["aabb_min"]), aabb_max=np.array(geometry["aabb_max"]),
-            footprint=np.array(geometry["footprint"]), feet=np.array(geometry["feet"]),
-            foot_radius_m=float(geometry["foot_radius_m"]))
+        classes[name] = object_class(name, ycb=spec["ycb"], mass_kg=spec["mass_kg"], size_range=spec["size_range"],
+                                     standard_part=spec["standard_part"], synonyms=spec["synonyms"],
+                                     colours=spec["colours"], part_roles=spec["parts"], geometry=geometry)
     return Catalog(classes=classes, named_colours=data["colours"])
 
 
-def _mesh_uri(class_name: str, file_name: str) -> str:
-    path = OBJECTS_DIR / class_name / file_name
+def _mesh_uri(obj: ObjectClass, file_name: str) -> str:
+    if obj.asset_dir is not None:
+        path = Path(obj.asset_dir) / file_name
+        if not path.exists():
+            raise CatalogError(f"class {obj.name!r}: missing processed mesh {path} (remove its folder to remake it)")
+        return path.as_uri()
+    path = OBJECTS_DIR / obj.name / file_name
     if not path.exists():
         raise CatalogError(f"missing asset {path}")
-    return f"package://{PACKAGE_NAME}/objects/{class_name}/{file_name}"
+    return f"package://{PACKAGE_NAME}/objects/{obj.name}/{file_name}"
 
 
 def object_sdf(obj: ObjectClass, colour: str, scale: float, model_name: str,
@@ -161,13 +176,13 @@ def object_sdf(obj: ObjectClass, colour: str, scale: float, model_name: str,
         r, g, b = obj.part_rgb(part.name, colour, catalog.named_colours)
         geometry.append(f"""
       <visual name="{part.name}">
-        <geometry><mesh><uri>{_mesh_uri(obj.name, part.name + '.obj')}</uri><scale>{s}</scale></mesh></geometry>
+        <geometry><mesh><uri>{_mesh_uri(obj, part.name + '.obj')}</uri><scale>{s}</scale></mesh></geometry>
         <material><diffuse>{r:.3f} {g:.3f} {b:.3f} 1</diffuse></material>
       </visual>""")
         for k in range(part.pieces):
             geometry.append(f"""
       <collision name="{part.name}_{k}">
-        <geometry><mesh><drake:declare_convex/><uri>{_mesh_uri(obj.name, f'{part.name}_{k}.obj')}</uri><scale>{s}</scale></mesh></geometry>
+        <geometry><mesh><drake:declare_convex/><uri>{_mesh_uri(obj, f'{part.name}_{k}.obj')}</uri><scale>{s}</scale></mesh></geometry>
         <drake:proximity_properties>
           <drake:compliant_hydroelastic/>
           <drake:hydroelastic_modulus>{OBJECT_HYDROELASTIC_MODULUS_PA:g}</drake:hydroelastic_modulus>

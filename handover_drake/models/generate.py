@@ -44,22 +44,22 @@ def _obj_text(mesh: trimesh.Trimesh) -> str:
     return out.getvalue()
 
 
-def _mass_properties(pieces: list[trimesh.Trimesh]) -> dict:
-    """Volume, centre of mass and unit-mass inertia of the union of convex pieces."""
+def _mass_properties(pieces: list[trimesh.Trimesh], voxel_m: float = VOXEL_M) -> dict:
+    """Volume, centre of mass and unit-mass inertia of the union of convex pieces (voxels of `voxel_m`)."""
     vertices = np.vstack([p.vertices for p in pieces])
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    axes = [np.arange(a + VOXEL_M / 2, b, VOXEL_M) for a, b in zip(lo, hi)]
+    axes = [np.arange(a + voxel_m / 2, b, voxel_m) for a, b in zip(lo, hi)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
     inside = np.zeros(len(grid), dtype=bool)
     for piece in pieces:
         equations = ConvexHull(piece.vertices).equations
         inside |= np.all(grid @ equations[:, :3].T + equations[:, 3] <= 1e-12, axis=1)
     points = grid[inside]
-    volume = len(points) * VOXEL_M ** 3
+    volume = len(points) * voxel_m ** 3
     com = points.mean(axis=0)
     r = points - com
     inertia = (np.eye(3) * np.sum(r * r) - r.T @ r) / len(points)
-    inertia += np.eye(3) * VOXEL_M ** 2 / 6.0  # each voxel's own inertia
+    inertia += np.eye(3) * voxel_m ** 2 / 6.0  # each voxel's own inertia
     return {"volume_m3": float(volume), "com": com, "inertia_unit_mass": inertia}
 
 
