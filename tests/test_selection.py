@@ -186,6 +186,25 @@ def test_algorithm_1_without_gaze_uses_words_and_says_so(two_mugs, detector):
     assert not missing.ok and "teapot" in missing.reason
 
 
+def test_a_word_no_known_class_answers_to_is_chosen_by_gaze_and_says_so(two_mugs, detector):
+    knife = next(o for o in two_mugs.truth if o.class_name == "knife")
+    assert not detector.knows("duck") and detector.knows("mug") and detector.knows("red")
+    duck = select_object(two_mugs.segmentation, heatmap_on(knife), ParsedCommand("the duck", "duck"), detector)
+    assert duck.ok and iou(duck.object_mask, knife.mask) > 0.8
+    assert duck.object_label is None                                   # its class stays unknown
+    assert "no known object is called 'duck': chose by gaze" in duck.flags
+    assert duck.reason.endswith("no known object is called 'duck': chose by gaze")
+    # Its colour words still filter: gaze on the blue cup, "the yellow duck" is the yellow cup beside it.
+    blue, yellow = (next(o for o in two_mugs.truth if o.class_name == "cup" and o.colour == c) for c in ("blue", "yellow"))
+    chosen = select_object(two_mugs.segmentation, heatmap_on(blue), ParsedCommand("t", "yellow duck"), detector)
+    assert chosen.ok and iou(chosen.object_mask, yellow.mask) > 0.8
+    flat = np.full((480, 640), 1.0 / (480 * 640))
+    blind = select_object(two_mugs.segmentation, flat, ParsedCommand("the duck", "duck"), detector)
+    assert not blind.ok and blind.reason == "no known object is called 'duck' and no gaze to choose by"
+    absent = select_object(two_mugs.segmentation, heatmap_on(knife), ParsedCommand("t", "banana"), detector)
+    assert not absent.ok and absent.reason == "no 'banana' in view"   # a known class that is not there
+
+
 def test_object_selector_system_latches_one_result_per_command(two_mugs, detector):
     from pydrake.math import RigidTransform
     from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U

@@ -268,6 +268,16 @@ class CatalogDetector:
         noun = " ".join(w for w in words if w not in self._colour_names and w not in SIZE_WORDS)
         return Query(text, noun, colours, int(np.sign(size)))
 
+    def knows(self, text: str) -> bool:
+        """Whether the query's object word names a class the robot knows (or there is none: "the red one")."""
+        query = self.parse_query(text)
+        return not query.noun or bool(self._matcher.similarities(query.noun))
+
+    def modifiers(self, text: str) -> str:
+        """The query's colour and size words alone ("the small red duck": "small red")."""
+        words = re.findall(r"[a-z']+", (text or "").lower())
+        return " ".join(w for w in words if w in self._colour_names or w in SIZE_WORDS)
+
     def describe(self, segmentation: Segmentation) -> list[dict]:
         """Per instance: class probabilities and colour fractions (cached by the caller if needed)."""
         out = []

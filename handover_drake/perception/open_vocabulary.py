@@ -3,7 +3,8 @@
 `OpenVocabularyDetector` asks an `AutoModelForZeroShotObjectDetection` (weights from a
 local folder or hub id; offline, a folder) for boxes of the query text, then maps
 each box to the segmented instance it covers best, so Algorithm 1 still works with
-masks. Same interface as the default `CatalogDetector` (`describe`, `detect`).
+masks. Same interface as the default `CatalogDetector` (`knows`, `describe`, `detect`); it knows every
+word, so an object no catalog names is found by its text.
 """
 
 from __future__ import annotations
@@ -55,6 +56,10 @@ class OpenVocabularyDetector:
                    int(np.ceil((cx[k] + w[k] / 2) * width)), int(np.ceil((cy[k] + h[k] / 2) * height)))
             found.append((box, float(scores[k])))
         return found
+
+    def knows(self, text: str) -> bool:
+        """Any words: an open vocabulary scores every instance by the text, catalog word or not."""
+        return True
 
     def describe(self, segmentation: Segmentation) -> list[dict]:
         return [{"probabilities": {}, "colours": {}, "area": float(i.area_px)} for i in segmentation.instances]

@@ -10,7 +10,10 @@
    human), as masks, with boxes too.
 
 A flat or missing heatmap falls back to the words alone (the best detector
-score), flagged; no candidate is a defined outcome with the reason.
+score), flagged; no candidate is a defined outcome with the reason. A word that
+names no class the robot knows ("the duck") leaves every instance a candidate
+(or those its colour and size words fit) and gaze chooses, said in the reason;
+the object's class stays unknown.
 """
 
 from __future__ import annotations
@@ -34,7 +37,17 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
         return Selection(False, segmentation.reason or "no objects found on the table")
     descriptions = descriptions if descriptions is not None else detector.describe(segmentation)
     flags = []
-    if command.object:
+    unknown = command.object and not detector.knows(command.object)
+    if unknown:
+        # A word no known class answers to ("the duck"): gaze chooses among every instance, or among those
+        # its colour and size words fit; the object's class stays unknown (no template, no synonyms).
+        noun = detector.parse_query(command.object).noun
+        modifiers = detector.modifiers(command.object)
+        detections = detector.detect(segmentation, modifiers, descriptions) if modifiers else []
+        pool = ([(d.instance, None, d.score) for d in detections] if detections
+                else [(inst.index, None, 1.0) for inst in instances])
+        flags.append(f"no known object is called {noun!r}: chose by gaze")
+    elif command.object:
         detections = detector.detect(segmentation, command.object, descriptions)
         if not detections:
             return Selection(False, f"no {command.object!r} in view", used_words=True)
@@ -54,10 +67,15 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
     if gaze_ok:
         best = max(candidates, key=lambda c: (c.gaze_mass, c.detector_score))
         reason = f"most gaze ({best.gaze_mass:.2f} of the heatmap) among {len(candidates)} candidate(s)"
+        if unknown:
+            reason += f"; no known object is called {noun!r}: chose by gaze"
     else:
         if not command.object:
             return Selection(False, "no object named and no gaze: nothing to choose by",
                              candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]))
+        if unknown:
+            return Selection(False, f"no known object is called {noun!r} and no gaze to choose by",
+                             candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]), used_words=True)
         best = max(candidates, key=lambda c: c.detector_score)
         flags.append("heatmap flat: words alone")
         reason = f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
