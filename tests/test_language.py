@@ -44,6 +44,20 @@ def test_corpus_accuracy_per_field_is_at_least_95_percent():
     assert min(accuracy.values()) >= 0.95, misses
 
 
+@pytest.mark.parametrize("text, obj, part, holder", [
+    ("Hand me the stapler.", "stapler", None, None),
+    ("Give me the cereal box, I want to hold the top.", "cereal box", "top", "human"),
+    ("Pass me the rubber duck by its head.", "rubber duck", "head", "human"),
+    ("Could you grab the tissue box by its side?", "tissue box", "side", "robot"),
+    ("Hand me the mug on the left side.", "mug", None, None),           # a place, not a part
+    ("Give me the one on the top.", None, None, None),                  # no object named: gaze chooses
+    ("Give me that one.", None, None, None),
+])
+def test_any_noun_phrase_is_the_object_catalog_word_or_not(text, obj, part, holder):
+    command = parse(text)
+    assert (command.object, command.part, command.holder) == (obj, part, holder)
+
+
 def test_lower_case_speech_without_punctuation_parses_like_text():
     for text, obj, part, holder in TABLE_2:
         spoken = text.lower().replace(".", "").replace("'s", "s'") if "'s" not in text else text.lower().rstrip(".")

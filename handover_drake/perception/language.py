@@ -3,9 +3,11 @@
 ``parse(text)`` returns a `ParsedCommand`:
 
 * ``object``: the desired object as the person named it, with its compounds and
-  modifiers ("wooden hammer", "mustard bottle", "red flashlight");
-* ``part``: another noun naming a part of it ("handle", "tip"), never the object,
-  a self-reference (I, me, myself) or a place ("table", "left", "over there");
+  modifiers ("wooden hammer", "mustard bottle", "red flashlight"), catalog word or
+  not ("the stapler", "the cereal box": a place word heads an object after a noun);
+* ``part``: another noun naming a part of it ("handle", "tip", "the top" held or
+  taken by), never the object, a self-reference (I, me, myself) or a place ("table",
+  "left", "over there", "on the left side");
 * ``holder``: who holds that part, from the dependency graph as the paper does:
   a user pronoun that is the subject of the holding verb means the human ("so I
   can hold the handle"); an imperative or subject-less holding verb means the
@@ -50,6 +52,8 @@ PART_WORDS = {
 }
 # "pan" and "bottle" are parts of a frying pan and a spray bottle, but mostly objects: they count as
 # parts only when another object is named.
+LOCATIVE_PREPOSITIONS = {"on", "in", "from", "near", "to", "next", "beside", "behind", "under", "over", "off"}
+PLACE_PARTS = PLACE_WORDS & PART_WORDS   # "top", "side": where on the table, or where on the object (never the object)
 HANDING_VERBS = {"give", "hand", "pass", "deliver", "bring", "fetch", "get", "offer", "present", "return",
                  "send", "toss", "throw", "slide", "move", "put", "carry", "lend"}
 HOLDING_VERBS = {"hold", "grab", "grasp", "take", "pick", "catch", "grip", "touch", "carry", "receive", "use",
@@ -117,6 +121,7 @@ class _Phrase:
 
     tokens: tuple
     head: object
+    part_only: bool = False    # "the top", "the side": a place word that names a part, never the object
 
     @property
     def text(self) -> str:
@@ -152,9 +157,13 @@ def _phrases(doc) -> list[_Phrase]:
         tokens = [t for t in run if not _excluded(_lower(t)) or t is run[-1]]
         if tokens:
             head = tokens[-1]
-            if not _excluded(_lower(head)) and (_is_noun(head) or _lower(head) in ("can", "cans")
-                                                 or head.dep_ in ("dobj", "pobj", "attr", "nsubj")):
-                phrases.append(_Phrase(tuple(tokens), head))
+            # A place word is an object's head after a noun of its own: "the cereal box", "the desk lamp".
+            compound = _lower(head) in PLACE_WORDS and any(_is_noun(t) for t in tokens[:-1])
+            part_only = not compound and _lower(head) in PLACE_PARTS
+            if ((not _excluded(_lower(head)) or compound or part_only)
+                    and (_is_noun(head) or _lower(head) in ("can", "cans")
+                         or head.dep_ in ("dobj", "pobj", "attr", "nsubj"))):
+                phrases.append(_Phrase((head,) if part_only else tuple(tokens), head, part_only))
         run.clear()
 
     for i, token in enumerate(doc):
@@ -227,7 +236,7 @@ def _split_part(phrase: _Phrase):
 def _object_and_part(doc):
     """(object phrase, part token or None) of a command."""
     phrases = _phrases(doc)
-    if not phrases:
+    if not any(not p.part_only for p in phrases):
         return None, None
     # "the screwdriver's shaft", "the shaft of the screwdriver": possessor is the object.
     for k, phrase in enumerate(phrases):
@@ -238,7 +247,7 @@ def _object_and_part(doc):
                 and phrases[k + 1].tokens[0].i <= phrase.head.i + 4):
             return phrases[k + 1], phrase.head
     ranked = []
-    for phrase in phrases:
+    for phrase in (p for p in phrases if not p.part_only):
         head = phrase.head
         verb = _governing_verb(head)
         lemma = verb.lemma_.lower() if verb is not None else ""
@@ -271,6 +280,8 @@ def _with_part(phrases: list[_Phrase], best: _Phrase):
             continue
         if head.lemma_.lower() == best.head.lemma_.lower() and len(best.tokens) == 1:
             continue
+        if phrase.part_only and head.dep_ == "pobj" and head.head.text.lower() in LOCATIVE_PREPOSITIONS:
+            continue                                            # "the mug on the left side": a place
         if _lower(head) in PART_WORDS or head.head.text.lower() == "by":
             return best, head
     return best, None
