@@ -219,3 +219,17 @@ def test_catalog_check_prints_each_class_and_fails_clearly_on_a_bad_one(catalog_
     bad.write_text("classes:\n  lamp:\n    mesh: lamp.obj\n")
     assert main(["catalog", "check", str(bad)]) == 2
     assert f"error: {bad}: class 'lamp': mesh: file not found" in capsys.readouterr().err
+
+
+def test_a_mesh_class_template_keeps_its_whole_surface_the_inside_of_a_handle_loop_too(catalog_file):
+    # The template (parts of the world's judge, and of the robot's knowledge of a registered class) samples
+    # the user's own surface: the V-HACD pieces of a loop are hulls, which hold its inner side.
+    from handover_drake.perception.template_fit import surface_template
+
+    toy = catalog_with((str(catalog_file),)).get("toy")
+    template = surface_template(toy)
+    handle = template.points[template.part_index == template.parts.index("handle")]
+    lift = toy.aabb_min[2] - 0.0                       # the mesh was lifted onto its feet
+    radial = np.hypot(handle[:, 0], handle[:, 2] - (0.0905 + lift))      # about the loop's axis (y)
+    assert np.min(radial) < 0.025 - 0.005 and np.max(radial) > 0.025 + 0.005
+    assert len(template.parts) == 2 and np.all(np.isin(template.part_index, [0, 1]))

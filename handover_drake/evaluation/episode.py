@@ -110,7 +110,8 @@ def judge(handover: HandoverDiagram, context, wall_s: float, recorder: EpisodeRe
         placed = next(o for o in handover.station.objects if o.name == request.target)
         if state.attempt in recorder.X_WO_per_try:      # where it lay when this try's approach began
             placed = dataclasses.replace(placed, X_WO=recorder.X_WO_per_try[state.attempt])
-        part_free = PartSurfaces.of(placed).part_left_free(grasp_contacts(tried), request.hold_part)
+        part_free = PartSurfaces.of(placed, handover.station.catalog).part_left_free(grasp_contacts(tried),
+                                                                             request.hold_part)
     X_WO = target_pose(handover, context)
     hand = handover.hand.hand_state(handover.hand.GetMyContextFromRoot(context))
     # Held: the hand holds it where it took hold of it, and its resting plane is off the table (a tall

@@ -28,9 +28,10 @@ class PartSurfaces:
     trees: dict[str, cKDTree]
 
     @staticmethod
-    def of(placed) -> "PartSurfaces":
-        """From a station's placed instance (class, scale, true pose X_WO)."""
-        template = surface_template(load_catalog().get(placed.class_name))
+    def of(placed, catalog=None) -> "PartSurfaces":
+        """From a station's placed instance (class, scale, true pose X_WO); `catalog`: the world's (the
+        station's; default the shipped one)."""
+        template = surface_template((catalog or load_catalog()).get(placed.class_name))
         X = placed.X_WO.GetAsMatrix4() if hasattr(placed.X_WO, "GetAsMatrix4") else np.asarray(placed.X_WO)
         points_W = template.points * placed.scale @ X[:3, :3].T + X[:3, 3]
         return PartSurfaces({part: cKDTree(points_W[template.part_index == k])

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -59,12 +60,21 @@ class PlanarPose:
 
 def surface_template(cls: ObjectClass) -> SurfaceTemplate:
     """The class's part meshes sampled evenly by area (deterministic, cached per class)."""
-    return _surface_template(cls.name, tuple(cls.parts))
+    return _surface_template(*_meshes_of(cls), tuple(cls.parts))
 
 
 def dense_surface(cls: ObjectClass) -> SurfaceTemplate:
     """The same surface about one point per 3 mm x 3 mm (for completing a cloud; cached per class)."""
-    return _surface_template(cls.name, tuple(cls.parts), DENSE_SPACING_M)
+    return _surface_template(*_meshes_of(cls), tuple(cls.parts), DENSE_SPACING_M)
+
+
+def _meshes_of(cls: ObjectClass) -> tuple[str, bool]:
+    """(the folder of a class's part meshes, whether they hold faces between its collision pieces): a
+    shipped class's visual meshes are its pieces put together; a user's mesh is one outer surface (and its
+    V-HACD pieces are hulls of concave parts, which hold the inner side of a handle's loop)."""
+    if cls.asset_dir is not None:
+        return cls.asset_dir, False
+    return str(OBJECTS_DIR / cls.name), True
 
 
 def warm_up() -> float:
@@ -82,12 +92,13 @@ def warm_up() -> float:
 
 
 @functools.lru_cache(maxsize=64)
-def _surface_template(class_name: str, parts: tuple[str, ...], spacing_m: float | None = None) -> SurfaceTemplate:
+def _surface_template(folder: str, between_pieces: bool, parts: tuple[str, ...],
+                      spacing_m: float | None = None) -> SurfaceTemplate:
     import trimesh
 
     points, normals, labels = [], [], []
     for k, part in enumerate(parts):
-        mesh = trimesh.load(OBJECTS_DIR / class_name / f"{part}.obj", force="mesh")
+        mesh = trimesh.load(Path(folder) / f"{part}.obj", force="mesh")
         count = TEMPLATE_POINTS_PER_PART if spacing_m is None else \
             int(np.clip(mesh.area / spacing_m ** 2, 200, DENSE_MAX_PER_PART))
         sampled, faces = trimesh.sample.sample_surface(mesh, count, seed=k)
@@ -96,8 +107,9 @@ def _surface_template(class_name: str, parts: tuple[str, ...], spacing_m: float 
         labels.append(np.full(len(sampled), k))
     points, normals, labels = np.vstack(points), np.vstack(normals), np.concatenate(labels)
     # Faces where convex pieces overlap or touch lie inside the object: only the outer surface is kept.
-    outer = ~_inside_pieces(class_name, parts, points, normals)
-    points, normals, labels = points[outer], normals[outer], labels[outer]
+    if between_pieces:
+        outer = ~_inside_pieces(folder, parts, points, normals)
+        points, normals, labels = points[outer], normals[outer], labels[outer]
     cells = np.floor(points[:, :2] / 0.005).astype(np.int64)
     order = np.lexsort((-points[:, 2], cells[:, 1], cells[:, 0]))
     _, first = np.unique(cells[order], axis=0, return_index=True)
@@ -106,7 +118,7 @@ def _surface_template(class_name: str, parts: tuple[str, ...], spacing_m: float 
                            top[:, :2].mean(axis=0))
 
 
-def _inside_pieces(class_name: str, parts: tuple[str, ...], points: np.ndarray, normals: np.ndarray,
+def _inside_pieces(folder: str, parts: tuple[str, ...], points: np.ndarray, normals: np.ndarray,
                    depth_m: float = INSIDE_M, touch_m: float = TOUCH_M) -> np.ndarray:
     """(N,) True where a point lies inside the object: deeper than `depth_m` inside one of the class's
     convex collision pieces, or on a face of one (within `touch_m` outside to `depth_m` inside) while
@@ -118,7 +130,7 @@ def _inside_pieces(class_name: str, parts: tuple[str, ...], points: np.ndarray, 
 
     inside = np.zeros(len(points), bool)
     for part in parts:
-        for path in sorted((OBJECTS_DIR / class_name).glob(f"{part}_*.obj")):
+        for path in sorted(Path(folder).glob(f"{part}_*.obj")):
             equations = ConvexHull(trimesh.load(path, force="mesh").vertices).equations
             signed = points @ equations[:, :3].T + equations[:, 3]          # < 0 inside each face's plane
             nearest = np.argmax(signed, axis=1)                             # the face the point is closest to
