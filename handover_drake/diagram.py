@@ -230,7 +230,11 @@ def add_robot_side(builder: DiagramBuilder, station: Station, scenario: Scenario
     heatmap = builder.AddNamedSystem("gaze_heatmap", GazeHeatmap(GazeSmoother(
         monitor_of(scenario), image_size, scenario.gaze.beta, scenario.gaze.sigma_px), 1.0 / scenario.gaze.rate_hz))
     parser = builder.AddNamedSystem("command_parser", CommandParser())
-    selector = builder.AddNamedSystem("object_selector", ObjectSelector(intrinsics(scenario)))
+    detector = None                     # the shipped classes' (a scenario's known user classes learned on top)
+    if scenario.catalogs:
+        from handover_drake.models.learning import robot_detector
+        detector = robot_detector(scenario)
+    selector = builder.AddNamedSystem("object_selector", ObjectSelector(intrinsics(scenario), detector))
     planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(planner_config(scenario)))
     for name in ("rgb_image", "depth_image"):
         builder.Connect(d.GetOutputPort(f"camera.{name}"), selector.GetInputPort(name))

@@ -310,6 +310,15 @@ def load_scenario(source: str | Path | None = None, text: str | None = None) -> 
         raise ScenarioError(f"{where}: {error}") from None
 
 
+def robot_catalog(scenario: Scenario) -> Catalog:
+    """What the robot knows of a scenario's world: the shipped classes and the user classes with
+    `robot_knows` (the world's catalog when every class is known)."""
+    world = catalog_of(scenario)
+    if all(cls.robot_knows for cls in world.classes.values()):
+        return world
+    return Catalog({name: cls for name, cls in world.classes.items() if cls.robot_knows}, world.named_colours)
+
+
 def catalog_of(scenario: Scenario) -> Catalog:
     """The world's catalog of a scenario: the shipped classes and its `catalogs`' (cached)."""
     from handover_drake.models.user_catalog import catalog_with

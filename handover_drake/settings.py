@@ -16,7 +16,7 @@ from handover_drake.grasping.planner import PlannerConfig
 from handover_drake.perception.gaze import MonitorGeometry
 from handover_drake.perception.segmentation import CameraIntrinsics
 from handover_drake.rmp.policy import PolicyConfig
-from handover_drake.scenario import Scenario
+from handover_drake.scenario import Scenario, robot_catalog
 from handover_drake.supervision import SupervisorConfig
 
 
@@ -65,7 +65,8 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     z_mount = float(X_W_base[2, 3])
     reaching = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
                              accept_q=lambda Q: arm.free_and_above_many(Q, z_mount),
-                             grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend)
+                             grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend,
+                             catalog=robot_catalog(scenario) if scenario.catalogs else None)
 
     def presentable(X_WG, q, p_W_person_part):
         return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, reaching, q_near), supervision)[1]

@@ -233,3 +233,41 @@ def test_a_mesh_class_template_keeps_its_whole_surface_the_inside_of_a_handle_lo
     radial = np.hypot(handle[:, 0], handle[:, 2] - (0.0905 + lift))      # about the loop's axis (y)
     assert np.min(radial) < 0.025 - 0.005 and np.max(radial) > 0.025 + 0.005
     assert len(template.parts) == 2 and np.all(np.isin(template.part_index, [0, 1]))
+
+
+def test_the_robot_learns_a_registered_class_from_its_mesh_and_not_one_it_is_not_to_know(catalog_file):
+    # Registering is all it takes: the detector's descriptors from renders of the mesh, its name and synonyms,
+    # its parts by the template, its shape prior. A class with robot_knows: false stays unknown.
+    from handover_drake.grasping.shape_prior import fit_shape_prior
+    from handover_drake.models.learning import robot_detector
+    from handover_drake.perception.parts import locate_part
+    from handover_drake.perception.segmentation import segment
+    from handover_drake.person.scene_truth import camera_frame, objects_in_view
+    from handover_drake.scenario import load_scenario, robot_catalog
+    from handover_drake.settings import intrinsics
+
+    folder = catalog_file.parent
+    (folder / "two.yaml").write_text(
+        "classes:\n"
+        "  toy:\n    mesh: meshes/toy.glb\n    mass_kg: 0.1\n    standard_part: handle\n"
+        "    synonyms: [toy box]\n    colours: {green: {main: green}, red: {main: red}}\n"
+        "    parts:\n      handle: {box_min: [-0.04, -0.01, 0.061], box_max: [0.04, 0.01, 0.13]}\n"
+        "  can_mm:\n    mesh: meshes/can_mm.stl\n    scale: 0.001\n    robot_knows: false\n")
+    (folder / "two_scenario.yaml").write_text(
+        "catalogs: [two.yaml]\nobjects:\n  - {class_name: toy, colour: red, xy: [0.05, 0.0], yaw_deg: 20}\n"
+        "  - {class_name: can_mm, xy: [-0.12, -0.1]}\n  - {class_name: mug, xy: [0.12, 0.12], yaw_deg: 90}\n")
+    scenario = load_scenario(folder / "two_scenario.yaml")
+    assert set(robot_catalog(scenario).classes) == set(load_catalog().classes) | {"toy"}
+    detector = robot_detector(scenario)
+    assert detector.knows("toy") and detector.knows("toy box") and not detector.knows("can mm")
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    segmentation = segment(rgb, depth, intrinsics(scenario), X_WC)
+    truth = {o.class_name: o for o in objects_in_view(station, labels)}
+    found = detector.detect(segmentation, "toy")
+    toy = segmentation.instances[found[0].instance]
+    assert found[0].label == "toy" and (toy.mask & truth["toy"].mask).sum() > 0.8 * truth["toy"].mask.sum()
+    region = locate_part(toy, segmentation.table, "toy", "handle", catalog=detector.catalog)
+    handle = truth["toy"].part_masks["handle"]
+    assert region.method == "template" and (region.mask & handle).sum() > 0.5 * handle.sum()
+    prior = fit_shape_prior("toy", segmentation.points_W, toy.mask, segmentation.table, catalog=detector.catalog)
+    assert prior is not None and set(prior.parts) == {"handle", "body"}

@@ -15,25 +15,9 @@ import argparse
 
 import numpy as np
 
-from handover_drake.perception.detector import MODEL_PATH, InstanceClassifier, instance_features
-from handover_drake.perception.segmentation import segment
-from handover_drake.person.scene_truth import camera_frame, objects_in_view
-from handover_drake.scenario import Scenario, load_scenario, with_overrides
-from handover_drake.settings import intrinsics
-
-
-def labelled_segments(scenario: Scenario, min_iou: float = 0.5):
-    """(features, class names) of one scene's segments matched to ground truth."""
-    rgb, depth, labels, X_WC, station = camera_frame(scenario)
-    segmentation = segment(rgb, depth, intrinsics(scenario), X_WC)
-    truth = objects_in_view(station, labels)
-    features, names = [], []
-    for instance in segmentation.instances:
-        ious = [(instance.mask & o.mask).sum() / (instance.mask | o.mask).sum() for o in truth]
-        if ious and max(ious) >= min_iou:
-            features.append(instance_features(instance, segmentation.table))
-            names.append(truth[int(np.argmax(ious))].class_name)
-    return features, names
+from handover_drake.models.learning import labelled_segments
+from handover_drake.perception.detector import MODEL_PATH, InstanceClassifier
+from handover_drake.scenario import load_scenario, with_overrides
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -113,6 +113,7 @@ class PlannerConfig:
                                           # (Table 6 tuning seeds, no part: 41 -> 42 of 45; 0 = any)
     lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
     backend: str = "antipodal"            # the candidates: antipodal pairs, or "contact_graspnet" (the network)
+    catalog: object = None                # the classes the robot knows (templates, parts); None: the shipped ones
 
 
 @dataclass(frozen=True)
@@ -151,15 +152,17 @@ def voxel_points(points: np.ndarray, cell_m: float) -> np.ndarray:
     return points[np.sort(first)]
 
 
-def standard_area(selection: Selection, points_W: np.ndarray, table: TablePlane) -> np.ndarray | None:
-    """The image mask of where people usually hold the selected class (its standard part), if found."""
+def standard_area(selection: Selection, points_W: np.ndarray, table: TablePlane,
+                  catalog=None) -> np.ndarray | None:
+    """The image mask of where people usually hold the selected class (its standard part), if found
+    (`catalog`: the classes the robot knows; default the shipped ones)."""
     from handover_drake.perception.parts import locate_part
 
-    cls = load_catalog().classes.get(selection.object_label or "")
+    cls = (catalog or load_catalog()).classes.get(selection.object_label or "")
     if cls is None:
         return None
     region = locate_part(instance_from_mask(points_W, selection.object_mask, table), table, cls.name,
-                         cls.standard_part)
+                         cls.standard_part, catalog=catalog)
     return region.mask
 
 
@@ -339,7 +342,7 @@ class _Problem:
 
 
 def object_cloud(selection: Selection, points_W: np.ndarray, camera_W: np.ndarray, table: TablePlane,
-                 completion=None) -> tuple[ObjectCloud, ShapePrior | None] | None:
+                 completion=None, catalog=None) -> tuple[ObjectCloud, ShapePrior | None] | None:
     """Stage 1: the object's cleaned cloud with normals, completed by the class's fitted template (objects
     taller than `FLAT_M`), by extrusion (flat ones), or by `completion`; and the fitted template (or None).
     None when the mask holds too few depth points."""
@@ -349,7 +352,8 @@ def object_cloud(selection: Selection, points_W: np.ndarray, camera_W: np.ndarra
     points, normals = clean_cloud(visible, camera_W)
     if completion is not None:
         return completion(points, normals, camera_W), None
-    prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table, selection.object_fit)
+    prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table, selection.object_fit,
+                            catalog)
     # Flat objects are prisms seen from above: extrusion is exact for them. Taller ones overhang
     # (a drill's barrel, a bowl's wall) and take the template's hidden surfaces.
     if prior is not None and prior.height_m > FLAT_M:
@@ -388,13 +392,13 @@ def preference_region(selection: Selection, points_W: np.ndarray, table: TablePl
     if by_prior:
         part_points = prior.part_points(selection.part)         # seen or not: the template knows where it is
     region = None
-    cls = load_catalog().classes.get(selection.object_label or "")
+    cls = (config.catalog or load_catalog()).classes.get(selection.object_label or "")
     if setting == "none":
         if standard_part_mask is None and prior is not None and cls is not None:
             region = prior.on_part(cloud.points, cls.standard_part)
         else:
             if standard_part_mask is None:
-                standard_part_mask = standard_area(selection, points_W, table)
+                standard_part_mask = standard_area(selection, points_W, table, config.catalog)
             if standard_part_mask is not None and standard_part_mask.any():
                 standard = masked_points(points_W, standard_part_mask & selection.object_mask)
                 if len(standard):
@@ -765,7 +769,7 @@ def plan_grasp(selection: Selection, segmentation: Segmentation, config: Planner
         return GraspResult(False, f"no object to grasp: {selection.reason}")
     if table is None:
         return GraspResult(False, "no table plane: cannot check the approach against the table")
-    shaped = object_cloud(selection, points_W, X_WC[:3, 3], table, completion)
+    shaped = object_cloud(selection, points_W, X_WC[:3, 3], table, completion, config.catalog)
     if shaped is None:
         return GraspResult(False, "too few depth points on the object (depth holes?)")
     cloud, prior = shaped

@@ -87,14 +87,15 @@ def instance_from_mask(points_W: np.ndarray, mask: np.ndarray, table: TablePlane
 
 
 def fit_shape_prior(class_name: str | None, points_W: np.ndarray, mask: np.ndarray,
-                    table: TablePlane, fit=None) -> ShapePrior | None:
+                    table: TablePlane, fit=None, catalog=None) -> ShapePrior | None:
     """The fitted template of the selected object, or None (no catalog class, or a loose fit).
 
-    `fit`: the template already fitted to these points (the selection's `object_fit`), else fitted here.
+    `fit`: the template already fitted to these points (the selection's `object_fit`), else fitted here;
+    `catalog`: the classes the robot knows (default: the shipped ones).
     """
     from handover_drake.perception.parts import fit_object_frame
 
-    cls = load_catalog().classes.get(class_name or "")
+    cls = (catalog or load_catalog()).classes.get(class_name or "")
     if cls is None:
         return None
     instance = instance_from_mask(points_W, mask, table)

@@ -115,6 +115,15 @@ class InstanceClassifier:
         return InstanceClassifier(data["features"], data["labels"].astype(str), data["mean"], data["std"],
                                   sorted(set(data["labels"].astype(str))))
 
+    def with_classes(self, learned: dict[str, np.ndarray]) -> "InstanceClassifier":
+        """This classifier and the descriptors of more classes ({class: (K, F)}), on the same standardisation
+        (the shipped classes' votes among themselves are unchanged)."""
+        if not learned:
+            return self
+        labels = np.concatenate([self.labels, *[np.full(len(f), name) for name, f in learned.items()]])
+        return InstanceClassifier(np.vstack([self.features, *learned.values()]), labels, self.mean, self.std,
+                                  sorted(set(labels)))
+
     def save(self, path: str | Path = MODEL_PATH) -> None:
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(path, features=self.features, labels=self.labels.astype("U32"), mean=self.mean,
@@ -249,8 +258,9 @@ class CatalogDetector:
     """Text-to-box detection over segmented instances (the default, offline backend)."""
 
     def __init__(self, classifier: InstanceClassifier | None = None, matcher: WordMatcher | None = None,
-                 min_score: float = 0.1, relative_score: float = 0.2):
-        catalog = load_catalog()
+                 min_score: float = 0.1, relative_score: float = 0.2, catalog=None):
+        catalog = catalog or load_catalog()    # the classes the robot knows (default: the shipped ones)
+        self.catalog = catalog
         self._classifier = classifier or InstanceClassifier.load()
         names = {cls.name: [cls.name.replace("_", " "), *cls.synonyms] for cls in catalog.classes.values()}
         self._matcher = matcher or WordMatcher(names)

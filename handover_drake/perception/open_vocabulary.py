@@ -37,6 +37,7 @@ class OpenVocabularyDetector:
             raise RuntimeError(f"open-vocabulary detector {model!r} not found (a local folder, or a hub id "
                                f"with network access): {error}") from None
         self._torch = torch
+        self.catalog = None             # the templates of parts: the shipped classes'
         self._threshold = threshold
         self._min_iou = min_iou
 

@@ -122,8 +122,8 @@ def _joined(instance: Instance, pieces: list[Instance], segmentation: Segmentati
 
 
 def complete_instance(instance: Instance, segmentation: Segmentation, class_name: str | None,
-                      on_surface_m: float = 0.006, fraction: float = 0.8,
-                      candidate_fraction: float = 0.5) -> tuple[Instance, tuple[int, ...], ObjectFrameFit | None]:
+                      on_surface_m: float = 0.006, fraction: float = 0.8, candidate_fraction: float = 0.5,
+                      catalog=None) -> tuple[Instance, tuple[int, ...], ObjectFrameFit | None]:
     """The instance joined with touching instances that lie on its fitted template's surface.
 
     Segmentation splits an object where its colour changes (a screwdriver's grey shaft, a drill's
@@ -131,9 +131,10 @@ def complete_instance(instance: Instance, segmentation: Segmentation, class_name
     `on_surface_m` of the class's surface fitted to the instance is a candidate; the candidates are
     joined when, fitted again together, each has at least `fraction` of its points on the surface.
     Returns the joined instance, the indices of the pieces joined and the template fit of the
-    joined instance (None without a catalog class).
+    joined instance (None without a catalog class). `catalog`: the classes the robot knows (default: the
+    shipped ones).
     """
-    cls = load_catalog().classes.get(class_name) if class_name else None
+    cls = (catalog or load_catalog()).classes.get(class_name) if class_name else None
     table = segmentation.table
     if cls is None or table is None:
         return instance, (), None
@@ -220,10 +221,11 @@ def geometric_part(instance: Instance, table: TablePlane, word: str) -> np.ndarr
 
 
 def locate_part(instance: Instance, table: TablePlane, class_name: str | None, name: str,
-                fit: ObjectFrameFit | None = None) -> PartRegion:
-    """The region of part `name` on an instance detected as `class_name` (`fit`: its template fit, if made)."""
+                fit: ObjectFrameFit | None = None, catalog=None) -> PartRegion:
+    """The region of part `name` on an instance detected as `class_name` (`fit`: its template fit, if made;
+    `catalog`: the classes the robot knows, default the shipped ones)."""
     word = name.lower().strip()
-    cls = load_catalog().classes.get(class_name) if class_name else None
+    cls = (catalog or load_catalog()).classes.get(class_name) if class_name else None
     part = map_part_name(cls, word) if cls is not None else None
     if cls is not None and part is not None:
         fit = fit or fit_object_frame(instance, table, cls)

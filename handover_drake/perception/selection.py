@@ -79,7 +79,8 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
         best = max(candidates, key=lambda c: c.detector_score)
         flags.append("heatmap flat: words alone")
         reason = f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
-    instance, joined, fit = complete_instance(instances[best.instance], segmentation, best.label)
+    catalog = detector.catalog                     # the classes the robot knows
+    instance, joined, fit = complete_instance(instances[best.instance], segmentation, best.label, catalog=catalog)
     if joined:
         flags.append(f"joined {len(joined)} touching piece(s) on the {best.label}'s surface")
     selection = dict(ok=True, reason=reason, object_label=best.label, object_instance=best.instance,
@@ -87,7 +88,7 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
                      used_gaze=gaze_ok, used_words=bool(command.object), allowed_mask=instance.mask,
                      allowed_box=instance.box, object_fit=fit)
     if command.part:
-        region = locate_part(instance, segmentation.table, best.label, command.part, fit)
+        region = locate_part(instance, segmentation.table, best.label, command.part, fit, catalog)
         if region.mask is None:
             flags.append(f"part not found: {region.reason}")
             selection.update(reason=reason + f"; {region.reason}, so the whole object is allowed")
