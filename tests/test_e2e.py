@@ -32,10 +32,11 @@ def test_one_whole_handover_puts_the_requested_object_in_the_persons_hand(small_
 
 
 def test_an_object_that_is_not_there_ends_safely_with_the_reason(small_scene):
-    request = HandoverRequest("Hand me the teapot please.", "obj0_banana")
+    # A class the robot knows, not on the table (a word it does not know is chosen by gaze instead).
+    request = HandoverRequest("Hand me the hammer please.", "obj0_banana")
     result, handover, simulator = run_episode(small_scene, request)
     assert not result.success and result.phase == "failed"
-    assert "teapot" in result.outcome
+    assert "no 'hammer' in view" in result.outcome
     state = handover.diagram.GetOutputPort("ur5e.state").Eval(simulator.get_context())
     assert np.abs(state[:6] - np.asarray(small_scene.robot.observation_q)).max() < 0.01   # the arm never left
     assert result.motion["pick_s"] == 0.0

@@ -271,3 +271,27 @@ def test_the_robot_learns_a_registered_class_from_its_mesh_and_not_one_it_is_not
     assert region.method == "template" and (region.mask & handle).sum() > 0.5 * handle.sum()
     prior = fit_shape_prior("toy", segmentation.points_W, toy.mask, segmentation.table, catalog=detector.catalog)
     assert prior is not None and set(prior.parts) == {"handle", "body"}
+
+
+def test_a_user_mesh_known_by_name_and_one_unknown_asked_for_as_that_one_are_handed_over(catalog_file, tmp_path):
+    # The novel-objects protocol, two episodes: the toy (known; asked for by its synonym, "the toy box")
+    # and the millimetre can (unknown to the robot; "Give me that one.", chosen by gaze), each among five
+    # shipped objects, whole handovers judged as in e2e.
+    import json
+
+    from handover_drake.evaluation.novel_protocol import run_novel_protocol
+
+    two = catalog_file.parent / "two.yaml"
+    if not two.exists():
+        test_the_robot_learns_a_registered_class_from_its_mesh_and_not_one_it_is_not_to_know(catalog_file)
+    report, results = run_novel_protocol(tmp_path, str(two), scenes=2, seed=1, progress=False)
+    by_class = {r["spec"]["class"]: r for r in results}
+    assert by_class["toy"]["request"]["command"] == "Hand me the toy box, I want to hold the handle."
+    assert by_class["can_mm"]["request"]["command"] == "Give me that one."
+    for name, result in by_class.items():
+        assert result["success"], (name, result["outcome"])
+        assert result["selected_correct"]
+    assert by_class["toy"]["part_left_free"] is True and by_class["toy"]["selected"] == "toy"
+    # "that one": gaze alone; its class is the detector's nearest known guess, as for any object so asked for
+    assert (report["success_rate"], report["selected_rate"], report["part_left_free_rate"]) == (1.0, 1.0, 1.0)
+    assert set(json.loads(json.dumps(report))["per_class"]) == {"toy", "can_mm"}

@@ -17,6 +17,7 @@ class Protocol:
     run: Callable[[argparse.Namespace, Scenario, Path], str]
     help: str
     trials: int | None = None          # --trials' default for it (None: it takes no --trials)
+    in_all: bool = True                # run by `--protocol all`
 
 
 def _gaze(args, scenario: Scenario, out: Path) -> str:
@@ -74,6 +75,21 @@ def _e2e(args, scenario: Scenario, out: Path) -> str:
     return e2e.e2e_markdown(report)
 
 
+def _novel_objects(args, scenario: Scenario, out: Path) -> str:
+    from handover_drake.evaluation import gaze_protocol as gp
+    from handover_drake.evaluation import novel_protocol as novel
+    from handover_drake.models.catalog import CatalogError
+
+    if not args.catalog:
+        raise CatalogError("--protocol novel-objects needs --catalog FILE (a catalog of your own objects; see "
+                           "`handover-drake catalog check`)")
+    report, _ = novel.run_novel_protocol(out, args.catalog, knows=args.robot_knows, scenes=args.scenes,
+                                         workers=args.workers, progress=not args.quiet, seed=args.seed,
+                                         scenario=args.scenario)
+    gp.write_outputs(out, "novel-objects", report, novel.novel_markdown(report))
+    return novel.novel_markdown(report)
+
+
 PROTOCOLS: dict[str, Protocol] = {
     "gaze": Protocol(_gaze, "Table 1 (50 scenes x 2 targets x 3 participants)"),
     "gaze-margin": Protocol(_gaze_margin, "the smallest gap between two identical objects that gaze still tells "
@@ -83,6 +99,9 @@ PROTOCOLS: dict[str, Protocol] = {
     "grasp-preference": Protocol(_grasp_preference, "Table 5 (robot part, human part, none)"),
     "stability": Protocol(_stability, "Table 6 in physics (lift and hold)", trials=3),
     "e2e": Protocol(_e2e, "whole handovers, 50 scenes x 2 requests, success and Table 7 timing, plots"),
+    "novel-objects": Protocol(_novel_objects, "whole handovers of a user catalog's objects (--catalog FILE) among "
+                                              "shipped ones, one an episode (--scenes of them; not in all)",
+                              in_all=False),
 }
 
 
@@ -99,14 +118,20 @@ def add(verbs) -> None:
     evaluate.add_argument("--scenario", metavar="FILE", help="scenario YAML (default: the shipped one)")
     evaluate.add_argument("--seed", type=int, default=0, help="base seed of the scenes and participants")
     evaluate.add_argument("--scenes", type=int, default=50,
-                          help="number of scenes (gaze, selection, grasp-preference, e2e; default 50)")
+                          help="number of scenes (gaze, selection, grasp-preference, e2e, novel-objects; default 50)")
     evaluate.add_argument("--trials", type=int,
                           help="trials per gap and participant (gaze-margin, default 10); per object and setting "
                                "(stability, default 3)")
     evaluate.add_argument("--classes", help="comma-separated object classes (stability; default: Table 6's 15)")
-    evaluate.add_argument("--workers", type=int, default=1, help="parallel processes (stability, e2e)")
+    evaluate.add_argument("--workers", type=int, default=1, help="parallel processes (stability, e2e, novel-objects)")
     evaluate.add_argument("--requests", type=int, default=2, help="requests per scene (e2e; default 2)")
     evaluate.add_argument("--noise-deg", type=float, help="every participant's mean angular gaze error (deg)")
+    evaluate.add_argument("--catalog", metavar="FILE", help="a catalog of your own objects (novel-objects)")
+    knows = evaluate.add_mutually_exclusive_group()
+    knows.add_argument("--robot-knows", dest="robot_knows", action="store_true", default=None,
+                       help="novel-objects: every catalog class known to the robot (default: as the file says)")
+    knows.add_argument("--robot-does-not-know", dest="robot_knows", action="store_false",
+                       help="novel-objects: no catalog class known to the robot: asked for as 'that one' or by name")
     evaluate.add_argument("--out", default="out/eval", help="output folder (default out/eval)")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate.set_defaults(func=run)
@@ -115,7 +140,7 @@ def add(verbs) -> None:
 def run(args) -> int:
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
-    names = list(PROTOCOLS) if args.protocol == "all" else [args.protocol]
+    names = [n for n, p in PROTOCOLS.items() if p.in_all] if args.protocol == "all" else [args.protocol]
     sections = []
     for name in names:
         if len(names) > 1:
