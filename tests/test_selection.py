@@ -150,6 +150,27 @@ def test_a_part_the_object_lacks_is_a_defined_outcome(two_mugs):
     assert region.mask is None and region.method == "absent" and "has no 'trigger'" in region.reason
 
 
+def test_an_unknown_objects_handle_is_its_thin_end_and_a_can_has_none(default_scenario):
+    # Parts of an object no template knows, by its shape seen from above: the thin run at one end of its
+    # length is "the handle", the rest "the body". Shipped objects stand in for unknown ones (no class given).
+    objects = [ObjectPlacement("mug", "red", 1.0, [-0.12, 0.05], 0.0),
+               ObjectPlacement("hammer", "wooden", 1.0, [0.05, -0.12], 30.0),
+               ObjectPlacement("spatula", "black", 1.0, [0.13, 0.05], -60.0),
+               ObjectPlacement("chef_can", "", 1.0, [-0.12, -0.12], 0.0)]
+    view = View(dataclasses.replace(default_scenario, objects=objects).validate())
+    for obj in view.truth:
+        instance = view.instance_of(obj)
+        handle = locate_part(instance, view.segmentation.table, None, "grip")
+        if obj.class_name == "chef_can":
+            assert handle.mask is None and "no end of it narrows" in handle.reason
+            continue
+        truth = obj.part_masks["handle"]
+        assert handle.method == "shape" and (handle.mask & truth).sum() > 0.85 * truth.sum(), obj.class_name
+        assert (handle.mask & truth).sum() > 0.95 * handle.mask.sum(), obj.class_name
+        body = locate_part(instance, view.segmentation.table, None, "body")
+        assert not (body.mask & handle.mask).any() and (body.mask | handle.mask).sum() == instance.mask.sum()
+
+
 def heatmap_on(obj):
     return gaussian_heatmap(tuple(obj.centroid), (640, 480))
 

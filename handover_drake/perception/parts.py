@@ -31,6 +31,12 @@ PART_SYNONYMS = {
 }
 TOUCH_PX = 3           # pieces of one object touch within this many pixels
 GEOMETRIC_PARTS = {"tip", "end", "point", "front", "back", "top", "bottom", "base", "middle", "center", "centre"}
+# An object no template knows, by its shape: a thin appendage ("the handle") against its bulk ("the body").
+APPENDAGE_WORDS = {"handle", "handles", "grip", "hilt", "shaft", "stem", "stick", "arm", "neck", "rod", "shank"}
+BULK_WORDS = {"body", "head", "bulk", "container", "barrel", "blade", "face"}
+SLICES = 14              # across-widths measured in this many slices along the main axis
+THIN = 0.55              # a slice narrower than this share of the widest is thin
+APPENDAGE_SHARE = (0.15, 0.9)    # the thin run at one end spans this share of the length
 
 
 @dataclass(frozen=True)
@@ -42,7 +48,7 @@ class PartRegion:
     mask: np.ndarray | None
     box: tuple[int, int, int, int] | None
     points_W: np.ndarray | None
-    method: str                    # "template", "geometry" or "absent"
+    method: str                    # "template", "geometry", "shape" (an unknown object's) or "absent"
     reason: str = ""
 
 
@@ -220,6 +226,34 @@ def geometric_part(instance: Instance, table: TablePlane, word: str) -> np.ndarr
     return low_end if narrow_low < narrow_high else high_end
 
 
+def shape_parts(instance: Instance, table: TablePlane) -> tuple[np.ndarray, np.ndarray] | None:
+    """(appendage, bulk) point masks of an object by its shape seen from above: the run of slices along its
+    main axis, from one end, narrower than `THIN` of its widest (a mug's handle, a hammer's or a spatula's
+    handle), and the rest. None when no end narrows so (a can, a ball, a box)."""
+    xy = footprint_2d(instance, table)
+    if len(xy) < 40:
+        return None
+    centre, major, minor = principal_axes(xy)
+    along, across = (xy - centre) @ major, (xy - centre) @ minor
+    lo, hi = np.percentile(along, [1, 99])
+    edges = np.linspace(lo, hi, SLICES + 1)
+    index = np.clip(np.searchsorted(edges, along, side="right") - 1, 0, SLICES - 1)
+    widths = np.zeros(SLICES)
+    for k in range(SLICES):
+        inside = across[index == k]
+        widths[k] = np.percentile(inside, 95) - np.percentile(inside, 5) if len(inside) >= 5 else 0.0
+    thin = widths < THIN * widths.max()
+    best = None
+    for run in (np.cumprod(thin), np.cumprod(thin[::-1])[::-1]):          # thin slices from either end
+        share = run.sum() / SLICES
+        if APPENDAGE_SHARE[0] <= share <= APPENDAGE_SHARE[1] and (best is None or share > best[0]):
+            best = (share, run.astype(bool))
+    if best is None:
+        return None
+    appendage = best[1][index]
+    return appendage, ~appendage
+
+
 def locate_part(instance: Instance, table: TablePlane, class_name: str | None, name: str,
                 fit: ObjectFrameFit | None = None, catalog=None) -> PartRegion:
     """The region of part `name` on an instance detected as `class_name` (`fit`: its template fit, if made;
@@ -242,6 +276,18 @@ def locate_part(instance: Instance, table: TablePlane, class_name: str | None, n
         if region is not None:
             return PartRegion(name, word, region[0], region[1], instance.points_W[keep], "geometry",
                               f"the {word} along the object's main axis / height")
+    if cls is None and (word in APPENDAGE_WORDS | BULK_WORDS):
+        split = shape_parts(instance, table)
+        if split is None:
+            return PartRegion(name, None, None, None, None, "absent",
+                              f"no {name!r} found on an object the robot does not know: no end of it narrows "
+                              "to a handle")
+        keep = split[0] if word in APPENDAGE_WORDS else split[1]
+        region = _region(instance, keep)
+        if region is not None:
+            return PartRegion(name, word, region[0], region[1], instance.points_W[keep], "shape",
+                              f"the {'thin end' if word in APPENDAGE_WORDS else 'bulk'} of an object the robot "
+                              "does not know, by its width along its length")
     what = class_name.replace("_", " ") if class_name else "the object"
     if cls is not None and part is not None:
         return PartRegion(name, part, None, None, None, "absent",
