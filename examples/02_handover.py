@@ -25,7 +25,7 @@ def main() -> None:
     view = render_view(scenario)                      # what the monitor shows
     request = default_request(scenario, view)
     if args.target:
-        request = request_for_target(view, args.target)
+        request = request_for_target(view, args.target, scenario)
     print(f'The person says "{request.command}" looking at {request.target}.')
     result, handover, _ = run_episode(scenario, request)
     print(f"selected {result.selected} (correct: {result.selected_correct}); grasp found: {result.grasp_ok}")
