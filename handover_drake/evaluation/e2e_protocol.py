@@ -47,20 +47,12 @@ def request_for(spec: dict, view):
 
 
 def run_e2e_episode(spec: dict) -> dict:
-    from handover_drake.evaluation.episode import run_episode
+    from handover_drake.evaluation.episode import run_recorded
     from handover_drake.person.scene_truth import render_view
     from handover_drake.scenario import load_scenario, with_overrides
 
     scenario = with_overrides(load_scenario(spec.get("scenario")), seed=spec["scene_seed"])
-    try:
-        request = request_for(spec, render_view(scenario))
-        result, _, _ = run_episode(scenario, request)
-        out = result.as_dict()
-    except Exception as error:            # an episode that crashes is a failure on record, not a lost run
-        out = {"success": False, "outcome": f"error: {type(error).__name__}: {error}", "stages_s": {},
-               "request": {}, "motion": {}}
-    out["spec"] = spec
-    return out
+    return run_recorded(spec, lambda: (scenario, request_for(spec, render_view(scenario)), {}))
 
 
 def summarise(results: list[dict]) -> dict:

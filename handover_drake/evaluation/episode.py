@@ -166,3 +166,17 @@ def run_episode(scenario: Scenario, request: HandoverRequest | None = None, mesh
     simulator = simulate_episode(handover, realtime_rate, progress, observers=(recorder,))
     result = judge(handover, simulator.get_context(), time.perf_counter() - start, recorder)
     return result, handover, simulator
+
+
+def run_recorded(spec: dict, prepare) -> dict:
+    """One protocol trial's record: `prepare()` -> (scenario, request, extra fields), the episode run and
+    judged (`run_episode`); an episode that crashes is a failure on record, not a lost run."""
+    try:
+        scenario, request, extra = prepare()
+        result, _, _ = run_episode(scenario, request)
+        out = {**result.as_dict(), **extra}
+    except Exception as error:
+        out = {"success": False, "outcome": f"error: {type(error).__name__}: {error}", "stages_s": {},
+               "request": {}, "motion": {}}
+    out["spec"] = spec
+    return out

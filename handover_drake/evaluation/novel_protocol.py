@@ -79,22 +79,15 @@ def scenario_for(spec: dict):
 
 
 def run_novel_episode(spec: dict) -> dict:
-    from handover_drake.evaluation.episode import run_episode
+    from handover_drake.evaluation.episode import run_recorded
     from handover_drake.person.scene_truth import render_view
     from handover_drake.scenario import catalog_of
 
-    try:
+    def prepare():
         scenario = scenario_for(spec)
         cls = catalog_of(scenario).get(spec["class"])
-        request = request_for(spec, render_view(scenario), cls, cls.robot_knows)
-        result, _, _ = run_episode(scenario, request)
-        out = result.as_dict()
-        out["robot_knows"] = cls.robot_knows
-    except Exception as error:            # an episode that crashes is a failure on record, not a lost run
-        out = {"success": False, "outcome": f"error: {type(error).__name__}: {error}", "stages_s": {},
-               "request": {}, "motion": {}}
-    out["spec"] = spec
-    return out
+        return scenario, request_for(spec, render_view(scenario), cls, cls.robot_knows), {"robot_knows": cls.robot_knows}
+    return run_recorded(spec, prepare)
 
 
 def summarise(results: list[dict]) -> dict:
