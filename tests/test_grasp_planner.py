@@ -11,7 +11,7 @@ from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, to
 from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
 from handover_drake.grasping.planner import plan_grasp
 from handover_drake.grasping.point_grid import PointGrid
-from handover_drake.messages import ParsedCommand, Selection
+from handover_drake.messages import GraspResult, ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import TablePlane, segment
@@ -187,6 +187,46 @@ def test_a_bowl_whose_rim_is_the_persons_is_held_low_on_its_wall(bowl_scene, par
         assert "the pads hold it 1.2 cm off the person's part" in result.reason
 
 
+def test_a_box_tight_between_walls_has_grasps_only_without_the_fingers_outer_margin():
+    # A 4 cm box with walls as tall 25 mm off its four sides: the 21 mm fingers (opened 2 mm past the box)
+    # fit between, not with 4 mm more.
+    from test_grasping_antipodal import box_cloud
+
+    from handover_drake.grasping.antipodal import sample_grasps
+
+    points, normals = box_cloud((0.04, 0.04, 0.05), (0.5, 0.0, 0.0))
+    gap, ys, zs = 0.045, np.arange(-0.08, 0.08, 0.003), np.arange(0.0, 0.05, 0.003)
+    a, z = (v.ravel() for v in np.meshgrid(ys, zs))
+    walls = np.vstack([np.column_stack([0.5 + side * gap + 0 * a, a, z]) for side in (-1, 1)]
+                      + [np.column_stack([0.5 + a, side * gap + 0 * a, z]) for side in (-1, 1)])
+    scene = np.vstack([walls, points])
+    kept = lambda margin: sample_grasps(points, normals, scene, np.array([0.0, 0.0, 1.0]), 0.0,  # noqa: E731
+                                        np.random.default_rng(0), samples=60, outside_m=margin)
+    assert kept(0.004) == [] and len(kept(0.0)) > 0
+
+
+def test_when_no_grasp_keeps_the_fingers_outer_margin_the_plan_is_made_without_it(scene, monkeypatch):
+    from handover_drake.grasping import planner
+
+    real, margins = planner._plan_grasp, []
+
+    def tight(selection, segmentation, config, *rest):       # no grasp keeps any margin, as between walls
+        margins.append(config.finger_outside_margin_m)
+        result = real(selection, segmentation, config, *rest)
+        if config.finger_outside_margin_m > 0 and result.ok:
+            return GraspResult(False, "no collision-free antipodal grasp on the object")
+        return result
+
+    monkeypatch.setattr(planner, "_plan_grasp", tight)
+    result = plan_for(scene, "mug", scene["config"])
+    assert margins == [pytest.approx(0.004), 0.0] and result.ok
+    assert result.reason.endswith("; the fingers' 4 mm outer margin relaxed (with it: no collision-free antipodal "
+                                  "grasp on the object)")
+    margins.clear()
+    nothing = plan_grasp(Selection(False, "nothing in view"), scene["segmentation"], scene["config"])
+    assert not nothing.ok and margins == [pytest.approx(0.004)]       # a failure no margin changes: once
+
+
 def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
     # A 2 cm block grasped from above; a 1 cm high neighbour 3.5 cm beside it across the closing
     # direction: the closed fingers clear it, the open ones (85 mm, or 5.4 / 4.4 cm) come down on it.
@@ -210,8 +250,9 @@ def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):
 
 def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(scene):
     # Table 5's scene 42: a knife between a bowl, a pan's handle and a toy plane was blocked on every
-    # approach with the fingers spread 85 mm. A 2.4 cm grasp, a 4 cm tall neighbour beside it: 5-6 cm
-    # away the fingers open to the grasp's width + 3 cm pass; 4.5-5.5 cm away, + 2 cm; 3.4-4.4 cm, none.
+    # approach with the fingers spread 85 mm. A 2.4 cm grasp, a 4 cm tall neighbour beside it (the fingers'
+    # outer faces 4 mm further out against it): 5.4-6.4 cm away the fingers open to the grasp's width + 3 cm
+    # pass; 4.9-5.9 cm away, + 2 cm; 3.8-4.8 cm, none.
     from handover_drake.grasping.antipodal import GraspCandidate, grasp_pose
     from handover_drake.grasping.planner import approach_opening
 
@@ -219,7 +260,7 @@ def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(
     X_WG = grasp_pose(np.array([0.5, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
     candidate = GraspCandidate(np.array([0.49, 0.0, 0.01]), X_WG[:3, 2], X_WG[:3, 0], 0.024, X_WG, 1.0)
     config = scene["config"]
-    for near_m, opening in ((0.05, 0.054), (0.045, 0.044), (0.034, None)):     # None: blocked on the way down
+    for near_m, opening in ((0.054, 0.054), (0.049, 0.044), (0.038, None)):     # None: blocked on the way down
         xs, ys, zs = np.meshgrid(np.arange(0.5 + near_m, 0.51 + near_m, 0.003), np.arange(-0.01, 0.01, 0.003),
                                  np.arange(0.0, 0.04, 0.003))
         neighbour = PointGrid(np.column_stack([xs.ravel(), ys.ravel(), zs.ravel()]))

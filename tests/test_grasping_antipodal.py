@@ -125,3 +125,23 @@ def test_a_low_bars_grasp_from_above_goes_as_deep_as_the_table_lets_it():
     level[0, :3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]      # approach along +y, closing along x
     level[0, :3, 3] = [0.4, 0.0, 0.005]
     assert np.isinf(table_shifts(level, 0.03, UP, 0.0)[0])
+
+
+def test_a_neighbours_wall_just_outside_a_finger_blocks_it_and_the_object_inside_does_not():
+    # A clamp against a frying pan's wall: the camera sees the wall's rim, not its side below, so the
+    # fingers' outer faces are grown 4 mm against the scene; their inner faces, which meet the object, are not.
+    from handover_drake.grasping.antipodal import FINGER_OUTSIDE_MARGIN_M, collides_many, grasp_pose
+    from handover_drake.grasping.point_grid import PointGrid
+    from handover_drake.gripper import FINGER_THICKNESS_M
+
+    assert FINGER_OUTSIDE_MARGIN_M == pytest.approx(0.004)
+    X_WG = grasp_pose(np.array([0.5, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
+    width = 0.03
+    outer = 0.5 + width / 2 + FINGER_THICKNESS_M                       # the right finger's outer face (x)
+    ys, zs = np.meshgrid(np.arange(-0.008, 0.009, 0.004), np.arange(0.0, 0.03, 0.004))
+    wall = lambda x: PointGrid(np.column_stack([np.full(ys.size, x), ys.ravel(), zs.ravel()]))  # noqa: E731
+    hit = lambda scene, **kw: bool(collides_many(X_WG[None], width, scene, None, 0.0, **kw)[0])  # noqa: E731
+    assert hit(wall(outer + 0.002)) and not hit(wall(outer + 0.002), outside_m=0.0)
+    assert not hit(wall(outer + 0.005))                                  # beyond the margin
+    inside = PointGrid(np.column_stack([np.full(ys.size, 0.5 + width / 2 - 0.001), ys.ravel(), zs.ravel()]))
+    assert not hit(inside)                                               # 1 mm inside the pad: not grown

@@ -36,6 +36,11 @@ TABLE_CLEARANCE_M = 0.0005      # the gripper at a grasp stays this far above th
                                 # object's grasp slides back until its finger tips are just there (`table_shifts`):
                                 # a 3 mm knife blade held 0.5 mm inside the pads' tips leaves 0.5 mm (with 2 mm, no
                                 # grasp from above reached a blade: e2e validation lost two knives and a spatula)
+FINGER_OUTSIDE_MARGIN_M = 0.004  # each finger's outer face grown by this against the scene cloud (not the table,
+                                 # a known plane): the camera sees a neighbour from above, its rim and not the side
+                                 # below it, so a finger passing between the object and a neighbour's wall (a clamp
+                                 # against a frying pan's) came down on the wall; the inner faces, which meet the
+                                 # object, are not grown
 
 
 @dataclass(frozen=True)
@@ -78,13 +83,15 @@ def grasp_poses(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarra
     return X
 
 
-def gripper_boxes(width_m: float) -> list[tuple[tuple[float, float], ...]]:
-    """Axis-aligned boxes of the fingers and palm in the grasp frame, for an opening width."""
+def gripper_boxes(width_m: float, outside_m: float = 0.0) -> list[tuple[tuple[float, float], ...]]:
+    """Axis-aligned boxes of the fingers and palm in the grasp frame, for an opening width; the fingers'
+    outer faces `outside_m` further out."""
     half = width_m / 2
     finger_z = (-FINGER_BACK_M, PAD_HALF_DEPTH_M)
     finger_y = (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M)
-    return [((half, half + FINGER_THICKNESS_M), finger_y, finger_z),
-            ((-half - FINGER_THICKNESS_M, -half), finger_y, finger_z), PALM_BOX, CAMERA_BOX, WRIST_BOX]
+    thickness = FINGER_THICKNESS_M + outside_m
+    return [((half, half + thickness), finger_y, finger_z),
+            ((-half - thickness, -half), finger_y, finger_z), PALM_BOX, CAMERA_BOX, WRIST_BOX]
 
 
 def box_corners(box) -> np.ndarray:
@@ -92,30 +99,37 @@ def box_corners(box) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=512)
-def _gripper_geometry(width_mm: int, inflate_mm: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(corners (8 B, 3), lows (B, 3), highs (B, 3)) of the gripper's B boxes at a width, grown by a margin."""
+def _gripper_geometry(width_mm: int, inflate_mm: int = 0,
+                      outside_um: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(corners (8 B, 3), lows (B, 3), highs (B, 3)) of the gripper's B boxes at a width, grown by a margin: the
+    corners for the table, the bounds for the scene cloud (the fingers' outer faces `outside_um` further out)."""
     grow = inflate_mm / 1000.0
     boxes = [tuple((lo - grow, hi + grow) for lo, hi in box) for box in gripper_boxes(width_mm / 1000.0)]
+    against_scene = [tuple((lo - grow, hi + grow) for lo, hi in box)
+                     for box in gripper_boxes(width_mm / 1000.0, outside_um / 1e6)]
     corners = np.vstack([box_corners(box) for box in boxes])
-    return corners, np.array([[b[0] for b in box] for box in boxes]), np.array([[b[1] for b in box] for box in boxes])
+    return (corners, np.array([[b[0] for b in box] for box in against_scene]),
+            np.array([[b[1] for b in box] for box in against_scene]))
 
 
 def collides_many(X_WGs: np.ndarray, width_m: float | np.ndarray, scene: PointGrid | None,
                   table_normal: np.ndarray | None, table_offset: float, clearance_m: float = TABLE_CLEARANCE_M,
-                  max_points: int = 2, inflate_m: float = 0.0) -> np.ndarray:
+                  max_points: int = 2, inflate_m: float = 0.0,
+                  outside_m: float = FINGER_OUTSIDE_MARGIN_M) -> np.ndarray:
     """(N,) True where a gripper pose (N, 4, 4), opened to `width_m` (one, or (N,) each its own), dips below the
     table (plus clearance) or holds more than `max_points` scene points in one of its boxes
-    (`point_grid.boxes_hit`)."""
+    (`point_grid.boxes_hit`), the fingers' outer faces `outside_m` further out against the scene."""
     if np.ndim(width_m) == 1:
         hit = np.zeros(len(X_WGs), bool)
         millimetres = np.ceil(np.asarray(width_m, float) * 1000.0)
         for width_mm in np.unique(millimetres):
             group = np.flatnonzero(millimetres == width_mm)
             hit[group] = collides_many(X_WGs[group], width_mm / 1000.0, scene, table_normal, table_offset,
-                                       clearance_m, max_points, inflate_m)
+                                       clearance_m, max_points, inflate_m, outside_m)
         return hit
     R, p = X_WGs[:, :3, :3], X_WGs[:, :3, 3]
-    corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)), int(round(inflate_m * 1000.0)))
+    corners, lows, highs = _gripper_geometry(int(np.ceil(width_m * 1000.0)), int(round(inflate_m * 1000.0)),
+                                             int(round(outside_m * 1e6)))
     hit = np.zeros(len(X_WGs), bool)
     if table_normal is not None:
         heights = (corners @ (R.transpose(0, 2, 1) @ table_normal).T).T + (p @ table_normal + table_offset)[:, None]
@@ -164,18 +178,19 @@ def _shift_tries(base: np.ndarray) -> np.ndarray:
 
 def free_shifts(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarray, width_m: float,
                 scene: PointGrid | None, table_normal: np.ndarray | None, table_offset: float,
-                refine: int = 3) -> np.ndarray:
+                refine: int = 3, outside_m: float = FINGER_OUTSIDE_MARGIN_M) -> np.ndarray:
     """(N,) the least shift back along each approach at which the gripper is free of the table and the
     scene, NaN where none up to `MAX_SHIFT_M` is: the tries of `depth_shifts` in order, the first free one
     then narrowed by bisection toward the blocked try before it (`refine` halvings of the 6 mm step). A
     can's rim pinched from above: the finger in the recess stops just above the lid, not up to 6 mm
     short of it with the rim in the pads' last millimetre. `free_shifts_of_pairs` for many pairs at once."""
     return free_shifts_of_pairs([(centres, baseline, approaches, width_m)], scene, table_normal, table_offset,
-                                refine)[0]
+                                refine, outside_m)[0]
 
 
 def free_shifts_of_pairs(pairs: list, scene: PointGrid | None, table_normal: np.ndarray | None,
-                         table_offset: float, refine: int = 3) -> list[np.ndarray]:
+                         table_offset: float, refine: int = 3,
+                         outside_m: float = FINGER_OUTSIDE_MARGIN_M) -> list[np.ndarray]:
     """`free_shifts` for each of `pairs` ((centres (n, 3), baseline, approaches (n, 3), width) each), every
     try and bisection step one collision check over all of their poses (a pair at a time, its few poses a
     call, the checks' per-call cost was most of the sampling's)."""
@@ -194,7 +209,7 @@ def free_shifts_of_pairs(pairs: list, scene: PointGrid | None, table_normal: np.
     def free(index: np.ndarray, shift: np.ndarray) -> np.ndarray:
         moved = poses[index].copy()
         moved[:, :3, 3] = centres[index] - shift[:, None] * approaches[index]
-        return ~collides_many(moved, widths[index], scene, table_normal, table_offset)
+        return ~collides_many(moved, widths[index], scene, table_normal, table_offset, outside_m=outside_m)
 
     found, blocked = np.full(len(centres), np.nan), np.full(len(centres), np.nan)
     todo = ~np.isnan(tries[:, 0])
@@ -307,10 +322,12 @@ def narrowest_antipodal_width(points: np.ndarray, normals: np.ndarray, up: np.nd
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,
                   table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 8,
                   friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
-                  max_candidates: int = 2000, seeds: np.ndarray | None = None) -> list[GraspCandidate]:
+                  max_candidates: int = 2000, seeds: np.ndarray | None = None,
+                  outside_m: float = FINGER_OUTSIDE_MARGIN_M) -> list[GraspCandidate]:
     """Collision-free antipodal candidates (at most `max_candidates`), best quality first.
 
-    `seeds`: (N,) mask of the points the robot may hold (see `seed_indices`); None: all of them.
+    `seeds`: (N,) mask of the points the robot may hold (see `seed_indices`); None: all of them. `outside_m`:
+    the fingers' outer faces this much further out against the scene (`FINGER_OUTSIDE_MARGIN_M`).
     """
     centroid = points.mean(axis=0)
     # Only the scene near the object can touch the gripper (fingers and palm reach about 0.2 m).
@@ -341,7 +358,7 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
     # approach (the contact stays on the pads) as little as frees the gripper (`free_shifts`), every pair at once.
     shifts = free_shifts_of_pairs([(np.tile(centre, (len(directions), 1)), baseline, directions, width)
                                    for _, baseline, width, centre, directions, _, _ in pairs],
-                                  scene_W, table_normal, table_offset)
+                                  scene_W, table_normal, table_offset, outside_m=outside_m)
     candidates = []
     for (p1, baseline, width, centre, directions, aligned, room), shift_of in zip(pairs, shifts):
         if len(candidates) >= max_candidates:

@@ -35,6 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from handover_drake.grasping.antipodal import (
+    FINGER_OUTSIDE_MARGIN_M,
     MAX_WIDTH_M,
     WIDTH_MARGIN_M,
     GraspCandidate,
@@ -91,6 +92,9 @@ class PlannerConfig:
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
+    finger_outside_margin_m: float = FINGER_OUTSIDE_MARGIN_M  # the fingers' outer faces this much further out
+                                          # against the scene (the side of a neighbour the camera does not
+                                          # see); when no grasp keeps it, planned again without
     opening_margins_m: tuple[float, ...] = (0.03, 0.02)  # the fingers approach fully open or, where that
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
@@ -261,11 +265,13 @@ def approach_opening(candidate: GraspCandidate, scene: PointGrid, neighbours: Po
     down[0, :3, 3] -= 0.015 * candidate.approach_W
     passed = None
     for opening in approach_openings(candidate, config):
-        if np.any(collides_many(line, opening, scene, None, 0.0, inflate_m=config.approach_margin_m)):
+        if np.any(collides_many(line, opening, scene, None, 0.0, inflate_m=config.approach_margin_m,
+                                outside_m=config.finger_outside_margin_m)):
             continue
         passed = float(opening)
         if (not config.open_fingers_at_grasp or neighbours is None
-                or not np.any(collides_many(down, opening, neighbours, None, 0.0))):
+                or not np.any(collides_many(down, opening, neighbours, None, 0.0,
+                                            outside_m=config.finger_outside_margin_m))):
             return passed, True
     return passed, False
 
@@ -439,7 +445,8 @@ def sample(problem: _Problem, seeds: np.ndarray | None) -> list[GraspCandidate]:
         return network_candidates(scene_grasps(problem.points_W, c.seed), problem.cloud.points, problem.scene,
                                   t.normal, t.offset, contact_points=contacts)
     return sample_grasps(problem.cloud.points, problem.cloud.normals, problem.scene, t.normal, t.offset,
-                         problem.rng, samples=c.samples, approaches=c.approaches, seeds=seeds)
+                         problem.rng, samples=c.samples, approaches=c.approaches, seeds=seeds,
+                         outside_m=c.finger_outside_margin_m)
 
 
 def first_sample(problem: _Problem) -> list[GraspCandidate]:
@@ -757,11 +764,32 @@ def plan_grasp(selection: Selection, segmentation: Segmentation, config: Planner
                grasp_scorer=None, hand_predictor=None) -> GraspResult:
     """Algorithm 2 for one selection on the frame it was made in, stage by stage: `segmentation` gives
     that frame's points, its table plane and the camera's pose. `standard_part_mask`: where people
-    usually hold this class.
+    usually hold this class. When no grasp keeps the fingers' outer margin against the scene
+    (`finger_outside_margin_m`: an object tight between neighbours), planned again without it, said in
+    the reason.
 
     Optional learned backends (`grasping/learned.py`): `completion(points, normals, camera)`,
     `grasp_scorer(candidates, points) -> scores`, `hand_predictor(points, normals, rng, count, region)`.
     """
+    result = _plan_grasp(selection, segmentation, config, completion, standard_part_mask, grasp_scorer,
+                         hand_predictor)
+    if result.ok or config.finger_outside_margin_m <= 0 or result.reason.startswith(NOT_THE_MARGINS):
+        return result
+    relaxed = _plan_grasp(selection, segmentation, replace(config, finger_outside_margin_m=0.0), completion,
+                          standard_part_mask, grasp_scorer, hand_predictor)
+    if not relaxed.ok:
+        return result
+    margin_mm = config.finger_outside_margin_m * 1000
+    timing = {key: value + result.timing_s.get(key, 0.0) for key, value in relaxed.timing_s.items()}
+    return replace(relaxed, reason=f"{relaxed.reason}; the fingers' {margin_mm:g} mm outer margin relaxed "
+                                   f"(with it: {result.reason})", timing_s=timing)
+
+
+NOT_THE_MARGINS = ("no object to grasp", "no table plane", "too few depth points")   # failures it cannot change
+
+
+def _plan_grasp(selection: Selection, segmentation: Segmentation, config: PlannerConfig, completion,
+                standard_part_mask: np.ndarray | None, grasp_scorer, hand_predictor) -> GraspResult:
     timing = {}
     start = time.perf_counter()
     points_W, table, X_WC = segmentation.points_W, segmentation.table, segmentation.X_WC
