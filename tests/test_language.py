@@ -50,6 +50,9 @@ def test_corpus_accuracy_per_field_is_at_least_95_percent():
     ("Pass me the rubber duck by its head.", "rubber duck", "head", "human"),
     ("Could you grab the tissue box by its side?", "tissue box", "side", "robot"),
     ("Hand me the mug on the left side.", "mug", None, None),           # a place, not a part
+    ("Hand me the mug on the other side.", "mug", None, None),
+    ("Please give me the open box.", "open box", None, None),
+    ("Put the red box next to the mug.", "red box", None, None),
     ("Give me the one on the top.", None, None, None),                  # no object named: gaze chooses
     ("Give me that one.", None, None, None),
 ])

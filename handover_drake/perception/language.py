@@ -157,8 +157,8 @@ def _phrases(doc) -> list[_Phrase]:
         tokens = [t for t in run if not _excluded(_lower(t)) or t is run[-1]]
         if tokens:
             head = tokens[-1]
-            # A place word is an object's head after a noun of its own: "the cereal box", "the desk lamp".
-            compound = _lower(head) in PLACE_WORDS and any(_is_noun(t) for t in tokens[:-1])
+            # A place word is an object's head after a word of its own: "the cereal box", "the open box".
+            compound = _lower(head) in PLACE_WORDS and any(_is_noun(t) or t.pos_ == "ADJ" for t in tokens[:-1])
             part_only = not compound and _lower(head) in PLACE_PARTS
             if ((not _excluded(_lower(head)) or compound or part_only)
                     and (_is_noun(head) or _lower(head) in ("can", "cans")
@@ -280,8 +280,8 @@ def _with_part(phrases: list[_Phrase], best: _Phrase):
             continue
         if head.lemma_.lower() == best.head.lemma_.lower() and len(best.tokens) == 1:
             continue
-        if phrase.part_only and head.dep_ == "pobj" and head.head.text.lower() in LOCATIVE_PREPOSITIONS:
-            continue                                            # "the mug on the left side": a place
+        if _lower(head) in PLACE_WORDS and head.dep_ == "pobj" and head.head.text.lower() in LOCATIVE_PREPOSITIONS:
+            continue                                            # "the mug on the other side": a place
         if _lower(head) in PART_WORDS or head.head.text.lower() == "by":
             return best, head
     return best, None
