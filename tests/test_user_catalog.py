@@ -295,3 +295,15 @@ def test_a_user_mesh_known_by_name_and_one_unknown_asked_for_as_that_one_are_han
     # "that one": gaze alone; its class is the detector's nearest known guess, as for any object so asked for
     assert (report["success_rate"], report["selected_rate"], report["part_left_free_rate"]) == (1.0, 1.0, 1.0)
     assert set(json.loads(json.dumps(report))["per_class"]) == {"toy", "can_mm"}
+
+
+def test_catalog_show_renders_each_class_with_its_parts(catalog_file, tmp_path, capsys):
+    import cv2
+
+    from handover_drake.cli import main
+
+    assert main(["catalog", "show", str(catalog_file), "--out", str(tmp_path)]) == 0
+    for name in ("mallet", "spray_can", "toy", "open_cup", "can_mm"):
+        image = cv2.imread(str(tmp_path / f"{name}.png"))
+        assert image is not None and image.shape[0] > 300 and image.std() > 10, name   # a picture, not blank
+    assert "toy: " in capsys.readouterr().out
