@@ -139,19 +139,18 @@ def read_catalog_file(path: str | Path, named_colours: dict[str, list[float]],
     return classes, reports
 
 
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _number_list(where: _Where, field: str, value, length: int) -> np.ndarray:
-    if (not isinstance(value, (list, tuple)) or len(value) != length
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
+    if not isinstance(value, (list, tuple)) or len(value) != length or not all(_is_number(v) for v in value):
         raise where.error(field, f"needs {length} finite numbers, got {value!r}")
     return np.asarray(value, float)
 
 
-def _mesh_class(where: _Where, spec, named_colours: dict[str, list[float]]) -> tuple[dict, MeshClassReport]:
-    if not isinstance(spec, dict):
-        raise where.error("class", f"needs a mapping of fields, got {spec!r}")
-    unknown = set(spec) - CLASS_KEYS
-    if unknown:
-        raise where.error(", ".join(sorted(unknown)), f"unknown field (a class has: {', '.join(sorted(CLASS_KEYS))})")
+def _mesh_file(where: _Where, spec) -> tuple[Path, float]:
+    """The class's mesh file (relative to its catalog file) and its scale."""
     if "mesh" not in spec:
         raise where.error("mesh", "missing: a user class is a mesh file (the generated shapes are the shipped "
                                   "classes')")
@@ -161,13 +160,18 @@ def _mesh_class(where: _Where, spec, named_colours: dict[str, list[float]]) -> t
     if mesh_path.suffix.lower() not in MESH_SUFFIXES:
         raise where.error("mesh", f"{mesh_path.name}: not a mesh format trimesh reads ({', '.join(MESH_SUFFIXES)})")
     scale = spec.get("scale", 1.0)
-    if not isinstance(scale, (int, float)) or isinstance(scale, bool) or not 0 < scale < 1e3:
+    if not _is_number(scale) or not 0 < scale < 1e3:
         raise where.error("scale", f"must be a positive number under 1000, got {scale!r}")
+    return mesh_path, float(scale)
+
+
+def _plain_fields(where: _Where, spec) -> dict:
+    """size_range, mass_kg (None: from the volume), synonyms and robot_knows, checked."""
     size_range = tuple(_number_list(where, "size_range", spec.get("size_range", [1.0, 1.0]), 2))
     if not 0 < size_range[0] <= size_range[1]:
         raise where.error("size_range", f"needs 0 < min <= max, got {list(size_range)}")
     mass = spec.get("mass_kg")
-    if mass is not None and (not isinstance(mass, (int, float)) or isinstance(mass, bool) or not 0 < mass < 100):
+    if mass is not None and (not _is_number(mass) or not 0 < mass < 100):
         raise where.error("mass_kg", f"must be within (0, 100) kg, got {mass!r}")
     synonyms = spec.get("synonyms", [])
     if not isinstance(synonyms, list) or not all(isinstance(s, str) and s.strip() for s in synonyms):
@@ -175,6 +179,12 @@ def _mesh_class(where: _Where, spec, named_colours: dict[str, list[float]]) -> t
     robot_knows = spec.get("robot_knows", True)
     if not isinstance(robot_knows, bool):
         raise where.error("robot_knows", f"must be true or false, got {robot_knows!r}")
+    return {"size_range": size_range, "mass_kg": mass, "synonyms": tuple(s.strip() for s in synonyms),
+            "robot_knows": robot_knows}
+
+
+def _part_boxes(where: _Where, spec) -> tuple[dict, dict[str, str]]:
+    """({part: (box_min, box_max)}, {part: colour role}); `body` (the faces no box holds) is "main"."""
     part_specs = spec.get("parts") or {}
     if not isinstance(part_specs, dict):
         raise where.error("parts", f"needs a mapping part -> {{box_min, box_max}}, got {part_specs!r}")
@@ -192,6 +202,11 @@ def _mesh_class(where: _Where, spec, named_colours: dict[str, list[float]]) -> t
         boxes[str(part)] = (lo, hi)
         roles[str(part)] = str(box.get("colour", "main"))
     roles.setdefault("body", "main")
+    return boxes, roles
+
+
+def _colours(where: _Where, spec, roles: dict[str, str], named_colours: dict[str, list[float]]) -> dict:
+    """The colour variants, every colour a named one and every part's role given (default: grey)."""
     colours = spec.get("colours") or {"grey": {"main": "grey"}}
     if not isinstance(colours, dict) or not all(isinstance(v, dict) for v in colours.values()):
         raise where.error("colours", f"needs variant -> {{role: named colour}}, got {colours!r}")
@@ -205,27 +220,40 @@ def _mesh_class(where: _Where, spec, named_colours: dict[str, list[float]]) -> t
             if role not in mapping and role not in named_colours:
                 raise where.error(f"parts.{part}.colour", f"role {role!r} is neither a named colour nor given in "
                                                           f"colour variant {variant!r}")
-    geometry, report_bits = processed_mesh(where, mesh_path, float(scale), boxes)
+    return colours
+
+
+def _mesh_class(where: _Where, spec, named_colours: dict[str, list[float]]) -> tuple[dict, MeshClassReport]:
+    """One class's fields for `catalog.object_class` and its report: checked field by field, then its mesh
+    processed (or read from the cache)."""
+    if not isinstance(spec, dict):
+        raise where.error("class", f"needs a mapping of fields, got {spec!r}")
+    unknown = set(spec) - CLASS_KEYS
+    if unknown:
+        raise where.error(", ".join(sorted(unknown)), f"unknown field (a class has: {', '.join(sorted(CLASS_KEYS))})")
+    mesh_path, scale = _mesh_file(where, spec)
+    plain = _plain_fields(where, spec)
+    boxes, roles = _part_boxes(where, spec)
+    colours = _colours(where, spec, roles, named_colours)
+    geometry, report_bits = processed_mesh(where, mesh_path, scale, boxes)
     parts = sorted(geometry["parts"], key=lambda p: list(boxes).index(p) if p in boxes else len(boxes))
     standard = spec.get("standard_part", "body" if "body" in geometry["parts"] else parts[0])
     if standard not in geometry["parts"]:
         raise where.error("standard_part", f"{standard!r} is not among the parts ({', '.join(parts)})")
-    notes = list(report_bits["notes"])
-    volume = geometry["volume_m3"]
+    notes, mass = list(report_bits["notes"]), plain["mass_kg"]
     if mass is None:
-        mass = DEFAULT_DENSITY_KG_M3 * volume
+        mass = DEFAULT_DENSITY_KG_M3 * geometry["volume_m3"]
         notes.append(f"mass_kg missing: {mass:.3f} kg from the volume at {DEFAULT_DENSITY_KG_M3:g} kg/m^3")
-    fields = dict(ycb=spec.get("ycb"), mass_kg=float(mass), size_range=size_range, standard_part=standard,
-                  synonyms=tuple(s.strip() for s in synonyms), colours=colours,
+    fields = dict(plain, ycb=spec.get("ycb"), mass_kg=float(mass), standard_part=standard, colours=colours,
                   part_roles={p: roles.get(p, "main") for p in parts}, geometry=geometry,
-                  asset_dir=report_bits["asset_dir"], robot_knows=robot_knows, source=str(where.source))
+                  asset_dir=report_bits["asset_dir"], source=str(where.source))
     inertia = np.linalg.eigvalsh(np.asarray(geometry["inertia_unit_mass"]) * mass)
     report = MeshClassReport(
         name=where.name, source=str(where.source), mesh=str(mesh_path),
         size_m=tuple(float(v) for v in np.subtract(geometry["aabb_max"], geometry["aabb_min"])),
-        mass_kg=float(mass), volume_m3=volume, watertight=report_bits["watertight"],
+        mass_kg=float(mass), volume_m3=geometry["volume_m3"], watertight=report_bits["watertight"],
         parts={p: (geometry["faces"][p], geometry["parts"][p]["pieces"]) for p in parts},
-        inertia_kg_m2=tuple(float(v) for v in inertia), robot_knows=robot_knows, notes=tuple(notes),
+        inertia_kg_m2=tuple(float(v) for v in inertia), robot_knows=plain["robot_knows"], notes=tuple(notes),
         seconds=report_bits["seconds"], cached=report_bits["cached"])
     return fields, report
 
@@ -316,17 +344,14 @@ def _convex_pieces(submesh, mesh, watertight: bool) -> tuple[list, str]:
     return [p.convex_hull for p in pieces], f"{len(pieces)} V-HACD pieces"
 
 
-def build_mesh_files(where: _Where, mesh_path: Path, scale: float, boxes: dict) -> tuple[dict[str, str], dict]:
-    """({file: text}, geometry) of one mesh class: the shipped generator's files from a user's mesh."""
-    import trimesh
+def _scaled_mesh(where: _Where, mesh_path: Path, scale: float, notes: list[str]):
+    """(the mesh in metres resting on z = 0, watertight, how far it was lowered): checked for volume and
+    size; a scan's pin holes filled, inward faces turned out."""
+    import trimesh.repair
     from scipy.spatial import ConvexHull, QhullError
-
-    from handover_drake.models.generate import (FOOT_PROTRUSION_M, FOOT_RADIUS_M, _feet, _footprint, _obj_text,
-                                                _round)
 
     mesh = _load(where, mesh_path)
     mesh.apply_scale(scale)
-    notes = []
     try:
         hull_volume = float(ConvexHull(mesh.vertices).volume)
     except (QhullError, ValueError):
@@ -334,19 +359,16 @@ def build_mesh_files(where: _Where, mesh_path: Path, scale: float, boxes: dict) 
     if hull_volume < 1e-9:
         raise where.error("mesh", f"{mesh_path.name}: zero volume (a flat or degenerate mesh; check `scale`: "
                                   f"{scale:g})")
-    size = mesh.extents
-    if np.max(size) > 1.5 or np.max(size) < 0.005:
-        raise where.error("scale", f"the object is {np.max(size):.3g} m across at scale {scale:g}: a hand-sized "
+    size = float(np.max(mesh.extents))
+    if size > 1.5 or size < 0.005:
+        raise where.error("scale", f"the object is {size:.3g} m across at scale {scale:g}: a hand-sized "
                                    "object is 0.5-150 cm (an STL in millimetres needs scale: 0.001)")
     lowest = float(mesh.vertices[:, 2].min())
     if abs(lowest) > 1e-4:
         notes.append(f"its lowest point was at z = {lowest * 1000:.1f} mm: moved to rest on z = 0")
     mesh.apply_translation([0.0, 0.0, -lowest])
-    for part, (lo, hi) in boxes.items():      # boxes in the scaled mesh's frame: moved with it
-        boxes[part] = (lo - [0.0, 0.0, lowest], hi - [0.0, 0.0, lowest])
     watertight = bool(mesh.is_watertight)
     if not watertight:                        # a scan's holes: closed where trimesh can
-        import trimesh.repair
         filled = mesh.copy()
         trimesh.repair.fill_holes(filled)
         if filled.is_watertight:
@@ -356,6 +378,11 @@ def build_mesh_files(where: _Where, mesh_path: Path, scale: float, boxes: dict) 
         mesh.invert()                         # faces wound inward
     if not watertight:
         notes.append("not watertight: volume, centre of mass and inertia from its convex hull (solid)")
+    return mesh, watertight, lowest
+
+
+def _face_parts(where: _Where, mesh, boxes: dict) -> tuple[list[str], np.ndarray]:
+    """(part names, each face's index into them): the first box holding a face's centroid, else `body`."""
     centroids = mesh.triangles_center
     owner = np.full(len(mesh.faces), -1)
     names = list(boxes)
@@ -369,50 +396,62 @@ def build_mesh_files(where: _Where, mesh_path: Path, scale: float, boxes: dict) 
     if "body" not in names and np.any(owner < 0):
         names.append("body")
     owner[owner < 0] = names.index("body") if "body" in names else len(names) - 1
-    files, parts, faces, all_pieces, made = {}, {}, {}, [], []
+    return names, owner
+
+
+def _collision_pieces(submesh, mesh, watertight: bool, part: str) -> tuple[list, str]:
+    """A part's convex pieces (none under `MIN_PIECE_M` thick, none below the rest plane) and how made."""
+    import trimesh
+
+    pieces, how = _convex_pieces(submesh, mesh, watertight)
+    kept = [p for p in pieces if np.min(p.extents) >= MIN_PIECE_M]
+    if not kept:        # a thin part (a blade, a lid): one piece thickened to the minimum
+        kept = [trimesh.convex.convex_hull(np.vstack([submesh.vertices, submesh.vertices + np.full(3, MIN_PIECE_M)]))]
+    for piece in kept:  # hulls of voxels may dip below the rest plane: the feet carry the object
+        piece.vertices[:, 2] = np.maximum(piece.vertices[:, 2], 0.0)
+    dropped = f", {len(pieces) - len(kept)} under {MIN_PIECE_M * 1000:g} mm dropped" if len(kept) < len(pieces) else ""
+    return kept, f"{part}: {how}{dropped}"
+
+
+def _solid_properties(mesh) -> dict:
+    """Volume, centre of mass and unit-mass inertia of a watertight mesh, exact."""
+    volume = float(mesh.volume)
+    return {"volume_m3": volume, "com": mesh.center_mass, "inertia_unit_mass": mesh.moment_inertia / max(volume, 1e-12)}
+
+
+def build_mesh_files(where: _Where, mesh_path: Path, scale: float, boxes: dict) -> tuple[dict[str, str], dict]:
+    """({file: text}, geometry) of one mesh class: the shipped generator's files from a user's mesh."""
+    from handover_drake.models.generate import (FOOT_PROTRUSION_M, FOOT_RADIUS_M, _feet, _footprint, _obj_text,
+                                                _round)
+
+    notes: list[str] = []
+    mesh, watertight, lowest = _scaled_mesh(where, mesh_path, scale, notes)
+    lowered = {part: (lo - [0.0, 0.0, lowest], hi - [0.0, 0.0, lowest]) for part, (lo, hi) in boxes.items()}
+    names, owner = _face_parts(where, mesh, lowered)      # boxes in the scaled mesh's frame: moved with it
+    visuals, pieces, made = {}, {}, []
     for k, part in enumerate(names):
-        submesh = mesh.submesh([np.flatnonzero(owner == k)], append=True)
-        pieces, how = _convex_pieces(submesh, mesh, watertight)
-        kept = [p for p in pieces if np.min(p.extents) >= MIN_PIECE_M]
-        if not kept:        # a thin part (a blade, a lid): one piece thickened to the minimum
-            kept = [trimesh.convex.convex_hull(np.vstack([submesh.vertices, submesh.vertices
-                                                          + np.full(3, MIN_PIECE_M)]))]
-        for piece in kept:  # hulls of voxels may dip below the rest plane: the feet carry the object
-            piece.vertices[:, 2] = np.maximum(piece.vertices[:, 2], 0.0)
-        made.append(f"{part}: {how}" + (f", {len(pieces) - len(kept)} under {MIN_PIECE_M * 1000:g} mm dropped"
-                                        if len(kept) < len(pieces) else ""))
-        parts[part], faces[part] = kept, int(len(submesh.faces))
-        files[f"{part}.obj"] = submesh
-        all_pieces += kept
-    feet = _feet([mesh])
-    mesh.apply_translation([0.0, 0.0, FOOT_PROTRUSION_M])
-    for piece in all_pieces:
-        piece.apply_translation([0.0, 0.0, FOOT_PROTRUSION_M])
+        visuals[part] = mesh.submesh([np.flatnonzero(owner == k)], append=True)
+        pieces[part], how = _collision_pieces(visuals[part], mesh, watertight, part)
+        made.append(how)
+    faces = {part: int(len(visual.faces)) for part, visual in visuals.items()}
+    feet = _feet([mesh])                                  # then everything up onto the feet
     feet[:, 2] += FOOT_PROTRUSION_M
+    for item in [mesh, *visuals.values(), *(p for ps in pieces.values() for p in ps)]:
+        item.apply_translation([0.0, 0.0, FOOT_PROTRUSION_M])
     texts = {}
-    for part, pieces in parts.items():
-        visual = files[f"{part}.obj"]
-        visual.apply_translation([0.0, 0.0, FOOT_PROTRUSION_M])
+    for part, visual in visuals.items():
         texts[f"{part}.obj"] = _obj_text(visual)
-        for k, piece in enumerate(pieces):
-            texts[f"{part}_{k}.obj"] = _obj_text(piece)
-    if watertight:
-        props = {"volume_m3": float(mesh.volume), "com": mesh.center_mass,
-                 "inertia_unit_mass": mesh.moment_inertia / max(float(mesh.volume), 1e-12)}
-    else:                                     # what it encloses is unknown: its convex hull, solid
-        hull = mesh.convex_hull
-        props = {"volume_m3": float(hull.volume), "com": hull.center_mass,
-                 "inertia_unit_mass": hull.moment_inertia / max(float(hull.volume), 1e-12)}
-    vertices = mesh.vertices
+        texts.update({f"{part}_{k}.obj": _obj_text(piece) for k, piece in enumerate(pieces[part])})
+    # What a non-watertight mesh encloses is unknown: its convex hull, solid.
+    props = _solid_properties(mesh if watertight else mesh.convex_hull)
     notes.append("collision: " + "; ".join(made))
     geometry = {
         "volume_m3": round(float(props["volume_m3"]), 9), "com": _round(props["com"]),
         "inertia_unit_mass": _round(props["inertia_unit_mass"], 9),
-        "aabb_min": _round(vertices.min(axis=0), 5), "aabb_max": _round(vertices.max(axis=0), 5),
+        "aabb_min": _round(mesh.vertices.min(axis=0), 5), "aabb_max": _round(mesh.vertices.max(axis=0), 5),
         "footprint": _round(_footprint([mesh]), 5), "feet": _round(feet, 5), "foot_radius_m": FOOT_RADIUS_M,
-        "parts": {part: {"pieces": len(pieces), "aabb_min": _round(files[f"{part}.obj"].vertices.min(axis=0), 5),
-                         "aabb_max": _round(files[f"{part}.obj"].vertices.max(axis=0), 5)}
-                  for part, pieces in parts.items()},
+        "parts": {part: {"pieces": len(pieces[part]), "aabb_min": _round(visual.vertices.min(axis=0), 5),
+                         "aabb_max": _round(visual.vertices.max(axis=0), 5)} for part, visual in visuals.items()},
         "faces": faces, "watertight": watertight, "notes": notes,
     }
     return texts, geometry
