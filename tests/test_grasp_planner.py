@@ -208,23 +208,23 @@ def test_a_box_tight_between_walls_has_grasps_only_without_the_fingers_outer_mar
 def test_when_no_grasp_keeps_the_fingers_outer_margin_the_plan_is_made_without_it(scene, monkeypatch):
     from handover_drake.grasping import planner
 
-    real, margins = planner._plan_grasp, []
+    real, margins = planner._sampled_plan, []
 
-    def tight(selection, segmentation, config, *rest):       # no grasp keeps any margin, as between walls
-        margins.append(config.finger_outside_margin_m)
-        result = real(selection, segmentation, config, *rest)
-        if config.finger_outside_margin_m > 0 and result.ok:
+    def tight(problem, *rest):                               # no grasp keeps any margin, as between walls
+        margins.append(problem.config.finger_outside_margin_m)
+        result = real(problem, *rest)
+        if problem.config.finger_outside_margin_m > 0 and result.ok:
             return GraspResult(False, "no collision-free antipodal grasp on the object")
         return result
 
-    monkeypatch.setattr(planner, "_plan_grasp", tight)
+    monkeypatch.setattr(planner, "_sampled_plan", tight)
     result = plan_for(scene, "mug", scene["config"])
     assert margins == [pytest.approx(0.004), 0.0] and result.ok
     assert result.reason.endswith("; the fingers' 4 mm outer margin relaxed (with it: no collision-free antipodal "
                                   "grasp on the object)")
     margins.clear()
     nothing = plan_grasp(Selection(False, "nothing in view"), scene["segmentation"], scene["config"])
-    assert not nothing.ok and margins == [pytest.approx(0.004)]       # a failure no margin changes: once
+    assert not nothing.ok and margins == []             # a failure no margin changes: never sampled
 
 
 def test_open_fingers_that_would_land_on_a_neighbour_block_the_grasp(scene):

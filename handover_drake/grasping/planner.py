@@ -771,25 +771,6 @@ def plan_grasp(selection: Selection, segmentation: Segmentation, config: Planner
     Optional learned backends (`grasping/learned.py`): `completion(points, normals, camera)`,
     `grasp_scorer(candidates, points) -> scores`, `hand_predictor(points, normals, rng, count, region)`.
     """
-    result = _plan_grasp(selection, segmentation, config, completion, standard_part_mask, grasp_scorer,
-                         hand_predictor)
-    if result.ok or config.finger_outside_margin_m <= 0 or result.reason.startswith(NOT_THE_MARGINS):
-        return result
-    relaxed = _plan_grasp(selection, segmentation, replace(config, finger_outside_margin_m=0.0), completion,
-                          standard_part_mask, grasp_scorer, hand_predictor)
-    if not relaxed.ok:
-        return result
-    margin_mm = config.finger_outside_margin_m * 1000
-    timing = {key: value + result.timing_s.get(key, 0.0) for key, value in relaxed.timing_s.items()}
-    return replace(relaxed, reason=f"{relaxed.reason}; the fingers' {margin_mm:g} mm outer margin relaxed "
-                                   f"(with it: {result.reason})", timing_s=timing)
-
-
-NOT_THE_MARGINS = ("no object to grasp", "no table plane", "too few depth points")   # failures it cannot change
-
-
-def _plan_grasp(selection: Selection, segmentation: Segmentation, config: PlannerConfig, completion,
-                standard_part_mask: np.ndarray | None, grasp_scorer, hand_predictor) -> GraspResult:
     timing = {}
     start = time.perf_counter()
     points_W, table, X_WC = segmentation.points_W, segmentation.table, segmentation.X_WC
@@ -803,12 +784,32 @@ def _plan_grasp(selection: Selection, segmentation: Segmentation, config: Planne
     cloud, prior = shaped
     timing["cloud_s"] = time.perf_counter() - start
     preference = preference_region(selection, points_W, table, cloud, prior, config, standard_part_mask)
-    setting = preference.setting
     scene, neighbours = scene_around(selection, points_W, table, cloud, prior)
-    problem = _Problem(selection, config, points_W, table, cloud, prior, preference, scene, neighbours,
-                       np.random.default_rng(config.seed), grasp_scorer)
+
+    def planned(c: PlannerConfig, since: float) -> GraspResult:
+        problem = _Problem(selection, c, points_W, table, cloud, prior, preference, scene, neighbours,
+                           np.random.default_rng(c.seed), grasp_scorer)
+        return _sampled_plan(problem, hand_predictor, dict(timing), start, since)
+
+    result = planned(config, start + timing["cloud_s"])
+    if result.ok or config.finger_outside_margin_m <= 0:
+        return result
+    relaxed = planned(replace(config, finger_outside_margin_m=0.0), time.perf_counter())
+    if not relaxed.ok:
+        return result
+    margin_mm = config.finger_outside_margin_m * 1000
+    return replace(relaxed, reason=f"{relaxed.reason}; the fingers' {margin_mm:g} mm outer margin relaxed "
+                                   f"(with it: {result.reason})")
+
+
+def _sampled_plan(problem: _Problem, hand_predictor, timing: dict, start: float, since: float) -> GraspResult:
+    """Stages 3-5 on one problem: sampling, the person's hands, the tiered search; stage times from `since`,
+    the total from `start`."""
+    selection, config, cloud, table = problem.selection, problem.config, problem.cloud, problem.table
+    setting = problem.preference.setting
+    preference, points_W = problem.preference, problem.points_W
     candidates = first_sample(problem)
-    timing["candidates_s"] = time.perf_counter() - start - timing["cloud_s"]
+    timing["candidates_s"] = time.perf_counter() - since
     if not candidates:
         return GraspResult(False, no_candidate_reason(selection, cloud, table, config.backend),
                            setting=setting, timing_s=timing)
@@ -818,12 +819,13 @@ def _plan_grasp(selection: Selection, segmentation: Segmentation, config: Planne
         problem.hands = tuple(h.X_WH for h in predicted)
         if preference.enforced:
             problem.standard_tree = cKDTree(cloud.points[preference.region])
-    problem.scene_grid, problem.neighbour_grid = PointGrid(scene), PointGrid(neighbours.reshape(-1, 3))
+    problem.scene_grid = PointGrid(problem.scene)
+    problem.neighbour_grid = PointGrid(problem.neighbours.reshape(-1, 3))
     problem.weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
-    timing["preferences_s"] = time.perf_counter() - start - timing["cloud_s"] - timing["candidates_s"]
+    timing["preferences_s"] = time.perf_counter() - since - timing["candidates_s"]
     found, feasible, ranking, ranked = tiered_search(problem, candidates)
     obstacles = scene_obstacles(selection, points_W, table)
-    timing["reachability_s"] = time.perf_counter() - start - sum(timing.values())
+    timing["reachability_s"] = time.perf_counter() - since - timing["candidates_s"] - timing["preferences_s"]
     timing["total_s"] = time.perf_counter() - start
     hands = problem.hands
     if not found.kept_any:
