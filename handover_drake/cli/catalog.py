@@ -70,7 +70,7 @@ def render_class(report, out: Path) -> Path:
     folder = Path(report.mesh).parent
     colours = plt.get_cmap("tab10")
     figure = plt.figure(figsize=(9, 4.5))
-    asset_dir = _asset_dir(report)
+    asset_dir = Path(report.asset_dir)
     for column, (elevation, azimuth) in enumerate(((25, -60), (60, 30))):
         axes = figure.add_subplot(1, 2, column + 1, projection="3d")
         lows, highs = [], []
@@ -98,9 +98,3 @@ def render_class(report, out: Path) -> Path:
     figure.savefig(path, dpi=110)
     plt.close(figure)
     return path
-
-
-def _asset_dir(report) -> Path:
-    from handover_drake.models.user_catalog import catalog_with
-
-    return Path(catalog_with((report.source,)).get(report.name).asset_dir)

@@ -7,6 +7,11 @@ the true object it overlaps most. What is learned is cached beside the class's p
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
+from pathlib import Path
+
 import numpy as np
 
 from handover_drake.perception.detector import FEATURE_NAMES, instance_features
@@ -34,16 +39,11 @@ LEARN_SCENES = 12          # renders a registered class is learned from, three i
 LEARN_SEED = 7000          # their scene seeds (the shipped model's are 5000-5119, the evaluations' below 5000)
 
 
-def learned_class_features(cls, files: tuple[str, ...], scenes: int = LEARN_SCENES) -> np.ndarray:
+def learned_class_features(cls, scenes: int = LEARN_SCENES) -> np.ndarray:
     """(K, F) descriptors of a registered class's segments, learned as the shipped classes were: the class
     three times (its colours, sizes and turns drawn) among three shipped objects per scene, rendered and
     segmented as perception does, each segment labelled by the true object it overlaps. Cached beside the
-    class's processed mesh (about 1 s a scene here)."""
-    import dataclasses
-    import hashlib
-    import json
-    from pathlib import Path
-
+    class's processed mesh (about 1 s a scene here); the scenes hold its own catalog file."""
     from handover_drake.models.catalog import load_catalog
     from handover_drake.scenario import SceneRandomizerConfig
 
@@ -53,7 +53,7 @@ def learned_class_features(cls, files: tuple[str, ...], scenes: int = LEARN_SCEN
     path = Path(cls.asset_dir) / f"detector_features_{key}.npz"
     if path.exists():
         return np.load(path)["features"]
-    base = dataclasses.replace(load_scenario(), catalogs=list(files))
+    base = dataclasses.replace(load_scenario(), catalogs=[cls.source])
     shipped = sorted(load_catalog().classes)
     rng = np.random.default_rng(LEARN_SEED)
     features = []
@@ -77,6 +77,5 @@ def robot_detector(scenario: Scenario):
     from handover_drake.scenario import robot_catalog
 
     catalog = robot_catalog(scenario)
-    learned = {cls.name: learned_class_features(cls, (cls.source,)) for cls in catalog.classes.values()
-               if cls.asset_dir is not None}
+    learned = {cls.name: learned_class_features(cls) for cls in catalog.classes.values() if cls.asset_dir is not None}
     return CatalogDetector(InstanceClassifier.load().with_classes(learned), catalog=catalog)

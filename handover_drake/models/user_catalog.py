@@ -82,6 +82,7 @@ class MeshClassReport:
     notes: tuple[str, ...]
     seconds: float                   # processing time (0 when read from the cache)
     cached: bool
+    asset_dir: str                   # the processed meshes
 
 
 class _Where:
@@ -254,7 +255,7 @@ def _mesh_class(where: _Where, spec, named_colours: dict[str, list[float]]) -> t
         mass_kg=float(mass), volume_m3=geometry["volume_m3"], watertight=report_bits["watertight"],
         parts={p: (geometry["faces"][p], geometry["parts"][p]["pieces"]) for p in parts},
         inertia_kg_m2=tuple(float(v) for v in inertia), robot_knows=plain["robot_knows"], notes=tuple(notes),
-        seconds=report_bits["seconds"], cached=report_bits["cached"])
+        seconds=report_bits["seconds"], cached=report_bits["cached"], asset_dir=report_bits["asset_dir"])
     return fields, report
 
 

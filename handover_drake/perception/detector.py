@@ -184,6 +184,7 @@ class WordMatcher:
         self._flat = [(cls, name) for cls, words in self._names.items() for name in words]
         self._embed = _minilm()
         self._vectors = self._embed([name for _, name in self._flat])
+        self._asked: dict[str, dict[str, float]] = {}   # noun -> its matches (`knows` then `detect` ask both)
 
     def exact(self, noun: str) -> set[str]:
         """Classes whose name or a synonym is exactly `noun` (or its singular)."""
@@ -195,6 +196,11 @@ class WordMatcher:
         noun = noun.lower().strip()
         if not noun:
             return {}
+        if noun not in self._asked:
+            self._asked[noun] = self._match(noun)
+        return dict(self._asked[noun])
+
+    def _match(self, noun: str) -> dict[str, float]:
         exact = self.exact(noun)
         if exact:
             return {cls: 1.0 for cls in exact}
