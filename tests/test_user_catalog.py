@@ -271,6 +271,28 @@ def test_the_robot_learns_a_registered_class_from_its_mesh_and_not_one_it_is_not
     assert region.method == "template" and (region.mask & handle).sum() > 0.5 * handle.sum()
     prior = fit_shape_prior("toy", segmentation.points_W, toy.mask, segmentation.table, catalog=detector.catalog)
     assert prior is not None and set(prior.parts) == {"handle", "body"}
+    # "Give me that one" with gaze on the can the robot does not know: like none of its classes (open set),
+    # so no class and no template; with gaze on the mug, the mug.
+    from handover_drake.messages import ParsedCommand
+    from handover_drake.perception.gaze import gaussian_heatmap
+    from handover_drake.perception.selection import select_object
+
+    descriptions = detector.describe(segmentation)
+    limit = detector._classifier.novelty_limit
+    assert 0.5 < limit < 2.0
+    that_one = ParsedCommand("Give me that one.", None)
+    chosen = {}
+    for name in ("can_mm", "mug"):
+        selection = select_object(segmentation, gaussian_heatmap(tuple(truth[name].centroid), (640, 480)),
+                                  that_one, detector, descriptions)
+        assert selection.ok and (selection.object_mask & truth[name].mask).sum() > 0.8 * truth[name].mask.sum()
+        chosen[name] = selection
+    can = descriptions[chosen["can_mm"].object_instance]
+    mug = descriptions[chosen["mug"].object_instance]
+    assert can["novel"] and can["nearest"] > limit and not mug["novel"] and mug["nearest"] < limit
+    assert chosen["can_mm"].object_label is None
+    assert "the chosen object is like none the robot knows: no class, no template" in chosen["can_mm"].flags
+    assert chosen["mug"].object_label == "mug"
 
 
 def test_a_user_mesh_known_by_name_and_one_unknown_asked_for_as_that_one_are_handed_over(catalog_file, tmp_path):
@@ -292,7 +314,8 @@ def test_a_user_mesh_known_by_name_and_one_unknown_asked_for_as_that_one_are_han
         assert result["success"], (name, result["outcome"])
         assert result["selected_correct"]
     assert by_class["toy"]["part_left_free"] is True and by_class["toy"]["selected"] == "toy"
-    # "that one": gaze alone; its class is the detector's nearest known guess, as for any object so asked for
+    # "that one": gaze alone; the can is like no class the robot knows, so it has none
+    assert by_class["can_mm"]["selected"] is None
     assert (report["success_rate"], report["selected_rate"], report["part_left_free_rate"]) == (1.0, 1.0, 1.0)
     assert set(json.loads(json.dumps(report))["per_class"]) == {"toy", "can_mm"}
 

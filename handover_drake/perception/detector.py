@@ -33,6 +33,7 @@ from handover_drake.perception.segmentation import Instance, Segmentation, Table
 MODEL_PATH = MODELS_DIR / "detector" / "instances.npz"
 SIMILARITY_THRESHOLD = 0.78
 K_NEIGHBOURS = 7
+NOVELTY_PERCENTILE = 99   # farther from every example than 99 % of the examples are from their nearest: novel
 SIZE_WORDS = {"small": -1, "little": -1, "tiny": -1, "smaller": -1, "smallest": -1, "short": -1,
               "big": 1, "large": 1, "huge": 1, "bigger": 1, "biggest": 1, "larger": 1, "largest": 1, "tall": 1}
 COLOUR_ALIASES = {"gray": "grey", "wooden": "wood", "wood": "wood", "metal": "silver", "metallic": "silver",
@@ -129,11 +130,32 @@ class InstanceClassifier:
         np.savez_compressed(path, features=self.features, labels=self.labels.astype("U32"), mean=self.mean,
                             std=self.std)
 
-    def probabilities(self, feature: np.ndarray) -> dict[str, float]:
-        """Class distribution of one instance: distance-weighted votes of the k nearest, smoothed."""
+    def _distances(self, feature: np.ndarray) -> np.ndarray:
         z = (self.features - self.mean) / self.std * FEATURE_WEIGHTS
         q = (feature - self.mean) / self.std * FEATURE_WEIGHTS
-        distance = np.linalg.norm(z - q, axis=1)
+        return np.linalg.norm(z - q, axis=1)
+
+    @functools.cached_property
+    def novelty_limit(self) -> float:
+        """The distance beyond which an instance is like no example (open set): the `NOVELTY_PERCENTILE`th
+        percentile of the examples' distances to their nearest other example. Measured on the shipped set:
+        1.1 (median 0.17); the five development meshes no detector entry knows: 1.15-1.88 at their 10th
+        percentile, 1.44-2.22 median."""
+        z = (self.features - self.mean) / self.std * FEATURE_WEIGHTS
+        nearest = np.full(len(z), np.inf)
+        for start in range(0, len(z), 256):                     # blocks: the full matrix need not be held
+            block = np.linalg.norm(z[start:start + 256, None] - z[None], axis=2)
+            block[np.arange(len(block)), np.arange(start, start + len(block))] = np.inf
+            nearest[start:start + 256] = block.min(axis=1)
+        return float(np.percentile(nearest[np.isfinite(nearest)], NOVELTY_PERCENTILE))
+
+    def nearest_distance(self, feature: np.ndarray) -> float:
+        """The instance's distance to the nearest example (standardised, weighted descriptors)."""
+        return float(self._distances(feature).min())
+
+    def probabilities(self, feature: np.ndarray) -> dict[str, float]:
+        """Class distribution of one instance: distance-weighted votes of the k nearest, smoothed."""
+        distance = self._distances(feature)
         nearest = np.argsort(distance)[:K_NEIGHBOURS]
         votes = {c: 0.05 / len(self.classes) for c in self.classes}
         for i in nearest:
@@ -295,12 +317,15 @@ class CatalogDetector:
         return " ".join(w for w in words if w in self._colour_names or w in SIZE_WORDS)
 
     def describe(self, segmentation: Segmentation) -> list[dict]:
-        """Per instance: class probabilities and colour fractions (cached by the caller if needed)."""
+        """Per instance: class probabilities, colour fractions and whether it is like no class the robot knows
+        (`novel`: farther from every example than `InstanceClassifier.novelty_limit`); cached by the caller."""
         out = []
         for instance in segmentation.instances:
             feature = instance_features(instance, segmentation.table)
+            nearest = self._classifier.nearest_distance(feature)
             out.append({"probabilities": self._classifier.probabilities(feature),
-                        "colours": colour_fractions(instance), "area": float(feature[4])})
+                        "colours": colour_fractions(instance), "area": float(feature[4]),
+                        "nearest": nearest, "novel": nearest > self._classifier.novelty_limit})
         return out
 
     def detect(self, segmentation: Segmentation, text: str, descriptions: list[dict] | None = None) -> list[Detection]:

@@ -53,7 +53,9 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
             return Selection(False, f"no {command.object!r} in view", used_words=True)
         pool = [(d.instance, d.label, d.score) for d in detections]
     else:
-        pool = [(inst.index, max(d["probabilities"], key=d["probabilities"].get) if d["probabilities"] else None, 1.0)
+        # Gaze alone ("that one"): each instance keeps its likeliest class unless it is like none the robot knows.
+        pool = [(inst.index, None if d.get("novel") or not d["probabilities"]
+                 else max(d["probabilities"], key=d["probabilities"].get), 1.0)
                 for inst, d in zip(instances, descriptions)]
         flags.append("no object named: gaze alone")
     gaze_ok = heatmap is not None and not is_flat(heatmap)
@@ -79,6 +81,8 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
         best = max(candidates, key=lambda c: c.detector_score)
         flags.append("heatmap flat: words alone")
         reason = f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
+    if not command.object and best.label is None:
+        flags.append("the chosen object is like none the robot knows: no class, no template")
     catalog = detector.catalog                     # the classes the robot knows
     instance, joined, fit = complete_instance(instances[best.instance], segmentation, best.label, catalog=catalog)
     if joined:
