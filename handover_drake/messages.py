@@ -65,6 +65,8 @@ class Selection:
     object_fit: object | None = None     # the class template fitted to the object (perception.parts.
                                          # ObjectFrameFit): the planner reuses it rather than fit again
     attempt: int = 0                     # the supervisor's attempt this frame was looked at for (0: the first)
+    shape_class: str | None = None       # an object of no known class: the known class whose shape completes
+                                         # it (fitted within the prior's error), never its identity or parts
 
 
 @dataclass(frozen=True)

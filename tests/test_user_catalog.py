@@ -292,7 +292,14 @@ def test_the_robot_learns_a_registered_class_from_its_mesh_and_not_one_it_is_not
     assert can["novel"] and can["nearest"] > limit and not mug["novel"] and mug["nearest"] < limit
     assert chosen["can_mm"].object_label is None
     assert "the chosen object is like none the robot knows: no class, no template" in chosen["can_mm"].flags
-    assert chosen["mug"].object_label == "mug"
+    assert chosen["mug"].object_label == "mug" and chosen["mug"].shape_class is None
+    # Unnamed, it may still be completed by a known shape that fits it: said in a flag, one part only.
+    shape = chosen["can_mm"].shape_class
+    assert (shape is not None) == any(f.startswith("completed by the shape of the known") for f in chosen["can_mm"].flags)
+    if shape is not None:
+        can_prior = fit_shape_prior(shape, segmentation.points_W, chosen["can_mm"].object_mask, segmentation.table,
+                                    chosen["can_mm"].object_fit, detector.catalog, shape_only=True)
+        assert can_prior is not None and can_prior.parts == ("body",) and not can_prior.part_index.any()
 
 
 def test_a_user_mesh_known_by_name_and_one_unknown_asked_for_as_that_one_are_handed_over(catalog_file, tmp_path):

@@ -358,8 +358,8 @@ def object_cloud(selection: Selection, points_W: np.ndarray, camera_W: np.ndarra
     points, normals = clean_cloud(visible, camera_W)
     if completion is not None:
         return completion(points, normals, camera_W), None
-    prior = fit_shape_prior(selection.object_label, points_W, selection.object_mask, table, selection.object_fit,
-                            catalog)
+    prior = fit_shape_prior(selection.object_label or selection.shape_class, points_W, selection.object_mask, table,
+                            selection.object_fit, catalog, shape_only=selection.object_label is None)
     # Flat objects are prisms seen from above: extrusion is exact for them. Taller ones overhang
     # (a drill's barrel, a bowl's wall) and take the template's hidden surfaces.
     if prior is not None and prior.height_m > FLAT_M:

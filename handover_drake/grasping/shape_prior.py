@@ -19,9 +19,8 @@ from scipy.spatial import cKDTree
 from handover_drake.grasping.cloud import ObjectCloud
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Instance, TablePlane, mask_box
-from handover_drake.perception.template_fit import dense_surface
+from handover_drake.perception.template_fit import MAX_FIT_ERROR_M, dense_surface
 
-MAX_FIT_ERROR_M = 0.005     # mean distance of the points to the fitted surface for the prior to be trusted
 UNSEEN_M = 0.004            # template points farther than this from every observed point complete the cloud
 LABEL_WITHIN_M = 0.012      # a cloud point takes the part of the nearest template point within this
 SUPPORT_M = 0.005           # downward faces this low are the ones the object stands on
@@ -87,11 +86,12 @@ def instance_from_mask(points_W: np.ndarray, mask: np.ndarray, table: TablePlane
 
 
 def fit_shape_prior(class_name: str | None, points_W: np.ndarray, mask: np.ndarray,
-                    table: TablePlane, fit=None, catalog=None) -> ShapePrior | None:
+                    table: TablePlane, fit=None, catalog=None, shape_only: bool = False) -> ShapePrior | None:
     """The fitted template of the selected object, or None (no catalog class, or a loose fit).
 
     `fit`: the template already fitted to these points (the selection's `object_fit`), else fitted here;
-    `catalog`: the classes the robot knows (default: the shipped ones).
+    `catalog`: the classes the robot knows (default: the shipped ones); `shape_only`: the class is only the
+    shape of an object of no known class (the selection's `shape_class`), so its surface is one part, `body`.
     """
     from handover_drake.perception.parts import fit_object_frame
 
@@ -108,4 +108,7 @@ def fit_shape_prior(class_name: str | None, points_W: np.ndarray, mask: np.ndarr
         return None
     template = dense_surface(cls)
     points, normals = fit.to_world(template.points, template.normals)
+    if shape_only:
+        return ShapePrior(cls.name, points, normals, np.zeros(len(points), dtype=template.part_index.dtype),
+                          ("body",), fit.error_m, cKDTree(points))
     return ShapePrior(cls.name, points, normals, template.part_index, template.parts, fit.error_m, cKDTree(points))

@@ -25,6 +25,7 @@ from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import is_flat, mass_in_box
 from handover_drake.perception.parts import complete_instance, locate_part
 from handover_drake.perception.segmentation import Segmentation, grown, mask_box
+from handover_drake.perception.template_fit import MAX_FIT_ERROR_M
 
 MASK_MARGIN_PX = 3     # gaze near the object's outline still counts for it
 
@@ -84,13 +85,22 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
     if not command.object and best.label is None:
         flags.append("the chosen object is like none the robot knows: no class, no template")
     catalog = detector.catalog                     # the classes the robot knows
-    instance, joined, fit = complete_instance(instances[best.instance], segmentation, best.label, catalog=catalog)
+    # An object of no known class is completed by the shape of the known class it looks likeliest to be, when
+    # that shape fits its points (its pieces joined on that surface, its hidden side from it); it stays unnamed.
+    shape = best.label or _likeliest(descriptions[best.instance])
+    instance, joined, fit = complete_instance(instances[best.instance], segmentation, shape, catalog=catalog)
+    shape_class = None
+    if best.label is None and fit is not None and fit.error_m <= MAX_FIT_ERROR_M:
+        shape_class = shape
+        flags.append(f"completed by the shape of the known {shape.replace('_', ' ')}")
+    elif best.label is None:
+        instance, joined, fit = instances[best.instance], (), None
     if joined:
-        flags.append(f"joined {len(joined)} touching piece(s) on the {best.label}'s surface")
+        flags.append(f"joined {len(joined)} touching piece(s) on the {shape}'s surface")
     selection = dict(ok=True, reason=reason, object_label=best.label, object_instance=best.instance,
                      object_mask=instance.mask, object_box=instance.box, candidates=tuple(candidates),
                      used_gaze=gaze_ok, used_words=bool(command.object), allowed_mask=instance.mask,
-                     allowed_box=instance.box, object_fit=fit)
+                     allowed_box=instance.box, object_fit=fit, shape_class=shape_class)
     if command.part:
         region = locate_part(instance, segmentation.table, best.label, command.part, fit, catalog)
         if region.mask is None:
@@ -105,3 +115,9 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
             selection.update(part=region.part, part_mask=part_mask, part_box=region.box, holder=holder,
                              allowed_mask=allowed, allowed_box=mask_box(allowed) if allowed.any() else None)
     return Selection(flags=tuple(flags), **selection)
+
+
+def _likeliest(description: dict) -> str | None:
+    """The detector's likeliest class for an instance (None: it has no class probabilities)."""
+    probabilities = description.get("probabilities") or {}
+    return max(probabilities, key=probabilities.get) if probabilities else None

@@ -24,6 +24,8 @@ from scipy.spatial import cKDTree
 
 from handover_drake.models.catalog import OBJECTS_DIR, ObjectClass, load_catalog
 
+MAX_FIT_ERROR_M = 0.005     # mean distance of the points to the fitted surface for the prior to be trusted
+
 TEMPLATE_POINTS_PER_PART = 1500
 COARSE_POINTS = 300                   # points used to compare the starting guesses
 FINE_POINTS = 800                     # points used to refine the best few
