@@ -18,6 +18,7 @@ import yaml
 
 UNKNOWN_COMMANDS = ("Give me that one.", "Please give me the {name}.")
 SCENE_SEED = 80000
+MIN_OTHERS = 2             # shipped objects beside the catalog's, at the least
 
 
 def catalog_copy(catalog: str | Path, out_dir: Path, knows: bool | None) -> str:
@@ -70,12 +71,23 @@ def scenario_for(spec: dict):
     from handover_drake.models.catalog import load_catalog
     from handover_drake.scenario import SceneRandomizerConfig, load_scenario
 
+    from handover_drake.scenes import SceneError, resolve_objects
+
     base = load_scenario(spec.get("scenario"))
     rng = np.random.default_rng(spec["scene_seed"])
     shipped = sorted(load_catalog().classes)
     others = [str(c) for c in rng.choice(shipped, size=spec["others"], replace=False)]
-    scene = SceneRandomizerConfig(seed=spec["scene_seed"], count=1 + spec["others"], classes=[spec["class"], *others])
-    return dataclasses.replace(base, catalogs=[*base.catalogs, spec["catalog"]], scene=scene, objects=[]).validate()
+    # A large object (a cracker box lying flat) may leave no room for every other one: one fewer until it fits.
+    for beside in range(len(others), MIN_OTHERS - 1, -1):
+        scene = SceneRandomizerConfig(seed=spec["scene_seed"], count=1 + beside, classes=[spec["class"], *others[:beside]])
+        scenario = dataclasses.replace(base, catalogs=[*base.catalogs, spec["catalog"]], scene=scene,
+                                       objects=[]).validate()
+        try:
+            resolve_objects(scenario)
+            return scenario
+        except SceneError:
+            if beside == MIN_OTHERS:
+                raise
 
 
 def run_novel_episode(spec: dict) -> dict:

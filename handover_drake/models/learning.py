@@ -18,6 +18,7 @@ from handover_drake.perception.detector import FEATURE_NAMES, instance_features
 from handover_drake.perception.segmentation import segment
 from handover_drake.person.scene_truth import camera_frame, objects_in_view
 from handover_drake.scenario import Scenario, load_scenario
+from handover_drake.scenes import SceneError
 from handover_drake.settings import intrinsics
 
 
@@ -37,6 +38,7 @@ def labelled_segments(scenario: Scenario, min_iou: float = 0.5):
 
 LEARN_SCENES = 12          # renders a registered class is learned from, three instances in each
 LEARN_SEED = 7000          # their scene seeds (the shipped model's are 5000-5119, the evaluations' below 5000)
+LEARN_LAYOUTS = ((3, 3), (2, 2), (1, 2), (1, 0))   # (copies of the class, shipped objects beside), first that fits
 
 
 def learned_class_features(cls, scenes: int = LEARN_SCENES) -> np.ndarray:
@@ -59,8 +61,17 @@ def learned_class_features(cls, scenes: int = LEARN_SCENES) -> np.ndarray:
     features = []
     for k in range(scenes):
         others = [str(c) for c in rng.choice(shipped, size=3, replace=False)]
-        scene = SceneRandomizerConfig(seed=LEARN_SEED + k, count=6, classes=[cls.name] * 3 + others)
-        found, names = labelled_segments(dataclasses.replace(base, scene=scene, objects=[]))
+        # A large object (a cracker box lying flat) may not fit three times beside three others: fewer, then.
+        for copies, beside in LEARN_LAYOUTS:
+            scene = SceneRandomizerConfig(seed=LEARN_SEED + k, count=copies + beside,
+                                          classes=[cls.name] * copies + others[:beside])
+            try:
+                found, names = labelled_segments(dataclasses.replace(base, scene=scene, objects=[]))
+                break
+            except SceneError:
+                continue
+        else:
+            raise ValueError(f"class {cls.name!r}: it does not fit on the table even alone")
         features += [f for f, n in zip(found, names) if n == cls.name]
     if not features:
         raise ValueError(f"class {cls.name!r}: no segment of it was found in {scenes} renders (too small, or "
