@@ -55,6 +55,10 @@ def test_corpus_accuracy_per_field_is_at_least_95_percent():
     ("Put the red box next to the mug.", "red box", None, None),
     ("Give me the one on the top.", None, None, None),                  # no object named: gaze chooses
     ("Give me that one.", None, None, None),
+    ("Give me that one, I want to hold the handle.", None, "handle", "human"),   # shown, not named: a part alone
+    ("Hand me this by the lid.", None, "lid", "human"),
+    ("Grab that one by the handle.", None, "handle", "robot"),
+    ("I need the blade; grab it by the handle.", "blade", "handle", "robot"),   # "it" is the named one
 ])
 def test_any_noun_phrase_is_the_object_catalog_word_or_not(text, obj, part, holder):
     command = parse(text)

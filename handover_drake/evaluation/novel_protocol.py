@@ -3,7 +3,7 @@
 Each episode places one object of the catalog (its classes in turn) among `others` shipped objects,
 a simulated participant looks at it and asks for it: by its name or a synonym in turn when the robot
 knows the class ("Hand me the pill bottle, I want to hold the cap." when it has parts to choose between),
-"Give me that one." or its name when it does not. The whole Diagram runs and is judged as in e2e.
+"Give me that one." or its name when it does not (with "I want to hold the handle." when it has parts). The whole Diagram runs and is judged as in e2e.
 `robot_knows` is the catalog's, or forced for every class (`knows=True|False`: the protocol writes a copy
 of the catalog with it, beside the trials). Episodes go to DIR/novel-objects.trials.jsonl as they finish
 (resumable), `workers` processes at a time.
@@ -54,9 +54,13 @@ def request_for(spec: dict, view, cls, knows: bool):
     words = [cls.name.replace("_", " "), *cls.synonyms]
     name = words[k % len(words)]
     parts = [p for p in cls.parts if p != "body"]
+    holds_part = bool(parts) and cls.standard_part != "body"
     if not knows:
+        # The person says which part they will hold, known object or not: the robot must leave it free.
         command = UNKNOWN_COMMANDS[k % len(UNKNOWN_COMMANDS)].format(name=name)
-    elif parts and cls.standard_part != "body":
+        if holds_part:
+            command = command[:-1] + f", I want to hold the {cls.standard_part}."
+    elif holds_part:
         command = f"Hand me the {name}, I want to hold the {cls.standard_part}."
     else:
         command = f"Please give me the {name}."

@@ -44,6 +44,7 @@ PLACE_WORDS = {
 VAGUE_NOUNS = {"thing", "things", "one", "ones", "something", "object", "item", "stuff", "it", "that", "this",
                "please", "thanks", "thank", "way", "time", "moment", "second", "favor", "favour", "lot", "bit",
                "hand", "hands"}
+DEICTIC_WORDS = {"one", "ones", "it", "this", "that", "these", "those"}
 PART_WORDS = {
     "handle", "handles", "rim", "blade", "blades", "tip", "tips", "shaft", "cap", "lid", "stem", "head", "trigger",
     "body", "base", "bottom", "end", "neck", "grip", "jaws", "jaw", "leaves", "leaf", "wings", "wing", "tail",
@@ -266,7 +267,25 @@ def _object_and_part(doc):
             score -= 3
         ranked.append((score, -head.i, phrase))
     ranked.sort(key=lambda item: (item[0], item[1]), reverse=True)
-    return _with_part(phrases, ranked[0][2])
+    best = ranked[0][2]
+    if _deictic_object(doc) and all(_only_a_part(p) for p in phrases if not p.part_only):
+        return None, best.head          # "give me that one, I want to hold the handle": a part, no object word
+    return _with_part(phrases, best)
+
+
+def _only_a_part(phrase: _Phrase) -> bool:
+    """A lone part word held or held by ("hold the handle", "by the handle"), not one asked for ("I need the blade")."""
+    head = phrase.head
+    verb = _governing_verb(head)
+    held = (verb is not None and verb.lemma_.lower() in HOLDING_VERBS) or \
+        (head.dep_ == "pobj" and head.head.text.lower() == "by")
+    return len(phrase.tokens) == 1 and _lower(head) in PART_WORDS and held
+
+
+def _deictic_object(doc) -> bool:
+    """Whether a handing verb's object is "that one", "this" or "it" (the object is shown, not named)."""
+    return any(_lower(t) in DEICTIC_WORDS and t.dep_ in ("dobj", "obj", "dative", "attr")
+               and t.head.lemma_.lower() in HANDING_VERBS | HOLDING_VERBS for t in doc)
 
 
 def _with_part(phrases: list[_Phrase], best: _Phrase):
@@ -345,6 +364,8 @@ class SpacyCommandParser:
             found = self._finder.object_phrase(doc, phrases)
             if found is not None and (phrase is None or found.text != phrase.text):
                 phrase, part = _with_part(phrases, found)
+        if phrase is None and part is not None:
+            return ParsedCommand(original, None, _lower(part), _holder(part), reason="no object named, only its part")
         if phrase is None:
             return ParsedCommand(original, None, reason="no object named in the command")
         if part is None:
