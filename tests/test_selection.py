@@ -163,6 +163,10 @@ def test_an_unknown_objects_handle_is_its_thin_end_and_a_can_has_none(default_sc
         handle = locate_part(instance, view.segmentation.table, None, "grip")
         if obj.class_name == "chef_can":
             assert handle.mask is None and "no end of it narrows" in handle.reason
+            lid = locate_part(instance, view.segmentation.table, None, "lid")     # its lid is its top
+            table = view.segmentation.table
+            assert lid.method == "geometry" and lid.part == "top"
+            assert table.height(lid.points_W).min() >= np.percentile(instance.heights, 75) - 1e-6
             continue
         truth = obj.part_masks["handle"]
         assert handle.method == "shape" and (handle.mask & truth).sum() > 0.85 * truth.sum(), obj.class_name

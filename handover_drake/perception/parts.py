@@ -34,6 +34,7 @@ GEOMETRIC_PARTS = {"tip", "end", "point", "front", "back", "top", "bottom", "bas
 # An object no template knows, by its shape: a thin appendage ("the handle") against its bulk ("the body").
 APPENDAGE_WORDS = {"handle", "handles", "grip", "hilt", "shaft", "stem", "stick", "arm", "neck", "rod", "shank"}
 BULK_WORDS = {"body", "head", "bulk", "container", "barrel", "blade", "face"}
+TOP_WORDS = {"lid", "cap", "cover"}      # on an object no template knows: its top
 SLICES = 14              # across-widths measured in this many slices along the main axis
 THIN = 0.55              # a slice narrower than this share of the widest is thin
 APPENDAGE_SHARE = (0.15, 0.9)    # the thin run at one end spans this share of the length
@@ -270,6 +271,8 @@ def locate_part(instance: Instance, table: TablePlane, class_name: str | None, n
         if region is not None:
             return PartRegion(name, part, region[0], region[1], instance.points_W[keep], "template",
                               f"template fit (surface error {1000 * fit.error_m:.1f} mm)")
+    if cls is None and word in TOP_WORDS:
+        word = "top"                 # an object the robot does not know: its lid, cap or cover is its top
     if word in GEOMETRIC_PARTS or PART_SYNONYMS.get(word) in GEOMETRIC_PARTS:
         keep = geometric_part(instance, table, word)
         region = _region(instance, keep)
