@@ -305,3 +305,27 @@ def test_open_vocabulary_backend_runs_a_tiny_random_owlvit_from_a_folder(two_mug
     assert selection.ok and "words alone" in selection.flags[0]
     with pytest.raises(RuntimeError, match="not found"):
         OpenVocabularyDetector(str(tmp_path / "missing"))
+
+
+def test_an_unknown_objects_handle_between_two_bulks_is_its_neck():
+    # A drill lying on its side seen from above: a barrel and a battery joined by a handle, no end of it thin.
+    # Its height field on a 2 mm grid stands in for the camera's points (an object no template knows).
+    from handover_drake.perception.segmentation import Instance, TablePlane, mask_box
+
+    cell = 0.002
+    v, u = np.mgrid[0:120, 0:120]
+    x, y = (u - 60) * cell, (v - 60) * cell
+    barrel = (np.abs(x) <= 0.09) & (np.abs(y - 0.07) <= 0.0225)
+    battery = (np.abs(x - 0.01) <= 0.05) & (np.abs(y + 0.08) <= 0.0175)
+    handle = (np.abs(x - 0.02) <= 0.0225) & (np.abs(y + 0.005) <= 0.055) & ~barrel & ~battery
+    mask = barrel | battery | handle
+    z = np.where(handle, 0.04, 0.05)
+    points = np.column_stack([x[mask], y[mask], z[mask]])
+    table = TablePlane(np.array([0.0, 0.0, 1.0]), 0.0)
+    instance = Instance(0, mask, mask_box(mask), points, table.height(points), np.zeros((len(points), 3), np.uint8))
+    region = locate_part(instance, table, None, "handle")
+    assert region.method == "shape" and region.mask is not None
+    found = region.mask & mask
+    assert (found & handle).sum() > 0.7 * handle.sum() and (found & handle).sum() > 0.85 * found.sum()
+    body = locate_part(instance, table, None, "body")
+    assert (body.mask & (barrel | battery)).sum() > 0.9 * (barrel | battery).sum()

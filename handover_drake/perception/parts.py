@@ -230,7 +230,8 @@ def geometric_part(instance: Instance, table: TablePlane, word: str) -> np.ndarr
 def shape_parts(instance: Instance, table: TablePlane) -> tuple[np.ndarray, np.ndarray] | None:
     """(appendage, bulk) point masks of an object by its shape seen from above: the run of slices along its
     main axis, from one end, narrower than `THIN` of its widest (a mug's handle, a hammer's or a spatula's
-    handle), and the rest. None when no end narrows so (a can, a ball, a box)."""
+    handle), else a neck between two bulks (`_neck`: a drill on its side), and the rest. None when no end
+    narrows so and nothing between (a can, a ball, a box)."""
     xy = footprint_2d(instance, table)
     if len(xy) < 40:
         return None
@@ -250,9 +251,35 @@ def shape_parts(instance: Instance, table: TablePlane) -> tuple[np.ndarray, np.n
         if APPENDAGE_SHARE[0] <= share <= APPENDAGE_SHARE[1] and (best is None or share > best[0]):
             best = (share, run.astype(bool))
     if best is None:
-        return None
+        neck = _neck(widths)
+        if neck is None:
+            return None
+        best = (None, neck)
     appendage = best[1][index]
     return appendage, ~appendage
+
+
+def _neck(widths: np.ndarray) -> np.ndarray | None:
+    """The longest run of slices narrower than `THIN` of the narrower bulk on either side of it (a drill on its
+    side: the handle between its barrel and its battery), spanning at least `APPENDAGE_SHARE[0]` of the length;
+    None when there is none."""
+    n = len(widths)
+    neck = np.zeros(n, bool)
+    for k in range(1, n - 1):
+        neck[k] = widths[k] < THIN * min(widths[:k].max(), widths[k + 1:].max())
+    best, start = None, None
+    for k in range(n + 1):
+        if k < n and neck[k]:
+            start = k if start is None else start
+            continue
+        if start is not None and (best is None or k - start > best[1] - best[0]):
+            best = (start, k)
+        start = None
+    if best is None or (best[1] - best[0]) / n < APPENDAGE_SHARE[0]:
+        return None
+    run = np.zeros(n, bool)
+    run[best[0]:best[1]] = True
+    return run
 
 
 def locate_part(instance: Instance, table: TablePlane, class_name: str | None, name: str,
