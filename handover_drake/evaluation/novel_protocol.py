@@ -74,7 +74,6 @@ def scenario_for(spec: dict):
 
     from handover_drake.models.catalog import load_catalog
     from handover_drake.scenario import SceneRandomizerConfig, load_scenario
-
     from handover_drake.scenes import SceneError, resolve_objects
 
     base = load_scenario(spec.get("scenario"))

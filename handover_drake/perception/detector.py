@@ -130,10 +130,15 @@ class InstanceClassifier:
         np.savez_compressed(path, features=self.features, labels=self.labels.astype("U32"), mean=self.mean,
                             std=self.std)
 
-    def _distances(self, feature: np.ndarray) -> np.ndarray:
-        z = (self.features - self.mean) / self.std * FEATURE_WEIGHTS
+    @functools.cached_property
+    def _standardised(self) -> np.ndarray:
+        """The examples' standardised, weighted descriptors (made once, not on every instance)."""
+        return (self.features - self.mean) / self.std * FEATURE_WEIGHTS
+
+    def distances(self, feature: np.ndarray) -> np.ndarray:
+        """(M,) the instance's distance to each example (standardised, weighted descriptors)."""
         q = (feature - self.mean) / self.std * FEATURE_WEIGHTS
-        return np.linalg.norm(z - q, axis=1)
+        return np.linalg.norm(self._standardised - q, axis=1)
 
     @functools.cached_property
     def novelty_limit(self) -> float:
@@ -141,7 +146,7 @@ class InstanceClassifier:
         percentile of the examples' distances to their nearest other example. Measured on the shipped set:
         1.1 (median 0.17); the five development meshes no detector entry knows: 1.15-1.88 at their 10th
         percentile, 1.44-2.22 median."""
-        z = (self.features - self.mean) / self.std * FEATURE_WEIGHTS
+        z = self._standardised
         nearest = np.full(len(z), np.inf)
         for start in range(0, len(z), 256):                     # blocks: the full matrix need not be held
             block = np.linalg.norm(z[start:start + 256, None] - z[None], axis=2)
@@ -149,13 +154,10 @@ class InstanceClassifier:
             nearest[start:start + 256] = block.min(axis=1)
         return float(np.percentile(nearest[np.isfinite(nearest)], NOVELTY_PERCENTILE))
 
-    def nearest_distance(self, feature: np.ndarray) -> float:
-        """The instance's distance to the nearest example (standardised, weighted descriptors)."""
-        return float(self._distances(feature).min())
-
-    def probabilities(self, feature: np.ndarray) -> dict[str, float]:
-        """Class distribution of one instance: distance-weighted votes of the k nearest, smoothed."""
-        distance = self._distances(feature)
+    def probabilities(self, feature: np.ndarray, distance: np.ndarray | None = None) -> dict[str, float]:
+        """Class distribution of one instance: distance-weighted votes of the k nearest, smoothed (`distance`:
+        its `distances`, if already made)."""
+        distance = self.distances(feature) if distance is None else distance
         nearest = np.argsort(distance)[:K_NEIGHBOURS]
         votes = {c: 0.05 / len(self.classes) for c in self.classes}
         for i in nearest:
@@ -322,8 +324,9 @@ class CatalogDetector:
         out = []
         for instance in segmentation.instances:
             feature = instance_features(instance, segmentation.table)
-            nearest = self._classifier.nearest_distance(feature)
-            out.append({"probabilities": self._classifier.probabilities(feature),
+            distance = self._classifier.distances(feature)
+            nearest = float(distance.min())
+            out.append({"probabilities": self._classifier.probabilities(feature, distance),
                         "colours": colour_fractions(instance), "area": float(feature[4]),
                         "nearest": nearest, "novel": nearest > self._classifier.novelty_limit})
         return out

@@ -32,14 +32,41 @@ MASK_MARGIN_PX = 3     # gaze near the object's outline still counts for it
 
 def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, command: ParsedCommand,
                   detector: CatalogDetector, descriptions: list[dict] | None = None) -> Selection:
-    """Algorithm 1 on one latched frame."""
+    """Algorithm 1 on one latched frame, stage by stage: the words' candidates, their gaze, the choice, the
+    object completed, its part."""
     instances = segmentation.instances
     if not instances:
         return Selection(False, segmentation.reason or "no objects found on the table")
     descriptions = descriptions if descriptions is not None else detector.describe(segmentation)
-    flags = []
-    unknown = command.object and not detector.knows(command.object)
-    if unknown:
+    pooled = _candidate_pool(segmentation, command, detector, descriptions)
+    if isinstance(pooled, Selection):
+        return pooled
+    pool, noun, flags = pooled
+    gaze_ok = heatmap is not None and not is_flat(heatmap)
+    candidates = _scored(instances, pool, heatmap if gaze_ok else None)
+    chosen = _choose(candidates, command, noun, gaze_ok, flags)
+    if isinstance(chosen, Selection):
+        return chosen
+    best, reason = chosen
+    if not command.object and best.label is None:
+        flags.append("the chosen object is like none the robot knows: no class, no template")
+    instance, fit, shape_class = _completed(segmentation, best, descriptions, detector.catalog, flags)
+    selection = dict(ok=True, reason=reason, object_label=best.label, object_instance=best.instance,
+                     object_mask=instance.mask, object_box=instance.box, candidates=tuple(candidates),
+                     used_gaze=gaze_ok, used_words=bool(command.object), allowed_mask=instance.mask,
+                     allowed_box=instance.box, object_fit=fit, shape_class=shape_class)
+    if command.part:
+        selection.update(_part_selection(instance, segmentation, best.label, command, fit, detector.catalog,
+                                         reason, flags))
+    return Selection(flags=tuple(flags), **selection)
+
+
+def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector: CatalogDetector,
+                    descriptions: list[dict]):
+    """Stage 1, the words: ([(instance, label, detector score)], the unknown noun or None, flags), or the
+    Selection that fails when a known word finds nothing."""
+    instances = segmentation.instances
+    if command.object and not detector.knows(command.object):
         # A word no known class answers to ("the duck"): gaze chooses among every instance, or among those
         # its colour and size words fit; the object's class stays unknown (no template, no synonyms).
         noun = detector.parse_query(command.object).noun
@@ -47,46 +74,53 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
         detections = detector.detect(segmentation, modifiers, descriptions) if modifiers else []
         pool = ([(d.instance, None, d.score) for d in detections] if detections
                 else [(inst.index, None, 1.0) for inst in instances])
-        flags.append(f"no known object is called {noun!r}: chose by gaze")
-    elif command.object:
+        return pool, noun, [f"no known object is called {noun!r}: chose by gaze"]
+    if command.object:
         detections = detector.detect(segmentation, command.object, descriptions)
         if not detections:
             return Selection(False, f"no {command.object!r} in view", used_words=True)
-        pool = [(d.instance, d.label, d.score) for d in detections]
-    else:
-        # Gaze alone ("that one"): each instance keeps its likeliest class unless it is like none the robot knows.
-        pool = [(inst.index, None if d.get("novel") or not d["probabilities"]
-                 else max(d["probabilities"], key=d["probabilities"].get), 1.0)
-                for inst, d in zip(instances, descriptions)]
-        flags.append("no object named: gaze alone")
-    gaze_ok = heatmap is not None and not is_flat(heatmap)
+        return [(d.instance, d.label, d.score) for d in detections], None, []
+    # Gaze alone ("that one"): each instance keeps its likeliest class unless it is like none the robot knows.
+    pool = [(inst.index, None if d.get("novel") else _likeliest(d), 1.0) for inst, d in zip(instances, descriptions)]
+    return pool, None, ["no object named: gaze alone"]
+
+
+def _scored(instances, pool, heatmap: np.ndarray | None) -> list[Candidate]:
+    """Stage 2: each candidate's gaze mass in its mask (and in its box, as the paper computes it); 0 with no gaze."""
     candidates = []
     for index, label, score in pool:
         instance = instances[index]
-        mass = float(heatmap[grown(instance.mask, MASK_MARGIN_PX)].sum()) if gaze_ok else 0.0
-        box_mass = mass_in_box(heatmap, instance.box) if gaze_ok else 0.0
-        candidates.append(Candidate(index, instance.box, label, float(score),
-                                    mass, box_mass))
+        mass = float(heatmap[grown(instance.mask, MASK_MARGIN_PX)].sum()) if heatmap is not None else 0.0
+        box_mass = mass_in_box(heatmap, instance.box) if heatmap is not None else 0.0
+        candidates.append(Candidate(index, instance.box, label, float(score), mass, box_mass))
+    return candidates
+
+
+def _choose(candidates: list[Candidate], command: ParsedCommand, noun: str | None, gaze_ok: bool, flags: list):
+    """Stage 3: (the best candidate, the reason), most gaze first, else the words alone; or the Selection that
+    fails when neither gaze nor a known word can choose."""
     if gaze_ok:
         best = max(candidates, key=lambda c: (c.gaze_mass, c.detector_score))
         reason = f"most gaze ({best.gaze_mass:.2f} of the heatmap) among {len(candidates)} candidate(s)"
-        if unknown:
+        if noun is not None:
             reason += f"; no known object is called {noun!r}: chose by gaze"
-    else:
-        if not command.object:
-            return Selection(False, "no object named and no gaze: nothing to choose by",
-                             candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]))
-        if unknown:
-            return Selection(False, f"no known object is called {noun!r} and no gaze to choose by",
-                             candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]), used_words=True)
-        best = max(candidates, key=lambda c: c.detector_score)
-        flags.append("heatmap flat: words alone")
-        reason = f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
-    if not command.object and best.label is None:
-        flags.append("the chosen object is like none the robot knows: no class, no template")
-    catalog = detector.catalog                     # the classes the robot knows
-    # An object of no known class is completed by the shape of the known class it looks likeliest to be, when
-    # that shape fits its points (its pieces joined on that surface, its hidden side from it); it stays unnamed.
+        return best, reason
+    if not command.object:
+        return Selection(False, "no object named and no gaze: nothing to choose by",
+                         candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]))
+    if noun is not None:
+        return Selection(False, f"no known object is called {noun!r} and no gaze to choose by",
+                         candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]), used_words=True)
+    best = max(candidates, key=lambda c: c.detector_score)
+    flags.append("heatmap flat: words alone")
+    return best, f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
+
+
+def _completed(segmentation: Segmentation, best: Candidate, descriptions: list[dict], catalog, flags: list):
+    """Stage 4: (the object joined with touching pieces on its class's surface, the template fit, the shape
+    class). An object of no known class is completed by the shape of the known class it looks likeliest to be
+    when that shape fits its points within `MAX_FIT_ERROR_M`; it stays unnamed."""
+    instances = segmentation.instances
     shape = best.label or _likeliest(descriptions[best.instance])
     instance, joined, fit = complete_instance(instances[best.instance], segmentation, shape, catalog=catalog)
     shape_class = None
@@ -97,24 +131,24 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
         instance, joined, fit = instances[best.instance], (), None
     if joined:
         flags.append(f"joined {len(joined)} touching piece(s) on the {shape}'s surface")
-    selection = dict(ok=True, reason=reason, object_label=best.label, object_instance=best.instance,
-                     object_mask=instance.mask, object_box=instance.box, candidates=tuple(candidates),
-                     used_gaze=gaze_ok, used_words=bool(command.object), allowed_mask=instance.mask,
-                     allowed_box=instance.box, object_fit=fit, shape_class=shape_class)
-    if command.part:
-        region = locate_part(instance, segmentation.table, best.label, command.part, fit, catalog)
-        if region.mask is None:
-            flags.append(f"part not found: {region.reason}")
-            selection.update(reason=reason + f"; {region.reason}, so the whole object is allowed")
-        else:
-            holder = command.holder or "robot"
-            part_mask = region.mask & instance.mask
-            allowed = part_mask if holder == "robot" else instance.mask & ~part_mask
-            if not allowed.any():
-                flags.append("nothing left to grasp outside the person's part")
-            selection.update(part=region.part, part_mask=part_mask, part_box=region.box, holder=holder,
-                             allowed_mask=allowed, allowed_box=mask_box(allowed) if allowed.any() else None)
-    return Selection(flags=tuple(flags), **selection)
+    return instance, fit, shape_class
+
+
+def _part_selection(instance, segmentation: Segmentation, label: str | None, command: ParsedCommand, fit, catalog,
+                    reason: str, flags: list) -> dict:
+    """Stage 5: the stated part's region and what is left to the robot (the part, holder robot; the rest,
+    holder human); the whole object with a note when the part cannot be found."""
+    region = locate_part(instance, segmentation.table, label, command.part, fit, catalog)
+    if region.mask is None:
+        flags.append(f"part not found: {region.reason}")
+        return {"reason": reason + f"; {region.reason}, so the whole object is allowed"}
+    holder = command.holder or "robot"
+    part_mask = region.mask & instance.mask
+    allowed = part_mask if holder == "robot" else instance.mask & ~part_mask
+    if not allowed.any():
+        flags.append("nothing left to grasp outside the person's part")
+    return dict(part=region.part, part_mask=part_mask, part_box=region.box, holder=holder, allowed_mask=allowed,
+                allowed_box=mask_box(allowed) if allowed.any() else None)
 
 
 def _likeliest(description: dict) -> str | None:
