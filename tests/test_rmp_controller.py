@@ -162,3 +162,43 @@ def test_a_route_that_asks_for_more_than_the_speed_cap_is_held_to_it_through_the
     cap = controller.policy.cap.max()
     assert peak > 0.95 * cap                           # it did run at the cap ...
     assert peak <= 1.01 * cap                          # ... and not past it
+
+
+def _run_to(controller, q0, X_WD, q_goal, obstacles=(), seconds=4.0):
+    """The controller's commanded motion integrated on its own: the final (q, v)."""
+    q, v, qdd = q0.copy(), np.zeros(6), None
+    for _ in range(int(seconds / 0.002)):
+        qdd = controller.torques(np.concatenate([q, v]), X_WD, obstacles, q_goal=q_goal, last_qdd=qdd)[3]
+        v = v + qdd * 0.002
+        q = q + v * 0.002
+    return q, v
+
+
+def _unrelieved(arm, q0):
+    """A controller whose policy does not know where its goal puts the arm's spheres (the old rule)."""
+    controller = RmpController(arm, HandoverPolicy(arm.lower, arm.upper, posture_q=q0))
+    controller._goal_points = lambda *args: None
+    return controller
+
+
+def test_the_arm_reaches_a_goal_that_puts_its_wrist_near_a_neighbour_within_the_leaf_s_reach(arm, scenario):
+    # Tuning e2e 70037/1: the wrist stalled 1 cm off a neighbour's cell sphere over a pre-grasp the planner had
+    # accepted, the object leaf still pushing at the goal. The leaves are measured from the goal's own gaps now.
+    from handover_drake.messages import Obstacle
+    q0 = np.asarray(scenario.robot.observation_q, float)
+    q_goal = q0 + np.array([0.3, 0.25, -0.35, 0.2, 0.1, 0.3])
+    X_WD = arm.grasp_pose(q_goal)
+    names = arm.snapshot(q_goal, np.zeros(6)).points.names
+    wrist = next(k for k, name in enumerate(names) if name.startswith("wrist_2_link"))
+    p_wrist = arm.sphere_positions(q_goal)[wrist]
+    radius = arm.snapshot(q_goal, np.zeros(6)).points.radius_m[wrist]
+    outward = (p_wrist - X_WD[:3, 3]) / np.linalg.norm(p_wrist - X_WD[:3, 3])
+    neighbour = Obstacle(p_wrist + outward * (radius + 0.03 + 0.015), 0.03, "object", "neighbour")   # 1.5 cm off
+    reached = {}
+    for name, controller in (("relieved", RmpController(arm, HandoverPolicy(arm.lower, arm.upper, posture_q=q0))),
+                             ("old", _unrelieved(arm, q0))):
+        q, v = _run_to(controller, q0, X_WD, q_goal, (neighbour,))
+        reached[name] = float(np.linalg.norm(arm.grasp_pose(q)[:3, 3] - X_WD[:3, 3]))
+    assert reached["relieved"] < 0.003
+    assert reached["old"] > 2 * reached["relieved"]          # the old rule held it off its goal
+

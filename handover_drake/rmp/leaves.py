@@ -109,12 +109,9 @@ class DistanceAvoidance:
         f, a = self.batch(np.array([d]), np.array([d_dot]))
         return Rmp(f, a[:, None], name="avoidance")
 
-    def batch(self, d: np.ndarray, d_dot: np.ndarray,
-              influence_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(f, a) for many 1-D distances at once (a = 0 beyond the influence radius; `influence_m`: one per
-        distance, default the leaf's)."""
-        influence = self.influence_m if influence_m is None else influence_m
-        inside = d < influence
+    def batch(self, d: np.ndarray, d_dot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(f, a) for many 1-D distances at once (a = 0 beyond the influence radius)."""
+        inside = d < self.influence_m
         f = np.where(inside, self.gain * np.exp(-d / self.length_scale_m) - self.damping * np.minimum(d_dot, 0.0), 0.0)
-        a = np.where(inside, self.weight * (1.0 - d / influence) ** 2, 0.0)
+        a = np.where(inside, self.weight * (1.0 - d / self.influence_m) ** 2, 0.0)
         return f, a

@@ -18,11 +18,9 @@ they cover; without this the wrist stalled over a neighbour short of a pre-grasp
 accepted (tuning e2e 70037/1: the wrist 1 cm off a cell it overlapped by 2.7 cm at the goal).
 The person's spheres are never relieved.
 
-Spheres measure the table from a floor lowered (when needed, by at most 2 cm) to one
-influence radius under where the goal puts them, and a leaf whose goal lies nearer than that
-ends its influence at the goal, so a grasp near the table is not pushed away from its own
-goal (the planner checked that pose against the table; tuning e2e 70037/1 stalled 7 mm over
-a low pre-grasp, a fingertip held at 1.8 cm over the table by a leaf still pushing at its goal's 1.1 cm). After the
+Spheres on the gripper measure the table from a floor lowered (when needed) to one
+influence radius under where the goal puts them, so a grasp near the table is not
+pushed away from its own goal (the planner checked that pose against the table). After the
 resolve, accelerations are clipped so no joint's next velocity passes its cap.
 """
 
@@ -86,7 +84,6 @@ class PolicyConfig:
     table_normal: tuple[float, float, float] = (0.0, 0.0, 1.0)
     table_height_m: float = 0.0
     max_floor_drop_m: float = 0.02      # ... but never more than this under the table (a goal below it stays out)
-    min_goal_influence_m: float = 0.005  # a table leaf cut short at its sphere's place at the goal keeps this much
     goal_neighbour_m: float = 0.03      # objects this close to a gripper sphere's place at the goal are not avoided
                                         # (the last sphere of the arm model is the point between the pads)
     approach_corridor_m: float = PREGRASP_M + 0.02   # ... within this of the goal (the pre-grasp and 2 cm)
@@ -185,19 +182,13 @@ class HandoverPolicy:
         gripper = points.on_gripper
         at_goal = np.where(gripper[:, None], points.p_G @ X_WD[:3, :3].T + X_WD[:3, 3], np.nan)
         placed = at_goal if goal_points_W is None else np.where(gripper[:, None], at_goal, goal_points_W)
-        known = np.isfinite(placed[:, 0])
-        # Table: a sphere's floor is lowered to one influence radius under its place at the goal (at most
-        # `max_floor_drop_m`), and where the goal is nearer the floor than that, the leaf's influence ends at
-        # the goal: it never pushes a sphere off the place its goal puts it.
+        # Table: a gripper sphere's floor is lowered to one influence radius under its place at the goal.
         floor = np.full(len(points.names), c.table_height_m)
-        influence = np.full(len(points.names), c.table.influence_m)
         if X_WD[:3, 3] @ normal > c.table_height_m:          # a goal under the table gets no lowered floor
-            height = placed[known] @ normal - points.radius_m[known]
-            floor[known] = np.clip(height - c.table.influence_m, c.table_height_m - c.max_floor_drop_m,
-                                   c.table_height_m)
-            influence[known] = np.clip(height - floor[known], c.min_goal_influence_m, c.table.influence_m)
+            floor[gripper] = np.clip(at_goal[gripper] @ normal - points.radius_m[gripper] - c.table.influence_m,
+                                     c.table_height_m - c.max_floor_drop_m, c.table_height_m)
         table = to_plane(points.p_W, points.v_W, points.J, points.bias, normal, -floor, points.radius_m)
-        f, a = c.table.batch(table.d, table.d_dot, influence)
+        f, a = c.table.batch(table.d, table.d_dot)
         dM, dh = _pull_scalars(table.J, table.Jdot_qdot, f, a)
         M, h = M + dM, h + dh
         robot = points.radius_m > 0            # the point between the pads is the object's, not the robot's
