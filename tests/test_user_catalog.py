@@ -293,6 +293,19 @@ def test_the_robot_learns_a_registered_class_from_its_mesh_and_not_one_it_is_not
     assert chosen["can_mm"].object_label is None
     assert "the chosen object is like none the robot knows: no class, no template" in chosen["can_mm"].flags
     assert chosen["mug"].object_label == "mug" and chosen["mug"].shape_class is None
+    # "The wooden hammer" (a known word, no hammer in view) with gaze on the can: the object looked at, like none
+    # the robot knows, said so; with gaze on the mug, nothing (a known object is never taken for it).
+    hammer = ParsedCommand("Give me the wooden hammer.", "wooden hammer")
+    on_can = select_object(segmentation, gaussian_heatmap(tuple(truth["can_mm"].centroid), (640, 480)), hammer,
+                           detector, descriptions)
+    assert on_can.ok and on_can.object_instance == chosen["can_mm"].object_instance and on_can.object_label is None
+    assert "no 'wooden hammer' in view: chose the object looked at, like none the robot knows" in on_can.flags
+    on_mug = select_object(segmentation, gaussian_heatmap(tuple(truth["mug"].centroid), (640, 480)), hammer,
+                           detector, descriptions)
+    assert not on_mug.ok and on_mug.reason == "no 'wooden hammer' in view"
+    flat = np.full((480, 640), 1.0 / (480 * 640))
+    blind = select_object(segmentation, flat, hammer, detector, descriptions)
+    assert not blind.ok and blind.reason == "no 'wooden hammer' in view"
     # Unnamed, it may still be completed by a known shape that fits it: said in a flag, one part only.
     shape = chosen["can_mm"].shape_class
     assert (shape is not None) == any(f.startswith("completed by the shape of the known") for f in chosen["can_mm"].flags)

@@ -13,7 +13,9 @@ A flat or missing heatmap falls back to the words alone (the best detector
 score), flagged; no candidate is a defined outcome with the reason. A word that
 names no class the robot knows ("the duck") leaves every instance a candidate
 (or those its colour and size words fit) and gaze chooses, said in the reason;
-the object's class stays unknown.
+the object's class stays unknown. A known word with nothing of its class in view ("the
+wooden hammer" for a mallet) takes the object looked at most when it is like none the robot
+knows (the detector's `novel`), never a known one; else it fails as before.
 """
 
 from __future__ import annotations
@@ -41,13 +43,15 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
     pooled = _candidate_pool(segmentation, command, detector, descriptions)
     if isinstance(pooled, Selection):
         return pooled
-    pool, noun, flags = pooled
+    pool, by_gaze, flags = pooled
     gaze_ok = heatmap is not None and not is_flat(heatmap)
     candidates = _scored(instances, pool, heatmap if gaze_ok else None)
-    chosen = _choose(candidates, command, noun, gaze_ok, flags)
+    chosen = _choose(candidates, command, by_gaze, gaze_ok, flags)
     if isinstance(chosen, Selection):
         return chosen
     best, reason = chosen
+    if by_gaze is not None and by_gaze[2] and not descriptions[best.instance].get("novel"):
+        return Selection(False, f"no {command.object!r} in view", candidates=tuple(candidates), used_words=True)
     if not command.object and best.label is None:
         flags.append("the chosen object is like none the robot knows: no class, no template")
     instance, fit, shape_class = _completed(segmentation, best, descriptions, detector.catalog, flags)
@@ -63,7 +67,8 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
 
 def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector: CatalogDetector,
                     descriptions: list[dict]):
-    """Stage 1, the words: ([(instance, label, detector score)], the unknown noun or None, flags), or the
+    """Stage 1, the words: ([(instance, label, detector score)], (why gaze alone chooses, why nothing can be
+    chosen without gaze, whether only an object like none the robot knows may be chosen) or None, flags), or the
     Selection that fails when a known word finds nothing."""
     instances = segmentation.instances
     if command.object and not detector.knows(command.object):
@@ -74,12 +79,19 @@ def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector
         detections = detector.detect(segmentation, modifiers, descriptions) if modifiers else []
         pool = ([(d.instance, None, d.score) for d in detections] if detections
                 else [(inst.index, None, 1.0) for inst in instances])
-        return pool, noun, [f"no known object is called {noun!r}: chose by gaze"]
+        return pool, (f"no known object is called {noun!r}: chose by gaze",
+                      f"no known object is called {noun!r} and no gaze to choose by", False), \
+            [f"no known object is called {noun!r}: chose by gaze"]
     if command.object:
         detections = detector.detect(segmentation, command.object, descriptions)
-        if not detections:
+        if detections:
+            return [(d.instance, d.label, d.score) for d in detections], None, []
+        # A known word with nothing of its class in view ("the wooden hammer" for a mallet the robot has never
+        # seen): the object looked at most, if it is like none the robot knows; never a known one.
+        if not any(d.get("novel") for d in descriptions):
             return Selection(False, f"no {command.object!r} in view", used_words=True)
-        return [(d.instance, d.label, d.score) for d in detections], None, []
+        note = f"no {command.object!r} in view: chose the object looked at, like none the robot knows"
+        return [(inst.index, None, 1.0) for inst in instances], (note, f"no {command.object!r} in view", True), [note]
     # Gaze alone ("that one"): each instance keeps its likeliest class unless it is like none the robot knows.
     pool = [(inst.index, None if d.get("novel") else _likeliest(d), 1.0) for inst, d in zip(instances, descriptions)]
     return pool, None, ["no object named: gaze alone"]
@@ -96,21 +108,23 @@ def _scored(instances, pool, heatmap: np.ndarray | None) -> list[Candidate]:
     return candidates
 
 
-def _choose(candidates: list[Candidate], command: ParsedCommand, noun: str | None, gaze_ok: bool, flags: list):
+def _choose(candidates: list[Candidate], command: ParsedCommand, by_gaze: tuple[str, str, bool] | None,
+            gaze_ok: bool, flags: list):
     """Stage 3: (the best candidate, the reason), most gaze first, else the words alone; or the Selection that
-    fails when neither gaze nor a known word can choose."""
+    fails when neither gaze nor a known word can choose (`by_gaze`: why only gaze may choose here, what to
+    say when there is none, and whether the one chosen must be like none the robot knows)."""
     if gaze_ok:
         best = max(candidates, key=lambda c: (c.gaze_mass, c.detector_score))
         reason = f"most gaze ({best.gaze_mass:.2f} of the heatmap) among {len(candidates)} candidate(s)"
-        if noun is not None:
-            reason += f"; no known object is called {noun!r}: chose by gaze"
+        if by_gaze is not None:
+            reason += f"; {by_gaze[0]}"
         return best, reason
     if not command.object:
         return Selection(False, "no object named and no gaze: nothing to choose by",
                          candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]))
-    if noun is not None:
-        return Selection(False, f"no known object is called {noun!r} and no gaze to choose by",
-                         candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]), used_words=True)
+    if by_gaze is not None:
+        return Selection(False, by_gaze[1], candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]),
+                         used_words=True)
     best = max(candidates, key=lambda c: c.detector_score)
     flags.append("heatmap flat: words alone")
     return best, f"best detector score ({best.detector_score:.2f}); no gaze to choose by"
