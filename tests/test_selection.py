@@ -230,6 +230,29 @@ def test_a_word_no_known_class_answers_to_is_chosen_by_gaze_and_says_so(two_mugs
     assert not absent.ok and absent.reason == "no 'banana' in view"   # a known class that is not there
 
 
+def test_a_look_after_a_failed_try_takes_what_lies_where_the_last_look_had_the_object(two_mugs, detector):
+    # Tuning e2e 70023/0: three blocked approaches pushed the spray bottle over onto its neighbours and the second
+    # look recognised no spray bottle ("no 'spray bottle' in view"). A look after a failed try remembers where
+    # the last one had the object: gaze chooses among what lies there, under the class seen before.
+    from handover_drake.perception.selection import LastSeen
+    knife = next(o for o in two_mugs.truth if o.class_name == "knife")
+    segmentation = two_mugs.segmentation
+    seen_at = LastSeen(segmentation.points_W[knife.mask & np.all(np.isfinite(segmentation.points_W), axis=-1)],
+                       "screwdriver")
+    command = ParsedCommand("Hand me the screwdriver.", "screwdriver")
+    assert not select_object(segmentation, heatmap_on(knife), command, detector).ok      # none in view
+    again = select_object(segmentation, heatmap_on(knife), command, detector, last_seen=seen_at)
+    assert again.ok and iou(again.object_mask, knife.mask) > 0.8 and again.object_label == "screwdriver"
+    assert any(flag.startswith("no 'screwdriver' recognised on this look") for flag in again.flags)
+    # Nothing where it was (1 m away): as before, none in view.
+    far = LastSeen(seen_at.points_W + np.array([1.0, 0.0, 0.0]), "screwdriver")
+    gone = select_object(segmentation, heatmap_on(knife), command, detector, last_seen=far)
+    assert not gone.ok and gone.reason == "no 'screwdriver' in view"
+    # A class the detector does find is found as always, whatever was seen before.
+    mug = select_object(segmentation, heatmap_on(knife), ParsedCommand("t", "mug"), detector, last_seen=seen_at)
+    assert mug.ok and mug.object_label == "mug"
+
+
 def test_object_selector_system_latches_one_result_per_command(two_mugs, detector):
     from pydrake.math import RigidTransform
     from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U

@@ -318,9 +318,12 @@ def locate_part(instance: Instance, table: TablePlane, class_name: str | None, n
             return PartRegion(name, word, region[0], region[1], instance.points_W[keep], "shape",
                               f"the {'thin end' if word in APPENDAGE_WORDS else 'bulk'} of an object the robot "
                               "does not know, by its width along its length")
-    what = class_name.replace("_", " ") if class_name else "the object"
+    what = class_name.replace("_", " ") if class_name else None
     if cls is not None and part is not None:
         return PartRegion(name, part, None, None, None, "absent",
                           f"the {part} of the {what} is not visible from the camera")
-    parts = ", ".join(cls.parts) if cls is not None else "unknown"
-    return PartRegion(name, None, None, None, None, "absent", f"a {what} has no {name!r} (its parts: {parts})")
+    if cls is None:
+        return PartRegion(name, None, None, None, None, "absent",
+                          f"no {name!r} found on an object the robot does not know (its parts are unknown)")
+    return PartRegion(name, None, None, None, None, "absent",
+                      f"a {what} has no {name!r} (its parts: {', '.join(cls.parts)})")

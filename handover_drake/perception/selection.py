@@ -20,6 +20,8 @@ knows (the detector's `novel`), never a known one; else it fails as before.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from handover_drake.messages import Candidate, ParsedCommand, Selection
@@ -30,17 +32,28 @@ from handover_drake.perception.segmentation import Segmentation, grown, mask_box
 from handover_drake.perception.template_fit import MAX_FIT_ERROR_M
 
 MASK_MARGIN_PX = 3     # gaze near the object's outline still counts for it
+TRACK_MIN_M = 0.05     # an object moved by a failed try is looked for this far from where it was, or its own size
+
+
+@dataclass(frozen=True)
+class LastSeen:
+    """Where an earlier look at this request had its object: its points (W, N x 3) and class."""
+
+    points_W: np.ndarray
+    label: str | None
 
 
 def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, command: ParsedCommand,
-                  detector: CatalogDetector, descriptions: list[dict] | None = None) -> Selection:
+                  detector: CatalogDetector, descriptions: list[dict] | None = None,
+                  last_seen: LastSeen | None = None) -> Selection:
     """Algorithm 1 on one latched frame, stage by stage: the words' candidates, their gaze, the choice, the
-    object completed, its part."""
+    object completed, its part. `last_seen`: where an earlier look at the same request had the object (a look
+    after a failed try, which may have pushed it over)."""
     instances = segmentation.instances
     if not instances:
         return Selection(False, segmentation.reason or "no objects found on the table")
     descriptions = descriptions if descriptions is not None else detector.describe(segmentation)
-    pooled = _candidate_pool(segmentation, command, detector, descriptions)
+    pooled = _candidate_pool(segmentation, command, detector, descriptions, last_seen)
     if isinstance(pooled, Selection):
         return pooled
     pool, by_gaze, flags = pooled
@@ -66,7 +79,7 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
 
 
 def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector: CatalogDetector,
-                    descriptions: list[dict]):
+                    descriptions: list[dict], last_seen: LastSeen | None = None):
     """Stage 1, the words: ([(instance, label, detector score)], (why gaze alone chooses, why nothing can be
     chosen without gaze, whether only an object like none the robot knows may be chosen) or None, flags), or the
     Selection that fails when a known word finds nothing."""
@@ -86,6 +99,13 @@ def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector
         detections = detector.detect(segmentation, command.object, descriptions)
         if detections:
             return [(d.instance, d.label, d.score) for d in detections], None, []
+        # A look after a failed try: the try may have knocked the object over into a pose, or against a
+        # neighbour, the detector does not recognise. Gaze chooses among what lies where the last look had it.
+        near = _near(instances, last_seen) if last_seen is not None and last_seen.label is not None else []
+        if near:
+            note = (f"no {command.object!r} recognised on this look: took the object where the last look had it "
+                    "(moved by the failed try)")
+            return [(i, last_seen.label, 1.0) for i in near], (note, f"no {command.object!r} in view", False), [note]
         # A known word with nothing of its class in view ("the wooden hammer" for a mallet the robot has never
         # seen): the object looked at most, if it is like none the robot knows; never a known one.
         if not any(d.get("novel") for d in descriptions):
@@ -95,6 +115,18 @@ def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector
     # Gaze alone ("that one"): each instance keeps its likeliest class unless it is like none the robot knows.
     pool = [(inst.index, None if d.get("novel") else _likeliest(d), 1.0) for inst, d in zip(instances, descriptions)]
     return pool, None, ["no object named: gaze alone"]
+
+
+def _near(instances, last_seen: LastSeen) -> list[int]:
+    """The instances whose points' median lies within the last-seen object's reach of where it was: its own size
+    (the 90th percentile of its points' distances from their median), at least `TRACK_MIN_M`."""
+    points = last_seen.points_W[np.all(np.isfinite(last_seen.points_W), axis=1)]
+    if not len(points):
+        return []
+    centre = np.median(points, axis=0)
+    reach = max(TRACK_MIN_M, float(np.percentile(np.linalg.norm(points - centre, axis=1), 90)))
+    return [inst.index for inst in instances
+            if len(inst.points_W) and np.linalg.norm(np.median(inst.points_W, axis=0) - centre) <= reach]
 
 
 def _scored(instances, pool, heatmap: np.ndarray | None) -> list[Candidate]:

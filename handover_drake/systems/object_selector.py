@@ -14,7 +14,7 @@ from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
 from handover_drake.messages import ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.segmentation import NO_SEGMENTATION, CameraIntrinsics, Segmentation, segment
-from handover_drake.perception.selection import select_object
+from handover_drake.perception.selection import LastSeen, select_object
 from handover_drake.perception.template_fit import warm_up as warm_up_templates
 from handover_drake.systems.ports import OptionalInputs
 
@@ -47,8 +47,10 @@ class ObjectSelector(LeafSystem):
         self._X_WC = self.DeclareAbstractInputPort("X_WC", AbstractValue.Make(RigidTransform()))
         self._attempt = self.DeclareVectorInputPort("attempt", 1)
         self._optional = OptionalInputs()
-        # ((command text, attempt), latest selection, first selection, the latest selection's segmentation)
-        self._latched = self.DeclareAbstractState(AbstractValue.Make((("", 0), WAITING, WAITING, NO_SEGMENTATION)))
+        # ((command text, attempt), latest selection, first selection, the latest selection's segmentation, where
+        # the latest look that found the object had it: `LastSeen` or None)
+        self._latched = self.DeclareAbstractState(AbstractValue.Make(
+            (("", 0), WAITING, WAITING, NO_SEGMENTATION, None)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
         latched = {self.abstract_state_ticket(self._latched)}
         self.DeclareAbstractOutputPort("selection", lambda: AbstractValue.Make(WAITING), self._calc,
@@ -56,8 +58,9 @@ class ObjectSelector(LeafSystem):
         self.DeclareAbstractOutputPort("segmentation", lambda: AbstractValue.Make(NO_SEGMENTATION),
                                        self._calc_segmentation, prerequisites_of_calc=latched)
 
-    def compute(self, context) -> tuple[Selection, Segmentation]:
-        """Algorithm 1 on the current inputs and the frame's segmentation (what the update event latches)."""
+    def compute(self, context, last_seen: LastSeen | None = None) -> tuple[Selection, Segmentation]:
+        """Algorithm 1 on the current inputs and the frame's segmentation (what the update event latches);
+        `last_seen`: where an earlier look at the same request had the object."""
         command = self._command.Eval(context)
         rgb = self._rgb.Eval(context).data[:, :, :3]
         depth = self._depth.Eval(context).data[:, :, 0]
@@ -67,7 +70,7 @@ class ObjectSelector(LeafSystem):
             heatmap = None
         start = time.perf_counter()
         segmentation = segment(rgb, depth, self._intrinsics, X_WC)
-        selection = select_object(segmentation, heatmap, command, self._detector)
+        selection = select_object(segmentation, heatmap, command, self._detector, last_seen=last_seen)
         return dataclasses.replace(selection, compute_s=time.perf_counter() - start), segmentation
 
     def first_selection(self, context) -> Selection:
@@ -77,16 +80,21 @@ class ObjectSelector(LeafSystem):
     def _update(self, context, state) -> None:
         command = self._command.Eval(context)
         attempt = int(self._optional.eval(self._attempt, context, [0])[0])
-        key, _, first, _ = context.get_abstract_state(self._latched).get_value()
+        key, _, first, _, last_seen = context.get_abstract_state(self._latched).get_value()
         if not command.text or (command.text, attempt) == key:
             return
         if command.object is None and not command.text.strip():
             return
-        selection, segmentation = self.compute(context)
+        if attempt == 0 or command.text != key[0]:
+            last_seen = None
+        selection, segmentation = self.compute(context, last_seen)
         selection = dataclasses.replace(selection, attempt=attempt)
         first = selection if attempt == 0 else first
+        if selection.ok and selection.object_mask is not None:
+            points = segmentation.points_W[selection.object_mask]
+            last_seen = LastSeen(points[np.all(np.isfinite(points), axis=1)], selection.object_label)
         state.get_mutable_abstract_state(self._latched).set_value(
-            ((command.text, attempt), selection, first, segmentation))
+            ((command.text, attempt), selection, first, segmentation, last_seen))
 
     def _calc(self, context, output: AbstractValue) -> None:
         output.set_value(context.get_abstract_state(self._latched).get_value()[1])
