@@ -10,14 +10,6 @@ Leaves (see `leaves.py`):
   spheres (hand, arm, body) and the other objects (a gripper sphere ignores the objects
   next to its own place at the goal: the grasp was checked against the scene cloud).
 
-No object leaf holds a sphere farther from an obstacle than the goal itself puts it: a pair whose
-gap at the goal (the gripper's spheres placed by the goal pose, the arm's by its IK solution) is
-inside the leaf's influence is measured from that gap, so the leaf falls silent at the goal. The
-objects' spheres bound 4 cm cells of the scene cloud and stand up to 3 cm proud of the surfaces
-they cover; without this the wrist stalled over a neighbour short of a pre-grasp the planner had
-accepted (tuning e2e 70037/1: the wrist 1 cm off a cell it overlapped by 2.7 cm at the goal).
-The person's spheres are never relieved.
-
 Spheres on the gripper measure the table from a floor lowered (when needed) to one
 influence radius under where the goal puts them, so a grasp near the table is not
 pushed away from its own goal (the planner checked that pose against the table). After the
@@ -131,12 +123,9 @@ class HandoverPolicy:
         self.posture_q = None if posture_q is None else np.asarray(posture_q, float)
 
     def __call__(self, arm: ArmSnapshot, X_WD: np.ndarray, obstacles: tuple[Obstacle, ...] = (),
-                 q_goal: np.ndarray | None = None, goal_bias: np.ndarray | None = None,
-                 goal_points_W: np.ndarray | None = None) -> PolicyOutput:
+                 q_goal: np.ndarray | None = None, goal_bias: np.ndarray | None = None) -> PolicyOutput:
         """`goal_bias` (rotational, translational; 6): an acceleration added to the two attractors,
-        the controller's integral action against model error (an unknown payload). `goal_points_W`
-        (P, 3): the control spheres' centres at `q_goal` (None: only the gripper's are known, from
-        `X_WD`)."""
+        the controller's integral action against model error (an unknown payload)."""
         c = self.config
         n = len(arm.q)
         J_rot, J_pos = arm.J_G[:3], arm.J_G[3:]
@@ -158,7 +147,7 @@ class HandoverPolicy:
         elif self.posture_q is not None:     # no route given: a weak pull to the rest posture, for conditioning
             posture = c.configuration(arm.q, arm.v, self.posture_q)
             rmps.append(Rmp(posture.f, c.posture_weight * np.eye(n), name="posture"))
-        M_avoid, h_avoid, clearance = self._avoidance(arm.points, X_WD, obstacles, goal_points_W)
+        M_avoid, h_avoid, clearance = self._avoidance(arm.points, X_WD, obstacles)
         rmps.append(Rmp(None, M_avoid, h_avoid, "avoidance"))
         qdd = resolve(rmps)
         # Safety net: no joint reaches its velocity cap faster than the horizon allows, nor faster
@@ -172,8 +161,8 @@ class HandoverPolicy:
         qdd = np.clip(qdd, np.minimum(low, high), np.maximum(low, high))
         return PolicyOutput(qdd, clearance)
 
-    def _avoidance(self, points: ControlPoints, X_WD: np.ndarray, obstacles: tuple[Obstacle, ...],
-                   goal_points_W: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
+    def _avoidance(self, points: ControlPoints, X_WD: np.ndarray,
+                   obstacles: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
         """All distance leaves (table, person, objects) pulled back and summed, vectorised over the spheres."""
         c = self.config
         n = points.J.shape[2]
@@ -181,7 +170,6 @@ class HandoverPolicy:
         normal = np.asarray(c.table_normal, float)
         gripper = points.on_gripper
         at_goal = np.where(gripper[:, None], points.p_G @ X_WD[:3, :3].T + X_WD[:3, 3], np.nan)
-        placed = at_goal if goal_points_W is None else np.where(gripper[:, None], at_goal, goal_points_W)
         # Table: a gripper sphere's floor is lowered to one influence radius under its place at the goal.
         floor = np.full(len(points.names), c.table_height_m)
         if X_WD[:3, 3] @ normal > c.table_height_m:          # a goal under the table gets no lowered floor
@@ -211,29 +199,18 @@ class HandoverPolicy:
         arriving = np.linalg.norm(points.p_W[-1] - at_goal[-1]) < c.approach_corridor_m
         near_goal = gripper[:, None] & (goal_gaps < c.goal_neighbour_m) & ~is_person[None] & arriving
         considered &= ~near_goal
-        relief = _goal_relief(placed, points.radius_m, centres, radii, ~is_person, c.objects.influence_m)
         for kind, of_kind in (("person", is_person), ("object", ~is_person)):
             mask = considered & of_kind[None]
             if mask.any():
                 clearance[kind] = float(gaps[mask].min())
         for leaf, of_kind in ((c.person, is_person), (c.objects, ~is_person)):
-            pairs = np.argwhere(considered & of_kind[None] & (gaps + relief < leaf.influence_m))
+            pairs = np.argwhere(considered & of_kind[None] & (gaps < leaf.influence_m))
             if not len(pairs):
                 continue
             p, k = pairs[:, 0], pairs[:, 1]
             m = to_sphere(points.p_W[p], points.v_W[p], points.J[p], points.bias[p], centres[k],
-                          radii[k] + points.radius_m[p] - relief[p, k])
+                          radii[k] + points.radius_m[p])
             f, a = leaf.batch(m.d, m.d_dot)
             dM, dh = _pull_scalars(m.J, m.Jdot_qdot, f, a)
             M, h = M + dM, h + dh
         return M, h, clearance
-
-
-def _goal_relief(placed: np.ndarray, radius_m: np.ndarray, centres: np.ndarray, radii: np.ndarray,
-                 relieved: np.ndarray, influence_m: float) -> np.ndarray:
-    """(P, K) how much nearer than its leaf's influence each sphere (at `placed` at the goal, nan: unknown)
-    may come to each obstacle: what its place at the goal needs (the influence less the gap there); 0 where
-    the goal keeps it outside the influence, where its place is unknown, and for obstacles not `relieved`."""
-    gaps = np.linalg.norm(placed[:, None, :] - centres[None], axis=2) - radii[None] - radius_m[:, None]
-    relief = np.where(np.isfinite(gaps), np.maximum(influence_m - gaps, 0.0), 0.0)
-    return relief * relieved[None]

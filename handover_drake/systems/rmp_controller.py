@@ -23,7 +23,6 @@ from handover_drake.rmp.policy import HandoverPolicy
 from handover_drake.systems.ports import OptionalInputs
 
 CLEARANCE_KINDS = ("table", "person", "object")
-GOAL_MATCH_M = 0.01     # the IK solution's grasp frame this near the goal pose: its spheres are the goal's
 
 
 class RmpController(LeafSystem):
@@ -38,7 +37,6 @@ class RmpController(LeafSystem):
         self._integrator = integrator or GoalIntegrator()
         self._payload = payload or PayloadObserver()
         self._optional = OptionalInputs()
-        self._goal_cache: tuple = (None, None)       # (q_goal and X_WD bytes, the spheres' centres there)
         n = len(arm.effort_limits)
         self._state_in = self.DeclareVectorInputPort("ur5e.state", 2 * n)
         self._goal_in = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(RigidTransform()))
@@ -73,27 +71,13 @@ class RmpController(LeafSystem):
         if observer is not None and last_qdd is not None and np.all(np.isfinite(observer)):
             payload = self._payload.step(observer[n:], self._arm.mass_matrix(q), snapshot.J_G, last_qdd,
                                          (v - observer[:n]) / self._period, self._period)
-        out = self._policy(snapshot, X_WD, tuple(obstacles), q_goal, self._integrator.bias(integral),
-                           self._goal_points(q_goal, X_WD, snapshot) if len(obstacles) else None)
+        out = self._policy(snapshot, X_WD, tuple(obstacles), q_goal, self._integrator.bias(integral))
         qdd = out.qdd if last_qdd is None else limit_jerk(out.qdd, last_qdd, self._max_jerk, self._period)
         tau = self._arm.inverse_dynamics(q, v, qdd) + snapshot.J_G.T @ self._payload.support_wrench_W(payload)
         limits = self._arm.effort_limits
         integral = self._integrator.step(integral, snapshot.X_WG, X_WD, self._period)
         return (np.clip(tau, -limits, limits), out.clearance_m, integral, qdd,
                 np.concatenate([v, payload]))
-
-    def _goal_points(self, q_goal, X_WD: np.ndarray, snapshot) -> np.ndarray | None:
-        """The control spheres' centres at `q_goal` (kept while the goal stands; a pure function of it), or
-        None when there is none or its grasp frame is farther than `GOAL_MATCH_M` from `X_WD`'s."""
-        if q_goal is None:
-            return None
-        q_goal = np.asarray(q_goal, float)
-        key = (q_goal.tobytes(), X_WD.tobytes())
-        if self._goal_cache[0] != key:
-            matches = np.linalg.norm(self._arm.grasp_pose(q_goal)[:3, 3] - X_WD[:3, 3]) < GOAL_MATCH_M
-            points = self._arm.sphere_positions_many(q_goal[None])[0, :len(snapshot.points.names)]
-            self._goal_cache = (key, points if matches else None)
-        return self._goal_cache[1]
 
     def _update(self, context, discrete_state) -> None:
         obstacles = self._optional.eval(self._obstacles_in, context, ())
