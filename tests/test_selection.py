@@ -297,6 +297,53 @@ def test_object_selector_system_latches_one_result_per_command(two_mugs, detecto
     assert system.first_selection(context).attempt == 0
 
 
+def test_the_selector_keeps_the_object_it_saw_when_the_next_look_does_not_recognise_it(two_mugs, detector):
+    # Through the system's ports: the first look finds the blue mug; on the supervisor's next try the detector
+    # recognises no mug (as after a try that knocked it over). The selector remembers where it had it.
+    from pydrake.math import RigidTransform
+    from pydrake.systems.sensors import ImageDepth32F, ImageRgba8U
+
+    from handover_drake.systems.object_selector import ObjectSelector
+
+    class Forgetful(CatalogDetector):
+        looks = 0
+
+        def __init__(self):
+            self.__dict__.update(detector.__dict__)
+
+        def describe(self, segmentation):
+            Forgetful.looks += 1
+            return super().describe(segmentation)
+
+        def detect(self, segmentation, query, descriptions=None):
+            return [] if Forgetful.looks > 1 else super().detect(segmentation, query, descriptions)
+
+    system = ObjectSelector(intrinsics(two_mugs.scenario), Forgetful())
+    context = system.CreateDefaultContext()
+    rgb, depth = ImageRgba8U(640, 480), ImageDepth32F(640, 480)
+    rgb.mutable_data[:, :, :3] = two_mugs.rgb
+    depth.mutable_data[:, :, 0] = two_mugs.depth
+    blue = next(o for o in two_mugs.truth if o.class_name == "mug" and o.colour == "blue")
+    for name, value in (("rgb_image", rgb), ("depth_image", depth), ("heatmap", heatmap_on(blue)),
+                        ("X_WC", RigidTransform(two_mugs.X_WC)), ("command", ParsedCommand("give me the mug", "mug")),
+                        ("attempt", [0.0])):
+        system.GetInputPort(name).FixValue(context, value)
+    simulator = Simulator(system, context)
+    simulator.AdvanceTo(0.25)
+    assert system.GetOutputPort("selection").Eval(context).ok
+    system.GetInputPort("attempt").FixValue(context, [1.0])
+    simulator.AdvanceTo(0.6)
+    again = system.GetOutputPort("selection").Eval(context)
+    assert again.ok and again.attempt == 1 and again.object_label == "mug" and iou(again.object_mask, blue.mask) > 0.8
+    assert any(flag.startswith("no 'mug' recognised on this look") for flag in again.flags)
+    # A new request starts afresh: nothing remembered, so the forgetful detector's "no mug" stands.
+    system.GetInputPort("command").FixValue(context, ParsedCommand("the mug please", "mug"))
+    system.GetInputPort("attempt").FixValue(context, [0.0])
+    simulator.AdvanceTo(1.0)
+    fresh = system.GetOutputPort("selection").Eval(context)
+    assert not fresh.ok and fresh.reason == "no 'mug' in view"
+
+
 def test_open_vocabulary_backend_runs_a_tiny_random_owlvit_from_a_folder(two_mugs, tmp_path):
     import torch
     from tokenizers import Tokenizer, models, pre_tokenizers, trainers
