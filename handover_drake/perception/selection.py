@@ -37,10 +37,28 @@ TRACK_MIN_M = 0.05     # an object moved by a failed try is looked for this far 
 
 @dataclass(frozen=True)
 class LastSeen:
-    """Where an earlier look at this request had its object: its points (W, N x 3) and class."""
+    """Where an earlier look at this request had its object: its finite points (W, N x 3) and class."""
 
     points_W: np.ndarray
     label: str | None
+
+    @classmethod
+    def of(cls, selection: Selection, segmentation: Segmentation) -> LastSeen | None:
+        """What a selection saw of its object in the frame it was made on (None: it found none)."""
+        if not selection.ok or selection.object_mask is None:
+            return None
+        points = segmentation.points_W[selection.object_mask]
+        return cls(points[np.all(np.isfinite(points), axis=1)], selection.object_label)
+
+
+@dataclass(frozen=True)
+class _GazeOnly:
+    """Why only gaze may choose among a pool (`note`), what fails without gaze (`blind`), and whether the one
+    it chooses must be like none the robot knows (`novel_only`)."""
+
+    note: str
+    blind: str
+    novel_only: bool = False
 
 
 def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, command: ParsedCommand,
@@ -63,7 +81,7 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
     if isinstance(chosen, Selection):
         return chosen
     best, reason = chosen
-    if by_gaze is not None and by_gaze[2] and not descriptions[best.instance].get("novel"):
+    if by_gaze is not None and by_gaze.novel_only and not descriptions[best.instance].get("novel"):
         return Selection(False, f"no {command.object!r} in view", candidates=tuple(candidates), used_words=True)
     if not command.object and best.label is None:
         flags.append("the chosen object is like none the robot knows: no class, no template")
@@ -80,9 +98,8 @@ def select_object(segmentation: Segmentation, heatmap: np.ndarray | None, comman
 
 def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector: CatalogDetector,
                     descriptions: list[dict], last_seen: LastSeen | None = None):
-    """Stage 1, the words: ([(instance, label, detector score)], (why gaze alone chooses, why nothing can be
-    chosen without gaze, whether only an object like none the robot knows may be chosen) or None, flags), or the
-    Selection that fails when a known word finds nothing."""
+    """Stage 1, the words: ([(instance, label, detector score)], `_GazeOnly` or None, flags), or the Selection that
+    fails when a known word finds nothing."""
     instances = segmentation.instances
     if command.object and not detector.knows(command.object):
         # A word no known class answers to ("the duck"): gaze chooses among every instance, or among those
@@ -92,9 +109,8 @@ def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector
         detections = detector.detect(segmentation, modifiers, descriptions) if modifiers else []
         pool = ([(d.instance, None, d.score) for d in detections] if detections
                 else [(inst.index, None, 1.0) for inst in instances])
-        return pool, (f"no known object is called {noun!r}: chose by gaze",
-                      f"no known object is called {noun!r} and no gaze to choose by", False), \
-            [f"no known object is called {noun!r}: chose by gaze"]
+        note = f"no known object is called {noun!r}: chose by gaze"
+        return pool, _GazeOnly(note, f"no known object is called {noun!r} and no gaze to choose by"), [note]
     if command.object:
         detections = detector.detect(segmentation, command.object, descriptions)
         if detections:
@@ -105,13 +121,14 @@ def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector
         if near:
             note = (f"no {command.object!r} recognised on this look: took the object where the last look had it "
                     "(moved by the failed try)")
-            return [(i, last_seen.label, 1.0) for i in near], (note, f"no {command.object!r} in view", False), [note]
+            return [(i, last_seen.label, 1.0) for i in near], _GazeOnly(note, f"no {command.object!r} in view"), [note]
         # A known word with nothing of its class in view ("the wooden hammer" for a mallet the robot has never
         # seen): the object looked at most, if it is like none the robot knows; never a known one.
         if not any(d.get("novel") for d in descriptions):
             return Selection(False, f"no {command.object!r} in view", used_words=True)
         note = f"no {command.object!r} in view: chose the object looked at, like none the robot knows"
-        return [(inst.index, None, 1.0) for inst in instances], (note, f"no {command.object!r} in view", True), [note]
+        return ([(inst.index, None, 1.0) for inst in instances], _GazeOnly(note, f"no {command.object!r} in view", True),
+                [note])
     # Gaze alone ("that one"): each instance keeps its likeliest class unless it is like none the robot knows.
     pool = [(inst.index, None if d.get("novel") else _likeliest(d), 1.0) for inst, d in zip(instances, descriptions)]
     return pool, None, ["no object named: gaze alone"]
@@ -120,7 +137,7 @@ def _candidate_pool(segmentation: Segmentation, command: ParsedCommand, detector
 def _near(instances, last_seen: LastSeen) -> list[int]:
     """The instances whose points' median lies within the last-seen object's reach of where it was: its own size
     (the 90th percentile of its points' distances from their median), at least `TRACK_MIN_M`."""
-    points = last_seen.points_W[np.all(np.isfinite(last_seen.points_W), axis=1)]
+    points = last_seen.points_W
     if not len(points):
         return []
     centre = np.median(points, axis=0)
@@ -140,22 +157,21 @@ def _scored(instances, pool, heatmap: np.ndarray | None) -> list[Candidate]:
     return candidates
 
 
-def _choose(candidates: list[Candidate], command: ParsedCommand, by_gaze: tuple[str, str, bool] | None,
-            gaze_ok: bool, flags: list):
+def _choose(candidates: list[Candidate], command: ParsedCommand, by_gaze: _GazeOnly | None, gaze_ok: bool,
+            flags: list):
     """Stage 3: (the best candidate, the reason), most gaze first, else the words alone; or the Selection that
-    fails when neither gaze nor a known word can choose (`by_gaze`: why only gaze may choose here, what to
-    say when there is none, and whether the one chosen must be like none the robot knows)."""
+    fails when neither gaze nor a known word can choose (`by_gaze`: when only gaze may choose)."""
     if gaze_ok:
         best = max(candidates, key=lambda c: (c.gaze_mass, c.detector_score))
         reason = f"most gaze ({best.gaze_mass:.2f} of the heatmap) among {len(candidates)} candidate(s)"
         if by_gaze is not None:
-            reason += f"; {by_gaze[0]}"
+            reason += f"; {by_gaze.note}"
         return best, reason
     if not command.object:
         return Selection(False, "no object named and no gaze: nothing to choose by",
                          candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]))
     if by_gaze is not None:
-        return Selection(False, by_gaze[1], candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]),
+        return Selection(False, by_gaze.blind, candidates=tuple(candidates), flags=tuple(flags + ["heatmap flat"]),
                          used_words=True)
     best = max(candidates, key=lambda c: c.detector_score)
     flags.append("heatmap flat: words alone")

@@ -90,9 +90,7 @@ class ObjectSelector(LeafSystem):
         selection, segmentation = self.compute(context, last_seen)
         selection = dataclasses.replace(selection, attempt=attempt)
         first = selection if attempt == 0 else first
-        if selection.ok and selection.object_mask is not None:
-            points = segmentation.points_W[selection.object_mask]
-            last_seen = LastSeen(points[np.all(np.isfinite(points), axis=1)], selection.object_label)
+        last_seen = LastSeen.of(selection, segmentation) or last_seen
         state.get_mutable_abstract_state(self._latched).set_value(
             ((command.text, attempt), selection, first, segmentation, last_seen))
 
