@@ -24,7 +24,8 @@ from handover_drake.person.hand import HandConfig, HandModel
 from handover_drake.person.hand import hand_config as make_hand_config
 from handover_drake.rmp.policy import HandoverPolicy, PolicyConfig
 from handover_drake.scenario import Scenario
-from handover_drake.settings import intrinsics, make_ik, monitor_of, planner_config, policy_config, supervisor_config
+from handover_drake.settings import (intrinsics, make_ik, make_route, monitor_of, planner_config, policy_config,
+                                     supervisor_config)
 from handover_drake.station import Station, build_station
 from handover_drake.supervision import HandoverSequence, SupervisorConfig
 from handover_drake.systems.command_parser import CommandParser
@@ -69,7 +70,9 @@ def add_arm_control(builder: DiagramBuilder, station: Station, scenario: Scenari
     The supervisor's ``person`` input is left for a person front end (`add_person_hand`)."""
     arm = ArmModel.for_scenario(scenario)
     q0 = np.asarray(scenario.robot.observation_q, float)
-    core = HandoverSequence(arm.grasp_pose(q0), q0, supervisor or supervisor_config(scenario), make_ik(scenario))
+    reaching = planner_config(scenario)
+    core = HandoverSequence(arm.grasp_pose(q0), q0, supervisor or supervisor_config(scenario),
+                            make_ik(scenario, reaching), make_route(scenario, reaching))
     sup = builder.AddNamedSystem("handover_supervisor", HandoverSupervisor(core, arm))
     ctrl = builder.AddNamedSystem("rmp_controller", RmpController(
         arm, HandoverPolicy(arm.lower, arm.upper, policy or policy_config(scenario), posture_q=q0)))

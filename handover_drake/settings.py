@@ -55,7 +55,7 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     from pydrake.math import RigidTransform, RotationMatrix
 
     from handover_drake.arm_model import ArmModel
-    from handover_drake.grasping.planner import reach
+    from handover_drake.grasping.planner import free_route_turn, reach
     from handover_drake.station import robot_base_pose
     from handover_drake.supervision import presented_pose
 
@@ -69,12 +69,23 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
                              catalog=robot_catalog(scenario) if scenario.catalogs else None)
 
     def presentable(X_WG, q, p_W_person_part):
-        return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, reaching, q_near), supervision)[1]
+        return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, reaching, q_near), supervision,
+                              lambda q_from, q_to: free_route_turn(q_from, q_to, reaching.accept_q)).from_lift
     return dataclasses.replace(reaching, presentable=presentable)
 
 
-def make_ik(scenario: Scenario):
-    """(X_WG, q_reference) -> q or None: closed-form IK of the grasp frame within the joint limits."""
+def make_ik(scenario: Scenario, config=None):
+    """(X_WG, q_reference) -> q or None: closed-form IK of the grasp frame within the joint limits (the
+    robot of `config`, default `planner_config(scenario)`)."""
     from handover_drake.grasping.planner import reach
-    config = planner_config(scenario)
+    config = config or planner_config(scenario)
     return lambda X_WG, q_reference: reach(X_WG, config, q_reference)
+
+
+def make_route(scenario: Scenario, config=None):
+    """(q_from, q_to) -> q or None: the turn of q_to (each joint by 0 or 2 pi) whose straight joint route
+    from q_from keeps the arm clear of itself and above its mount (`reachability.free_route_turn`; the
+    robot of `config`, default `planner_config(scenario)`)."""
+    from handover_drake.grasping.planner import free_route_turn
+    accept = (config or planner_config(scenario)).accept_q
+    return lambda q_from, q_to: free_route_turn(q_from, q_to, accept)

@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from enum import IntEnum, StrEnum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -132,6 +133,7 @@ class SupervisorState:
     X_WG_grasp: np.ndarray | None = None
     X_WG_lift: np.ndarray | None = None
     X_WG_handover: np.ndarray | None = None
+    q_handover: np.ndarray | None = None    # the route hint there (`Presented.q`), None: the IK nearest the lift
     placing_back: bool = False
     planned: tuple[Grasp, ...] = ()         # the chosen grasp and the runners-up, tried in turn if blocked
     width_m: float = STROKE_M           # the fingers' opening at the last step
@@ -224,35 +226,51 @@ def on_branch(ik, X_WD: np.ndarray, q: np.ndarray) -> bool:
     return q_D is not None and same_branch(q_D, q)
 
 
+class Presented(NamedTuple):
+    """A grasp's hand-over pose G_U: whether the arm reaches it from the lift without turning over, and the
+    arm configuration to lead it there by (the route hint; None when no route was checked)."""
+
+    X_WG: np.ndarray
+    from_lift: bool
+    q: np.ndarray | None = None
+
+
 def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part, ik,
-                   config: SupervisorConfig) -> tuple[np.ndarray, bool]:
+                   config: SupervisorConfig, route=None) -> Presented:
     """G_U for a grasp, and whether the arm reaches it from the lift pose without turning over.
 
     The turn of `handover_pose` nearest the ideal that the arm reaches from the lift (on the grasp's
-    IK branch, `same_branch`); when none does, the nearest any IK solution reaches (False).
+    IK branch, `same_branch`) and, given `route(q_from, q_to) -> q or None` (the turn of q_to whose
+    straight joint route from q_from keeps the arm clear of itself, `reachability.free_route_turn`),
+    along a route clear of the arm; when none does, the nearest any IK solution reaches (False).
+    The controller's configuration attractor leads the arm along the straight joint route: a power
+    drill's transport turned the wrist into the forearm that way and stood pressed on it for 10 s.
     """
     if ik is None:
-        return handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,
-                             base_xyz=config.base_xyz), True
+        return Presented(handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,
+                                       base_xyz=config.base_xyz), True)
     lift = _translated(X_WG, np.array([0.0, 0.0, config.lift_m]))
     q_lift = ik(lift, q_grasp) if q_grasp is not None else None
     if q_lift is not None:
         found = []                          # the turn that passed (handover_pose falls back to the ideal)
 
         def from_lift(Y):
-            ok = on_branch(ik, Y, q_lift)
-            if ok:
-                found.append(Y)
-            return ok
+            q_D = ik(Y, q_lift)
+            if q_D is None or not same_branch(q_D, q_lift):
+                return False
+            q_route = q_D if route is None else route(q_lift, q_D)
+            if q_route is not None:
+                found.append((Y, q_route))
+            return q_route is not None
         X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, from_lift,
                           base_xyz=config.base_xyz)
         if found:
-            return X, True
+            return Presented(X, True, found[-1][1] if route is not None else None)
     reference = q_lift if q_lift is not None else q_grasp
     X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,
                       None if reference is None else (lambda Y: ik(Y, reference) is not None),
                       base_xyz=config.base_xyz)
-    return X, False
+    return Presented(X, False)
 
 
 HAND_SPHERES = ("hand", "forearm")     # the person's spheres that come to take the object
@@ -263,12 +281,15 @@ class HandoverSequence:
     are in the state (`systems/handover_supervisor.HandoverSupervisor` is its Drake shell)."""
 
     def __init__(self, X_WG_observe: np.ndarray, q_observe: np.ndarray, config: SupervisorConfig = SupervisorConfig(),
-                 ik=None):
-        """`ik(X_WG, q_reference) -> q or None`: the arm configuration for a set-point (None: unreachable)."""
+                 ik=None, route=None):
+        """`ik(X_WG, q_reference) -> q or None`: the arm configuration for a set-point (None: unreachable);
+        `route(q_from, q_to) -> q or None`: the turn of q_to whose straight joint route from q_from keeps
+        the arm clear of itself (`presented_pose`; None: no route checked)."""
         self.config = config
         self.X_WG_observe = np.asarray(X_WG_observe, float)
         self.q_observe = np.asarray(q_observe, float)
         self.ik = ik
+        self.route = route
 
     def initial_state(self) -> SupervisorState:
         return SupervisorState(X_WD=self.X_WG_observe.copy(), q_D=self.q_observe.copy())
@@ -360,11 +381,12 @@ class HandoverSequence:
             # On the planner's branch when it says which (an object by the base is reached wrist over).
             q_pre = self.ik(pre, self.q_observe if q_planned is None else q_planned)
             q_grasp = self.ik(X, q_pre) if q_pre is not None else None
-        handover, _ = presented_pose(X, q_grasp if q_grasp is not None else self.q_observe, person_part_W,
-                                     self.ik, c)
+        handover = presented_pose(X, q_grasp if q_grasp is not None else self.q_observe, person_part_W,
+                                  self.ik, c, self.route)
         hint = {} if q_planned is None or q_pre is None else {"q_D": q_pre}
         opening = planned.opening_m
-        return self._go(s, t, Phase.APPROACH, X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover,
+        return self._go(s, t, Phase.APPROACH, X_WD=pre, X_WG_grasp=X, X_WG_lift=lift, X_WG_handover=handover.X_WG,
+                        q_handover=handover.q,
                         grasp_index=index, detoured=False,
                         width_command_m=STROKE_M if opening is None else opening, **hint)
 
@@ -541,7 +563,8 @@ class HandoverSequence:
         if self.config.stop_after == Phase.LIFT:
             return s
         if self._arrived(seen.X_WG, seen.speed_m_s, s.X_WD, 2 * self.config.waypoint_tolerance_m, passing=True):
-            return self._go(s, seen.t, Phase.TRANSPORT, X_WD=s.X_WG_handover)
+            hint = {} if s.q_handover is None else {"q_D": s.q_handover}
+            return self._go(s, seen.t, Phase.TRANSPORT, X_WD=s.X_WG_handover, **hint)
         return s
 
     def _on_transport(self, s: SupervisorState, seen: "_Seen") -> SupervisorState:

@@ -276,9 +276,46 @@ def test_the_handover_turn_keeps_the_arm_on_its_branch():
             return flips[0]
         return np.asarray(q_reference, float) + 0.1
     q_grasp = np.array([0.0, -1.0, -2.0, -1.0, 1.5, 0.0])
-    X_U, on_branch = presented_pose(X_WG, q_grasp, None, ik, config)
+    X_U, on_branch, _ = presented_pose(X_WG, q_grasp, None, ik, config)
     assert on_branch and not np.allclose(X_U[:3, :3], X_WG[:3, :3])      # a turned pose on the branch
     assert not same_branch(flips[0], q_grasp) and same_branch(q_grasp + 0.2, q_grasp)
+
+
+def test_the_transport_turns_the_wrist_the_way_that_keeps_it_off_the_forearm():
+    """e2e 70014/0: a power drill held from the side; the straight joint route from the lift to the hand-over
+    pose's nearest IK solution turns wrist 2 from -2.5 to -3.7 rad and presses the gripper into the forearm
+    (108 N for 10 s in the simulation). The route hint the supervisor leads the transport by turns it the
+    other way (+2.6 rad), clear along its whole way; the hand-over pose is the same."""
+    from handover_drake.arm_model import ArmModel
+    from handover_drake.scenario import load_scenario
+    from handover_drake.settings import make_ik, make_route, planner_config, supervisor_config
+    from handover_drake.supervision import presented_pose
+    scenario = load_scenario(None)
+    reaching = planner_config(scenario)
+    ik, route, config = make_ik(scenario, reaching), make_route(scenario, reaching), supervisor_config(scenario)
+    arm = ArmModel.for_scenario(scenario)
+    X_WG = np.array([[-0.1037, -0.7033, -0.7033, 0.3495], [-0.1909, 0.7080, -0.6799, -0.1052],
+                     [0.9761, 0.0637, -0.2077, 0.1801], [0.0, 0.0, 0.0, 1.0]])
+    X_WG[:3, :3] = np.linalg.qr(X_WG[:3, :3])[0] * np.sign(np.diag(np.linalg.qr(X_WG[:3, :3])[1]))
+    q_grasp = ik(X_WG, np.asarray(scenario.robot.observation_q, float))
+    lift = X_WG.copy()
+    lift[2, 3] += config.lift_m
+    q_lift = ik(lift, q_grasp)
+    part = np.array([0.3888, -0.1459, 0.0576])      # the handle the person asked to hold
+
+    def clear(q_to):
+        along = np.linspace(0.0, 1.0, 20)[:, None]
+        return bool(np.all(arm.self_collision_free_many(q_lift + along * (q_to - q_lift))))
+    old = presented_pose(X_WG, q_grasp, part, ik, config)
+    new = presented_pose(X_WG, q_grasp, part, ik, config, route)
+    assert new.from_lift and np.allclose(new.X_WG, old.X_WG)
+    assert not clear(ik(old.X_WG, q_lift))          # the nearest solution's route runs into the arm
+    assert clear(new.q) and np.allclose(arm.grasp_pose(new.q), new.X_WG, atol=1e-6)
+    core = HandoverSequence(arm.grasp_pose(q_grasp), q_grasp, config, ik, route)
+    s = dataclasses.replace(core.initial_state(), phase="lift", X_WD=lift, X_WG_lift=lift, X_WG_handover=new.X_WG,
+                            q_handover=new.q)
+    s = core.step(s, 1.0, q_lift, lift, 0.0, 0.05, a_grasp(), None)
+    assert s.phase == "transport" and np.allclose(s.q_D, new.q)
 
 
 def test_a_retreat_out_of_reach_along_the_fingers_goes_straight_up():
