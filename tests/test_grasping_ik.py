@@ -87,6 +87,41 @@ def test_a_route_that_folds_the_wrist_into_the_forearm_turns_it_the_other_way(de
     assert free_route_turn(q_observe, q_short, lambda Q: np.zeros(len(Q), bool)) is None
 
 
+def test_a_route_turn_is_the_nearest_clear_turn_of_all_of_them(default_scenario):
+    """`free_route_turn` tries the nearest turn joint by joint before it enumerates them: the same answer as
+    ranking all 2^k turns by their distance, on routes clear and blocked."""
+    import itertools
+
+    from handover_drake.arm_model import ArmModel
+    from handover_drake.grasping.planner import free_route_turn
+    from handover_drake.grasping.ur5e_ik import PLANNING_LIMITS
+    arm = ArmModel.for_scenario(default_scenario)
+    accept = arm.self_collision_free_many
+    along = np.linspace(0.0, 1.0, 20)[1:-1, None]
+
+    def reference(q_from, q_to, tries=8):
+        if not accept(q_to[None])[0]:
+            return None
+        other = q_to - np.sign(q_to) * 2 * np.pi
+        choices = [(q_to[j], other[j]) if abs(other[j]) <= PLANNING_LIMITS[j] + 1e-9 else (q_to[j],)
+                   for j in range(6)]
+        options = sorted((np.array(q) for q in itertools.product(*choices)),
+                         key=lambda q: float(np.sum((q - q_from) ** 2)))
+        return next((q for q in options[:tries] if np.all(accept(q_from + along * (q - q_from)))), None)
+    rng = np.random.default_rng(3)
+    answers = {"clear": 0, "turned": 0, "none": 0}
+    for _ in range(400):
+        q_from, q_to = (rng.uniform(-PLANNING_LIMITS, PLANNING_LIMITS) for _ in range(2))
+        q, expected = free_route_turn(q_from, q_to, accept), reference(q_from, q_to)
+        assert (q is None) == (expected is None)
+        if q is not None:
+            assert np.array_equal(q, expected)
+            answers["clear" if np.array_equal(q, q_to) else "turned"] += 1
+        else:
+            answers["none"] += 1
+    assert min(answers.values()) >= 5, answers        # all three kinds of answer were asked for
+
+
 def test_the_planners_batched_self_collision_check_gives_the_plants_answer_at_every_configuration(default_scenario):
     # The route checks evaluate the arm's spheres for many configurations at once by the closed-form DH
     # chain (calibrated from the plant): the same sphere centres to 1e-12 m and the same answers as the
@@ -116,22 +151,32 @@ def test_batched_forward_kinematics_is_the_one_pose_forward_and_reaches_every_in
         assert np.allclose(forward_many(np.array(solutions)), forward(q), atol=1e-9)
 
 
-def test_the_compiled_inverse_gives_the_numpy_solutions_bit_for_bit():
+def test_the_compiled_inverse_gives_the_numpy_solutions():
     # The planner solves thousands of poses a plan with the compiled `inverse`; `inverse_numpy` is the
-    # reference: the same solutions in the same order, exactly, reachable, singular and out of reach.
+    # reference: the same solutions in the same order, reachable and out of reach. Bit for bit where
+    # numpy's arccos and arctan2 are the C library's; on a CPU with AVX-512 numpy has its own, which differ
+    # in the last place: an angle at +-pi comes out at the other end of the turn, and at the wrist's
+    # singularity (q5 = 0, where only q4 + q6 counts) the two may split the solutions differently: there
+    # every solution of both reaches the pose.
     from handover_drake.grasping.ur5e_ik import forward, inverse, inverse_numpy
     rng = np.random.default_rng(7)
     counts = []
     for k in range(3000):
         q = rng.uniform(-np.pi, np.pi, 6)
-        if k % 7 == 0:
+        singular = k % 7 == 0
+        if singular:
             q[4] = 0.0                                  # the wrist singular: q6 free
         X = forward(q)
         if k % 11 == 0:
             X[:3, 3] *= 3.0                             # out of reach
         compiled, reference = inverse(X), inverse_numpy(X)
+        if singular:
+            assert (len(compiled) == 0) == (len(reference) == 0)
+            assert all(np.allclose(forward(a), X, atol=1e-6) for a in compiled + reference)
+            continue
         assert len(compiled) == len(reference)
-        assert all(np.array_equal(a, b) for a, b in zip(compiled, reference))
+        for a, b in zip(compiled, reference):
+            assert np.all(np.abs((a - b + np.pi) % (2 * np.pi) - np.pi) < 1e-9)
         counts.append(len(compiled))
     assert {0, 8} <= set(counts)
 

@@ -107,6 +107,12 @@ def free_route_turn(q_from: np.ndarray, q_to: np.ndarray, accept, checks: int = 
         return None
     other = q_to - np.sign(q_to) * 2 * np.pi
     free = np.abs(other) <= PLANNING_LIMITS + 1e-9
+    along = np.linspace(0.0, 1.0, checks)[1:-1, None]
+    # The nearest turn first, joint by joint (the squared distance is a sum over joints): most routes are
+    # clear, and enumerating every turn costs a plan more than checking them.
+    nearest = np.where(free & (np.abs(other - q_from) < np.abs(q_to - q_from)), other, q_to)
+    if np.all(accept(q_from + along * (nearest - q_from))):
+        return nearest
     joints = np.flatnonzero(free)
     options = []
     for bits in range(2 ** len(joints)):
@@ -115,7 +121,6 @@ def free_route_turn(q_from: np.ndarray, q_to: np.ndarray, accept, checks: int = 
             if bits >> k & 1:
                 q[j] = other[j]
         options.append((float(np.sum((q - q_from) ** 2)), bits, q))
-    along = np.linspace(0.0, 1.0, checks)[1:-1, None]
     for _, _, q in sorted(options, key=lambda item: item[:2])[:tries]:
         if np.all(accept(q_from + along * (q - q_from))):
             return q
