@@ -1,0 +1,79 @@
+"""Held-out set 3 for `evaluate --protocol novel-objects`: 19 household scans of the Columbia grasp
+database (github.com/CURG-BCI/object_models, models/cgdb/robert_data_unique: ASCII VTK, millimetres),
+none a shipped class nor in held-out sets 1-2. The rule, fixed before any run: each mesh in its likeliest
+resting pose (`trimesh.poses.compute_stable_poses`), centred in x/y, on z = 0; colours cycled
+alphabetically; no mass (the loader's 500 kg/m^3), no parts, no synonyms.
+
+    python scripts/heldout/cgdb.py GIT_DIR OUT_DIR     # GIT_DIR: a clone (or bare mirror) of object_models
+    handover-drake evaluate --protocol novel-objects --catalog OUT_DIR/heldout.yaml --robot-knows --scenes 24 --seed 4
+"""
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+REPO, OUT = sys.argv[1], Path(sys.argv[2])
+SRC = "models/cgdb/robert_data_unique/"
+OBJECTS = {  # class name (the person's word) -> source file
+    "cereal_box": "cheerios_14oz.vtk",
+    "wipes_canister": "clorox_disinfecting_wipes_35.vtk",
+    "cleanser_canister": "comet_lemon_fresh_bleach.vtk",
+    "sugar_box": "domino_sugar_1lb.vtk",
+    "soccer_ball": "brine_mini_soccer_ball.vtk",
+    "softball": "champion_sports_official_softball.vtk",
+    "racquetball": "penn_raquet_ball.vtk",
+    "milk_carton": "milk_carton.vtk",
+    "salt_shaker": "morton_salt_shaker.vtk",
+    "small_stacking_cup": "play_go_rainbow_stakin_cups_1_yellow.vtk",
+    "large_stacking_cup": "play_go_rainbow_stakin_cups_5_green.vtk",
+    "plate": "red_metal_plate_white_speckles.vtk",
+    "cleanser_bottle": "soft_scrub_2lb_4oz.vtk",
+    "sponge": "sponge_with_textured_cover.vtk",
+    "phone_handset": "darpaphonehandset_1000_original_coordinate_system.vtk",
+    "chips_can": "pringles_original.vtk",
+    "wood_block": "block_of_wood_6in.vtk",
+    "toy_block": "blue_wood_block_1inx1in.vtk",
+    "pudding_box": "jell-o_chocolate_flavor_pudding.vtk",
+}
+COLOURS = ["red", "blue", "green", "lime", "yellow", "orange", "white", "black", "grey", "silver", "brown",
+           "wood", "teal"]
+
+
+def read_vtk(text: str) -> trimesh.Trimesh:
+    """A legacy ASCII VTK POLYDATA file's points and polygons (fanned into triangles)."""
+    tok = text.split()
+    i = tok.index("POINTS")
+    n = int(tok[i + 1])
+    points = np.array(tok[i + 3:i + 3 + 3 * n], float).reshape(n, 3)
+    j = tok.index("POLYGONS")
+    k, faces = j + 3, []
+    for _ in range(int(tok[j + 1])):
+        count = int(tok[k])
+        index = [int(v) for v in tok[k + 1:k + 1 + count]]
+        k += 1 + count
+        faces += [[index[0], index[a], index[a + 1]] for a in range(1, count - 1)]
+    return trimesh.Trimesh(points, np.array(faces), process=True)
+
+
+out = OUT
+(out / "meshes").mkdir(parents=True, exist_ok=True)
+lines = ["# Held-out set 3 (scripts/heldout/cgdb.py): Columbia grasp database scans", "classes:"]
+for k, (name, src) in enumerate(sorted(OBJECTS.items())):
+    text = subprocess.run(["git", "-C", REPO, "show", f"HEAD:{SRC}{src}"], capture_output=True, text=True,
+                          check=True).stdout
+    mesh = read_vtk(text)
+    mesh.apply_scale(0.001)
+    transforms, probs = trimesh.poses.compute_stable_poses(mesh)
+    mesh.apply_transform(transforms[int(np.argmax(probs))])
+    lo, hi = mesh.bounds
+    mesh.apply_translation([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
+    path = out / "meshes" / f"{name}.ply"
+    mesh.export(path)
+    colour = COLOURS[k % len(COLOURS)]
+    ext = mesh.extents
+    print(f"{name:20s} {src:55s} {ext[0]*100:5.1f} x {ext[1]*100:5.1f} x {ext[2]*100:5.1f} cm  "
+          f"faces {len(mesh.faces):6d} watertight {mesh.is_watertight}", file=sys.stderr)
+    lines += [f"  {name}:", f"    mesh: meshes/{name}.ply", f"    colours: {{{colour}: {{main: {colour}}}}}"]
+(out / "heldout.yaml").write_text("\n".join(lines) + "\n")
