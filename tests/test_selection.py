@@ -399,3 +399,22 @@ def test_an_unknown_objects_handle_between_two_bulks_is_its_neck():
     assert (found & handle).sum() > 0.7 * handle.sum() and (found & handle).sum() > 0.85 * found.sum()
     body = locate_part(instance, table, None, "body")
     assert (body.mask & (barrel | battery)).sum() > 0.9 * (barrel | battery).sum()
+
+
+def test_a_piece_the_objects_first_fit_puts_off_its_surface_is_joined_when_the_two_fit_together(default_scenario):
+    """A black flashlight segments into its body and its head; the body alone, a cylinder, fits the template
+    either way round, and the fit that put the head at the tail left the head's piece off the surface
+    (e2e scene 110380: the grasp closed on the template's phantom head). Fitted together, the two are one."""
+    from handover_drake.perception.parts import complete_instance
+
+    torch = ObjectPlacement("flashlight", "black", 0.9819, [0.149, -0.1438], 88.9)
+    view = View(dataclasses.replace(default_scenario, objects=[torch]).validate())
+    truth = view.truth[0]
+    body = view.instance_of(truth)
+    head = [i for i in view.segmentation.instances if i.index != body.index and (i.mask & truth.mask).sum() > 300]
+    assert len(head) == 1                                       # the frame splits it in two
+    whole, joined, fit = complete_instance(body, view.segmentation, "flashlight")
+    assert joined == (head[0].index,)
+    assert iou(whole.mask, truth.mask) > 0.9
+    assert fit.error_m < 0.005
+    assert float(fit.x_W @ np.array([np.cos(np.radians(88.9)), np.sin(np.radians(88.9)), 0.0])) > 0.95

@@ -20,7 +20,8 @@ import numpy as np
 from handover_drake.models.catalog import ObjectClass, load_catalog
 from handover_drake.perception.detector import footprint_2d, principal_axes
 from handover_drake.perception.segmentation import Instance, Segmentation, TablePlane, grown, mask_box
-from handover_drake.perception.template_fit import PlanarPose, fit_template, label_points, start_pose, surface_template
+from handover_drake.perception.template_fit import (MAX_FIT_ERROR_M, PlanarPose, fit_template, label_points, start_pose,
+                                                    surface_template)
 
 PART_SYNONYMS = {
     "grip": "handle", "handles": "handles", "hilt": "handle", "stock": "handle", "edge": "blade",
@@ -135,8 +136,10 @@ def complete_instance(instance: Instance, segmentation: Segmentation, class_name
 
     Segmentation splits an object where its colour changes (a screwdriver's grey shaft, a drill's
     black battery). A touching piece of which at least `candidate_fraction` of the points lie within
-    `on_surface_m` of the class's surface fitted to the instance is a candidate; the candidates are
-    joined when, fitted again together, each has at least `fraction` of its points on the surface.
+    `on_surface_m` of the class's surface fitted to the instance is a candidate, and so is one that,
+    fitted together with the instance, leaves `fraction` of each on the surface (the instance alone may
+    fit two ways); the candidates are joined when, fitted again together, each has at least `fraction`
+    of its points on the surface.
     Returns the joined instance, the indices of the pieces joined and the template fit of the
     joined instance (None without a catalog class). `catalog`: the classes the robot knows (default: the
     shipped ones).
@@ -152,10 +155,19 @@ def complete_instance(instance: Instance, segmentation: Segmentation, class_name
         labels = label_points(template, footprint_2d(piece, table), piece.heights, pose, within_m=on_surface_m)
         return float(np.mean(labels >= 0))
 
+    def explained_together(piece: Instance) -> bool:
+        # The instance alone may fit two ways equally well (a flashlight's body, a cylinder, either way
+        # round: the fit put the head at its tail and the head's piece off the surface): fitted together,
+        # the two must both lie on the surface, and the fit be one the prior trusts.
+        together = fit_object_frame(_joined(instance, [piece], segmentation), table, cls)
+        return together.error_m <= MAX_FIT_ERROR_M and on_surface(instance, together.pose) >= fraction \
+            and on_surface(piece, together.pose) >= fraction
+
     around = grown(instance.mask, TOUCH_PX)
-    candidates = [other for other in segmentation.instances
-                  if other.index != instance.index and len(other.points_W) and (around & other.mask).any()
-                  and on_surface(other, fit.pose) >= candidate_fraction]
+    touching = [other for other in segmentation.instances
+                if other.index != instance.index and len(other.points_W) and (around & other.mask).any()]
+    candidates = [other for other in touching
+                  if on_surface(other, fit.pose) >= candidate_fraction or explained_together(other)]
     if not candidates:
         return instance, (), fit
     whole = _joined(instance, candidates, segmentation)
