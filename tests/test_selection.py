@@ -418,3 +418,16 @@ def test_a_piece_the_objects_first_fit_puts_off_its_surface_is_joined_when_the_t
     assert iou(whole.mask, truth.mask) > 0.9
     assert fit.error_m < 0.005
     assert float(fit.x_W @ np.array([np.cos(np.radians(88.9)), np.sin(np.radians(88.9)), 0.0])) > 0.95
+
+
+def test_a_touching_neighbour_of_the_same_class_is_not_joined(two_mugs):
+    """The joint fit that joins an object's own pieces must not join a neighbour: two cups with touching rims
+    each stay one cup."""
+    from handover_drake.perception.parts import complete_instance
+
+    cups = [o for o in two_mugs.truth if o.class_name == "cup"]
+    for cup in cups:
+        instance = two_mugs.instance_of(cup)
+        whole, joined, fit = complete_instance(instance, two_mugs.segmentation, "cup")
+        assert joined == ()
+        assert iou(whole.mask, cup.mask) > 0.8
