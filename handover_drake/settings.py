@@ -55,7 +55,7 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     from pydrake.math import RigidTransform, RotationMatrix
 
     from handover_drake.arm_model import ArmModel
-    from handover_drake.grasping.planner import free_route_turn, reach
+    from handover_drake.grasping.planner import reach
     from handover_drake.station import robot_base_pose
     from handover_drake.supervision import presented_pose
 
@@ -70,7 +70,8 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
 
     def presentable(X_WG, q, p_W_person_part):
         return presented_pose(X_WG, q, p_W_person_part, lambda X, q_near: reach(X, reaching, q_near), supervision,
-                              lambda q_from, q_to: free_route_turn(q_from, q_to, reaching.accept_q)).from_lift
+                              route).from_lift
+    route = make_route(scenario, reaching)
     return dataclasses.replace(reaching, presentable=presentable)
 
 

@@ -252,7 +252,7 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
     lift = _translated(X_WG, np.array([0.0, 0.0, config.lift_m]))
     q_lift = ik(lift, q_grasp) if q_grasp is not None else None
     if q_lift is not None:
-        found = []                          # the turn that passed (handover_pose falls back to the ideal)
+        found = []                          # the route of the turn that passed (handover_pose falls back to the ideal)
 
         def from_lift(Y):
             q_D = ik(Y, q_lift)
@@ -260,12 +260,12 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
                 return False
             q_route = q_D if route is None else route(q_lift, q_D)
             if q_route is not None:
-                found.append((Y, q_route))
+                found.append(q_route)
             return q_route is not None
         X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz, from_lift,
                           base_xyz=config.base_xyz)
         if found:
-            return Presented(X, True, found[-1][1] if route is not None else None)
+            return Presented(X, True, found[-1] if route is not None else None)
     reference = q_lift if q_lift is not None else q_grasp
     X = handover_pose(X_WG, p_W_person_part, config.handover_xyz, config.person_xyz,
                       None if reference is None else (lambda Y: ik(Y, reference) is not None),

@@ -155,11 +155,13 @@ def complete_instance(instance: Instance, segmentation: Segmentation, class_name
         labels = label_points(template, footprint_2d(piece, table), piece.heights, pose, within_m=on_surface_m)
         return float(np.mean(labels >= 0))
 
+    together_fits = {}                  # piece index -> the fit of the instance and that piece together
+
     def explained_together(piece: Instance) -> bool:
         # The instance alone may fit two ways equally well (a flashlight's body, a cylinder, either way
         # round: the fit put the head at its tail and the head's piece off the surface): fitted together,
         # the two must both lie on the surface, and the fit be one the prior trusts.
-        together = fit_object_frame(_joined(instance, [piece], segmentation), table, cls)
+        together = together_fits[piece.index] = fit_object_frame(_joined(instance, [piece], segmentation), table, cls)
         return together.error_m <= MAX_FIT_ERROR_M and on_surface(instance, together.pose) >= fraction \
             and on_surface(piece, together.pose) >= fraction
 
@@ -171,7 +173,9 @@ def complete_instance(instance: Instance, segmentation: Segmentation, class_name
     if not candidates:
         return instance, (), fit
     whole = _joined(instance, candidates, segmentation)
-    whole_fit = fit_object_frame(whole, table, cls)
+    # One piece joined by its joint fit: that fit is already the whole's (the same points, the same fit).
+    whole_fit = together_fits.get(candidates[0].index) if len(candidates) == 1 else None
+    whole_fit = whole_fit or fit_object_frame(whole, table, cls)
     kept = [piece for piece in candidates if on_surface(piece, whole_fit.pose) >= fraction]
     if not kept:       # the joint fit went astray: keep the pieces the first fit already explains well
         kept = [piece for piece in candidates if on_surface(piece, fit.pose) >= fraction]

@@ -57,8 +57,7 @@ def read_vtk(text: str) -> trimesh.Trimesh:
     return trimesh.Trimesh(points, np.array(faces), process=True)
 
 
-out = OUT
-(out / "meshes").mkdir(parents=True, exist_ok=True)
+(OUT / "meshes").mkdir(parents=True, exist_ok=True)
 lines = ["# Held-out set 3 (scripts/heldout/cgdb.py): Columbia grasp database scans", "classes:"]
 for k, (name, src) in enumerate(sorted(OBJECTS.items())):
     text = subprocess.run(["git", "-C", REPO, "show", f"HEAD:{SRC}{src}"], capture_output=True, text=True,
@@ -69,11 +68,11 @@ for k, (name, src) in enumerate(sorted(OBJECTS.items())):
     mesh.apply_transform(transforms[int(np.argmax(probs))])
     lo, hi = mesh.bounds
     mesh.apply_translation([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
-    path = out / "meshes" / f"{name}.ply"
+    path = OUT / "meshes" / f"{name}.ply"
     mesh.export(path)
     colour = COLOURS[k % len(COLOURS)]
     ext = mesh.extents
     print(f"{name:20s} {src:55s} {ext[0]*100:5.1f} x {ext[1]*100:5.1f} x {ext[2]*100:5.1f} cm  "
           f"faces {len(mesh.faces):6d} watertight {mesh.is_watertight}", file=sys.stderr)
     lines += [f"  {name}:", f"    mesh: meshes/{name}.ply", f"    colours: {{{colour}: {{main: {colour}}}}}"]
-(out / "heldout.yaml").write_text("\n".join(lines) + "\n")
+(OUT / "heldout.yaml").write_text("\n".join(lines) + "\n")
