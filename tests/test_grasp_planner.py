@@ -268,6 +268,33 @@ def test_fingers_opened_for_the_grasp_pass_a_neighbour_the_full_stroke_lands_on(
         assert found == ((None, False) if opening is None else (pytest.approx(opening), True)), near_m
 
 
+def test_the_open_fingers_come_down_clear_of_the_object_itself(default_scenario):
+    # Table 6 exploration, a mug alone (seed 55820): its rim taken at 45 degrees with the fingers 85 mm apart put
+    # the inner finger on the far wall; the arm was blocked twice, pushed the mug and closed on nothing five
+    # times. Every planned grasp's fingers, at the opening they approach with, clear the mug's true surface on
+    # their last 1.5 cm down to the grasp (the truth only judges).
+    from handover_drake.grasping.antipodal import collides_many
+    from handover_drake.models.catalog import load_catalog
+    from handover_drake.perception.template_fit import dense_surface
+
+    scene = dataclasses.replace(default_scenario.scene, seed=55820, count=1, classes=["mug"], copies=0)
+    mug = rendered(dataclasses.replace(default_scenario, scene=scene, objects=[]).validate())
+    result = plan_for(mug, "mug", mug["config"])
+    assert result.ok
+    placed = mug["station"].objects[0]
+    X_WO = placed.X_WO.GetAsMatrix4()
+    surface = PointGrid(dense_surface(load_catalog().get("mug")).points * placed.scale
+                        @ X_WO[:3, :3].T + X_WO[:3, 3])
+    landed = []
+    for grasp in (result.grasp, *result.runners_up):
+        down = np.repeat(grasp.X_WG[None], 2, axis=0)
+        down[0, :3, 3] -= 0.015 * grasp.approach_W
+        landed.append(bool(np.any(collides_many(down, grasp.opening_m or 0.085, surface, None, 0.0))))
+    print(f"{sum(landed)} of {len(landed)} grasps' open fingers land on the mug; openings "
+          f"{[round((g.opening_m or 0.085) * 1000) for g in (result.grasp, *result.runners_up)]} mm")
+    assert not any(landed)
+
+
 def test_a_heavy_object_is_not_held_where_its_weight_twists_it_out_of_the_pads(default_scenario):
     # e2e 70040/0: a drill standing on its handle taken at the end of its barrel turned out of the pads
     # on the lift (0.9 kg, 7.7 cm from the grasp). The same grasp wins this scene's plan without the check

@@ -17,7 +17,7 @@
 4. Reachability: closed-form UR5e IK within the joint limits along a straight line
    from a pre-grasp `pregrasp_m` back along the approach to the grasp, on one branch
    (the one nearest the observation pose first), its joint route from that pose clear of
-   the arm itself; the fingers opened as wide as the neighbours allow on the way down,
+   the arm itself; the fingers opened as wide as the neighbours and the object itself allow on the way down,
    the table cleared. The best feasible grasp wins.
 
 `plan_grasp` runs these as named stages that pass values: the object's cloud and its completion
@@ -238,6 +238,15 @@ def scene_obstacles(selection: Selection, points_W: np.ndarray, table: TablePlan
     return tuple(spheres)
 
 
+def down_cloud(neighbours: np.ndarray, cloud: ObjectCloud) -> np.ndarray:
+    """What the open fingers must clear on their last few centimetres down to the grasp: the neighbours
+    (extruded to the table) and the object's own completed cloud. A finger that lands on the object itself
+    stops there as surely as on a neighbour: a mug's rim taken at 45 degrees with the fingers 85 mm apart put
+    the inner finger on the far wall (Table 6 exploration, mug 55820: blocked, pushed, then closed on nothing
+    five times; opened 4 cm it is held)."""
+    return np.vstack([np.asarray(neighbours, float).reshape(-1, 3), cloud.points])
+
+
 def approach_openings(candidate: GraspCandidate, config: PlannerConfig) -> list[float]:
     """The openings the fingers may approach with, widest first: the full stroke, then the grasp's width
     plus each of `opening_margins_m` (narrower than the stroke only)."""
@@ -246,13 +255,13 @@ def approach_openings(candidate: GraspCandidate, config: PlannerConfig) -> list[
     return [MAX_WIDTH_M, *sorted(narrower, reverse=True)]
 
 
-def approach_opening(candidate: GraspCandidate, scene: PointGrid, neighbours: PointGrid | None,
+def approach_opening(candidate: GraspCandidate, scene: PointGrid, below: PointGrid | None,
                      table: TablePlane, config: PlannerConfig) -> tuple[float | None, bool]:
     """(opening, clear down to the grasp): the widest opening (`approach_openings`) with which the
     gripper, grown by `approach_margin_m` (the arm follows the line only so closely), clears the scene
-    along the approach from the pre-grasp in and, when `open_fingers_at_grasp`, the neighbours
-    (`neighbours`) still open down to the grasp (the fingers close only there; on the object itself
-    a finger stopped short still closes). When no opening clears the neighbours down to the grasp, the
+    along the approach from the pre-grasp in and, when `open_fingers_at_grasp`, what lies below
+    (`below`: the neighbours and the object itself, `down_cloud`) still open down to the grasp (the
+    fingers close only there). When no opening clears what lies below down to the grasp, the
     narrowest that clears the approach, and False (such a grasp ranks after the others). (None, False)
     if none clears the approach, or if the gripper fully open comes within 1 cm of the table on it (the
     controller keeps its spheres for the fingers off the table, and they start fully open)."""
@@ -269,8 +278,8 @@ def approach_opening(candidate: GraspCandidate, scene: PointGrid, neighbours: Po
                                 outside_m=config.finger_outside_margin_m)):
             continue
         passed = float(opening)
-        if (not config.open_fingers_at_grasp or neighbours is None
-                or not np.any(collides_many(down, opening, neighbours, None, 0.0,
+        if (not config.open_fingers_at_grasp or below is None
+                or not np.any(collides_many(down, opening, below, None, 0.0,
                                             outside_m=config.finger_outside_margin_m))):
             return passed, True
     return passed, False
@@ -339,7 +348,7 @@ class _Problem:
     hands: tuple[np.ndarray, ...] = ()
     standard_tree: cKDTree | None = None
     scene_grid: PointGrid | None = None
-    neighbour_grid: PointGrid | None = None
+    below_grid: PointGrid | None = None      # what the open fingers must clear down to the grasp (`down_cloud`)
     weight_n: float = 0.0
     # Per candidate (by identity, the candidate kept beside its answer): its squeeze and load check, which
     # every ranking of a growing sample and the reach stage ask for again; the same inputs, the same answer.
@@ -633,7 +642,7 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
             continue
         if c.presentable is not None and not c.presentable(candidate.X_WG, q, person_point):
             continue
-        opening, clear_down = approach_opening(candidate, problem.scene_grid, problem.neighbour_grid, table, c)
+        opening, clear_down = approach_opening(candidate, problem.scene_grid, problem.below_grid, table, c)
         if opening is None:
             blocked += 1
             continue
@@ -820,7 +829,7 @@ def _sampled_plan(problem: _Problem, hand_predictor, timing: dict, start: float,
         if preference.enforced:
             problem.standard_tree = cKDTree(cloud.points[preference.region])
     problem.scene_grid = PointGrid(problem.scene)
-    problem.neighbour_grid = PointGrid(problem.neighbours.reshape(-1, 3))
+    problem.below_grid = PointGrid(down_cloud(problem.neighbours, cloud))
     problem.weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
     timing["preferences_s"] = time.perf_counter() - since - timing["candidates_s"]
     found, feasible, ranking, ranked = tiered_search(problem, candidates)
