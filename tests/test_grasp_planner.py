@@ -470,6 +470,31 @@ def test_an_object_wider_than_the_stroke_everywhere_is_refused_with_its_width():
     assert reason.endswith("the gripper opens 8.5 cm")
 
 
+def test_a_ball_wider_than_the_stroke_is_refused_with_its_width_despite_a_scans_stray_inner_faces():
+    # Held-out set 3's softball (a Columbia grasp database scan, 10.1 cm): a few faces inside the mesh near
+    # its cut base pair 4.5 cm apart, so the narrowest pair of all said "no collision-free antipodal grasp".
+    # A 10 cm ball and 50 of its 2,800 points, two patches inside it facing each other 4.5 cm apart.
+    from handover_drake.grasping.planner import no_candidate_reason
+
+    rng = np.random.default_rng(3)
+    normals = rng.normal(size=(3000, 3))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    normals = normals[normals[:, 2] > -0.8]
+    points = normals * 0.05 + [0.0, 0.0, 0.05]
+    y, z = np.meshgrid(np.linspace(-0.006, 0.006, 5), np.linspace(0.01, 0.02, 5))
+    stray = [np.column_stack([np.full(y.size, x), y.ravel(), z.ravel()]) for x in (0.02, -0.025)]
+    stray_normals = [np.tile([sign, 0.0, 0.0], (y.size, 1)) for sign in (1.0, -1.0)]
+    cloud = ObjectCloud(np.vstack([points, *stray]), np.vstack([normals, *stray_normals]),
+                        np.ones(len(points) + 2 * y.size, bool))
+    selection = Selection(True, "", object_label="softball")
+    table = TablePlane(np.array([0.0, 0.0, 1.0]), 0.0)
+    reason = no_candidate_reason(selection, cloud, table)
+    assert reason.startswith("the softball is ") and reason.endswith("the gripper opens 8.5 cm"), reason
+    assert 8.6 <= float(reason.split(" is ")[1].split(" cm")[0]) <= 10.1
+    from handover_drake.grasping.antipodal import narrowest_antipodal_width
+    assert narrowest_antipodal_width(cloud.points, cloud.normals, table.normal) < 0.05   # the narrowest of all
+
+
 def test_voxel_keys_order_and_group_points_as_the_voxel_rows_do():
     # `cell_keys` stands in for np.unique(axis=0) of the voxel indices (which sorts rows as records): the same
     # first point per voxel, the same voxel of each point and the same counts, negative coordinates included.

@@ -290,18 +290,20 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
 
 def narrowest_antipodal_width(points: np.ndarray, normals: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
                               friction: float = 0.8, samples: int = 200, line_radius_m: float = 0.003,
-                              max_width_m: float = 0.3, max_tilt: float = 0.5) -> float:
+                              max_width_m: float = 0.3, max_tilt: float = 0.5, quantile: float = 0.0) -> float:
     """The narrowest width across the object at which a pair of contacts lies in both friction cones, as
     `antipodal_pairs` pairs them (the farthest point along -n1 across the whole object) but with no stroke
     limit, closing within 30 degrees of the table's plane (`max_tilt`: |closing . up|; a pinch across the
     height of an object standing on the table would need a finger under it), over `samples` points
-    chosen by a fixed seed; inf if no pair. A can 86 mm across: 86 mm everywhere."""
+    chosen by a fixed seed; inf if no pair. A can 86 mm across: 86 mm everywhere. `quantile` > 0: the
+    width that share of the sampled points' pairs is narrower than, not the narrowest of them (a scan's
+    stray inner faces pair a few points of a 10 cm ball 4.5 cm apart)."""
     if not len(points):
         return float("inf")
     tree = cKDTree(points)
     cone = np.cos(np.arctan(friction))
     steps = np.arange(0.004, max_width_m, 0.003)
-    best = float("inf")
+    widths = []
     for i in np.random.default_rng(0).choice(len(points), size=min(samples, len(points)), replace=False):
         p1, n1 = points[i], normals[i]
         groups = tree.query_ball_point(p1[None, :] - steps[:, None] * n1[None, :], line_radius_m)
@@ -315,8 +317,10 @@ def narrowest_antipodal_width(points: np.ndarray, normals: np.ndarray, up: np.nd
         if ok.any():
             k = np.flatnonzero(ok)[np.argmax(distance[ok])]
             if abs(float(u[k] @ up)) <= max_tilt:
-                best = min(best, float(distance[k]))
-    return best
+                widths.append(float(distance[k]))
+    if not widths:
+        return float("inf")
+    return float(np.quantile(widths, quantile, method="lower")) if quantile > 0 else min(widths)
 
 
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,

@@ -58,6 +58,7 @@ from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Segmentation, TablePlane
 
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
+NARROW_SHARE = 0.05                 # "wider than the stroke": unless this share of the object is narrower
 
 
 @dataclass(frozen=True)
@@ -758,8 +759,9 @@ def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[
 def no_candidate_reason(selection: Selection, cloud: ObjectCloud, table: TablePlane,
                         backend: str = "antipodal") -> str:
     """Why no antipodal grasp was found: the object wider than the stroke wherever two contacts face each
-    other (`narrowest_antipodal_width`: a can 86 mm across), or collisions."""
-    width = narrowest_antipodal_width(cloud.points, cloud.normals, table.normal)
+    other (`narrowest_antipodal_width`: a can 86 mm across; all but `NARROW_SHARE` of the sampled points, so
+    that a few stray faces inside a scanned mesh do not hide a ball 10 cm across), or collisions."""
+    width = narrowest_antipodal_width(cloud.points, cloud.normals, table.normal, quantile=NARROW_SHARE)
     if np.isfinite(width) and width + WIDTH_MARGIN_M > MAX_WIDTH_M:
         name = (selection.object_label or "object").replace("_", " ")
         return f"the {name} is {width * 100:.1f} cm across, the gripper opens {MAX_WIDTH_M * 100:.1f} cm"
