@@ -474,6 +474,7 @@ def test_a_ball_wider_than_the_stroke_is_refused_with_its_width_despite_a_scans_
     # Held-out set 3's softball (a Columbia grasp database scan, 10.1 cm): a few faces inside the mesh near
     # its cut base pair 4.5 cm apart, so the narrowest pair of all said "no collision-free antipodal grasp".
     # A 10 cm ball and 50 of its 2,800 points, two patches inside it facing each other 4.5 cm apart.
+    from handover_drake.grasping.antipodal import narrowest_antipodal_width
     from handover_drake.grasping.planner import no_candidate_reason
 
     rng = np.random.default_rng(3)
@@ -491,7 +492,6 @@ def test_a_ball_wider_than_the_stroke_is_refused_with_its_width_despite_a_scans_
     reason = no_candidate_reason(selection, cloud, table)
     assert reason.startswith("the softball is ") and reason.endswith("the gripper opens 8.5 cm"), reason
     assert 8.6 <= float(reason.split(" is ")[1].split(" cm")[0]) <= 10.1
-    from handover_drake.grasping.antipodal import narrowest_antipodal_width
     assert narrowest_antipodal_width(cloud.points, cloud.normals, table.normal) < 0.05   # the narrowest of all
 
 

@@ -295,7 +295,7 @@ def narrowest_antipodal_width(points: np.ndarray, normals: np.ndarray, up: np.nd
     `antipodal_pairs` pairs them (the farthest point along -n1 across the whole object) but with no stroke
     limit, closing within 30 degrees of the table's plane (`max_tilt`: |closing . up|; a pinch across the
     height of an object standing on the table would need a finger under it), over `samples` points
-    chosen by a fixed seed; inf if no pair. A can 86 mm across: 86 mm everywhere. `quantile` > 0: the
+    chosen by a fixed seed; inf if no pair. A can 86 mm across: 86 mm everywhere. `quantile`: the
     width that share of the sampled points' pairs is narrower than, not the narrowest of them (a scan's
     stray inner faces pair a few points of a 10 cm ball 4.5 cm apart)."""
     if not len(points):
@@ -320,7 +320,7 @@ def narrowest_antipodal_width(points: np.ndarray, normals: np.ndarray, up: np.nd
                 widths.append(float(distance[k]))
     if not widths:
         return float("inf")
-    return float(np.quantile(widths, quantile, method="lower")) if quantile > 0 else min(widths)
+    return float(np.quantile(widths, quantile, method="lower"))     # quantile 0: the narrowest
 
 
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,

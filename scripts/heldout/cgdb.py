@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from common import at_rest, write_catalog
 
 REPO, OUT = sys.argv[1], Path(sys.argv[2])
 SRC = "models/cgdb/robert_data_unique/"
@@ -37,8 +38,6 @@ OBJECTS = {  # class name (the person's word) -> source file
     "toy_block": "blue_wood_block_1inx1in.vtk",
     "pudding_box": "jell-o_chocolate_flavor_pudding.vtk",
 }
-COLOURS = ["red", "blue", "green", "lime", "yellow", "orange", "white", "black", "grey", "silver", "brown",
-           "wood", "teal"]
 
 
 def read_vtk(text: str) -> trimesh.Trimesh:
@@ -58,21 +57,15 @@ def read_vtk(text: str) -> trimesh.Trimesh:
 
 
 (OUT / "meshes").mkdir(parents=True, exist_ok=True)
-lines = ["# Held-out set 3 (scripts/heldout/cgdb.py): Columbia grasp database scans", "classes:"]
-for k, (name, src) in enumerate(sorted(OBJECTS.items())):
+for name, src in sorted(OBJECTS.items()):
     text = subprocess.run(["git", "-C", REPO, "show", f"HEAD:{SRC}{src}"], capture_output=True, text=True,
                           check=True).stdout
     mesh = read_vtk(text)
     mesh.apply_scale(0.001)
-    transforms, probs = trimesh.poses.compute_stable_poses(mesh)
-    mesh.apply_transform(transforms[int(np.argmax(probs))])
-    lo, hi = mesh.bounds
-    mesh.apply_translation([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
+    at_rest(mesh)
     path = OUT / "meshes" / f"{name}.ply"
     mesh.export(path)
-    colour = COLOURS[k % len(COLOURS)]
     ext = mesh.extents
     print(f"{name:20s} {src:55s} {ext[0]*100:5.1f} x {ext[1]*100:5.1f} x {ext[2]*100:5.1f} cm  "
           f"faces {len(mesh.faces):6d} watertight {mesh.is_watertight}", file=sys.stderr)
-    lines += [f"  {name}:", f"    mesh: meshes/{name}.ply", f"    colours: {{{colour}: {{main: {colour}}}}}"]
-(OUT / "heldout.yaml").write_text("\n".join(lines) + "\n")
+write_catalog(OUT, "Held-out set 3 (scripts/heldout/cgdb.py): Columbia grasp database scans", list(OBJECTS))

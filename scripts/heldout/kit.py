@@ -24,13 +24,12 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+from common import at_rest, write_catalog
 
 REPO, OUT = sys.argv[1], Path(sys.argv[2])
 COMMIT, SRC = "be0ab948a21ea5bff2becb8efc4c1ba488d1cab3", "PyFlexRobotics/data/dex-net/kit/"
 MAX_FOOTPRINT_M = 0.080
 EXCLUDED = ("cup", "glass", "bowl", "can", "tin")
-COLOURS = ["red", "blue", "green", "lime", "yellow", "orange", "white", "black", "grey", "silver", "brown",
-           "wood", "teal"]
 COLOUR_WORDS = {"red", "blue", "green", "yellow", "orange", "white", "black", "grey", "brown"}
 SDF_INERTIA = {  # name: (mass kg, principal moments kg m^2), from gazebo-objects' SDF of the same scan
     "Amicelli": (0.06547265347096803, (1.3454642596078402e-04, 1.3331419707670962e-04, 4.809825128752694e-05)),
@@ -91,10 +90,7 @@ for name in names:
     mesh = trimesh.load(trimesh.util.wrap_as_stream(git("show", f"{COMMIT}:{SRC}{name}_800_tex.obj").encode()),
                         file_type="obj", force="mesh")
     mesh.apply_scale(real_scale(name, mesh))
-    transforms, probs = trimesh.poses.compute_stable_poses(mesh)
-    mesh.apply_transform(transforms[int(np.argmax(probs))])
-    lo, hi = mesh.bounds
-    mesh.apply_translation([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
+    at_rest(mesh)
     ext = mesh.extents
     keep = min(ext[0], ext[1]) <= MAX_FOOTPRINT_M
     print(f"{name:20s} {ext[0]*100:5.1f} x {ext[1]*100:5.1f} x {ext[2]*100:5.1f} cm  faces {len(mesh.faces):5d} "
@@ -102,9 +98,5 @@ for name in names:
     if keep:
         mesh.export(OUT / "meshes" / f"{words(name)}.ply")
         kept.append(words(name))
-lines = ["# Held-out set 4 (scripts/heldout/kit.py): KIT object database scans at their real size", "classes:"]
-for k, name in enumerate(sorted(kept)):
-    colour = COLOURS[k % len(COLOURS)]
-    lines += [f"  {name}:", f"    mesh: meshes/{name}.ply", f"    colours: {{{colour}: {{main: {colour}}}}}"]
-(OUT / "heldout.yaml").write_text("\n".join(lines) + "\n")
-print(f"{len(kept)} of {len(names)} kept: {OUT / 'heldout.yaml'}", file=sys.stderr)
+catalog = write_catalog(OUT, "Held-out set 4 (scripts/heldout/kit.py): KIT object database scans at their real size", kept)
+print(f"{len(kept)} of {len(names)} kept: {catalog}", file=sys.stderr)
