@@ -295,6 +295,42 @@ def test_the_open_fingers_come_down_clear_of_the_object_itself(default_scenario)
     assert not any(landed)
 
 
+def test_the_pads_close_onto_their_contacts_before_any_other_part_of_the_object(default_scenario):
+    # Table 6 exploration, a drill alone held by the person at its handle (seed 55821): its grasp on the
+    # handle where it meets the body put the body's underside in one pad's way; the finger stopped there,
+    # closed to 40 mm on a 24 mm grasp with only its tip on the drill, and the drill turned on the lift.
+    # Judged on the drill's true surface: no point of it lies in either pad's sweep deeper than 6 mm past the
+    # planned face (the scatter of a contact's own surface), where the unchecked plan holds a dozen.
+    from handover_drake.gripper import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M
+    from handover_drake.grasping.antipodal import FINGER_BACK_M
+    from handover_drake.models.catalog import load_catalog
+    from handover_drake.perception.template_fit import dense_surface
+
+    scene = dataclasses.replace(default_scenario.scene, seed=55821, count=1, classes=["power_drill"], copies=0)
+    drill = rendered(dataclasses.replace(default_scenario, scene=scene, objects=[]).validate())
+    placed = drill["station"].objects[0]
+    X_WO = placed.X_WO.GetAsMatrix4()
+    surface = dense_surface(load_catalog().get("power_drill")).points * placed.scale @ X_WO[:3, :3].T + X_WO[:3, 3]
+
+    def in_the_way(grasp) -> int:
+        local = (surface - grasp.X_WG[:3, 3]) @ grasp.X_WG[:3, :3]
+        band = local[(np.abs(local[:, 1]) <= FINGER_HALF_WIDTH_M) & (local[:, 2] >= -FINGER_BACK_M)
+                     & (local[:, 2] <= PAD_HALF_DEPTH_M)]
+        depth = np.abs(band[:, 0]) - grasp.width_m / 2
+        return int(np.sum((depth > 0.006) & (np.abs(band[:, 0]) <= (grasp.opening_m or 0.085) / 2)))
+
+    standard = load_catalog().get("power_drill").standard_part
+    checked = plan_for(drill, "power_drill", drill["config"], standard, "human")
+    unchecked = plan_for(drill, "power_drill", dataclasses.replace(drill["config"], sweep_depth_m=None),
+                         standard, "human")
+    assert checked.ok and unchecked.ok
+    print(f"true surface in the pads' way: checked {in_the_way(checked.grasp)} points "
+          f"({checked.grasp.width_m * 1000:.1f} mm), unchecked {in_the_way(unchecked.grasp)} "
+          f"({unchecked.grasp.width_m * 1000:.1f} mm)")
+    assert in_the_way(unchecked.grasp) >= 5
+    assert in_the_way(checked.grasp) == 0
+
+
 def test_a_heavy_object_is_not_held_where_its_weight_twists_it_out_of_the_pads(default_scenario):
     # e2e 70040/0: a drill standing on its handle taken at the end of its barrel turned out of the pads
     # on the lift (0.9 kg, 7.7 cm from the grasp). The same grasp wins this scene's plan without the check

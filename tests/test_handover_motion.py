@@ -37,6 +37,15 @@ def test_a_can_wider_than_the_stroke_is_lifted_by_its_rim(default_scenario):
     assert result["slip_m"] < 0.01 and min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0
 
 
+def test_a_fish_cans_rim_is_pinched_where_the_tilted_fingers_meet_it_at_their_pads(default_scenario):
+    # Table 6 tuning, fish can 50001: the rim taken with the fingers tilted 40 degrees, one finger's tip on the
+    # rim ahead of its pad (the can's cloud 6-14 mm past the pad's face at the finger's edge). The pads
+    # pinched it at their tips and it slid on the lift; a grasp whose pads meet the rim first holds.
+    result = run_stability_trial({"class": "fish_can", "setting": "no_part", "seed": 50001}, default_scenario)
+    assert result["success"], result
+    assert result["slip_m"] < 0.01 and min(result["contacts"]["at_end"]["squeeze_n"].values()) > 20.0
+
+
 @pytest.fixture(scope="module")
 def handover(default_scenario):
     """Seed 3: perception and Algorithm 2 on the rendered frame, then the motion until done."""

@@ -35,6 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from handover_drake.grasping.antipodal import (
+    FINGER_BACK_M,
     FINGER_OUTSIDE_MARGIN_M,
     MAX_WIDTH_M,
     WIDTH_MARGIN_M,
@@ -48,16 +49,17 @@ from handover_drake.grasping.cograsp import cograsp_scores, gripper_points, hand
 from handover_drake.grasping.grasp_quality import LIFT_ACCEL_M_S2, LoadCheck, load_check
 from handover_drake.grasping.grip_force import MAX_PAD_PRESSURE_PA, grip_force, hull_weight_n, twist_ratio
 from handover_drake.grasping.hands import predict_hands
-from handover_drake.grasping.point_grid import PointGrid
+from handover_drake.grasping.point_grid import PointGrid, boxes_hit
 from handover_drake.grasping.reachability import (  # noqa: F401  (re-exported: the planner's reach)
     GRASP_FRAME_IN_TOOL0_M, X_tool0_G, free_route_turn, reach, straight_approach)
 from handover_drake.grasping.shape_prior import ShapePrior, fit_shape_prior, instance_from_mask
-from handover_drake.gripper import FORCE_LIMIT_N, PREGRASP_M
+from handover_drake.gripper import FINGER_HALF_WIDTH_M, FORCE_LIMIT_N, PAD_HALF_DEPTH_M, PREGRASP_M
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Segmentation, TablePlane
 
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
+SWEEP_DEPTH_M = 0.006               # a pad's sweep holds none of the object deeper than this (`closes_onto_contacts`)
 NARROW_SHARE = 0.05                 # "wider than the stroke": unless this share of the object is narrower
 
 
@@ -99,6 +101,7 @@ class PlannerConfig:
     opening_margins_m: tuple[float, ...] = (0.03, 0.02)  # the fingers approach fully open or, where that
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
+    sweep_depth_m: float | None = SWEEP_DEPTH_M   # the pads close onto their contacts first (None: unchecked)
                                           # (with only the full stroke: e2e 40 -> 37 of the first 52)
     grip_force_limit_n: float = FORCE_LIMIT_N   # each pad's squeeze at most (the scenario's gripper)
     density_kg_m3: float = 1000.0         # the object's weight guessed from its cloud's hull: the catalog's
@@ -248,6 +251,26 @@ def down_cloud(neighbours: np.ndarray, cloud: ObjectCloud) -> np.ndarray:
     return np.vstack([np.asarray(neighbours, float).reshape(-1, 3), cloud.points])
 
 
+def closes_onto_contacts(candidate: GraspCandidate, opening_m: float, own: PointGrid | None,
+                         depth_m: float = SWEEP_DEPTH_M) -> bool:
+    """Whether each pad, closing from `opening_m` to the grasp's width, meets the object at its planned contact
+    first: no point of the object's own completed cloud lies in its face's sweep (the finger's width and length,
+    from `depth_m` past the grasp's pad face out to where the face starts). A point there is where the finger
+    stops instead: a drill taken by the handle where it meets the body closed to 40 mm on a 24 mm grasp, its
+    pad held only at the tips, and turned on the lift (Table 6 exploration, 55821); a tilted finger's tip on a
+    fish can's rim (tuning 50001, pinched at the tips). Points within `depth_m` of the face are the contact's
+    own surface and the completion's scatter (p95 2-3 mm against the true mesh)."""
+    if own is None or not own.n:
+        return True
+    half = candidate.width_m / 2
+    outer = max(opening_m / 2, half + depth_m)
+    finger_y, finger_z = (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M), (-FINGER_BACK_M, PAD_HALF_DEPTH_M)
+    lows = np.array([[half + depth_m, finger_y[0], finger_z[0]], [-outer, finger_y[0], finger_z[0]]])
+    highs = np.array([[outer, finger_y[1], finger_z[1]], [-half - depth_m, finger_y[1], finger_z[1]]])
+    X = candidate.X_WG
+    return not bool(boxes_hit(own, X[None, :3, :3], X[None, :3, 3], lows, highs, 0)[0])
+
+
 def approach_openings(candidate: GraspCandidate, config: PlannerConfig) -> list[float]:
     """The openings the fingers may approach with, widest first: the full stroke, then the grasp's width
     plus each of `opening_margins_m` (narrower than the stroke only)."""
@@ -350,6 +373,7 @@ class _Problem:
     standard_tree: cKDTree | None = None
     scene_grid: PointGrid | None = None
     below_grid: PointGrid | None = None      # what the open fingers must clear down to the grasp (`down_cloud`)
+    own_grid: PointGrid | None = None        # the object's own completed cloud (`closes_onto_contacts`)
     weight_n: float = 0.0
     # Per candidate (by identity, the candidate kept beside its answer): its squeeze and load check, which
     # every ranking of a growing sample and the reach stage ask for again; the same inputs, the same answer.
@@ -628,7 +652,8 @@ def candidate_load(problem: _Problem, candidate: GraspCandidate, force_n: float 
 def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, order: list[int],
               person_point: np.ndarray | None) -> tuple[list[Grasp], int]:
     """Stage 5: the best `runners_up + 1` feasible grasps in `order` (those whose open fingers clear the
-    neighbours down to the grasp first, then those whose weight does not twist them out of the pads), and
+    neighbours down to the grasp and whose pads close onto their contacts first, `closes_onto_contacts`, then
+    those whose weight does not twist them out of the pads), and
     how many were blocked on the approach. Feasible: a straight approach on one IK branch, a hand-over pose
     on that branch (`presentable`), an opening of the fingers that clears the scene on the way down.
     With `load_check`, a grasp whose pads do not resist the load ranks after those that do (else one whose
@@ -656,7 +681,9 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
                             c.grip_force_limit_n if force is None else force, c.pad_friction)
         load = candidate_load(problem, candidate, force) if c.load_check else None
         slips = not holding(c, load) if load is not None else twist > c.max_twist_ratio
-        feasible.append((not clear_down, slips, _to_grasp(
+        closes = c.sweep_depth_m is None or closes_onto_contacts(candidate, opening, problem.own_grid,
+                                                                   c.sweep_depth_m)
+        feasible.append((not (clear_down and closes), slips, _to_grasp(
             candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)))
         if len(feasible) >= 2 * (c.runners_up + 1):
             break
@@ -832,6 +859,7 @@ def _sampled_plan(problem: _Problem, hand_predictor, timing: dict, start: float,
             problem.standard_tree = cKDTree(cloud.points[preference.region])
     problem.scene_grid = PointGrid(problem.scene)
     problem.below_grid = PointGrid(down_cloud(problem.neighbours, cloud))
+    problem.own_grid = PointGrid(cloud.points)
     problem.weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
     timing["preferences_s"] = time.perf_counter() - since - timing["candidates_s"]
     found, feasible, ranking, ranked = tiered_search(problem, candidates)
