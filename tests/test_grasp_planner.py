@@ -544,3 +544,24 @@ def test_voxel_keys_order_and_group_points_as_the_voxel_rows_do():
         assert len(keys[0]) > 100
         for a, b in zip(rows[1:], keys[1:]):
             assert np.array_equal(np.ravel(a), b)
+
+
+def test_a_ledge_in_a_pads_way_is_found_and_the_contacts_own_surface_is_not():
+    # A 30 mm block gripped across its width (pads at +-16 mm), approached from above; a ledge standing out
+    # 12 mm on the +x side at the pads' tips is met by that pad before the block's face; a bump of 4 mm
+    # (a scan's scatter, a rounded face) is the contact's own surface.
+    from handover_drake.grasping.antipodal import GraspCandidate, grasp_pose
+    from handover_drake.grasping.planner import closes_onto_contacts
+
+    X_WG = grasp_pose(np.zeros(3), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]))
+    candidate = GraspCandidate(np.array([-0.015, 0.0, 0.0]), X_WG[:3, 2], X_WG[:3, 0], 0.032, X_WG, 1.0)
+    grid = np.stack(np.meshgrid(np.linspace(-0.015, 0.015, 13), np.linspace(-0.02, 0.02, 17),
+                                np.linspace(-0.03, 0.03, 25), indexing="ij"), axis=-1).reshape(-1, 3)
+    block = grid[(np.abs(grid[:, 0]) > 0.014) | (np.abs(grid[:, 1]) > 0.019) | (np.abs(grid[:, 2]) > 0.029)]
+    # The pads' tips are at +18 mm along the approach, which points down (-z): the ledge at z = -15 mm.
+    ledge = np.array([[0.016 + d, y, -0.015] for d in np.arange(0.0, 0.0121, 0.002) for y in (-0.005, 0.0, 0.005)])
+    bump = np.array([[0.016 + d, 0.0, 0.0] for d in (0.002, 0.004)])
+    assert closes_onto_contacts(candidate, 0.085, PointGrid(block))
+    assert closes_onto_contacts(candidate, 0.085, PointGrid(np.vstack([block, bump])))
+    assert not closes_onto_contacts(candidate, 0.085, PointGrid(np.vstack([block, ledge])))
+    assert closes_onto_contacts(candidate, 0.085, PointGrid(np.vstack([block, ledge])), depth_m=0.015)
