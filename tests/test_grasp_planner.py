@@ -382,15 +382,19 @@ def test_a_knife_whose_handle_is_the_persons_is_taken_by_its_blade_from_above(de
 def test_an_apple_is_not_held_by_its_stem(default_scenario):
     # e2e 70030/0: with no part stated, CoGrasp put the pads on the apple's 5 mm stem (far from the hands
     # it predicts on the body); they squeezed it out and knocked the apple about. A part under 1% of the
-    # object's box (a stem, a trigger) is tried after every other grasp.
+    # object's box (a stem, a trigger) is tried after every other grasp. The rule alone here: the pads' sweep
+    # check (`closes_onto_contacts`) keeps them off the stem too (the apple's top is in their way), so the
+    # plan without either is the stem, and with that check alone the body.
     apple = rendered(with_overrides(default_scenario, seed=70030))
-    config = apple["config"]
+    config = dataclasses.replace(apple["config"], min_engagement=0.0)
     plans = {penalty: plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=penalty,
-                                                                   min_engagement=0.0))
+                                                                   sweep_depth_m=None))
              for penalty in (0.0, config.small_part_penalty)}
     assert plans[0.0].ok and plans[0.0].grasp.width_m < 0.015            # the stem, without the rule
     held = plans[config.small_part_penalty]
     assert held.ok and all(g.width_m > 0.05 for g in (held.grasp, *held.runners_up))   # the body
+    swept = plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=0.0))
+    assert swept.ok and swept.grasp.width_m > 0.05
 
 
 def test_no_preference_grasps_leave_the_standard_area_free_and_reach(scene):
