@@ -9,7 +9,7 @@ from scipy.spatial import cKDTree
 
 from handover_drake.evaluation.grasp_protocol import grasp_contacts, project, touches
 from handover_drake.grasping.cloud import ObjectCloud, clean_cloud, complete_by_extrusion, masked_points
-from handover_drake.grasping.planner import plan_grasp
+from handover_drake.grasping.planner import SWEEP_DEPTH_M, plan_grasp
 from handover_drake.grasping.point_grid import PointGrid
 from handover_drake.messages import GraspResult, ParsedCommand, Selection
 from handover_drake.perception.detector import CatalogDetector
@@ -320,9 +320,9 @@ def test_the_pads_close_onto_their_contacts_before_any_other_part_of_the_object(
         return int(np.sum((depth > 0.006) & (np.abs(band[:, 0]) <= (grasp.opening_m or 0.085) / 2)))
 
     standard = load_catalog().get("power_drill").standard_part
-    checked = plan_for(drill, "power_drill", drill["config"], standard, "human")
-    unchecked = plan_for(drill, "power_drill", dataclasses.replace(drill["config"], sweep_depth_m=None),
-                         standard, "human")
+    checked = plan_for(drill, "power_drill", dataclasses.replace(drill["config"], sweep_depth_m=SWEEP_DEPTH_M),
+                       standard, "human")
+    unchecked = plan_for(drill, "power_drill", drill["config"], standard, "human")
     assert checked.ok and unchecked.ok
     print(f"true surface in the pads' way: checked {in_the_way(checked.grasp)} points "
           f"({checked.grasp.width_m * 1000:.1f} mm), unchecked {in_the_way(unchecked.grasp)} "
@@ -383,8 +383,8 @@ def test_an_apple_is_not_held_by_its_stem(default_scenario):
     # e2e 70030/0: with no part stated, CoGrasp put the pads on the apple's 5 mm stem (far from the hands
     # it predicts on the body); they squeezed it out and knocked the apple about. A part under 1% of the
     # object's box (a stem, a trigger) is tried after every other grasp. The rule alone here: the pads' sweep
-    # check (`closes_onto_contacts`) keeps them off the stem too (the apple's top is in their way), so the
-    # plan without either is the stem, and with that check alone the body.
+    # check (`closes_onto_contacts`, opt-in) keeps them off the stem too (the apple's top is in their way), so
+    # the plan without either is the stem, and with that check alone the body.
     apple = rendered(with_overrides(default_scenario, seed=70030))
     config = dataclasses.replace(apple["config"], min_engagement=0.0)
     plans = {penalty: plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=penalty,
@@ -393,7 +393,7 @@ def test_an_apple_is_not_held_by_its_stem(default_scenario):
     assert plans[0.0].ok and plans[0.0].grasp.width_m < 0.015            # the stem, without the rule
     held = plans[config.small_part_penalty]
     assert held.ok and all(g.width_m > 0.05 for g in (held.grasp, *held.runners_up))   # the body
-    swept = plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=0.0))
+    swept = plan_for(apple, "apple", dataclasses.replace(config, small_part_penalty=0.0, sweep_depth_m=SWEEP_DEPTH_M))
     assert swept.ok and swept.grasp.width_m > 0.05
 
 

@@ -1,5 +1,7 @@
 """In physics: the gripper grasps, lifts and holds an object; a whole pick and handover to the hand."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -37,10 +39,17 @@ def test_a_can_wider_than_the_stroke_is_lifted_by_its_rim(default_scenario):
     assert result["slip_m"] < 0.01 and min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0
 
 
-def test_a_fish_cans_rim_is_pinched_where_the_tilted_fingers_meet_it_at_their_pads(default_scenario):
+def test_a_fish_cans_rim_is_pinched_where_the_tilted_fingers_meet_it_at_their_pads(default_scenario, monkeypatch):
     # Table 6 tuning, fish can 50001: the rim taken with the fingers tilted 40 degrees, one finger's tip on the
     # rim ahead of its pad (the can's cloud 6-14 mm past the pad's face at the finger's edge). The pads
-    # pinched it at their tips and it slid on the lift; a grasp whose pads meet the rim first holds.
+    # pinched it at their tips and it slid on the lift; with the pads' sweep checked (opt-in,
+    # `closes_onto_contacts`) a grasp whose pads meet the rim first holds.
+    import handover_drake.settings as settings
+    from handover_drake.grasping.planner import SWEEP_DEPTH_M
+
+    plain = settings.planner_config
+    monkeypatch.setattr(settings, "planner_config",
+                        lambda scenario: dataclasses.replace(plain(scenario), sweep_depth_m=SWEEP_DEPTH_M))
     result = run_stability_trial({"class": "fish_can", "setting": "no_part", "seed": 50001}, default_scenario)
     assert result["success"], result
     assert result["slip_m"] < 0.01 and min(result["contacts"]["at_end"]["squeeze_n"].values()) > 20.0

@@ -59,7 +59,7 @@ from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Segmentation, TablePlane
 
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
-SWEEP_DEPTH_M = 0.006               # a pad's sweep holds none of the object deeper than this (`closes_onto_contacts`)
+SWEEP_DEPTH_M = 0.006               # a pad's sweep holds none of the object deeper than this (`closes_onto_contacts`, opt-in)
 NARROW_SHARE = 0.05                 # "wider than the stroke": unless this share of the object is narrower
 
 
@@ -101,7 +101,9 @@ class PlannerConfig:
     opening_margins_m: tuple[float, ...] = (0.03, 0.02)  # the fingers approach fully open or, where that
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
-    sweep_depth_m: float | None = SWEEP_DEPTH_M   # the pads close onto their contacts first (None: unchecked)
+    # The pads close onto their contacts first (`closes_onto_contacts`; e.g. SWEEP_DEPTH_M). Off by default:
+    # it held a drill and a fish can more in Table 6 (tuning, exploration) but lost one e2e episode a range.
+    sweep_depth_m: float | None = None
                                           # (with only the full stroke: e2e 40 -> 37 of the first 52)
     grip_force_limit_n: float = FORCE_LIMIT_N   # each pad's squeeze at most (the scenario's gripper)
     density_kg_m3: float = 1000.0         # the object's weight guessed from its cloud's hull: the catalog's
