@@ -35,12 +35,12 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from handover_drake.grasping.antipodal import (
-    FINGER_BACK_M,
     FINGER_OUTSIDE_MARGIN_M,
     MAX_WIDTH_M,
     WIDTH_MARGIN_M,
     GraspCandidate,
     collides_many,
+    gripper_boxes,
     narrowest_antipodal_width,
     sample_grasps,
 )
@@ -53,7 +53,7 @@ from handover_drake.grasping.point_grid import PointGrid, boxes_hit
 from handover_drake.grasping.reachability import (  # noqa: F401  (re-exported: the planner's reach)
     GRASP_FRAME_IN_TOOL0_M, X_tool0_G, free_route_turn, reach, straight_approach)
 from handover_drake.grasping.shape_prior import ShapePrior, fit_shape_prior, instance_from_mask
-from handover_drake.gripper import FINGER_HALF_WIDTH_M, FORCE_LIMIT_N, PAD_HALF_DEPTH_M, PREGRASP_M
+from handover_drake.gripper import FORCE_LIMIT_N, PREGRASP_M
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Segmentation, TablePlane
@@ -101,10 +101,10 @@ class PlannerConfig:
     opening_margins_m: tuple[float, ...] = (0.03, 0.02)  # the fingers approach fully open or, where that
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
+                                          # (with only the full stroke: e2e 40 -> 37 of the first 52)
     # The pads close onto their contacts first (`closes_onto_contacts`; e.g. SWEEP_DEPTH_M). Off by default:
     # it held a drill and a fish can more in Table 6 (tuning, exploration) but lost one e2e episode a range.
     sweep_depth_m: float | None = None
-                                          # (with only the full stroke: e2e 40 -> 37 of the first 52)
     grip_force_limit_n: float = FORCE_LIMIT_N   # each pad's squeeze at most (the scenario's gripper)
     density_kg_m3: float = 1000.0         # the object's weight guessed from its cloud's hull: the catalog's
                                           # classes weigh 250-3500 kg/m3 of their meshes (median 800)
@@ -266,7 +266,7 @@ def closes_onto_contacts(candidate: GraspCandidate, opening_m: float, own: Point
         return True
     half = candidate.width_m / 2
     outer = max(opening_m / 2, half + depth_m)
-    finger_y, finger_z = (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M), (-FINGER_BACK_M, PAD_HALF_DEPTH_M)
+    _, finger_y, finger_z = gripper_boxes(candidate.width_m)[0]          # the +x finger's width and length
     lows = np.array([[half + depth_m, finger_y[0], finger_z[0]], [-outer, finger_y[0], finger_z[0]]])
     highs = np.array([[outer, finger_y[1], finger_z[1]], [-half - depth_m, finger_y[1], finger_z[1]]])
     X = candidate.X_WG
@@ -861,7 +861,7 @@ def _sampled_plan(problem: _Problem, hand_predictor, timing: dict, start: float,
             problem.standard_tree = cKDTree(cloud.points[preference.region])
     problem.scene_grid = PointGrid(problem.scene)
     problem.below_grid = PointGrid(down_cloud(problem.neighbours, cloud))
-    problem.own_grid = PointGrid(cloud.points)
+    problem.own_grid = PointGrid(cloud.points) if config.sweep_depth_m is not None else None
     problem.weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
     timing["preferences_s"] = time.perf_counter() - since - timing["candidates_s"]
     found, feasible, ranking, ranked = tiered_search(problem, candidates)
