@@ -473,10 +473,14 @@ def test_learned_backends_run_tiny_random_networks_from_paths(scene, tmp_path):
         TorchGraspScorer(tmp_path / "missing.pt", scorer_net)
 
 
-@pytest.mark.parametrize("name, scale", [("fish_can", 1.05), ("chef_can", 0.95)])
-def test_a_can_wider_than_the_stroke_is_pinched_by_its_rim_from_above(default_scenario, name, scale):
+@pytest.mark.parametrize("name, scale, chord", [("fish_can", 1.05, True), ("chef_can", 0.95, False)])
+def test_a_can_wider_than_the_stroke_is_taken_across_a_chord_or_pinched_by_its_rim(default_scenario, name, scale,
+                                                                                    chord):
     # YCB's tuna fish can is 85.6 mm across, the master chef can 102 mm: the 2F-85 opens 85 mm. Their lids
-    # are recessed inside a raised rim 5 mm across, which the pads pinch, one finger in the recess.
+    # are recessed inside a raised rim 5 mm across, which the pads can pinch, one finger in the recess. The
+    # fish can is taken across a chord instead, at the pads' side edges, its side in their depth; the chef
+    # can's chords within the stroke lean more than 30 degrees off its normals (the squeeze would take more
+    # than 0.58 of the pads' friction): its rim.
     scene = rendered(dataclasses.replace(default_scenario, objects=[
         ObjectPlacement(name, "blue", scale, [0.0, 0.0], 0.0)]).validate())
     result = plan_for(scene, name, scene["config"])
@@ -485,9 +489,12 @@ def test_a_can_wider_than_the_stroke_is_pinched_by_its_rim_from_above(default_sc
     radius = {"fish_can": 0.043, "chef_can": 0.051}[name] * scale
     for grasp in (result.grasp,) + result.runners_up[:2]:
         p_O = can.X_WO.inverse() @ grasp.contact_W
-        assert grasp.width_m < 0.016                                 # across the rim, not the can
         assert radius - 0.008 < np.hypot(p_O[0], p_O[1]) < radius + 0.003, (p_O, grasp.X_WG[:3, 2])
         assert grasp.X_WG[2, 2] < -0.5                               # from above
+        if chord:
+            assert 0.07 < grasp.width_m <= 0.085 and grasp.engagement > 0.4    # across the can, its side
+        else:
+            assert grasp.width_m < 0.016                             # across the rim, not the can
 
 
 def test_an_object_wider_than_the_stroke_everywhere_is_refused_with_its_width():

@@ -135,3 +135,17 @@ def test_the_compiled_pad_pressure_is_the_numpy_one():
                 assert np.allclose([*a.centre_m, a.torsion_m, a.area_m2], [*b.centre_m, b.torsion_m, b.area_m2],
                                    rtol=1e-12, atol=1e-15)
     assert checked >= 6
+
+
+def test_a_chord_steeper_than_the_friction_cone_is_squeezed_out_of_the_pads():
+    # A chord held at the pads' side edges: the contacts' normals lean `a` off the closing axis, so each pad's
+    # squeeze pushes the object sideways by F sin a against the friction mu F cos a. With mu 0.8 a chord at 19
+    # degrees (a fish can's, 80 mm across 86) holds with room for the load; one at 42 degrees (tan 0.9 > 0.8)
+    # slides out whatever it weighs; a centred grasp (0) is as before.
+    block = box_cloud((0.03, 0.06, 0.03), (0.0, 0.0, -0.015), spacing=0.002)
+    light = lambda tan: load_check(RIG_X_WG, 0.034, block, None, 0.01, 60.0, 0.8, com_W=np.zeros(3),  # noqa: E731
+                                   lift_accel_m_s2=0.0, gravity_W=RIG_GRAVITY, edge_tan=tan)
+    assert light(0.0).slide_twist < 0.01
+    assert light(np.tan(np.radians(19.0))).slide_twist == pytest.approx(np.tan(np.radians(19.0)) / 0.8, rel=0.02)
+    assert light(0.9).slide_twist > 1.0 > light(0.75).slide_twist
+    assert light(-0.9).slide_twist == pytest.approx(light(0.9).slide_twist, rel=1e-6)   # either side

@@ -145,3 +145,35 @@ def test_a_neighbours_wall_just_outside_a_finger_blocks_it_and_the_object_inside
     assert not hit(wall(outer + 0.005))                                  # beyond the margin
     inside = PointGrid(np.column_stack([np.full(ys.size, 0.5 + width / 2 - 0.001), ys.ravel(), zs.ravel()]))
     assert not hit(inside)                                               # 1 mm inside the pad: not grown
+
+
+def test_a_can_wider_than_the_stroke_is_taken_across_a_chord_at_the_pads_side_edges():
+    # A fish can lying flat, 86 mm across: no line through its axis fits the 85 mm stroke, so its side pairs
+    # only as chords. Flat pads centred on a chord meet the can's bulge between the contacts; slid along
+    # their width until the contacts sit at their side edges, they come down clear of it and close on the
+    # contacts alone, the can's whole height in their depth (not its rim at their tips).
+    from handover_drake.grasping.antipodal import EDGE_INSET_M, FINGER_HALF_WIDTH_M, edge_pairs
+    from handover_drake.grasping.grasp_quality import load_check
+    from handover_drake.perception.segmentation import TablePlane
+
+    points, normals = cylinder_cloud(0.043, 0.033, np.array([0.45, 0.0, 0.0]), spacing=0.003)
+    grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(4), samples=80)
+    chords = [g for g in grasps if g.edge_tan != 0.0]
+    assert len(chords) >= 10
+    for g in chords:
+        assert g.width_m <= MAX_WIDTH_M and g.approach_W @ UP < -0.99           # from above, across the side
+        assert not collides(g.X_WG, g.width_m, points, UP, 0.0)
+        local = (g.contact_W - g.X_WG[:3, 3]) @ g.X_WG[:3, :3]
+        assert abs(local[1]) == pytest.approx(FINGER_HALF_WIDTH_M - EDGE_INSET_M, abs=1e-6)   # at a side edge
+        assert np.sign(local[1]) == -np.sign(g.edge_tan)       # the squeeze pushes toward the contact's side
+        assert 0.26 < abs(g.edge_tan) <= np.tan(np.radians(30.0)) + 1e-9   # 15-30 degrees: inside the cone
+        load = load_check(g.X_WG, g.width_m, points, TablePlane(UP, 0.0), 0.171 * 9.81, 60.0, 0.8,
+                          edge_tan=g.edge_tan)
+        assert load.engagement > 0.4 and load.utilisation < 1.0             # its height in the pads
+    # Without the chords (the straight pairs alone), only the can's top pairs: nothing across its side.
+    straight = [g for g in grasps if g.edge_tan == 0.0]
+    assert all(abs(g.baseline_W @ UP) > 0.5 or g.width_m < 0.02 for g in straight)
+    # A box's long sides pair as no chord: the tilted lines leave both friction cones before the stroke.
+    box, box_normals = box_cloud((0.10, 0.05, 0.05), [0.4, 0.0, 0.0])
+    faces = np.flatnonzero(np.abs(box_normals[:, 0]) > 0.9)
+    assert edge_pairs(box, box_normals, faces[::5]) == []

@@ -32,6 +32,9 @@ SHIFTS_M = (0.0, 0.006, 0.012, 0.017)  # how far the pads may slide back along t
                                        # tips clear the table (`table_shifts`), for a neighbour in the way
 MAX_SHIFT_M = 0.0175            # ... at most: the contacts stay 0.5 mm inside the pads' tips (a 3 mm blade's do)
 EXTRA_SEED_ROUNDS = 3           # more first contacts for an object whose contacts rarely pair (`antipodal_pairs`)
+EDGE_TILTS_DEG = (15.0, 20.0, 25.0, 30.0)  # a chord's tilts from the contacts' normals (`edge_pairs`): at most 30
+                                            # degrees, where the squeeze alone takes 0.58 of the pads' 0.8 friction
+EDGE_INSET_M = 0.0005           # a chord's contacts this far inside the pads' side edges
 TABLE_CLEARANCE_M = 0.0005      # the gripper at a grasp stays this far above the table (`collides_many`); a low
                                 # object's grasp slides back until its finger tips are just there (`table_shifts`):
                                 # a 3 mm knife blade held 0.5 mm inside the pads' tips leaves 0.5 mm (with 2 mm, no
@@ -53,6 +56,8 @@ class GraspCandidate:
     width_m: float              # opening needed (contact distance plus a margin)
     X_WG: np.ndarray            # 4 x 4
     quality: float              # antipodal alignment x centring x room for the open fingers, in [0, 1]
+    edge_tan: float = 0.0       # a chord at the pads' side edges (`edge_pairs`): tan of the contacts' normals
+                                # from the closing axis, signed along the grasp's y (the pads' side); 0: centred
 
 
 def cross3(a, b) -> np.ndarray:
@@ -261,12 +266,13 @@ def seed_indices(count: int, rng: np.random.Generator, samples: int, seeds: np.n
 
 def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Generator, samples: int,
                     friction: float = 0.8, line_radius_m: float = 0.003,
-                    seeds: np.ndarray | None = None) -> list[tuple[int, int, float]]:
+                    seeds: np.ndarray | None = None, unpaired: list | None = None) -> list[tuple[int, int, float]]:
     """(i, j, alignment) contact pairs inside both friction cones, width within the stroke.
 
     `samples` first contacts (`seed_indices`); where fewer than a quarter of them pair up (a can wider than
     the stroke pairs only on its 5 mm rim, about one contact in twelve), up to `EXTRA_SEED_ROUNDS` more
     rounds of as many untried contacts (from `seeds` when given), until a quarter of `samples` have paired.
+    `unpaired`: when given, the first contacts tried that found no partner are appended to it.
     """
     grid = PointGrid(points, cell_m=4 * line_radius_m)
     cone = np.cos(np.arctan(friction))
@@ -281,6 +287,8 @@ def antipodal_pairs(points: np.ndarray, normals: np.ndarray, rng: np.random.Gene
         partners, alignment = farthest_partners(grid, normals, batch, lines, line_radius_m, cone, 0.004,
                                                 MAX_WIDTH_M - WIDTH_MARGIN_M)
         pairs += [(int(i), int(j), float(a)) for i, j, a in zip(batch, partners, alignment) if j >= 0]
+        if unpaired is not None:
+            unpaired += [int(i) for i, j in zip(batch, partners) if j < 0]
         pool = np.flatnonzero(~tried & (seeds if seeds is not None and seeds.any() else True))
         if len(pairs) >= samples // 4 or not len(pool):
             break
@@ -323,12 +331,63 @@ def narrowest_antipodal_width(points: np.ndarray, normals: np.ndarray, up: np.nd
     return float(np.quantile(widths, quantile, method="lower"))     # quantile 0: the narrowest
 
 
+def edge_pairs(points: np.ndarray, normals: np.ndarray, firsts: np.ndarray, friction: float = 0.8,
+               line_radius_m: float = 0.003) -> list[tuple[int, int, float, np.ndarray, float]]:
+    """(i, j, alignment, y_out, tan) chords for first contacts that pair with nothing along -n1 within the stroke:
+    lines tilted from -n1 by each of `EDGE_TILTS_DEG` toward four tangents (the least tilt that pairs, per
+    tangent), kept where both contacts' normals lean the same way off the chord (`y_out`, unit, across it).
+    Flat pads centred on such a chord meet the object's bulge between the contacts; slid along their width
+    until the contacts sit at their side edges (`EDGE_INSET_M`) they close on the contacts alone. A fish can
+    85.6 mm across, wider than the stroke through its axis, is taken across an 80 mm chord with its whole
+    side in the pads' depth instead of its 4 mm rim at their tips. `tan`: of the contacts' normals from the
+    chord (the pads' squeeze pushes the object that much sideways, toward -y_out, against friction)."""
+    firsts = np.asarray(firsts, np.int64)
+    if not len(firsts):
+        return []
+    grid = PointGrid(points, cell_m=4 * line_radius_m)
+    cone = np.cos(np.arctan(friction))
+    steps = np.arange(0.004, MAX_WIDTH_M - WIDTH_MARGIN_M, 0.003)
+    n1 = normals[firsts]
+    helper = np.where(np.abs(n1[:, 2:3]) < 0.9, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
+    t1 = cross3(n1, helper)
+    t1 /= np.linalg.norm(t1, axis=1)[:, None]
+    t2 = cross3(n1, t1)
+    chords, max_tan = [], float(np.tan(np.radians(max(EDGE_TILTS_DEG))))
+    for tangent in (t1, -t1, t2, -t2):
+        found = np.full(len(firsts), -1)
+        for tilt in np.radians(EDGE_TILTS_DEG):
+            todo = np.flatnonzero(found < 0)
+            if not len(todo):
+                break
+            line = -n1[todo] * np.cos(tilt) + tangent[todo] * np.sin(tilt)
+            lines = points[firsts[todo]][:, None, :] + steps[None, :, None] * line[:, None, :]
+            partners, _ = farthest_partners(grid, normals, firsts[todo], lines, line_radius_m, cone, 0.004,
+                                            MAX_WIDTH_M - WIDTH_MARGIN_M)
+            found[todo] = partners
+        for i, j in zip(firsts, found):
+            if j < 0:
+                continue
+            b = points[j] - points[i]
+            b /= np.linalg.norm(b)
+            out1, out2 = normals[i] - (normals[i] @ b) * b, normals[j] - (normals[j] @ b) * b
+            size = float(np.linalg.norm(out1))
+            if size < 1e-6 or out2 @ out1 <= 0.0:
+                continue
+            cosines = np.array([-(normals[i] @ b), normals[j] @ b])
+            tan = float(np.mean(np.sqrt(np.maximum(1.0 - cosines ** 2, 0.0)) / np.maximum(cosines, 1e-6)))
+            if tan > max_tan:                    # the partner within the line's 3 mm leans more than its tilt
+                continue
+            chords.append((int(i), int(j), float(cosines.mean()), out1 / size, tan))
+    return chords
+
+
 def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, table_normal: np.ndarray | None,
                   table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 8,
                   friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
                   max_candidates: int = 2000, seeds: np.ndarray | None = None,
-                  outside_m: float = FINGER_OUTSIDE_MARGIN_M) -> list[GraspCandidate]:
-    """Collision-free antipodal candidates (at most `max_candidates`), best quality first.
+                  outside_m: float = FINGER_OUTSIDE_MARGIN_M, chords: bool = True) -> list[GraspCandidate]:
+    """Collision-free antipodal candidates (at most `max_candidates`), best quality first; with `chords`, an
+    object wider than the stroke almost everywhere gets chords at the pads' side edges too (`edge_pairs`).
 
     `seeds`: (N,) mask of the points the robot may hold (see `seed_indices`); None: all of them. `outside_m`:
     the fingers' outer faces this much further out against the scene (`FINGER_OUTSIDE_MARGIN_M`).
@@ -338,7 +397,9 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
     scene_W = PointGrid(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
     extent = max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 1e-3)
     pairs = []
-    for i, j, alignment in antipodal_pairs(points, normals, rng, samples, friction, seeds=seeds):
+    unpaired: list[int] = []
+    straight = antipodal_pairs(points, normals, rng, samples, friction, seeds=seeds, unpaired=unpaired)
+    for i, j, alignment in straight:
         p1, p2 = points[i], points[j]
         baseline = (p2 - p1) / np.linalg.norm(p2 - p1)
         width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
@@ -355,22 +416,41 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         directions = np.cos(thetas)[:, None] * u + np.sin(thetas)[:, None] * v
         directions = directions[directions @ up <= 0.2]           # never from below the object
         if len(directions):
-            pairs.append((p1, baseline, width, centre, directions, alignment * centring, room))
+            pairs.append((p1, baseline, width, centre, directions, alignment * centring, room,
+                          np.zeros(len(directions))))
+    if chords and len(unpaired) > 3 * len(straight):
+        # Wider than the stroke almost everywhere (three first contacts in four pair with nothing within it):
+        # chords at the pads' side edges (`edge_pairs`), approached across the chord and its side.
+        for i, j, alignment, out, tan in edge_pairs(points, normals, np.array(unpaired[:samples]), friction):
+            p1, p2 = points[i], points[j]
+            baseline = (p2 - p1) / np.linalg.norm(p2 - p1)
+            width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
+            middle = 0.5 * (p1 + p2)
+            across = cross3(baseline, out)
+            directions = np.array([across, -across])
+            keep = directions @ up <= 0.2
+            if not keep.any():
+                continue
+            centring = float(np.exp(-np.linalg.norm(middle - centroid) / (0.5 * extent)))
+            room = float(np.clip((MAX_WIDTH_M - width) / 2 / APPROACH_ROOM_M, 0.25, 1.0))
+            # y_G = approach x baseline: +out for `across`, -out for its opposite; the tan signed along y_G.
+            pairs.append((p1, baseline, width, middle + (FINGER_HALF_WIDTH_M - EDGE_INSET_M) * out,
+                          directions[keep], alignment * centring, room, np.array([tan, -tan])[keep]))
     if not pairs:
         return []
     # A low object, or its own lid in the way (a can's rim pinched from above): slide the pads back along the
     # approach (the contact stays on the pads) as little as frees the gripper (`free_shifts`), every pair at once.
     shifts = free_shifts_of_pairs([(np.tile(centre, (len(directions), 1)), baseline, directions, width)
-                                   for _, baseline, width, centre, directions, _, _ in pairs],
+                                   for _, baseline, width, centre, directions, *_ in pairs],
                                   scene_W, table_normal, table_offset, outside_m=outside_m)
     candidates = []
-    for (p1, baseline, width, centre, directions, aligned, room), shift_of in zip(pairs, shifts):
+    for (p1, baseline, width, centre, directions, aligned, room, edge_tans), shift_of in zip(pairs, shifts):
         if len(candidates) >= max_candidates:
             break
-        for direction, shift in zip(directions, shift_of):
+        for direction, shift, edge_tan in zip(directions, shift_of, edge_tans):
             if np.isnan(shift):
                 continue
             X_WG = grasp_pose(centre - shift * direction, baseline, direction)
             candidates.append(GraspCandidate(p1.copy(), X_WG[:3, 2].copy(), baseline, width, X_WG,
-                                             float(aligned * (1.0 - shift / 0.05) * room)))
+                                             float(aligned * (1.0 - shift / 0.05) * room), float(edge_tan)))
     return sorted(candidates, key=lambda c: -c.quality)

@@ -345,9 +345,13 @@ def _pressed_in(reach: np.ndarray, total: float) -> np.ndarray:
 
 def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: TablePlane | None,
                weight_n: float, force_n: float, friction: float, com_W: np.ndarray | None = None,
-               lift_accel_m_s2: float = LIFT_ACCEL_M_S2, gravity_W: np.ndarray = GRAVITY_DIRECTION_W) -> LoadCheck:
+               lift_accel_m_s2: float = LIFT_ACCEL_M_S2, gravity_W: np.ndarray = GRAVITY_DIRECTION_W,
+               edge_tan: float = 0.0) -> LoadCheck:
     """The load check of one grasp on the object's (completed) cloud; `com_W` defaults to its centroid.
-    `table`: an object resting on it, taken from above, reaches down to it between the pads, seen or not."""
+    `table`: an object resting on it, taken from above, reaches down to it between the pads, seen or not.
+    `edge_tan`: a chord at the pads' side edges (`antipodal.edge_pairs`), the tan of its contacts' normals from
+    the closing axis, signed along y: each pad's squeeze then pushes the object toward -y, which the contacts'
+    friction must hold besides the load (a chord steeper than the friction cone slides out: tan a > mu)."""
     points_W = np.asarray(points_W, float).reshape(-1, 3)
     com = points_W.mean(axis=0) if com_W is None else np.asarray(com_W, float)
     local = _on_the_pads(X_WG, points_W)
@@ -374,7 +378,11 @@ def load_check(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
     tau_G = R.T @ cross3(com - X_WG[:3, 3], f_W)
     twist = float(R[:, 0] @ cross3(com - (X_WG[:3, 3] + R @ centre_G), f_W))
     radius = sum(max(p.torsion_m, 0.0005) for p in pressures)
-    slide = float(np.hypot(np.hypot(f_G[1], f_G[2]) / (2 * friction * force_n),
+    # A chord at the pads' edges: each pad's squeeze F meets a surface whose normal is at a from the closing
+    # axis, F cos a of normal force and F sin a along it, toward -y; the friction the contacts hold is mu F cos a.
+    cos_a = 1.0 / np.sqrt(1.0 + edge_tan ** 2)
+    squeeze_y = -2.0 * force_n * edge_tan * cos_a
+    slide = float(np.hypot(np.hypot(f_G[1] + squeeze_y, f_G[2]) / (2 * friction * force_n * cos_a),
                            twist / (friction * force_n * radius)))
     tilt = float(max(abs(tau_G[1]) / (force_n * levers.mean()), abs(tau_G[2]) / (force_n * lengths.mean())))
     engagement = float(np.clip(levers.min() / (2 * PAD_HALF_DEPTH_M), 0.0, 1.0))

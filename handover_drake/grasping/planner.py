@@ -121,6 +121,10 @@ class PlannerConfig:
     min_engagement: float = 0.2           # ... a grasp filling less of it than this ranks with those that do not
                                           # hold: pinched in the pads' last few mm, it turns or slides out
                                           # (Table 6 tuning seeds, no part: 41 -> 42 of 45; 0 = any)
+    chords: bool = True                   # an object wider than the stroke: chords at the pads' side edges too
+                                          # (`antipodal.edge_pairs`), and those whose pads hold it go before its
+                                          # other grasps (a fish can's rim, pinched in the pads' last 4 mm, was
+                                          # lost one try in six; across a chord its whole side is in the pads)
     lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
     backend: str = "antipodal"            # the candidates: antipodal pairs, or "contact_graspnet" (the network)
     catalog: object = None                # the classes the robot knows (templates, parts); None: the shipped ones
@@ -354,6 +358,7 @@ class Ranking:
     reason_none: str
     person_point: np.ndarray | None
     holds: np.ndarray | None = None        # per candidate: its pads resist the object's load (None: unchecked)
+    first: np.ndarray | None = None        # ... and of those, the ones tried first (`chords`)
 
 
 @dataclass
@@ -482,7 +487,7 @@ def sample(problem: _Problem, seeds: np.ndarray | None) -> list[GraspCandidate]:
                                   t.normal, t.offset, contact_points=contacts)
     return sample_grasps(problem.cloud.points, problem.cloud.normals, problem.scene, t.normal, t.offset,
                          problem.rng, samples=c.samples, approaches=c.approaches, seeds=seeds,
-                         outside_m=c.finger_outside_margin_m)
+                         outside_m=c.finger_outside_margin_m, chords=c.chords)
 
 
 def first_sample(problem: _Problem) -> list[GraspCandidate]:
@@ -606,7 +611,13 @@ def rank(problem: _Problem, candidates: list[GraspCandidate]) -> Ranking:
     loads = [candidate_load(problem, c) for c in candidates]
     held = np.array([holding(problem.config, load) for load in loads], bool)
     engagement = np.array([load.engagement for load in loads])
-    return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=held)
+    first = held & chord_candidates(problem.config, candidates) if problem.config.chords else None
+    return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=held, first=first)
+
+
+def chord_candidates(config: PlannerConfig, candidates: list[GraspCandidate]) -> np.ndarray:
+    """Which candidates are chords at the pads' side edges (`antipodal.edge_pairs`)."""
+    return np.array([c.edge_tan != 0.0 for c in candidates], bool)
 
 
 def within_load(config: PlannerConfig, load_ratio: float, engagement: float) -> bool:
@@ -646,7 +657,7 @@ def candidate_load(problem: _Problem, candidate: GraspCandidate, force_n: float 
         return known[2]
     load = load_check(candidate.X_WG, candidate.width_m, problem.cloud.points, problem.table, problem.weight_n,
                       c.grip_force_limit_n if force is None else force, c.pad_friction,
-                      lift_accel_m_s2=c.lift_accel_m_s2)
+                      lift_accel_m_s2=c.lift_accel_m_s2, edge_tan=candidate.edge_tan)
     problem.loads[id(candidate)] = (candidate, force, load)
     return load
 
@@ -685,22 +696,26 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
         slips = not holding(c, load) if load is not None else twist > c.max_twist_ratio
         closes = c.sweep_depth_m is None or closes_onto_contacts(candidate, opening, problem.own_grid,
                                                                    c.sweep_depth_m)
-        feasible.append((not (clear_down and closes), slips, _to_grasp(
+        chord_first = c.chords and candidate.edge_tan != 0.0 and not slips
+        feasible.append((not (clear_down and closes), slips, not chord_first, _to_grasp(
             candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)))
         if len(feasible) >= 2 * (c.runners_up + 1):
             break
-    ranked = sorted(feasible, key=lambda item: (item[0], item[1], -item[2].score))
+    ranked = sorted(feasible, key=lambda item: (item[0], item[1], item[2], -item[3].score))
     return [grasp for *_, grasp in ranked][:c.runners_up + 1], blocked
 
 
 def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int,
-           person_point: np.ndarray | None, held: np.ndarray | None = None) -> _Found:
+           person_point: np.ndarray | None, held: np.ndarray | None = None,
+           first: np.ndarray | None = None) -> _Found:
     """The first of `tiers` of `stage` with a feasible grasp; the candidates `held` (whose pads resist their load)
     first (best score first within each)."""
     blocked, kept_any = 0, False
     by_score = np.argsort(-scores)
     if held is not None:
         by_score = by_score[np.argsort(~held[by_score], kind="stable")]
+    if first is not None:
+        by_score = by_score[np.argsort(~first[by_score], kind="stable")]
     for tier in tiers:
         if tier.stage != stage or not np.any(tier.keep):
             continue
@@ -714,7 +729,8 @@ def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarr
 
 
 def _search_ranked(problem: _Problem, candidates: list[GraspCandidate], ranking: Ranking, stage: int) -> _Found:
-    return search(problem, candidates, ranking.scores, ranking.tiers, stage, ranking.person_point, ranking.holds)
+    return search(problem, candidates, ranking.scores, ranking.tiers, stage, ranking.person_point, ranking.holds,
+                  ranking.first)
 
 
 def _with_more(problem: _Problem, candidates: list, seeds: np.ndarray | None) -> tuple[list, Ranking | None]:
@@ -736,7 +752,8 @@ def _alternatives(problem: _Problem, found: _Found, person_point: np.ndarray | N
         return []
     ranking = rank(problem, more)
     same = [t for t in ranking.tiers if t.stage == found.stage and t.note in (found.note, "")]
-    return search(problem, more, ranking.scores, same, found.stage, person_point, ranking.holds).feasible \
+    return search(problem, more, ranking.scores, same, found.stage, person_point, ranking.holds,
+                  ranking.first).feasible \
         if same else []
 
 
