@@ -611,11 +611,11 @@ def rank(problem: _Problem, candidates: list[GraspCandidate]) -> Ranking:
     loads = [candidate_load(problem, c) for c in candidates]
     held = np.array([holding(problem.config, load) for load in loads], bool)
     engagement = np.array([load.engagement for load in loads])
-    first = held & chord_candidates(problem.config, candidates) if problem.config.chords else None
+    first = held & chord_candidates(candidates) if problem.config.chords else None
     return replace(ranking, scores=scores + problem.config.engagement_weight * engagement, holds=held, first=first)
 
 
-def chord_candidates(config: PlannerConfig, candidates: list[GraspCandidate]) -> np.ndarray:
+def chord_candidates(candidates: list[GraspCandidate]) -> np.ndarray:
     """Which candidates are chords at the pads' side edges (`antipodal.edge_pairs`)."""
     return np.array([c.edge_tan != 0.0 for c in candidates], bool)
 
