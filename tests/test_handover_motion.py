@@ -30,9 +30,15 @@ def test_the_gripper_grasps_lifts_and_holds_a_can(default_scenario):
     assert min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0      # both pads still squeeze it
 
 
-def test_a_can_wider_than_the_stroke_is_lifted_by_its_rim(default_scenario):
+def test_a_can_wider_than_the_stroke_is_lifted_by_its_rim(default_scenario, monkeypatch):
     # The master chef can is 92-107 mm across: the pads pinch the rim round its recessed lid (5 mm across),
-    # and the fingers close to about 4 mm, where a judge by the fingers' width saw nothing held.
+    # and the fingers close to about 4 mm, where a judge by the fingers' width saw nothing held. Rims only:
+    # the default planner takes this can across a chord at the pads' side edges (`PlannerConfig.chords`).
+    import handover_drake.settings as settings
+
+    plain = settings.planner_config
+    monkeypatch.setattr(settings, "planner_config", lambda scenario: dataclasses.replace(
+        plain(scenario), chords=False))
     result = run_stability_trial({"class": "chef_can", "setting": "no_part", "seed": 50001}, default_scenario)
     assert result["success"], result
     assert result["grasp"]["planned_width_mm"] < 16.0 and result["final_width_mm"] < 12.0
