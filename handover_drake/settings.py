@@ -66,6 +66,7 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     reaching = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
                              accept_q=lambda Q: arm.free_and_above_many(Q, z_mount),
                              grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend,
+                             chords=scenario.planner.chords,
                              catalog=robot_catalog(scenario) if scenario.catalogs else None)
 
     def presentable(X_WG, q, p_W_person_part):

@@ -483,7 +483,7 @@ def test_a_can_wider_than_the_stroke_is_taken_across_a_chord_or_pinched_by_its_r
     # than 0.58 of the pads' friction): its rim.
     scene = rendered(dataclasses.replace(default_scenario, objects=[
         ObjectPlacement(name, "blue", scale, [0.0, 0.0], 0.0)]).validate())
-    result = plan_for(scene, name, scene["config"])
+    result = plan_for(scene, name, dataclasses.replace(scene["config"], chords=True))
     assert result.ok, result.reason
     can = next(o for o in scene["station"].objects if o.class_name == name)
     radius = {"fish_can": 0.043, "chef_can": 0.051}[name] * scale

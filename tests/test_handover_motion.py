@@ -30,15 +30,9 @@ def test_the_gripper_grasps_lifts_and_holds_a_can(default_scenario):
     assert min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0      # both pads still squeeze it
 
 
-def test_a_can_wider_than_the_stroke_is_lifted_by_its_rim(default_scenario, monkeypatch):
+def test_a_can_wider_than_the_stroke_is_lifted_by_its_rim(default_scenario):
     # The master chef can is 92-107 mm across: the pads pinch the rim round its recessed lid (5 mm across),
-    # and the fingers close to about 4 mm, where a judge by the fingers' width saw nothing held. Rims only:
-    # the default planner takes this can across a chord at the pads' side edges (`PlannerConfig.chords`).
-    import handover_drake.settings as settings
-
-    plain = settings.planner_config
-    monkeypatch.setattr(settings, "planner_config", lambda scenario: dataclasses.replace(
-        plain(scenario), chords=False))
+    # and the fingers close to about 4 mm, where a judge by the fingers' width saw nothing held.
     result = run_stability_trial({"class": "chef_can", "setting": "no_part", "seed": 50001}, default_scenario)
     assert result["success"], result
     assert result["grasp"]["planned_width_mm"] < 16.0 and result["final_width_mm"] < 12.0
@@ -49,13 +43,13 @@ def test_a_fish_cans_rim_is_pinched_where_the_tilted_fingers_meet_it_at_their_pa
     # Table 6 tuning, fish can 50001: the rim taken with the fingers tilted 40 degrees, one finger's tip on the
     # rim ahead of its pad (the can's cloud 6-14 mm past the pad's face at the finger's edge). The pads
     # pinched it at their tips and it slid on the lift; with the pads' sweep checked (opt-in,
-    # `closes_onto_contacts`) a grasp whose pads meet the rim first holds. Rims only: no chords first.
+    # `closes_onto_contacts`) a grasp whose pads meet the rim first holds.
     import handover_drake.settings as settings
     from handover_drake.grasping.planner import SWEEP_DEPTH_M
 
     plain = settings.planner_config
     monkeypatch.setattr(settings, "planner_config", lambda scenario: dataclasses.replace(
-        plain(scenario), sweep_depth_m=SWEEP_DEPTH_M, chords=False))
+        plain(scenario), sweep_depth_m=SWEEP_DEPTH_M))
     result = run_stability_trial({"class": "fish_can", "setting": "no_part", "seed": 50001}, default_scenario)
     assert result["success"], result
     assert result["grasp"]["planned_width_mm"] < 16.0
@@ -63,10 +57,11 @@ def test_a_fish_cans_rim_is_pinched_where_the_tilted_fingers_meet_it_at_their_pa
 
 
 def test_a_fish_can_wider_than_the_stroke_is_held_across_a_chord_at_the_pads_side_edges(default_scenario):
-    # Table 6 tuning, fish can 50001 again, the default planner: its rim (pinched in the pads' last 4 mm,
-    # slid on the lift) gives way to a chord 79-84 mm across at the pads' side edges, the can's side in the
-    # pads' depth (`antipodal.edge_pairs`, `PlannerConfig.chords`). The pads sink in a few mm where they press it.
-    result = run_stability_trial({"class": "fish_can", "setting": "no_part", "seed": 50001}, default_scenario)
+    # Table 6 tuning, fish can 50001 again, with chords (`planner.chords`, opt-in): its rim (pinched in the
+    # pads' last 4 mm, slid on the lift) gives way to a chord 79-84 mm across at the pads' side edges, the
+    # can's side in the pads' depth (`antipodal.edge_pairs`). The pads sink in a few mm where they press it.
+    scenario = dataclasses.replace(default_scenario, planner=dataclasses.replace(default_scenario.planner, chords=True))
+    result = run_stability_trial({"class": "fish_can", "setting": "no_part", "seed": 50001}, scenario)
     assert result["success"], result
     assert 75.0 < result["grasp"]["planned_width_mm"] <= 85.0 and result["slip_m"] < 0.005
     assert min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0

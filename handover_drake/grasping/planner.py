@@ -121,10 +121,11 @@ class PlannerConfig:
     min_engagement: float = 0.2           # ... a grasp filling less of it than this ranks with those that do not
                                           # hold: pinched in the pads' last few mm, it turns or slides out
                                           # (Table 6 tuning seeds, no part: 41 -> 42 of 45; 0 = any)
-    chords: bool = True                   # an object wider than the stroke: chords at the pads' side edges too
+    chords: bool = False                  # an object wider than the stroke: chords at the pads' side edges too
                                           # (`antipodal.edge_pairs`), and those whose pads hold it go before its
                                           # other grasps (a fish can's rim, pinched in the pads' last 4 mm, was
-                                          # lost one try in six; across a chord its whole side is in the pads)
+                                          # lost one try in six; across a chord its whole side is in the pads).
+                                          # Opt-in (`planner.chords`): e2e gained nothing on either seed range
     lift_accel_m_s2: float = LIFT_ACCEL_M_S2  # the lift's upward acceleration the load check sizes for
     backend: str = "antipodal"            # the candidates: antipodal pairs, or "contact_graspnet" (the network)
     catalog: object = None                # the classes the robot knows (templates, parts); None: the shipped ones
