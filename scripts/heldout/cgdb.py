@@ -7,13 +7,12 @@ alphabetically; no mass (the loader's 500 kg/m^3), no parts, no synonyms.
     python scripts/heldout/cgdb.py GIT_DIR OUT_DIR     # GIT_DIR: a clone (or bare mirror) of object_models
     handover-drake evaluate --protocol novel-objects --catalog OUT_DIR/heldout.yaml --robot-knows --scenes 24 --seed 4
 """
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import trimesh
-from common import at_rest, write_catalog
+from common import at_rest, git, write_catalog
 
 REPO, OUT = sys.argv[1], Path(sys.argv[2])
 SRC = "models/cgdb/robert_data_unique/"
@@ -58,9 +57,7 @@ def read_vtk(text: str) -> trimesh.Trimesh:
 
 (OUT / "meshes").mkdir(parents=True, exist_ok=True)
 for name, src in sorted(OBJECTS.items()):
-    text = subprocess.run(["git", "-C", REPO, "show", f"HEAD:{SRC}{src}"], capture_output=True, text=True,
-                          check=True).stdout
-    mesh = read_vtk(text)
+    mesh = read_vtk(git(REPO, "show", f"HEAD:{SRC}{src}").decode())
     mesh.apply_scale(0.001)
     at_rest(mesh)
     path = OUT / "meshes" / f"{name}.ply"

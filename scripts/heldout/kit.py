@@ -18,13 +18,12 @@ github.com/Xingyu-Lin/softgym, commit be0ab94, PyFlexRobotics/data/dex-net/kit).
     handover-drake evaluate --protocol novel-objects --catalog OUT_DIR/heldout.yaml --robot-knows --scenes 20 --seed 5
 """
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import trimesh
-from common import at_rest, write_catalog
+from common import at_rest, git, hull_scales, write_catalog
 
 REPO, OUT = sys.argv[1], Path(sys.argv[2])
 COMMIT, SRC = "be0ab948a21ea5bff2becb8efc4c1ba488d1cab3", "PyFlexRobotics/data/dex-net/kit/"
@@ -60,10 +59,6 @@ SDF_INERTIA = {  # name: (mass kg, principal moments kg m^2), from gazebo-object
 }
 
 
-def git(*args: str) -> str:
-    return subprocess.run(["git", "-C", REPO, *args], capture_output=True, text=True, check=True).stdout
-
-
 def words(name: str) -> str:
     parts = [w.lower() for w in re.findall(r"[A-Z][a-z]*|[a-z]+|[0-9]+", name)]
     if parts and parts[0] in COLOUR_WORDS:
@@ -73,21 +68,18 @@ def words(name: str) -> str:
 
 def real_scale(name: str, mesh: trimesh.Trimesh) -> float:
     """The scale at which the mesh's convex hull has the scan's mass per principal inertia (density-free)."""
-    mass, moments = SDF_INERTIA[name]
-    hull = mesh.convex_hull
-    ratio = (np.sort(moments) / mass) / (np.sort(np.linalg.eigvalsh(hull.moment_inertia)) / hull.volume)
-    scales = np.sqrt(ratio)
+    scales = hull_scales(mesh, *SDF_INERTIA[name])
     assert scales.max() / scales.min() < 1.005, (name, scales)
     return float(np.median(scales))
 
 
-names = sorted(Path(p).name[:-len("_800_tex.obj")] for p in git("ls-tree", "--name-only", COMMIT, SRC).split()
+names = sorted(Path(p).name[:-len("_800_tex.obj")] for p in git(REPO, "ls-tree", "--name-only", COMMIT, SRC).decode().split()
                if p.endswith("_800_tex.obj"))[::5]
 names = [n for n in names if not set(words(n).split("_")) & set(EXCLUDED)]
 (OUT / "meshes").mkdir(parents=True, exist_ok=True)
 kept = []
 for name in names:
-    mesh = trimesh.load(trimesh.util.wrap_as_stream(git("show", f"{COMMIT}:{SRC}{name}_800_tex.obj").encode()),
+    mesh = trimesh.load(trimesh.util.wrap_as_stream(git(REPO, "show", f"{COMMIT}:{SRC}{name}_800_tex.obj")),
                         file_type="obj", force="mesh")
     mesh.apply_scale(real_scale(name, mesh))
     at_rest(mesh)

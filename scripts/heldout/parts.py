@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 import yaml
-from common import COLOURS, at_rest
+from common import at_rest, git, hull_scales, write_catalog
 
 YCB_REPO, KIT_REPO, OUT = sys.argv[1], sys.argv[2], Path(sys.argv[3])
 YCB_COMMIT, YCB_SRC = "57cc4007607f6bcbb0a5364ccab7636faf7a91e4", "pybullet_object_models/ycb_objects/"
@@ -60,10 +60,6 @@ SDF_INERTIA = {  # name: (mass kg, principal moments kg m^2), from gazebo-object
     "Shampoo": (0.03857680151762805, (1.0798802244758554e-04, 1.0122405364985622e-04, 1.4820134243253202e-05)),
     "Sprudelflasche": (0.10765333342743844, (5.732654579415252e-04, 5.723282099830893e-04, 7.399802224144747e-05)),
 }
-
-
-def git(repo: str, *args: str) -> bytes:
-    return subprocess.run(["git", "-C", repo, *args], capture_output=True, check=True).stdout
 
 
 def words(name: str) -> str:
@@ -120,9 +116,7 @@ def part_span(mesh: trimesh.Trimesh, part: str, handle: tuple[str, float] | None
 
 def real_scale(name: str, mesh: trimesh.Trimesh) -> float | None:
     """The scale at which the hull has the scan's mass per principal inertia; None when the axes disagree by > 1 %."""
-    mass, moments = SDF_INERTIA[name]
-    hull = mesh.convex_hull
-    scales = np.sqrt((np.sort(moments) / mass) / (np.sort(np.linalg.eigvalsh(hull.moment_inertia)) / hull.volume))
+    scales = hull_scales(mesh, *SDF_INERTIA[name])
     return float(np.median(scales)) if scales.max() / scales.min() < 1.01 else None
 
 
@@ -186,19 +180,14 @@ def main() -> None:
         (b_lo, b_hi) = mesh.bounds
         box_min = [lo - MARGIN_M if lo <= b_lo[0] + 1e-9 else lo, b_lo[1] - MARGIN_M, b_lo[2] - MARGIN_M]
         box_max = [hi + MARGIN_M if hi >= b_hi[0] - 1e-9 else hi, b_hi[1] + MARGIN_M, b_hi[2] + MARGIN_M]
-        classes[key] = {"mesh": f"meshes/{key}.ply", "part": part, "mass": mass,
+        classes[key] = {"part": part, "mass": mass,
                         "box": ([round(float(v), 4) for v in box_min], [round(float(v), 4) for v in box_max])}
-    lines = ["# Held-out set 5 (scripts/heldout/parts.py): real scans with a handle or a cap, their parts' boxes "
-             "fixed by its rule", "classes:"]
-    for k, key in enumerate(sorted(classes)):
-        spec, colour = classes[key], COLOURS[k % len(COLOURS)]
-        lines += [f"  {key}:", f"    mesh: {spec['mesh']}"]
-        if spec["mass"] is not None:
-            lines.append(f"    mass_kg: {spec['mass']}")
-        lines += [f"    colours: {{{colour}: {{main: {colour}}}}}", f"    standard_part: {spec['part']}", "    parts:",
-                  f"      {spec['part']}: {{box_min: {spec['box'][0]}, box_max: {spec['box'][1]}}}"]
-    catalog = OUT / "heldout.yaml"
-    catalog.write_text("\n".join(lines) + "\n")
+    fields = {key: ([f"mass_kg: {spec['mass']}"] if spec["mass"] is not None else [])
+              + [f"standard_part: {spec['part']}", "parts:",
+                 f"  {spec['part']}: {{box_min: {spec['box'][0]}, box_max: {spec['box'][1]}}}"]
+              for key, spec in classes.items()}
+    catalog = write_catalog(OUT, "Held-out set 5 (scripts/heldout/parts.py): real scans with a handle or a cap, "
+                                 "their parts' boxes fixed by its rule", list(classes), fields)
     print(f"{len(classes)} kept: {catalog}", file=sys.stderr)
 
 
