@@ -157,7 +157,7 @@ def test_a_can_wider_than_the_stroke_is_taken_across_a_chord_at_the_pads_side_ed
     from handover_drake.perception.segmentation import TablePlane
 
     points, normals = cylinder_cloud(0.043, 0.033, np.array([0.45, 0.0, 0.0]), spacing=0.003)
-    grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(4), samples=80)
+    grasps = sample_grasps(points, normals, points, UP, 0.0, np.random.default_rng(4), samples=80, chords=True)
     chords = [g for g in grasps if g.edge_tan != 0.0]
     assert len(chords) >= 10
     for g in chords:

@@ -385,7 +385,7 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
                   table_offset: float, rng: np.random.Generator, samples: int = 120, approaches: int = 8,
                   friction: float = 0.8, up: np.ndarray = np.array([0.0, 0.0, 1.0]),
                   max_candidates: int = 2000, seeds: np.ndarray | None = None,
-                  outside_m: float = FINGER_OUTSIDE_MARGIN_M, chords: bool = True) -> list[GraspCandidate]:
+                  outside_m: float = FINGER_OUTSIDE_MARGIN_M, chords: bool = False) -> list[GraspCandidate]:
     """Collision-free antipodal candidates (at most `max_candidates`), best quality first; with `chords`, an
     object wider than the stroke almost everywhere gets chords at the pads' side edges too (`edge_pairs`).
 
@@ -396,22 +396,27 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
     # Only the scene near the object can touch the gripper (fingers and palm reach about 0.2 m).
     scene_W = PointGrid(scene_W[np.linalg.norm(scene_W - centroid, axis=1) < 0.2])
     extent = max(float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))), 1e-3)
+
+    def pair(i: int, j: int) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, float, float]:
+        """(p1, baseline, width, middle, centring, room) of a contact pair."""
+        p1, p2 = points[i], points[j]
+        width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
+        middle = 0.5 * (p1 + p2)
+        centring = float(np.exp(-np.linalg.norm(middle - centroid) / (0.5 * extent)))
+        # The open fingers pass the object with (stroke - width) / 2 to spare on each side: a few
+        # millimetres of tracking error knock a light object over before the fingers close.
+        room = float(np.clip((MAX_WIDTH_M - width) / 2 / APPROACH_ROOM_M, 0.25, 1.0))
+        return p1, (p2 - p1) / np.linalg.norm(p2 - p1), width, middle, centring, room
+
     pairs = []
     unpaired: list[int] = []
     straight = antipodal_pairs(points, normals, rng, samples, friction, seeds=seeds, unpaired=unpaired)
     for i, j, alignment in straight:
-        p1, p2 = points[i], points[j]
-        baseline = (p2 - p1) / np.linalg.norm(p2 - p1)
-        width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
-        centre = 0.5 * (p1 + p2)
+        p1, baseline, width, centre, centring, room = pair(i, j)
         helper = up if abs(baseline @ up) < 0.9 else np.array([1.0, 0.0, 0.0])
         u = cross3(baseline, helper)
         u /= np.linalg.norm(u)
         v = cross3(baseline, u)
-        centring = float(np.exp(-np.linalg.norm(centre - centroid) / (0.5 * extent)))
-        # The open fingers pass the object with (stroke - width) / 2 to spare on each side: a few
-        # millimetres of tracking error knock a light object over before the fingers close.
-        room = float(np.clip((MAX_WIDTH_M - width) / 2 / APPROACH_ROOM_M, 0.25, 1.0))
         thetas = 2 * np.pi * np.arange(approaches) / approaches
         directions = np.cos(thetas)[:, None] * u + np.sin(thetas)[:, None] * v
         directions = directions[directions @ up <= 0.2]           # never from below the object
@@ -422,17 +427,12 @@ def sample_grasps(points: np.ndarray, normals: np.ndarray, scene_W: np.ndarray, 
         # Wider than the stroke almost everywhere (three first contacts in four pair with nothing within it):
         # chords at the pads' side edges (`edge_pairs`), approached across the chord and its side.
         for i, j, alignment, out, tan in edge_pairs(points, normals, np.array(unpaired[:samples]), friction):
-            p1, p2 = points[i], points[j]
-            baseline = (p2 - p1) / np.linalg.norm(p2 - p1)
-            width = float(np.linalg.norm(p2 - p1)) + WIDTH_MARGIN_M
-            middle = 0.5 * (p1 + p2)
+            p1, baseline, width, middle, centring, room = pair(i, j)
             across = cross3(baseline, out)
             directions = np.array([across, -across])
             keep = directions @ up <= 0.2
             if not keep.any():
                 continue
-            centring = float(np.exp(-np.linalg.norm(middle - centroid) / (0.5 * extent)))
-            room = float(np.clip((MAX_WIDTH_M - width) / 2 / APPROACH_ROOM_M, 0.25, 1.0))
             # y_G = approach x baseline: +out for `across`, -out for its opposite; the tan signed along y_G.
             pairs.append((p1, baseline, width, middle + (FINGER_HALF_WIDTH_M - EDGE_INSET_M) * out,
                           directions[keep], alignment * centring, room, np.array([tan, -tan])[keep]))

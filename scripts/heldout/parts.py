@@ -125,7 +125,7 @@ def candidates():
     for name, part in YCB.items():
         folder = f"{YCB_SRC}Ycb{name}/"
         listing = git(YCB_REPO, "ls-tree", "-l", YCB_COMMIT, folder).decode().splitlines()
-        visual = [line.split()[-1] for line in listing if re.search(r"/textured[a-z_]*\.obj$", line)][0]
+        visual = next(line.split()[-1] for line in listing if re.search(r"/textured[a-z_]*\.obj$", line))
         try:
             data = git(YCB_REPO, "show", f"{YCB_COMMIT}:{visual}")
         except subprocess.CalledProcessError:
