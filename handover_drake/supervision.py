@@ -23,6 +23,12 @@ still or backed away and nothing dropped on purpose.
   is the one tagged with that attempt. `max_attempts` tries in all (1: never again).
 * Blocked on the way to the last grasp's pre-grasp: rise `detour_rise_m` over it and
   come straight down onto it, once.
+* On to the next grasp (a pre-grasp not reached, a grasp blocked or missed and backed out
+  of): back to the observation pose first, then to the next pre-grasp as a first try
+  goes. The object is no obstacle to the controller (its grasp is planned against the
+  scene without it): from a pre-grasp on one side straight to one on its other side went
+  through it (Table 6 exploration, pear 53882: swept off the table, nine grasps then
+  closed on nothing where it had been).
 
 The arm's own measured state is the only feedback (no simulator ground truth).
 """
@@ -65,7 +71,8 @@ class Waypoint(IntEnum):
     PREGRASP = 0        # to the grasp's pre-grasp, `pregrasp_m` back along its approach
     GRASP = 1           # from the pre-grasp straight onto the grasp
     BACK_OUT = 2        # out of a blocked (or missed) grasp to its pre-grasp, then the next grasp
-    OVER = 3            # above a pre-grasp blocked on the way, to come straight down onto it
+    OVER = 3            # above a pre-grasp, to come straight down onto it
+    HOME = 4            # back to the observation pose from where a try stopped, before the next grasp
 
 
 @dataclass(frozen=True)
@@ -390,6 +397,13 @@ class HandoverSequence:
                         grasp_index=index, detoured=False,
                         width_command_m=STROKE_M if opening is None else opening, **hint)
 
+    def _next_grasp(self, s: SupervisorState, seen: "_Seen", note: str | None = None) -> SupervisorState:
+        """On to the next grasp from where this try stopped, by way of the observation pose (`Waypoint.HOME`;
+        the module docstring says why)."""
+        notes = s.notes if note is None else s.notes + (note,)
+        return self._go(dataclasses.replace(s, notes=notes), seen.t, Phase.APPROACH, X_WD=self.X_WG_observe.copy(),
+                        waypoint=Waypoint.HOME, width_command_m=STROKE_M)
+
     def _pregrasp(self, X_WG: np.ndarray) -> np.ndarray:
         """The grasp's pre-grasp: `pregrasp_m` back along its approach."""
         return _translated(X_WG, -self.config.pregrasp_m * X_WG[:3, 2])
@@ -443,9 +457,8 @@ class HandoverSequence:
         if (s.phase == Phase.APPROACH and elapsed > c.phase_timeout_s and not s.placing_back
                 and s.grasp_index + 1 < len(s.planned)):
             note = f"grasp {s.grasp_index + 1}: approach timed out"
-            if s.waypoint != Waypoint.GRASP:                      # not at the object: straight on to the next pre-grasp
-                return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t, s.grasp_index + 1,
-                                            person_part_W)
+            if s.waypoint != Waypoint.GRASP:                      # not at the object: on to the next grasp
+                return self._next_grasp(s, seen, note)
             back = self._pregrasp(s.X_WG_grasp)
             return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, Phase.APPROACH, X_WD=back,
                             waypoint=Waypoint.BACK_OUT)
@@ -494,9 +507,13 @@ class HandoverSequence:
         target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
         if s.waypoint == Waypoint.BACK_OUT:                  # backing out of a blocked approach, to its pre-grasp
             if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
+                return self._next_grasp(s, seen)
+            return s
+        if s.waypoint == Waypoint.HOME:                  # back from a try that stopped: now the next grasp
+            if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
                 return self._start_approach(s, t, s.grasp_index + 1, person_part_W)
             return s
-        if s.waypoint == Waypoint.OVER:                  # over a blocked pre-grasp: now straight down onto it
+        if s.waypoint == Waypoint.OVER:                  # over a pre-grasp: now straight down onto it
             if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
                 pre = self._pregrasp(s.X_WG_grasp)
                 return dataclasses.replace(s, waypoint=Waypoint.PREGRASP, X_WD=pre, best_gap_m=np.inf, best_since_s=t)
@@ -507,9 +524,7 @@ class HandoverSequence:
                 return dataclasses.replace(s, waypoint=Waypoint.GRASP, X_WD=target, best_gap_m=np.inf,
                                            best_since_s=t)
             if stalled and s.grasp_index + 1 < len(s.planned):
-                note = f"pre-grasp {s.grasp_index + 1} not reached"
-                return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t,
-                                            s.grasp_index + 1, person_part_W)
+                return self._next_grasp(s, seen, f"pre-grasp {s.grasp_index + 1} not reached")
             if stalled and not s.detoured and not s.placing_back:
                 # The last grasp: its pre-grasp is clear (the fingers stand over the grasp), the way
                 # there is not. Rise over it and come down; the phase's clock starts again.

@@ -122,6 +122,42 @@ def test_a_blocked_way_to_the_last_pre_grasp_rises_over_it_and_comes_down():
     assert s.phase in ("retreat", "failed") and "could not reach the approach pose" in s.reason
 
 
+def test_the_next_grasp_is_approached_from_the_observation_pose_not_across_the_object():
+    """A pre-grasp not reached, or a grasp blocked and backed out of: back to the observation pose, then the
+    next pre-grasp (on the object's other side: a straight line there would cross the object)."""
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    other = a_grasp(y=-0.05).grasp
+    other = dataclasses.replace(other, X_WG=other.X_WG @ np.diag([-1.0, -1.0, 1.0, 1.0]))   # turned half round
+    grasp = dataclasses.replace(a_grasp(), runners_up=(other,))
+    s = core.initial_state()
+    s = core.step(s, 0.0, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
+    stuck = s.X_WD.copy()
+    stuck[:3, 3] += [0.0, 0.04, 0.0]                         # 4 cm short of the first pre-grasp, not moving
+    t = 0.0
+    while s.waypoint == 0 and t < 5.0:
+        t += 0.01
+        s = core.step(s, t, np.zeros(6), stuck, 0.0, 0.085, grasp, grasp.person_point_W)
+    assert s.notes[-1] == "pre-grasp 1 not reached" and s.waypoint == 4 and np.allclose(s.X_WD, X_OBSERVE)
+    assert s.grasp_index == 0 and 1.5 < t < 1.7            # the stall's 1.5 s, then home
+    s = core.step(s, t + 0.01, np.zeros(6), stuck, 0.0, 0.085, grasp, grasp.person_point_W)
+    assert s.waypoint == 4                                   # not there yet: still heading home
+    s = core.step(s, t + 0.02, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
+    pre_other = other.X_WG.copy()
+    pre_other[:3, 3] -= 0.1 * other.X_WG[:3, 2]
+    assert s.grasp_index == 1 and s.waypoint == 0 and np.allclose(s.X_WD, pre_other)
+    # Blocked 1.5 cm beside the grasp itself: out to its pre-grasp, home, then the next one.
+    s, route = core.initial_state(), []
+    for k in range(1500):
+        X_WG = s.X_WD.copy()
+        if s.phase == "approach" and s.waypoint == 1 and s.grasp_index == 0:
+            X_WG[:3, 3] -= X_WG[:3, :3] @ np.array([0.015, 0.0, 0.0])
+        s = core.step(s, k * 0.01, np.zeros(6), X_WG, 0.0, 0.085, grasp, grasp.person_point_W)
+        if s.phase == "approach" and (s.grasp_index, int(s.waypoint)) not in route:
+            route.append((s.grasp_index, int(s.waypoint)))
+    assert route[:5] == [(0, 0), (0, 1), (0, 2), (0, 4), (1, 0)]     # pre-grasp, grasp, back out, home, next
+    assert s.notes[0] == "grasp 1 blocked 1.5 cm short"
+
+
 def test_an_object_turning_in_the_fingers_at_the_handover_pose_is_let_go_to_the_person():
     phases, s = run(a_grasp(), holding, drop_at_s=0.5, drop_in="present")
     assert phases[-4:] == ["present", "release", "retreat", "done"]
