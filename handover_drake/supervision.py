@@ -438,7 +438,7 @@ class HandoverSequence:
     def _guard(self, s: SupervisorState, seen: "_Seen") -> SupervisorState | None:
         """A slip while carrying, a handover taken by turning, a timed-out approach or phase; else None."""
         c = self.config
-        t, X_WG, width_m, person_part_W = seen.t, seen.X_WG, seen.width_m, seen.person_part_W
+        t, X_WG, width_m = seen.t, seen.X_WG, seen.width_m
         elapsed = t - s.since_s
         carrying = s.phase in (Phase.LIFT, Phase.TRANSPORT, Phase.PRESENT) \
             or (s.phase == Phase.APPROACH and s.placing_back)
