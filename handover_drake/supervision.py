@@ -397,11 +397,11 @@ class HandoverSequence:
                         grasp_index=index, detoured=False,
                         width_command_m=STROKE_M if opening is None else opening, **hint)
 
-    def _next_grasp(self, s: SupervisorState, seen: "_Seen", note: str | None = None) -> SupervisorState:
+    def _next_grasp(self, s: SupervisorState, t: float, note: str | None = None) -> SupervisorState:
         """On to the next grasp from where this try stopped, by way of the observation pose (`Waypoint.HOME`;
         the module docstring says why)."""
         notes = s.notes if note is None else s.notes + (note,)
-        return self._go(dataclasses.replace(s, notes=notes), seen.t, Phase.APPROACH, X_WD=self.X_WG_observe.copy(),
+        return self._go(dataclasses.replace(s, notes=notes), t, Phase.APPROACH, X_WD=self.X_WG_observe.copy(),
                         waypoint=Waypoint.HOME, width_command_m=STROKE_M)
 
     def _pregrasp(self, X_WG: np.ndarray) -> np.ndarray:
@@ -458,7 +458,7 @@ class HandoverSequence:
                 and s.grasp_index + 1 < len(s.planned)):
             note = f"grasp {s.grasp_index + 1}: approach timed out"
             if s.waypoint != Waypoint.GRASP:                      # not at the object: on to the next grasp
-                return self._next_grasp(s, seen, note)
+                return self._next_grasp(s, t, note)
             back = self._pregrasp(s.X_WG_grasp)
             return self._go(dataclasses.replace(s, notes=s.notes + (note,)), t, Phase.APPROACH, X_WD=back,
                             waypoint=Waypoint.BACK_OUT)
@@ -507,7 +507,7 @@ class HandoverSequence:
         target = s.X_WG_grasp if not s.placing_back else _translated(s.X_WG_grasp, np.array([0, 0, 0.003]))
         if s.waypoint == Waypoint.BACK_OUT:                  # backing out of a blocked approach, to its pre-grasp
             if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
-                return self._next_grasp(s, seen)
+                return self._next_grasp(s, t)
             return s
         if s.waypoint == Waypoint.HOME:                  # back from a try that stopped: now the next grasp
             if self._arrived(X_WG, speed_m_s, s.X_WD, 2 * c.waypoint_tolerance_m, passing=True):
@@ -524,7 +524,7 @@ class HandoverSequence:
                 return dataclasses.replace(s, waypoint=Waypoint.GRASP, X_WD=target, best_gap_m=np.inf,
                                            best_since_s=t)
             if stalled and s.grasp_index + 1 < len(s.planned):
-                return self._next_grasp(s, seen, f"pre-grasp {s.grasp_index + 1} not reached")
+                return self._next_grasp(s, t, f"pre-grasp {s.grasp_index + 1} not reached")
             if stalled and not s.detoured and not s.placing_back:
                 # The last grasp: its pre-grasp is clear (the fingers stand over the grasp), the way
                 # there is not. Rise over it and come down; the phase's clock starts again.

@@ -6,7 +6,7 @@ import numpy as np
 
 from handover_drake.messages import Grasp, GraspResult
 from handover_drake.person.hand import HandConfig, HandModel, state_from_vector, state_to_vector
-from handover_drake.supervision import HandoverSequence, SupervisorConfig, clear_of_person, handover_pose
+from handover_drake.supervision import HandoverSequence, SupervisorConfig, Waypoint, clear_of_person, handover_pose
 
 X_OBSERVE = np.eye(4)
 X_OBSERVE[:3, :3] = np.diag([1.0, -1.0, -1.0])       # pointing down
@@ -134,27 +134,28 @@ def test_the_next_grasp_is_approached_from_the_observation_pose_not_across_the_o
     stuck = s.X_WD.copy()
     stuck[:3, 3] += [0.0, 0.04, 0.0]                         # 4 cm short of the first pre-grasp, not moving
     t = 0.0
-    while s.waypoint == 0 and t < 5.0:
+    while s.waypoint == Waypoint.PREGRASP and t < 5.0:
         t += 0.01
         s = core.step(s, t, np.zeros(6), stuck, 0.0, 0.085, grasp, grasp.person_point_W)
-    assert s.notes[-1] == "pre-grasp 1 not reached" and s.waypoint == 4 and np.allclose(s.X_WD, X_OBSERVE)
+    assert s.notes[-1] == "pre-grasp 1 not reached" and s.waypoint == Waypoint.HOME and np.allclose(s.X_WD, X_OBSERVE)
     assert s.grasp_index == 0 and 1.5 < t < 1.7            # the stall's 1.5 s, then home
     s = core.step(s, t + 0.01, np.zeros(6), stuck, 0.0, 0.085, grasp, grasp.person_point_W)
-    assert s.waypoint == 4                                   # not there yet: still heading home
+    assert s.waypoint == Waypoint.HOME                       # not there yet: still heading home
     s = core.step(s, t + 0.02, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
     pre_other = other.X_WG.copy()
     pre_other[:3, 3] -= 0.1 * other.X_WG[:3, 2]
-    assert s.grasp_index == 1 and s.waypoint == 0 and np.allclose(s.X_WD, pre_other)
+    assert s.grasp_index == 1 and s.waypoint == Waypoint.PREGRASP and np.allclose(s.X_WD, pre_other)
     # Blocked 1.5 cm beside the grasp itself: out to its pre-grasp, home, then the next one.
     s, route = core.initial_state(), []
     for k in range(1500):
         X_WG = s.X_WD.copy()
-        if s.phase == "approach" and s.waypoint == 1 and s.grasp_index == 0:
+        if s.phase == "approach" and s.waypoint == Waypoint.GRASP and s.grasp_index == 0:
             X_WG[:3, 3] -= X_WG[:3, :3] @ np.array([0.015, 0.0, 0.0])
         s = core.step(s, k * 0.01, np.zeros(6), X_WG, 0.0, 0.085, grasp, grasp.person_point_W)
-        if s.phase == "approach" and (s.grasp_index, int(s.waypoint)) not in route:
-            route.append((s.grasp_index, int(s.waypoint)))
-    assert route[:5] == [(0, 0), (0, 1), (0, 2), (0, 4), (1, 0)]     # pre-grasp, grasp, back out, home, next
+        if s.phase == "approach" and (s.grasp_index, s.waypoint) not in route:
+            route.append((s.grasp_index, s.waypoint))
+    W = Waypoint
+    assert route[:5] == [(0, W.PREGRASP), (0, W.GRASP), (0, W.BACK_OUT), (0, W.HOME), (1, W.PREGRASP)]
     assert s.notes[0] == "grasp 1 blocked 1.5 cm short"
 
 
