@@ -457,6 +457,9 @@ class HandoverSequence:
         if (s.phase == Phase.APPROACH and elapsed > c.phase_timeout_s and not s.placing_back
                 and s.grasp_index + 1 < len(s.planned)):
             note = f"grasp {s.grasp_index + 1}: approach timed out"
+            if s.waypoint == Waypoint.HOME:                       # the way home timed out: the next grasp from here
+                return self._start_approach(dataclasses.replace(s, notes=s.notes + (note,)), t, s.grasp_index + 1,
+                                            seen.person_part_W)
             if s.waypoint != Waypoint.GRASP:                      # not at the object: on to the next grasp
                 return self._next_grasp(s, t, note)
             back = self._pregrasp(s.X_WG_grasp)

@@ -159,6 +159,22 @@ def test_the_next_grasp_is_approached_from_the_observation_pose_not_across_the_o
     assert s.notes[0] == "grasp 1 blocked 1.5 cm short"
 
 
+def test_a_way_home_that_times_out_moves_on_to_the_next_grasp_not_home_again():
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig())
+    grasp = dataclasses.replace(a_grasp(), runners_up=(a_grasp(y=-0.05).grasp,))
+    s = core.initial_state()
+    s = core.step(s, 0.0, np.zeros(6), X_OBSERVE, 0.0, 0.085, grasp, grasp.person_point_W)
+    s = core._next_grasp(s, 0.0, "pre-grasp 1 not reached")
+    stuck = s.X_WD.copy()
+    stuck[:3, 3] += [0.0, 0.1, 0.0]                          # never home: held 10 cm off the observation pose
+    t = 0.0
+    while s.waypoint == Waypoint.HOME and t < 30.0:
+        t += 0.05
+        s = core.step(s, t, np.zeros(6), stuck, 0.0, 0.085, grasp, grasp.person_point_W)
+    assert 10.0 < t < 10.2 and s.grasp_index == 1 and s.waypoint == Waypoint.PREGRASP
+    assert s.notes[-1] == "grasp 1: approach timed out"
+
+
 def test_an_object_turning_in_the_fingers_at_the_handover_pose_is_let_go_to_the_person():
     phases, s = run(a_grasp(), holding, drop_at_s=0.5, drop_in="present")
     assert phases[-4:] == ["present", "release", "retreat", "done"]
