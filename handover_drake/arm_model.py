@@ -80,6 +80,7 @@ class ArmModel:
         self._finger_outside = np.array([spheres[k].p_F[0] for k in self._finger_rows]) \
             - self._finger_sides * STROKE_M / 2
         self._long_links = np.array([s.frame in ("upper_arm_link", "forearm_link") for s in spheres])
+        self._links = np.array([not s.gripper and s.radius_m > 0 for s in spheres])   # the arm's own spheres
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
         # Pairs that can meet when the arm folds: the gripper against the upper arm and the whole forearm;
         # the wrist's own links against the upper arm and the forearm's elbow end.
@@ -171,6 +172,18 @@ class ArmModel:
         """`self_collision_free_many` and `links_above_many` from one evaluation of the spheres."""
         p = self.sphere_positions_many(Q)
         return self._free_of_itself(p, margin_m) & self._above(p, z_m)
+
+    def obstacle_gaps_many(self, Q: np.ndarray, centres_W: np.ndarray, radii_m: np.ndarray) -> np.ndarray:
+        """(k,): for k rows of joint angles, the smallest gap between the arm's own spheres (the links', not
+        the gripper's) and the spheres `centres_W` (K, 3), `radii_m` (K,): the obstacles the controller keeps
+        its spheres off (`rmp.policy`); inf with none."""
+        centres = np.asarray(centres_W, float).reshape(-1, 3)
+        if not len(centres):
+            return np.full(len(Q), np.inf)
+        p = self.sphere_positions_many(Q)[:, :len(self.spheres)][:, self._links]
+        gaps = np.linalg.norm(p[:, :, None, :] - centres[None, None], axis=3) \
+            - np.asarray(radii_m, float)[None, None] - self._radii[self._links][None, :, None]
+        return gaps.reshape(len(Q), -1).min(axis=1)
 
     def _free_of_itself(self, p: np.ndarray, margin_m: float) -> np.ndarray:
         """(k,) on (k, P + 1, 3) sphere centres (the shoulder last): `self_collision_free`'s rule."""

@@ -65,6 +65,7 @@ def planner_config(scenario: Scenario) -> PlannerConfig:
     z_mount = float(X_W_base[2, 3])
     reaching = PlannerConfig(X_W_base=X_W_base, q_reference=np.asarray(scenario.robot.observation_q, float),
                              accept_q=lambda Q: arm.free_and_above_many(Q, z_mount),
+                             arm_gaps=arm.obstacle_gaps_many,
                              grip_force_limit_n=scenario.gripper.force_limit_n, backend=scenario.planner.backend,
                              chords=scenario.planner.chords,
                              catalog=robot_catalog(scenario) if scenario.catalogs else None)

@@ -576,3 +576,37 @@ def test_a_ledge_in_a_pads_way_is_found_and_the_contacts_own_surface_is_not():
     assert closes_onto_contacts(candidate, 0.085, PointGrid(np.vstack([block, bump])))
     assert not closes_onto_contacts(candidate, 0.085, PointGrid(np.vstack([block, ledge])))
     assert closes_onto_contacts(candidate, 0.085, PointGrid(np.vstack([block, ledge])), depth_m=0.015)
+
+
+@pytest.fixture(scope="module")
+def clamp_by_a_tall_neighbour(default_scenario):
+    """e2e exploration scene 170916 (`--seed 100`): a large clamp, its handles the person's, beside a tall neighbour."""
+    return rendered(with_overrides(default_scenario, seed=170916))
+
+
+def _arm_gaps(scenario, plan, config, grasp):
+    """The arm's own spheres' smallest gap to the plan's obstacle spheres at the grasp and at its pre-grasp."""
+    from handover_drake.arm_model import ArmModel
+    from handover_drake.grasping.planner import reach
+    X_pre = grasp.X_WG.copy()
+    X_pre[:3, 3] -= config.pregrasp_m * grasp.X_WG[:3, 2]
+    Q = np.array([grasp.q, reach(X_pre, config, grasp.q)])
+    centres = np.array([o.centre_W for o in plan.obstacles])
+    radii = np.array([o.radius_m for o in plan.obstacles])
+    return ArmModel.for_scenario(scenario).obstacle_gaps_many(Q, centres, radii)
+
+
+def test_a_grasp_whose_wrist_would_meet_a_neighbours_obstacle_spheres_goes_after_one_whose_arm_is_clear(
+        clamp_by_a_tall_neighbour):
+    # The controller keeps the arm's spheres off the scene's obstacle spheres; the planner checked only the
+    # gripper against the scene. Straight down onto the clamp the wrist's spheres end 1 cm inside a tall
+    # neighbour's (four grasps "blocked" 0.8-2.2 cm short, nothing touched). The plan's first grasp now keeps
+    # the arm 3 cm off them at the pre-grasp and the grasp (another sample's, the plan had none).
+    scene = clamp_by_a_tall_neighbour
+    config = scene["config"]
+    plan = plan_for(scene, "large_clamp", config, "handles", "human")
+    before = plan_for(scene, "large_clamp", dataclasses.replace(config, arm_gaps=None), "handles", "human")
+    assert plan.ok and before.ok and len(plan.obstacles) > 50
+    assert _arm_gaps(scene["scenario"], before, config, before.grasp).min() < 0.0
+    assert _arm_gaps(scene["scenario"], plan, config, plan.grasp).min() >= config.arm_clearance_m
+    assert plan.grasp.load_ratio <= config.max_load_ratio            # and it holds the clamp

@@ -140,6 +140,28 @@ def test_the_planners_batched_self_collision_check_gives_the_plants_answer_at_ev
     assert np.array_equal(arm.free_and_above_many(Q, z), free & above)
 
 
+def test_the_arms_gap_to_obstacle_spheres_counts_its_links_not_the_gripper(default_scenario):
+    # The planner keeps the arm's own spheres off the controller's obstacle spheres (`ArmModel.obstacle_gaps_many`):
+    # the gap, at each configuration, is the nearest link sphere's surface to the nearest obstacle's, through the
+    # plant's sphere centres; a sphere round the gripper alone does not count.
+    from handover_drake.arm_model import ArmModel
+    arm = ArmModel.for_scenario(default_scenario)
+    Q = np.random.default_rng(5).uniform(-np.pi, np.pi, (40, 6))
+    centres = np.array([[0.4, -0.2, 0.15], [0.3, 0.3, 0.4], [-0.2, 0.5, 0.1]])
+    radii = np.array([0.03, 0.05, 0.02])
+    links = np.array([not s.gripper and s.radius_m > 0 for s in arm.spheres])
+    sphere_radii = np.array([s.radius_m for s in arm.spheres])[links]
+    expected = [min(np.linalg.norm(p - c) - r - rs for p, rs in zip(arm.sphere_positions(q)[links], sphere_radii)
+                    for c, r in zip(centres, radii)) for q in Q]
+    assert np.abs(arm.obstacle_gaps_many(Q, centres, radii) - expected).max() < 1e-9
+    assert np.all(np.isinf(arm.obstacle_gaps_many(Q, np.zeros((0, 3)), np.zeros(0))))
+    q = np.asarray(default_scenario.robot.observation_q, float)
+    X_WG = arm.grasp_pose(q)
+    round_the_gripper = arm.obstacle_gaps_many(q[None], X_WG[:3, 3][None], np.array([0.01]))[0]
+    assert round_the_gripper > 0.05          # the wrist's spheres end 5 cm and more behind the grasp frame
+    assert arm.obstacle_gaps_many(q[None], arm.sphere_positions(q)[links][:1], np.array([0.01]))[0] < 0.0
+
+
 def test_batched_forward_kinematics_is_the_one_pose_forward_and_reaches_every_inverse_solution():
     from handover_drake.grasping.ur5e_ik import forward, forward_many, inverse
     rng = np.random.default_rng(3)

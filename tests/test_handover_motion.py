@@ -145,3 +145,36 @@ def test_a_stability_trial_runs_with_the_scenario_file_it_was_given(tmp_path):
     result = _trial_in_worker(spec)
     assert result["grip_force_n"] == 30.0
     assert max(result["contacts"]["at_close"]["squeeze_n"].values()) < 35.0
+
+
+def test_a_clamp_beside_a_tall_neighbour_is_reached_and_lifted_not_held_off_by_the_wrists_avoidance(
+        default_scenario):
+    # e2e exploration 170916/1: a large clamp beside a tall neighbour, its handles the person's. Straight down
+    # onto it the wrist's spheres ended inside the neighbour's obstacle spheres: the controller's avoidance held
+    # the arm 0.8-2.2 cm short of four grasps (nothing touched), and the episode ran out of time. The planner now
+    # puts a grasp whose arm keeps clear of them first: reached, closed and lifted.
+    from handover_drake.settings import supervisor_config
+
+    scenario = with_overrides(default_scenario, seed=170916)
+    K = intrinsics(scenario)
+    rgb, depth, labels, X_WC, station = camera_frame(scenario)
+    target = next(o for o in objects_in_view(station, labels) if o.class_name == "large_clamp")
+    _, grasp = select_and_plan(segment(rgb, depth, K, X_WC), gaussian_heatmap(tuple(target.centroid), (K.width, K.height)),
+                               ParsedCommand("", "large clamp", "handles", "human"), CatalogDetector(),
+                               planner_config(scenario))
+    assert grasp.ok, grasp.reason
+    motion = build_motion_diagram(scenario, grasp, supervisor=supervisor_config(scenario, stop_after="lift"))
+    simulator = Simulator(motion.diagram)
+    simulator.Initialize()
+    context = simulator.get_context()
+    sup_context = motion.supervisor.GetMyContextFromRoot(context)
+    phases = set()
+    while context.get_time() < 20.0 and motion.supervisor.state(sup_context).phase not in ("failed", "retreat"):
+        simulator.AdvanceTo(context.get_time() + 0.1)
+        state = motion.supervisor.state(sup_context)
+        phases.add(state.phase)
+        if state.phase == "lift" and context.get_time() > state.since_s + 1.5:
+            break
+    assert not [note for note in state.notes if "blocked" in note], state.notes
+    assert state.phase == "lift" and state.grasp_index == 0, (state.phase, state.reason, state.notes)
+    assert state.grasp_width_m > 0.01                 # the clamp between the pads

@@ -60,6 +60,15 @@ from handover_drake.perception.segmentation import Segmentation, TablePlane
 
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
 SWEEP_DEPTH_M = 0.006               # a pad's sweep holds none of the object deeper than this (`closes_onto_contacts`, opt-in)
+# The arm's own spheres at the pre-grasp and the grasp at least this far from the scene's obstacle spheres (the
+# ones the controller keeps them off, `scene_obstacles`), or the grasp ranks with those whose fingers meet a
+# neighbour. The controller's object avoidance (`rmp.policy`: 3 m/s2 at contact, falling as exp(-d / 2 cm), within
+# 5 cm) against its goal attractor (8 m/s2 softened over 4 cm: about 290 m/s2 per metre near the goal) holds a
+# wrist sphere 1 cm off a neighbour about 2 cm short of its goal, 2 cm off about 7 mm, 3 cm off 2 mm (one pair);
+# the supervisor closes from 18 mm short along the approach but only 6 mm across it. The gripper's spheres are
+# not counted: the planner checks the gripper's boxes against the scene cloud itself, and the controller lets
+# them by the objects next to their place at the goal.
+ARM_CLEARANCE_M = 0.03
 NARROW_SHARE = 0.05                 # "wider than the stroke": unless this share of the object is narrower
 
 
@@ -105,6 +114,9 @@ class PlannerConfig:
     # The pads close onto their contacts first (`closes_onto_contacts`; e.g. SWEEP_DEPTH_M). Off by default:
     # it held a drill and a fish can more in Table 6 (tuning, exploration) but lost one e2e episode a range.
     sweep_depth_m: float | None = None
+    arm_gaps: object = None               # (Q (k, 6), centres (K, 3), radii (K,)) -> (k,) the arm's own spheres'
+                                          # smallest gap to the obstacle spheres (`ArmModel.obstacle_gaps_many`)
+    arm_clearance_m: float = ARM_CLEARANCE_M   # ... at least this at the pre-grasp and the grasp, first
     grip_force_limit_n: float = FORCE_LIMIT_N   # each pad's squeeze at most (the scenario's gripper)
     density_kg_m3: float = 1000.0         # the object's weight guessed from its cloud's hull: the catalog's
                                           # classes weigh 250-3500 kg/m3 of their meshes (median 800)
@@ -382,6 +394,8 @@ class _Problem:
     scene_grid: PointGrid | None = None
     below_grid: PointGrid | None = None      # what the open fingers must clear down to the grasp (`down_cloud`)
     own_grid: PointGrid | None = None        # the object's own completed cloud (`closes_onto_contacts`)
+    obstacles: tuple = ()                    # the rest of the scene as the controller's spheres (`scene_obstacles`)
+    arm_blocked: set = field(default_factory=set)   # ids of the planned grasps whose arm is not clear of them
     weight_n: float = 0.0
     # Per candidate (by identity, the candidate kept beside its answer): its squeeze and load check, which
     # every ranking of a growing sample and the reach stage ask for again; the same inputs, the same answer.
@@ -697,13 +711,33 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
         slips = not holding(c, load) if load is not None else twist > c.max_twist_ratio
         closes = c.sweep_depth_m is None or closes_onto_contacts(candidate, opening, problem.own_grid,
                                                                    c.sweep_depth_m)
+        arm_clear = arm_clear_of_obstacles(problem, candidate.X_WG, q)
         chord_first = c.chords and candidate.edge_tan != 0.0 and not slips
-        feasible.append((not (clear_down and closes), slips, not chord_first, _to_grasp(
-            candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)))
+        grasp = _to_grasp(candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)
+        if not arm_clear:
+            problem.arm_blocked.add(id(grasp))
+        feasible.append((not (clear_down and closes and arm_clear), slips, not chord_first, grasp))
         if len(feasible) >= 2 * (c.runners_up + 1):
             break
     ranked = sorted(feasible, key=lambda item: (item[0], item[1], item[2], -item[3].score))
     return [grasp for *_, grasp in ranked][:c.runners_up + 1], blocked
+
+
+def arm_clear_of_obstacles(problem: _Problem, X_WG: np.ndarray, q: np.ndarray) -> bool:
+    """Whether the arm's own spheres keep `arm_clearance_m` off the scene's obstacle spheres at the grasp (`q`)
+    and at its pre-grasp (solved nearest it): where they do not, the controller's avoidance holds the arm
+    short of the grasp with nothing touched (e2e exploration 170916/1: four grasps of a large clamp "blocked"
+    0.8-2.2 cm short, the wrist's spheres 0-1 cm off a tall neighbour's)."""
+    c = problem.config
+    if c.arm_gaps is None or not problem.obstacles:
+        return True
+    X_pre = X_WG.copy()
+    X_pre[:3, 3] -= c.pregrasp_m * X_WG[:3, 2]
+    q_pre = reach(X_pre, c, q)
+    Q = np.array([q] if q_pre is None else [q, q_pre])
+    centres = np.array([o.centre_W for o in problem.obstacles], float)
+    radii = np.array([o.radius_m for o in problem.obstacles], float)
+    return bool(np.all(c.arm_gaps(Q, centres, radii) >= c.arm_clearance_m))
 
 
 def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int,
@@ -792,11 +826,19 @@ def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[
     if not found.feasible and any(t.stage == 2 for t in ranking.tiers):
         found = _combined(found, [_search_ranked(problem, candidates, ranking, 2)])
     feasible = found.feasible
-    if feasible and c.region_fallback and (len(feasible) < c.min_alternatives or not holds(c, feasible[0])):
-        # Few grasps, or none of them holds its load (the sample's only reachable ones turn out of the pads):
-        # more from another sample; one of those that holds goes first.
+
+    def arm_clear(grasp: Grasp) -> bool:
+        return id(grasp) not in problem.arm_blocked
+
+    if feasible and c.region_fallback and (len(feasible) < c.min_alternatives or not holds(c, feasible[0])
+                                           or not arm_clear(feasible[0])):
+        # Few grasps, or none of them holds its load (the sample's only reachable ones turn out of the pads)
+        # or keeps the arm clear of the scene: more from another sample; one of those that does goes first.
         extra = _alternatives(problem, found, ranking.person_point)
-        first = [g for g in extra if holds(c, g)][:1] if not holds(c, feasible[0]) else []
+        first = []
+        if not (holds(c, feasible[0]) and arm_clear(feasible[0])):
+            first = [g for g in extra if holds(c, g) and arm_clear(g)][:1] or \
+                ([g for g in extra if holds(c, g)][:1] if not holds(c, feasible[0]) else [])
         rest = [g for g in extra if not any(g is f for f in first)]
         room = c.runners_up + 1 - len(feasible) - len(first) if len(feasible) < c.min_alternatives else 0
         feasible = first + feasible + rest[:max(room, 0)]
@@ -882,8 +924,8 @@ def _sampled_plan(problem: _Problem, hand_predictor, timing: dict, start: float,
     problem.own_grid = PointGrid(cloud.points) if config.sweep_depth_m is not None else None
     problem.weight_n = hull_weight_n(cloud.points, config.density_kg_m3)
     timing["preferences_s"] = time.perf_counter() - since - timing["candidates_s"]
+    problem.obstacles = obstacles = scene_obstacles(selection, points_W, table)
     found, feasible, ranking, ranked = tiered_search(problem, candidates)
-    obstacles = scene_obstacles(selection, points_W, table)
     timing["reachability_s"] = time.perf_counter() - since - timing["candidates_s"] - timing["preferences_s"]
     timing["total_s"] = time.perf_counter() - start
     hands = problem.hands
