@@ -95,6 +95,8 @@ class Grasp:
     twist_ratio: float | None = None   # the weight's twist about the closing axis over what the pads resist
     load_ratio: float | None = None    # the load (weight, lift) over what the pads' patches resist (`grasp_quality`)
     engagement: float | None = None    # how much of the pads' depth the object fills, 0..1 (`grasp_quality`)
+    arm_gap_m: float | None = None     # the arm's own spheres off the scene's obstacle spheres at the pre-grasp
+                                       # and the grasp, at least (`planner.arm_gap`); None: no obstacles checked
 
 
 @dataclass(frozen=True)

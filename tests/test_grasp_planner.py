@@ -608,5 +608,7 @@ def test_a_grasp_whose_wrist_would_meet_a_neighbours_obstacle_spheres_goes_after
     before = plan_for(scene, "large_clamp", dataclasses.replace(config, arm_gaps=None), "handles", "human")
     assert plan.ok and before.ok and len(plan.obstacles) > 50
     assert _arm_gaps(scene["scenario"], before, config, before.grasp).min() < 0.0
-    assert _arm_gaps(scene["scenario"], plan, config, plan.grasp).min() >= config.arm_clearance_m
+    gap = _arm_gaps(scene["scenario"], plan, config, plan.grasp).min()
+    assert gap >= config.arm_clearance_m and plan.grasp.arm_gap_m == pytest.approx(gap)
+    assert before.grasp.arm_gap_m is None                            # not checked
     assert plan.grasp.load_ratio <= config.max_load_ratio            # and it holds the clamp

@@ -155,7 +155,8 @@ def tried_grasp(state) -> dict:
     return {"index": state.grasp_index, "planned_width_mm": round(planned.width_m * 1000, 1),
             "closed_width_mm": round(state.grasp_width_m * 1000, 1) if state.grasp_width_m else None,
             "twist_ratio": None if planned.twist_ratio is None else round(planned.twist_ratio, 3),
-            "load_ratio": None if planned.load_ratio is None else round(planned.load_ratio, 3)}
+            "load_ratio": None if planned.load_ratio is None else round(planned.load_ratio, 3),
+            "arm_gap_mm": None if planned.arm_gap_m is None else round(planned.arm_gap_m * 1000, 1)}
 
 
 def run_episode(scenario: Scenario, request: HandoverRequest | None = None, meshcat=None,

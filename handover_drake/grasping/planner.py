@@ -329,10 +329,11 @@ def approach_opening(candidate: GraspCandidate, scene: PointGrid, below: PointGr
 
 
 def _to_grasp(candidate: GraspCandidate, score: float, q: np.ndarray | None, force_n: float | None,
-              opening_m: float | None, twist: float | None = None, load: LoadCheck | None = None) -> Grasp:
+              opening_m: float | None, twist: float | None = None, load: LoadCheck | None = None,
+              arm_gap_m: float | None = None) -> Grasp:
     return Grasp(candidate.X_WG, candidate.width_m, candidate.contact_W, candidate.approach_W, candidate.baseline_W,
                  float(score), q, force_n, opening_m, twist, None if load is None else load.utilisation,
-                 None if load is None else load.engagement)
+                 None if load is None else load.engagement, arm_gap_m)
 
 
 
@@ -395,7 +396,6 @@ class _Problem:
     below_grid: PointGrid | None = None      # what the open fingers must clear down to the grasp (`down_cloud`)
     own_grid: PointGrid | None = None        # the object's own completed cloud (`closes_onto_contacts`)
     obstacles: tuple = ()                    # the rest of the scene as the controller's spheres (`scene_obstacles`)
-    arm_blocked: set = field(default_factory=set)   # ids of the planned grasps whose arm is not clear of them
     weight_n: float = 0.0
     # Per candidate (by identity, the candidate kept beside its answer): its squeeze and load check, which
     # every ranking of a growing sample and the reach stage ask for again; the same inputs, the same answer.
@@ -651,6 +651,12 @@ def holds(config: PlannerConfig, grasp: Grasp) -> bool:
                                                                                grasp.engagement)
 
 
+def arm_clear(config: PlannerConfig, grasp: Grasp) -> bool:
+    """Whether a planned grasp's arm keeps `arm_clearance_m` off the scene's obstacle spheres (`arm_gap`; True
+    when it was not checked)."""
+    return grasp.arm_gap_m is None or grasp.arm_gap_m >= config.arm_clearance_m
+
+
 def grasp_force(problem: _Problem, candidate: GraspCandidate) -> float | None:
     """Each pad's squeeze for the candidate (`grip_force`; None: the gripper's limit)."""
     known = problem.forces.get(id(candidate))
@@ -711,33 +717,31 @@ def reachable(problem: _Problem, candidates: list[GraspCandidate], scores: np.nd
         slips = not holding(c, load) if load is not None else twist > c.max_twist_ratio
         closes = c.sweep_depth_m is None or closes_onto_contacts(candidate, opening, problem.own_grid,
                                                                    c.sweep_depth_m)
-        arm_clear = arm_clear_of_obstacles(problem, candidate.X_WG, q)
         chord_first = c.chords and candidate.edge_tan != 0.0 and not slips
-        grasp = _to_grasp(candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load)
-        if not arm_clear:
-            problem.arm_blocked.add(id(grasp))
-        feasible.append((not (clear_down and closes and arm_clear), slips, not chord_first, grasp))
+        grasp = _to_grasp(candidate, scores[i] - c.travel_cost_per_rad * travel, q, force, opening, twist, load,
+                          arm_gap(problem, candidate.X_WG, q))
+        feasible.append((not (clear_down and closes and arm_clear(c, grasp)), slips, not chord_first, grasp))
         if len(feasible) >= 2 * (c.runners_up + 1):
             break
     ranked = sorted(feasible, key=lambda item: (item[0], item[1], item[2], -item[3].score))
     return [grasp for *_, grasp in ranked][:c.runners_up + 1], blocked
 
 
-def arm_clear_of_obstacles(problem: _Problem, X_WG: np.ndarray, q: np.ndarray) -> bool:
-    """Whether the arm's own spheres keep `arm_clearance_m` off the scene's obstacle spheres at the grasp (`q`)
-    and at its pre-grasp (solved nearest it): where they do not, the controller's avoidance holds the arm
-    short of the grasp with nothing touched (e2e exploration 170916/1: four grasps of a large clamp "blocked"
-    0.8-2.2 cm short, the wrist's spheres 0-1 cm off a tall neighbour's)."""
+def arm_gap(problem: _Problem, X_WG: np.ndarray, q: np.ndarray) -> float | None:
+    """The arm's own spheres' smallest gap to the scene's obstacle spheres at the grasp (`q`) and at its pre-grasp
+    (solved nearest it); None with nothing to check. Below `arm_clearance_m` (`arm_clear`) the controller's
+    avoidance holds the arm short of the grasp with nothing touched (e2e exploration 170916/1: four grasps of a
+    large clamp "blocked" 0.8-2.2 cm short, the wrist's spheres 0-1 cm inside a tall neighbour's)."""
     c = problem.config
     if c.arm_gaps is None or not problem.obstacles:
-        return True
+        return None
     X_pre = X_WG.copy()
     X_pre[:3, 3] -= c.pregrasp_m * X_WG[:3, 2]
     q_pre = reach(X_pre, c, q)
     Q = np.array([q] if q_pre is None else [q, q_pre])
     centres = np.array([o.centre_W for o in problem.obstacles], float)
     radii = np.array([o.radius_m for o in problem.obstacles], float)
-    return bool(np.all(c.arm_gaps(Q, centres, radii) >= c.arm_clearance_m))
+    return float(c.arm_gaps(Q, centres, radii).min())
 
 
 def search(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray, tiers, stage: int,
@@ -826,18 +830,14 @@ def tiered_search(problem: _Problem, candidates: list[GraspCandidate]) -> tuple[
     if not found.feasible and any(t.stage == 2 for t in ranking.tiers):
         found = _combined(found, [_search_ranked(problem, candidates, ranking, 2)])
     feasible = found.feasible
-
-    def arm_clear(grasp: Grasp) -> bool:
-        return id(grasp) not in problem.arm_blocked
-
     if feasible and c.region_fallback and (len(feasible) < c.min_alternatives or not holds(c, feasible[0])
-                                           or not arm_clear(feasible[0])):
+                                           or not arm_clear(c, feasible[0])):
         # Few grasps, or none of them holds its load (the sample's only reachable ones turn out of the pads)
         # or keeps the arm clear of the scene: more from another sample; one of those that does goes first.
         extra = _alternatives(problem, found, ranking.person_point)
         first = []
-        if not (holds(c, feasible[0]) and arm_clear(feasible[0])):
-            first = [g for g in extra if holds(c, g) and arm_clear(g)][:1] or \
+        if not (holds(c, feasible[0]) and arm_clear(c, feasible[0])):
+            first = [g for g in extra if holds(c, g) and arm_clear(c, g)][:1] or \
                 ([g for g in extra if holds(c, g)][:1] if not holds(c, feasible[0]) else [])
         rest = [g for g in extra if not any(g is f for f in first)]
         room = c.runners_up + 1 - len(feasible) - len(first) if len(feasible) < c.min_alternatives else 0
