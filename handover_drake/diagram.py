@@ -90,12 +90,10 @@ def add_arm_control(builder: DiagramBuilder, station: Station, scenario: Scenari
     return sup, ctrl, arm
 
 
-def add_person_hand(builder: DiagramBuilder, station: Station, scenario: Scenario, supervisor: HandoverSupervisor,
-                    target: str, person_part: str | None = None,
-                    hand_config: HandConfig | None = None) -> SimulatedHand:
-    """The simulated person's hand that takes `target` by `person_part`: it reads the station, pushes on
-    the object and tells the supervisor where the person is (its ``person`` input)."""
-    d, plant = station.diagram, station.plant
+def hand_model_for(station: Station, scenario: Scenario, target: str, person_part: str | None = None,
+                   hand_config: HandConfig | None = None) -> tuple[HandModel, object]:
+    """The simulated hand's model for taking `target` by `person_part`, and the object's body index."""
+    plant = station.plant
     body = plant.GetBodyByName("body", plant.GetModelInstanceByName(target))
     placed = next(o for o in station.objects if o.name == target)
     cls = station.catalog.get(placed.class_name)
@@ -105,13 +103,30 @@ def add_person_hand(builder: DiagramBuilder, station: Station, scenario: Scenari
     model = HandModel(hand_config or make_hand_config(scenario), hold_point(station, target, person_part), mass,
                       cls.inertia_unit_mass * mass * placed.scale ** 2, com_O,
                       rest_com_W=X_WO[:3, :3] @ com_O + X_WO[:3, 3])
-    hand = builder.AddNamedSystem("simulated_hand", SimulatedHand(model, body.index()))
+    return model, body.index()
+
+
+def connect_hand(builder: DiagramBuilder, station: Station, supervisor: HandoverSupervisor,
+                 hand: SimulatedHand) -> SimulatedHand:
+    """The hand added and wired: it reads the station, pushes on the object, tells the supervisor where the
+    person is (its ``person`` input)."""
+    d = station.diagram
+    builder.AddNamedSystem("simulated_hand", hand)
     builder.Connect(d.GetOutputPort("body_poses"), hand.GetInputPort("body_poses"))
     builder.Connect(d.GetOutputPort("body_spatial_velocities"), hand.GetInputPort("body_spatial_velocities"))
     builder.Connect(d.GetOutputPort("gripper.state"), hand.GetInputPort("gripper.state"))
     builder.Connect(hand.GetOutputPort("applied_spatial_force"), d.GetInputPort("applied_spatial_force"))
     builder.Connect(hand.GetOutputPort("person"), supervisor.GetInputPort("person"))
     return hand
+
+
+def add_person_hand(builder: DiagramBuilder, station: Station, scenario: Scenario, supervisor: HandoverSupervisor,
+                    target: str, person_part: str | None = None,
+                    hand_config: HandConfig | None = None) -> SimulatedHand:
+    """The simulated person's hand that takes `target` by `person_part`: it reads the station, pushes on
+    the object and tells the supervisor where the person is (its ``person`` input)."""
+    model, body = hand_model_for(station, scenario, target, person_part, hand_config)
+    return connect_hand(builder, station, supervisor, SimulatedHand(model, body))
 
 
 def add_motion_loggers(builder: DiagramBuilder, station: Station, sup, ctrl) -> dict:
@@ -163,8 +178,8 @@ class HandoverRequest:
 
 @dataclass
 class HandoverDiagram(MotionDiagram):
-    request: HandoverRequest | None = None
-    user: object = None
+    request: HandoverRequest | None = None       # the simulated person's (None: a live person)
+    user: object = None                          # SimulatedUser, or the live person's `LiveSystems`
     heatmap: object = None
     parser: object = None
     selector: object = None
@@ -279,19 +294,66 @@ def add_simulated_person(builder: DiagramBuilder, station: Station, scenario: Sc
     return user, hand
 
 
+@dataclass
+class LivePerson:
+    """A real person's front end: the camera on their face (a webcam or a video of it, `FrameSource`), the
+    gaze estimator that reads it and where their words come from (`CommandSource`; `say()` from any
+    thread). The simulation does not know what they want: their hand takes whatever the robot presents."""
+
+    frames: object                       # systems.face_camera.FrameSource
+    gaze: object                         # perception.face_gaze.GazeEstimatorCore
+    command: object                      # systems.command_source.CommandSource
+
+
+@dataclass
+class LiveSystems:
+    camera: object
+    estimator: object
+    command: object
+
+
+def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenario, person: LivePerson,
+                    robot: RobotSide) -> tuple[LiveSystems, SimulatedHand]:
+    """The real person as a front end of the robot's side: `FaceCamera -> GazeEstimator` on the heatmap's
+    gaze ports, the `CommandSource` on the parser's utterance, and a simulated hand that takes the object
+    the robot presents (whichever it is) by its usual part."""
+    from handover_drake.systems.face_camera import FaceCamera
+    from handover_drake.systems.gaze_estimator import GazeEstimator
+
+    camera = builder.AddNamedSystem("face_camera", FaceCamera(person.frames))
+    estimator = builder.AddNamedSystem("gaze_estimator", GazeEstimator(person.gaze, 1.0 / scenario.gaze.rate_hz))
+    command = builder.AddNamedSystem("command_source", person.command)
+    builder.Connect(camera.GetOutputPort("face_image"), estimator.GetInputPort("face_image"))
+    builder.Connect(estimator.GetOutputPort("gaze_direction"), robot.heatmap.GetInputPort("gaze_direction"))
+    builder.Connect(estimator.GetOutputPort("head_position"), robot.heatmap.GetInputPort("head_position"))
+    builder.Connect(command.GetOutputPort("utterance"), robot.parser.GetInputPort("utterance"))
+    plant = station.plant
+    config = make_hand_config(scenario)
+    candidates = [hand_model_for(station, scenario, o.name, None, config) for o in station.objects]
+    gripper = plant.GetBodyByName("gripper_base", station.gripper).index()
+    hand = connect_hand(builder, station, robot.supervisor, SimulatedHand.taking_any(candidates, gripper))
+    return LiveSystems(camera, estimator, command), hand
+
+
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
-                           meshcat: Meshcat | None = None) -> HandoverDiagram:
-    """Station + the robot's side (`add_robot_side`) + the simulated person (`add_simulated_person`)
-    (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
+                           meshcat: Meshcat | None = None, person: LivePerson | None = None) -> HandoverDiagram:
+    """Station + the robot's side (`add_robot_side`) + a person front end: the simulated person
+    (`add_simulated_person`, asking for `request`) or, given `person`, the real one (`add_live_person`;
+    then `request` and `target` are None) (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
     from handover_drake.person.scene_truth import render_view
 
-    view = render_view(scenario)                      # what the monitor shows: the person's ground truth
-    request = request or default_request(scenario, view)
+    view = render_view(scenario)                      # what the monitor shows (the simulated person's truth)
+    if person is not None and request is not None:
+        raise ValueError("a live person asks for themselves: give `person` or `request`, not both")
+    request = None if person is not None else request or default_request(scenario, view)
     builder = DiagramBuilder()
     station = build_station(scenario, meshcat)
     builder.AddNamedSystem("station", station.diagram)
     robot = add_robot_side(builder, station, scenario)
-    user, hand = add_simulated_person(builder, station, scenario, request, view, robot)
+    if person is None:
+        user, hand = add_simulated_person(builder, station, scenario, request, view, robot)
+    else:
+        user, hand = add_live_person(builder, station, scenario, person, robot)
     loggers = add_motion_loggers(builder, station, robot.supervisor, robot.controller)
     if meshcat is not None:
         from handover_drake.systems.person_visualizer import PersonVisualizer
@@ -302,5 +364,5 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
     diagram = builder.Build()
     diagram.set_name("handover")
     return HandoverDiagram(diagram, station, robot.arm, robot.supervisor, robot.controller, hand, loggers,
-                           request.target, request, user, robot.heatmap, robot.parser, robot.selector, robot.planner,
+                           None if request is None else request.target, request, user, robot.heatmap, robot.parser, robot.selector, robot.planner,
                            view)

@@ -83,13 +83,15 @@ def track(frames: Iterator[tuple[float, np.ndarray]], estimator: GazeEstimatorCo
     return rows, state
 
 
-def make_estimator(scenario, eye_backend=None, model_path=None) -> GazeEstimatorCore:
-    """The scenario's face gaze estimator: MediaPipe tracker, face camera pose, head calibration, alpha."""
+def make_estimator(scenario, eye_backend=None, model_path=None, calibration=None) -> GazeEstimatorCore:
+    """The scenario's face gaze estimator: MediaPipe tracker, face camera pose, head calibration, alpha;
+    a person's `calibration.GazeCalibration` (head position and gaze offset) in place of the scenario's head."""
     from handover_drake.perception.face_gaze import MediaPipeFaceTracker, look_at_rotation
 
-    head = np.asarray(scenario.user.head_position, float)
+    head = np.asarray(scenario.user.head_position if calibration is None else calibration.head_position, float)
     R_UF = look_at_rotation(np.asarray(scenario.gaze.face_camera_xyz, float), head)
-    return GazeEstimatorCore(MediaPipeFaceTracker(model_path), R_UF, head, scenario.gaze.alpha, eye_backend)
+    return GazeEstimatorCore(MediaPipeFaceTracker(model_path), R_UF, head, scenario.gaze.alpha, eye_backend,
+                             None if calibration is None else calibration.rotation)
 
 
 def make_smoother(scenario) -> GazeSmoother:

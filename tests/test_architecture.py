@@ -9,22 +9,43 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "ARCHITECTURE.md"
 ROW = re.compile(r"^\| `([^`]+)` \| `([^`]+)` \| `([^`]+)` \| `([^`]+)` \|$")
 
 
-def documented_connections() -> set[tuple[str, str, str, str]]:
+def documented_connections(heading: str = "## The handover Diagram") -> set[tuple[str, str, str, str]]:
     text = DOC.read_text()
-    section = text.split("## The handover Diagram", 1)[1].split("\n## ", 1)[0]
+    section = text.split(heading, 1)[1].split("\n## ", 1)[0]
     return {ROW.match(line).groups() for line in section.splitlines() if ROW.match(line)}
+
+
+def connections(diagram) -> set[tuple[str, str, str, str]]:
+    return {(source.get_name(), source.get_output_port(o).get_name(), sink.get_name(), sink.get_input_port(i).get_name())
+            for (sink, i), (source, o) in diagram.connection_map().items()}
 
 
 def test_the_architecture_documents_every_connection_of_the_handover_diagram(default_scenario):
     diagram = build_handover_diagram(default_scenario).diagram
-    built = {(source.get_name(), source.get_output_port(o).get_name(), sink.get_name(), sink.get_input_port(i).get_name())
-             for (sink, i), (source, o) in diagram.connection_map().items()}
+    built = connections(diagram)
     documented = documented_connections()
     assert len(documented) >= 30
     assert built - documented == set(), "wired but not in docs/ARCHITECTURE.md"
     assert documented - built == set(), "in docs/ARCHITECTURE.md but not wired"
     exported = [diagram.get_output_port(k).get_name() for k in range(diagram.num_output_ports())]
     assert "Exported outputs: " + ", ".join(f"`{name}`" for name in exported) + "." in DOC.read_text()
+
+
+def test_the_live_front_end_is_documented_as_the_rows_it_changes(default_scenario):
+    import numpy as np
+
+    from handover_drake.live import make_live_person
+
+    person = make_live_person(default_scenario, frames=[np.zeros((48, 64, 3), np.uint8)], command="hand me the mug")
+    try:
+        built = connections(build_handover_diagram(default_scenario, person=person).diagram)
+    finally:
+        person.gaze.close()
+    live_rows = documented_connections("## The live person's front end")
+    expected = {row for row in documented_connections() if "simulated_user" not in (row[0], row[2])} | live_rows
+    assert len(live_rows) == 4
+    assert built - expected == set(), "wired but not in docs/ARCHITECTURE.md"
+    assert expected - built == set(), "in docs/ARCHITECTURE.md but not wired"
 
 
 PACKAGE = Path(__file__).resolve().parents[1] / "handover_drake"

@@ -58,6 +58,32 @@ def run_simulation(diagram, duration_s: float, realtime_rate: float, progress: b
     return simulator, wall
 
 
+class PhaseProgress:
+    """A progress bar in simulated seconds with the supervisor's phase beside it; remembers when each
+    phase began (`phases`). Call it as `progress(t, phase)` (`episode.simulate_episode`'s callback)."""
+
+    def __init__(self, total_s: float, quiet: bool, desc: str = "handover"):
+        from tqdm import tqdm
+
+        self.phases: list[tuple[float, str]] = []
+        self._bar = tqdm(total=round(total_s, 1), desc=desc, unit="sim s", disable=quiet, leave=False,
+                         bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s {postfix}")
+
+    def __call__(self, t: float, phase: str) -> None:
+        if not self.phases or self.phases[-1][1] != phase:
+            self.phases.append((t, phase))
+            self._bar.set_postfix_str(phase)
+        self._bar.n = round(t, 1)
+        self._bar.refresh()
+
+    def close(self) -> None:
+        self._bar.close()
+
+    def print_phases(self, end_s: float) -> None:
+        for (t0, phase), (t1, _) in zip(self.phases, self.phases[1:] + [(end_s, "")]):
+            print(f"  {phase:<10} {t0:5.1f} -> {t1:5.1f} s (sim)")
+
+
 def keep_meshcat_up(meshcat, args) -> None:
     """With --meshcat, keep the server up until Ctrl+C (--wait, or by default from a terminal)."""
     if meshcat is not None and args.meshcat and (args.wait or (args.wait is None and sys.stdin.isatty())):

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from handover_drake.cli.common import (
+    PhaseProgress,
     add_scenario_flags,
     keep_meshcat_up,
     meshcat_recording,
@@ -76,8 +77,6 @@ def run(args) -> int:
 
 def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     """The whole handover (the demo): stage by stage results and times, a replay and a summary picture."""
-    from tqdm import tqdm
-
     from handover_drake.diagram import HandoverRequest, build_handover_diagram, default_request, request_for_target
     from handover_drake.episode import MAX_EPISODE_S, simulate_episode
     from handover_drake.evaluation.episode import EpisodeRecorder, judge
@@ -105,21 +104,11 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
         print(f"Meshcat: {meshcat.web_url()}")
     record = Path(args.record) if args.record else None
     rate = args.realtime_rate if args.realtime_rate is not None else (1.0 if args.meshcat else 0.0)
-    bar = tqdm(total=round(args.duration or MAX_EPISODE_S, 1), desc="handover", unit="sim s",
-               disable=args.quiet, leave=False, bar_format="{l_bar}{bar}| {n:.1f}/{total:.0f} sim s {postfix}")
-    phases: list[tuple[float, str]] = []
-
-    def progress(t: float, phase: str) -> None:
-        if not phases or phases[-1][1] != phase:
-            phases.append((t, phase))
-            bar.set_postfix_str(phase)
-        bar.n = round(t, 1)
-        bar.refresh()
-
+    progress = PhaseProgress(args.duration or MAX_EPISODE_S, args.quiet)
     recorder = EpisodeRecorder(handover)
     with meshcat_recording(meshcat, record):
         simulator = simulate_episode(handover, rate, progress, args.duration or MAX_EPISODE_S, (recorder,))
-    bar.close()
+    progress.close()
     context = simulator.get_context()
     result = judge(handover, context, time.perf_counter() - start, recorder)
     selection = handover.selector.GetOutputPort("selection").Eval(handover.selector.GetMyContextFromRoot(context))
@@ -129,8 +118,7 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     print(f"  parse      object={command.object!r} part={command.part!r} holder={command.holder!r}")
     print(f"  select     {selection.object_label or '-'}: {selection.reason}  [{stages['selection_s']:.2f} s]")
     print(f"  grasp      {'ok' if grasp.ok else 'none'}: {grasp.reason}  [{stages['grasp_prediction_s']:.2f} s]")
-    for (t0, phase), (t1, _) in zip(phases, phases[1:] + [(context.get_time(), "")]):
-        print(f"  {phase:<10} {t0:5.1f} -> {t1:5.1f} s (sim)")
+    progress.print_phases(context.get_time())
     for note in result.notes:                    # grasps blocked or missed, a second look
         print(f"  note       {note}")
     tries = f"; {result.attempts} tries" if result.attempts > 1 else ""

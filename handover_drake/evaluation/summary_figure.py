@@ -60,7 +60,8 @@ def save_summary(path: Path, handover, context, result) -> Path:
     grasp = handover.planner.GetOutputPort("grasp").Eval(handover.planner.GetMyContextFromRoot(context))
     heatmap = handover.heatmap.GetOutputPort("heatmap").Eval(handover.heatmap.GetMyContextFromRoot(context))
     stages = result.stages_s
-    caption = [f'"{handover.request.command}"',
+    said = handover.parser.GetOutputPort("command").Eval(handover.parser.GetMyContextFromRoot(context)).text
+    caption = [f'"{said}"',
                f"selected: {selection.object_label} (part {selection.part}, holder {selection.holder})   "
                f"grasp: {grasp.setting or '-'}",
                f"{result.outcome}   selection {stages.get('selection_s', 0):.2f} s, grasp "

@@ -279,10 +279,12 @@ class GazeEstimatorCore:
     ``R_UF``: the face camera's orientation in U (OpenCV axes); ``head_position``:
     the per-user calibration B_u (the eyes' position when sitting upright, as the
     paper measures it). ``eye_backend`` is None (iris model) or a callable
-    ``(rgb, FaceObservation) -> V_g in F`` such as `TorchGazeNetBackend`.
+    ``(rgb, FaceObservation) -> V_g in F`` such as `TorchGazeNetBackend`. ``gaze_offset``: a rotation in U
+    applied to V_u (a person's calibration, `perception.calibration.GazeCalibration.rotation`).
     """
 
-    def __init__(self, tracker, R_UF: np.ndarray, head_position, alpha: float = 0.3, eye_backend=None):
+    def __init__(self, tracker, R_UF: np.ndarray, head_position, alpha: float = 0.3, eye_backend=None,
+                 gaze_offset: np.ndarray | None = None):
         if not 0.0 <= alpha <= 1.0:
             raise ValueError(f"alpha must be in [0, 1], got {alpha}")
         self._tracker = tracker
@@ -290,6 +292,7 @@ class GazeEstimatorCore:
         self._head = np.asarray(head_position, float)
         self._alpha = alpha
         self._eye_backend = eye_backend
+        self._offset = np.eye(3) if gaze_offset is None else np.asarray(gaze_offset, float)
         # Until a face is seen: the direction from the head straight ahead along the camera's view.
         self._last = unit(-self._R_UF[:, 2])
 
@@ -307,5 +310,5 @@ class GazeEstimatorCore:
         v_head = head_direction(face)
         v_eye = eye_gaze_from_iris(face) if self._eye_backend is None else unit(self._eye_backend(rgb, face))
         v_user = combine_gaze(v_head, v_eye, self._alpha)
-        self._last = self._R_UF @ v_user
+        self._last = self._offset @ self._R_UF @ v_user
         return GazeEstimate(True, self._last.copy(), self._head.copy(), self._R_UF @ v_head, self._R_UF @ v_eye)

@@ -5,9 +5,15 @@ Reads the true pose and velocity of the object the person asked for (``body_pose
 feel whether the robot still grips). Outputs ``hand_pose``, ``applied_spatial_force``
 (its hold on the object, for the plant) and ``person`` (spheres the robot keeps clear
 of). Updated at `period_s` in discrete time.
+
+`SimulatedHand.taking_any` is the hand of a person whose wish the simulation does not know (a real
+person at the monitor, `live`): it takes whichever object the robot presents, the moved object nearest
+the gripper while it waits, by that object's standard part.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -22,8 +28,9 @@ from handover_drake.person.hand import HandModel, state_from_vector, state_to_ve
 class SimulatedHand(LeafSystem):
     def __init__(self, model: HandModel, body_index, period_s: float = 0.002, open_margin_m: float = 0.005):
         super().__init__()
-        self._model, self._body, self._period = model, body_index, period_s
-        self._open_margin = open_margin_m
+        self._candidates = ((model, body_index),)
+        self._gripper_body = None
+        self._period, self._open_margin = period_s, open_margin_m
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._velocities = self.DeclareAbstractInputPort("body_spatial_velocities",
                                                          AbstractValue.Make([SpatialVelocity()]))
@@ -32,6 +39,7 @@ class SimulatedHand(LeafSystem):
         # object), and the finger width when it took hold.
         self._state = self.DeclareDiscreteState(state_to_vector(model.initial_state()))
         self._grip_width = self.DeclareDiscreteState(1)
+        self._chosen = self.DeclareDiscreteState(np.zeros(1))          # which candidate the hand is after
         self.DeclarePeriodicDiscreteUpdateEvent(period_s, 0.0, self._update)
         self.DeclareAbstractOutputPort("hand_pose", lambda: AbstractValue.Make(RigidTransform()), self._calc_pose,
                                        prerequisites_of_calc={self.all_state_ticket()})
@@ -41,40 +49,87 @@ class SimulatedHand(LeafSystem):
         self.DeclareAbstractOutputPort("person", lambda: AbstractValue.Make(()), self._calc_person,
                                        prerequisites_of_calc={self.all_state_ticket()})
 
+    @classmethod
+    def taking_any(cls, candidates, gripper_body_index, period_s: float = 0.002,
+                   open_margin_m: float = 0.005) -> SimulatedHand:
+        """A hand that takes whichever of `candidates` ((HandModel, body index) pairs, one per object) the
+        robot presents: while it waits it watches the object that has moved from its rest nearest the body
+        `gripper_body_index` (none moved: the first), and keeps to it from the moment it reaches."""
+        candidates = tuple(candidates)
+        if not candidates:
+            raise ValueError("the hand needs at least one object it may take")
+        hand = cls(*candidates[0], period_s=period_s, open_margin_m=open_margin_m)
+        hand._candidates, hand._gripper_body = candidates, gripper_body_index
+        return hand
+
     @property
     def model(self) -> HandModel:
-        return self._model
+        """The hand model of the object it is after (the only one, unless `taking_any`; see `model_in`)."""
+        return self._candidates[0][0]
+
+    def model_in(self, context) -> HandModel:
+        return self._candidates[self._chosen_index(context)][0]
+
+    def body_index_in(self, context):
+        """The body of the object the hand is after (holds, once it reaches)."""
+        return self._candidates[self._chosen_index(context)][1]
+
+    def _chosen_index(self, context) -> int:
+        return int(context.get_discrete_state(self._chosen).get_value()[0])
 
     def hand_state(self, context):
         return state_from_vector(context.get_discrete_state(self._state).get_value())
 
-    def _object(self, context) -> tuple[np.ndarray, np.ndarray]:
-        X = self._poses.Eval(context)[int(self._body)].GetAsMatrix4()
-        V = self._velocities.Eval(context)[int(self._body)]
+    def _object(self, context, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        body = int(self._candidates[self._chosen_index(context) if k is None else k][1])
+        X = self._poses.Eval(context)[body].GetAsMatrix4()
+        V = self._velocities.Eval(context)[body]
         return X, np.concatenate([V.rotational(), V.translational()])
 
+    def _watch(self, context) -> int:
+        """The candidate a waiting hand watches: the moved object nearest the gripper."""
+        poses = self._poses.Eval(context)
+        p_gripper = poses[int(self._gripper_body)].translation()
+        best, best_distance = 0, np.inf
+        for k, (model, body) in enumerate(self._candidates):
+            X = poses[int(body)].GetAsMatrix4()
+            com = X[:3, :3] @ model.com_O + X[:3, 3]
+            moved = model.rest_com_W is None or np.linalg.norm(com - model.rest_com_W) >= model.config.min_moved_m
+            distance = np.linalg.norm(com - p_gripper)
+            if moved and distance < best_distance:
+                best, best_distance = k, distance
+        return best
+
     def _update(self, context, discrete_state) -> None:
-        X_WO, V_WO = self._object(context)
         old = self.hand_state(context)
-        new = self._model.step(old, context.get_time(), self._period, X_WO, V_WO[3:])
+        k = self._chosen_index(context)
+        if len(self._candidates) > 1 and old.mode == "wait":
+            watched = self._watch(context)
+            if watched != k:                       # another object: its own settling time from now
+                k, old = watched, dataclasses.replace(old, settled_since_s=None)
+                discrete_state.get_mutable_vector(self._chosen).SetFromVector([float(k)])
+        model = self._candidates[k][0]
+        X_WO, V_WO = self._object(context, k)
+        new = model.step(old, context.get_time(), self._period, X_WO, V_WO[3:])
         if old.mode != "hold" and new.mode == "hold":
             discrete_state.get_mutable_vector(self._grip_width).SetFromVector([self._gripper.Eval(context)[0]])
         discrete_state.get_mutable_vector(self._state).SetFromVector(state_to_vector(new))
 
     def _calc_pose(self, context, output) -> None:
-        output.set_value(RigidTransform(self._model.X_WH(self.hand_state(context))))
+        output.set_value(RigidTransform(self.model_in(context).X_WH(self.hand_state(context))))
 
     def _calc_force(self, context, output) -> None:
         s = self.hand_state(context)
+        model = self.model_in(context)
         X_WO, V_WO = self._object(context)
         grip_width = context.get_discrete_state(self._grip_width).get_value()[0]
         gripping = self._gripper.Eval(context)[0] < grip_width + self._open_margin
-        torque, force = self._model.force(s, X_WO, V_WO, gripping)
+        torque, force = model.force(s, X_WO, V_WO, gripping)
         applied = ExternallyAppliedSpatialForce()
-        applied.body_index = self._body
-        applied.p_BoBq_B = self._model.com_O
+        applied.body_index = self.body_index_in(context)
+        applied.p_BoBq_B = model.com_O
         applied.F_Bq_W = SpatialForce(torque, force)
         output.set_value([applied])
 
     def _calc_person(self, context, output) -> None:
-        output.set_value(self._model.obstacles(self.hand_state(context)))
+        output.set_value(self.model_in(context).obstacles(self.hand_state(context)))

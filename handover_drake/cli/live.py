@@ -1,0 +1,105 @@
+"""`live`: a handover driven by a real person: a webcam (or a video) on their face, their words typed."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from handover_drake.cli.common import (
+    PhaseProgress,
+    add_scenario_flags,
+    keep_meshcat_up,
+    meshcat_recording,
+    scenario_of,
+)
+
+
+def add(verbs) -> None:
+    """The `live` verb's flags."""
+    live = verbs.add_parser(
+        "live", help="a handover driven by you: a webcam on your face, your words (or a face video)",
+        description="The handover Diagram with a real person in place of the simulated one: the face camera "
+                    "(--camera N, an OpenCV index, or --face-video FILE) through the gaze estimator into the "
+                    "gaze heatmap, and the command (--command TEXT) on the parser. Look at the object you want "
+                    "in the wrist camera's picture and say what you want; the robot selects it, plans a grasp "
+                    "that leaves your part free and hands it over to the simulated hand, which takes whatever "
+                    "the robot presents. Writes OUT/summary.png and OUT/result.json (with selected_instance, "
+                    "the chosen object's name in the scene). A camera runs at realtime; a video as fast as "
+                    "the simulation goes unless --realtime-rate is given.")
+    add_scenario_flags(live)
+    source = live.add_mutually_exclusive_group(required=True)
+    source.add_argument("--camera", type=int, metavar="N", help="a webcam, by its OpenCV index (0: the first)")
+    source.add_argument("--face-video", metavar="FILE", help="a video of the person's face, in place of a webcam")
+    live.add_argument("--command", help='what the person says, e.g. "hand me the mug" (said 3 s into the run)')
+    live.add_argument("--calibration", metavar="FILE.yaml",
+                      help="your gaze calibration (head position and gaze offset; default: the scenario's head)")
+    live.add_argument("--gaze-model", metavar="WEIGHTS.pt2",
+                      help="eye gaze from a torch network (exported program) instead of the iris model")
+    live.add_argument("--out", default="out/live", help="folder for summary.png and result.json (default out/live)")
+    live.add_argument("--duration", type=float, help="simulated seconds at most (default 45)")
+    live.add_argument("--meshcat", action="store_true", help="start Meshcat and show the simulation live")
+    live.add_argument("--record", metavar="OUT.html", help="save a static HTML replay (implies Meshcat)")
+    live.add_argument("--realtime-rate", type=float,
+                      help="target realtime rate (default 1 with a camera or --meshcat, else as fast as possible)")
+    live.add_argument("--wait", action=argparse.BooleanOptionalAction, default=None,
+                      help="keep Meshcat up after the run until Ctrl+C (default: when run from a terminal)")
+    live.add_argument("--quiet", action="store_true", help="no progress bar")
+    live.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from pydrake.geometry import StartMeshcat
+
+    from handover_drake.episode import MAX_EPISODE_S
+    from handover_drake.evaluation.live import run_live
+    from handover_drake.evaluation.summary_figure import save_summary
+    from handover_drake.live import make_live_person
+    from handover_drake.perception.calibration import GazeCalibration
+    from handover_drake.perception.face_gaze import FaceModelError
+
+    scenario = scenario_of(args)
+    if not args.command:
+        print("error: say what you want with --command TEXT (the monitor page's text box and speech come later)",
+              file=sys.stderr)
+        return 2
+    source = args.camera if args.camera is not None else args.face_video
+    try:
+        calibration = None if not args.calibration else GazeCalibration.load(args.calibration)
+        person = make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
+                                  calibration=calibration)
+    except (FileNotFoundError, FaceModelError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    meshcat = StartMeshcat() if (args.meshcat or args.record) else None
+    if meshcat is not None:
+        print(f"Meshcat: {meshcat.web_url()}")
+    rate = args.realtime_rate if args.realtime_rate is not None else \
+        (1.0 if (args.meshcat or args.camera is not None) else 0.0)
+    print(f"face: {person.frames.name} at {person.frames.rate_hz:g} Hz; the person will say: \"{args.command}\"")
+    record = Path(args.record) if args.record else None
+    progress = PhaseProgress(args.duration or MAX_EPISODE_S, args.quiet, desc="live handover")
+    try:
+        with meshcat_recording(meshcat, record):
+            result, handover, simulator = run_live(scenario, person, meshcat, rate, progress,
+                                                   args.duration or MAX_EPISODE_S)
+    finally:
+        progress.close()
+    context = simulator.get_context()
+    stages = result.stages_s
+    print(f"  gaze       {result.gaze['frames']} frames from {result.gaze['source']}"
+          + ("; the camera was lost" if result.gaze["camera_lost"] else ""))
+    print(f"  select     {result.selected or '-'} ({result.selected_instance or '-'}), part {result.part!r} for the "
+          f"{result.holder or '-'}  [{stages['selection_s']:.2f} s]")
+    print(f"  grasp      {'ok' if result.grasp_ok else 'none'}  [{stages['grasp_prediction_s']:.2f} s]")
+    progress.print_phases(context.get_time())
+    for note in result.notes:
+        print(f"  note       {note}")
+    print(f"  result     {result.outcome}  ({result.wall_s:.1f} s wall, {result.sim_s:.1f} s simulated)")
+    out = Path(args.out)
+    picture = save_summary(out / "summary.png", handover, context, result)
+    (out / "result.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))
+    print(f"summary picture: {picture}; result: {out / 'result.json'}" + (f"; replay: {record}" if record else ""))
+    keep_meshcat_up(meshcat, args)
+    return 0 if result.success else 1

@@ -1,0 +1,115 @@
+"""A live person's handover run and reported (the front end is `handover_drake/live.py`'s).
+
+`run_live` simulates the handover Diagram with a `diagram.LivePerson` and `live_result` reports what
+happened. The simulation does not know what the person wanted: the report names what the robot chose
+(`selected_instance`, the model instance under the chosen object's mask, for the report only) and
+leaves out what needs the person's wish (the right object, the part left free).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from handover_drake.diagram import HandoverDiagram, LivePerson, build_handover_diagram
+from handover_drake.episode import MAX_EPISODE_S, simulate_episode
+from handover_drake.scenario import Scenario
+
+
+@dataclass
+class LiveResult:
+    command: str                        # what the person said (the last utterance)
+    success: bool                       # the robot's own view: done, and the presented object taken
+    outcome: str
+    phase: str
+    selected: str | None                # the chosen object's class
+    selected_instance: str | None       # its model instance in the scene, e.g. "obj1_mug"
+    part: str | None
+    holder: str | None
+    grasp_ok: bool
+    in_hand: bool
+    clearance_ok: bool
+    limits_held: bool
+    stages_s: dict = field(default_factory=dict)
+    motion: dict = field(default_factory=dict)
+    gaze: dict = field(default_factory=dict)     # frames taken, faces found, the camera lost
+    wall_s: float = 0.0
+    sim_s: float = 0.0
+    notes: list = field(default_factory=list)
+    attempts: int = 1
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def selected_instance(handover: HandoverDiagram, selection) -> str | None:
+    """The model instance the selection's mask covers most, in the frame the monitor showed (report only)."""
+    if not selection.ok or selection.object_mask is None:
+        return None
+    overlaps = [((selection.object_mask & o.mask).sum(), o.name) for o in handover.view.objects]
+    best = max(overlaps, default=(0, None))
+    return best[1] if best[0] > 0 else None
+
+
+def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult:
+    from handover_drake.evaluation.motion import report_from_loggers
+
+    def output(system, port):
+        return system.GetOutputPort(port).Eval(system.GetMyContextFromRoot(context))
+
+    state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
+    selection = handover.selector.first_selection(handover.selector.GetMyContextFromRoot(context))
+    first_plan = handover.planner.first_result(handover.planner.GetMyContextFromRoot(context))
+    grasp = output(handover.planner, "grasp")
+    hand_context = handover.hand.GetMyContextFromRoot(context)
+    hand = handover.hand.hand_state(hand_context)
+    X_WO = handover.diagram.GetOutputPort("body_poses").Eval(context)[int(handover.hand.body_index_in(hand_context))]
+    in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and np.linalg.norm(
+        (handover.hand.model_in(hand_context).X_WH(hand) @ hand.X_HO)[:3, 3] - X_WO.translation()) < 0.03)
+    motion = report_from_loggers(handover, context)
+    clearance_ok = motion.min_clearance_m["table"] > -0.002 and motion.min_clearance_m["person"] > 0.0
+    limits = motion.joint_limits_held and motion.speed_cap_held
+    live = handover.user
+    counts = live.camera.GetMyContextFromRoot(context).get_discrete_state(0).get_value()
+    lost = bool(output(live.camera, "camera_lost")[0])
+    said = output(live.command, "utterance")
+    success = bool(state.phase == "done" and in_hand and clearance_ok and limits)
+    if success:
+        outcome = "handed over"
+    elif lost:
+        outcome = "the face camera was lost"
+    elif state.reason:
+        outcome = state.reason
+    elif not said:
+        outcome = "no command was heard"
+    elif not selection.ok:
+        outcome = f"nothing selected: {selection.reason}"
+    elif not in_hand:
+        outcome = "the object did not end in the person's hand"
+    else:
+        outcome = "clearance or limits violated"
+    stages = {"selection_s": round(selection.compute_s, 3),
+              "grasp_prediction_s": round(first_plan.timing_s.get("total_s", 0.0), 3),
+              "pick_s": motion.pick_s, "handover_s": motion.handover_s}
+    stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
+    gaze = {"frames": int(counts[0]), "camera_lost": lost, "source": live.camera.source.name,
+            "face_found_last": bool(output(live.estimator, "face_found")[0])}
+    return LiveResult(said, success, outcome, state.phase, selection.object_label, selected_instance(handover, selection),
+                      selection.part, None if selection.holder is None else str(selection.holder), bool(grasp.ok),
+                      in_hand, bool(clearance_ok), bool(limits), stages, motion.as_dict(), gaze, round(wall_s, 2),
+                      round(context.get_time(), 2), list(state.notes), state.attempt + 1)
+
+
+def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate: float = 0.0, progress=None,
+             max_s: float = MAX_EPISODE_S) -> tuple[LiveResult, HandoverDiagram, object]:
+    """Build the handover Diagram with the live person, run it to its end, report it."""
+    start = time.perf_counter()
+    handover = build_handover_diagram(scenario, meshcat=meshcat, person=person)
+    try:
+        simulator = simulate_episode(handover, realtime_rate, progress, max_s)
+    finally:
+        person.frames.close()
+        person.gaze.close()
+    return live_result(handover, simulator.get_context(), time.perf_counter() - start), handover, simulator

@@ -1,0 +1,34 @@
+"""A handover driven by a real person: their face camera and their words in place of the simulated person.
+
+`make_live_person` builds the front end (`diagram.LivePerson`) from a camera index or a face video, the
+person's gaze calibration and an optional torch gaze net; `build_handover_diagram(scenario,
+person=...)` wires it to the robot's side. Running and reporting it is `evaluation/live.py`'s
+(`run_live`, `live_result`), as `simulate`'s episode is `evaluation/episode.py`'s.
+"""
+
+from __future__ import annotations
+
+from handover_drake.diagram import LivePerson
+from handover_drake.scenario import Scenario
+
+SPEAK_AFTER_S = 3.0        # a `--command` is said this long into the run (the simulated person's `UTTERANCE_S`)
+
+
+def make_live_person(scenario: Scenario, source: int | str | None = None, frames=None, command: str | None = None,
+                     gaze_model: str | None = None, frame_rate_hz: float | None = None,
+                     speak_after_s: float = SPEAK_AFTER_S, calibration=None) -> LivePerson:
+    """The live front end: frames from a camera index or a video file (or `frames`, RGB arrays), the
+    scenario's gaze estimator (MediaPipe head + iris, or the torch net at `gaze_model`; the person's
+    `calibration.GazeCalibration` if given), and `command` said at `speak_after_s` (None: only what
+    `person.command.say()` is given)."""
+    from handover_drake.gaze_tracking import make_estimator
+    from handover_drake.systems.command_source import CommandSource
+    from handover_drake.systems.face_camera import FrameSource
+
+    eye_backend = None
+    if gaze_model:
+        from handover_drake.perception.face_gaze import TorchGazeNetBackend
+        eye_backend = TorchGazeNetBackend(gaze_model)
+    frame_source = FrameSource(source, frames, frame_rate_hz or (None if frames is None else scenario.gaze.rate_hz))
+    return LivePerson(frame_source, make_estimator(scenario, eye_backend, calibration=calibration),
+                      CommandSource(command, speak_after_s))

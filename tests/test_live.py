@@ -1,0 +1,253 @@
+"""A real person in the loop: the face camera and the gaze estimator in the handover Diagram, their words
+from a command source, their calibration; the live person and the simulated one share the builder."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from face_video import turned_face, write_face_video
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.sensors import ImageRgba8U
+from skimage import data
+
+from handover_drake.cli import main
+from handover_drake.diagram import build_handover_diagram, request_for_target
+from handover_drake.evaluation.live import selected_instance
+from handover_drake.gaze_tracking import make_estimator
+from handover_drake.live import make_live_person
+from handover_drake.perception.calibration import (
+    GazeCalibration,
+    fit_calibration,
+    offset_rotation,
+)
+from handover_drake.perception.gaze import MonitorGeometry
+from handover_drake.scenario import ObjectPlacement
+from handover_drake.systems.command_source import CommandSource
+from handover_drake.systems.face_camera import FaceCamera, FrameSource
+
+TURN_DEG = 20.0            # the face turned this far: its gaze lands about 100 px off the monitor's centre
+
+
+@pytest.fixture(scope="module")
+def face_photo():
+    return data.astronaut()
+
+
+@pytest.fixture(scope="module")
+def two_bananas(default_scenario):
+    """A banana each side of the wrist camera's picture (u about 216 and 426 of 640)."""
+    objects = [ObjectPlacement("banana", xy=[0.0, 0.12]), ObjectPlacement("banana", xy=[0.0, -0.12])]
+    return dataclasses.replace(default_scenario, objects=objects).validate()
+
+
+def monitor_centre(scenario) -> np.ndarray:
+    m = scenario.monitor
+    return np.array(m.bottom_left) + 0.5 * np.array(m.width_vector) + 0.5 * np.array(m.height_vector)
+
+
+@pytest.fixture(scope="module")
+def calibration(default_scenario, face_photo):
+    """The person looked at the monitor's centre with their face straight ahead (one target: the offset)."""
+    estimator = make_estimator(default_scenario)
+    try:
+        ray = estimator.estimate(face_photo).gaze_direction
+    finally:
+        estimator.close()
+    return fit_calibration([ray], [monitor_centre(default_scenario)], default_scenario.user.head_position)
+
+
+def run_until_selected(handover, max_s: float = 8.0):
+    simulator = Simulator(handover.diagram)
+    simulator.Initialize()
+    context = simulator.get_context()
+    selector_context = handover.selector.GetMyContextFromRoot(context)
+    while context.get_time() < max_s:
+        simulator.AdvanceTo(context.get_time() + 0.25)
+        selection = handover.selector.first_selection(selector_context)
+        if selection.ok:
+            return selection, context
+    raise AssertionError(f"nothing selected in {max_s} s: {handover.selector.first_selection(selector_context)}")
+
+
+# --- the person's systems through their ports ----------------------------------------------------------
+
+
+def test_the_face_camera_puts_each_frame_on_its_port_and_goes_empty_when_a_video_ends_without_being_lost():
+    frames = [np.full((4, 6, 3), k * 40, np.uint8) for k in range(3)]
+    camera = FaceCamera(FrameSource(frames=frames, rate_hz=10.0))
+    simulator = Simulator(camera)
+    context = simulator.get_mutable_context()
+    seen = []
+    for k in range(5):
+        simulator.AdvanceTo(k * 0.1 + 0.01)
+        image = camera.GetOutputPort("face_image").Eval(context)
+        seen.append(None if image.width() == 0 else int(image.data[0, 0, 0]))
+        assert camera.GetOutputPort("camera_lost").Eval(context)[0] == 0.0
+    assert seen == [0, 40, 80, None, None]
+    assert camera.GetOutputPort("frame_index").Eval(context)[0] == 3.0
+
+
+def test_a_camera_that_stops_giving_frames_is_reported_lost():
+    class DeadCamera(FrameSource):
+        def __init__(self):
+            super().__init__(frames=[np.zeros((4, 4, 3), np.uint8)], rate_hz=30.0)
+            self.is_camera = True
+
+    camera = FaceCamera(DeadCamera(), lost_after_frames=5)
+    simulator = Simulator(camera)
+    simulator.AdvanceTo(4.5 / 30.0)
+    assert camera.GetOutputPort("camera_lost").Eval(simulator.get_context())[0] == 0.0
+    simulator.AdvanceTo(6.5 / 30.0)
+    assert camera.GetOutputPort("camera_lost").Eval(simulator.get_context())[0] == 1.0
+
+
+def test_a_missing_face_video_is_a_clear_error():
+    with pytest.raises(FileNotFoundError, match="cannot open the face video file"):
+        FrameSource("/no/such/face.mp4")
+
+
+def test_the_command_source_says_a_scheduled_text_on_time_and_a_typed_one_when_it_arrives():
+    source = CommandSource("hand me the mug", at_s=1.0, period_s=0.05)
+    simulator = Simulator(source)
+    context = simulator.get_mutable_context()
+    simulator.AdvanceTo(0.9)
+    assert source.GetOutputPort("utterance").Eval(context) == ""
+    assert np.isnan(source.GetOutputPort("said_at").Eval(context)[0])
+    simulator.AdvanceTo(1.1)
+    assert source.GetOutputPort("utterance").Eval(context) == "hand me the mug"
+    assert source.GetOutputPort("said_at").Eval(context)[0] == pytest.approx(1.0)
+    source.say("  no, the banana  ")
+    source.say("   ")                               # nothing said: ignored
+    simulator.AdvanceTo(1.2)
+    assert source.GetOutputPort("utterance").Eval(context) == "no, the banana"
+    assert source.GetOutputPort("said_at").Eval(context)[0] == pytest.approx(1.1)     # the next check
+    with pytest.raises(TypeError):
+        source.say(None)
+
+
+# --- calibration ----------------------------------------------------------------------------------------
+
+
+def test_calibration_recovers_a_known_gaze_offset_and_head_position_from_nine_targets(default_scenario):
+    m = default_scenario.monitor
+    monitor = MonitorGeometry.from_lists(m.bottom_left, m.width_vector, m.height_vector)
+    head_true = np.array(default_scenario.user.head_position) + [0.03, -0.04, 0.02]
+    targets = np.array([monitor.point(l, k) for l in (0.1, 0.5, 0.9) for k in (0.1, 0.5, 0.9)])
+
+    def rays_at(points, noise):
+        wanted = (points - head_true) / np.linalg.norm(points - head_true, axis=1, keepdims=True)
+        bias = offset_rotation(4.0, -6.0)             # the estimate is off by this rotation: R^T v, undone by R
+        return wanted @ bias + np.random.default_rng(0).normal(0.0, noise, wanted.shape)
+
+    exact = fit_calibration(rays_at(targets, 0.0), targets, default_scenario.user.head_position, monitor, (640, 480))
+    assert exact.offset_yaw_deg == pytest.approx(4.0, abs=0.2) and exact.offset_pitch_deg == pytest.approx(-6.0, abs=0.2)
+    assert np.linalg.norm(np.array(exact.head_position) - head_true) < 0.005
+    assert exact.residual_deg < 0.01 and exact.residual_px < 0.2 and exact.targets == 9
+    # With 0.1 degree of noise per ray, the gaze points it predicts at other places on the screen are right to
+    # a few pixels (a sideways head and a yaw trade nearly one for the other; the points do not care).
+    noisy = fit_calibration(rays_at(targets, 0.002), targets, default_scenario.user.head_position, monitor, (640, 480))
+    assert noisy.residual_px < 4.0
+    others = np.array([monitor.point(l, k) for l in (0.3, 0.7) for k in (0.3, 0.7)])
+    check = fit_calibration(rays_at(others, 0.0) @ noisy.rotation.T, others, noisy.head_position, monitor,
+                            (640, 480), fit_head=False)
+    assert abs(check.offset_yaw_deg) < 0.5 and abs(check.offset_pitch_deg) < 0.5
+    unfitted = fit_calibration(rays_at(targets, 0.002), targets, default_scenario.user.head_position, monitor,
+                               (640, 480), fit_head=False)
+    assert unfitted.residual_px > 2 * noisy.residual_px
+
+
+def test_a_calibration_file_round_trips_and_a_bad_one_names_its_field(tmp_path):
+    path = GazeCalibration((0.01, -0.6, 0.2), 2.5, -30.0, 0.4, 5.0, 9).save(tmp_path / "cal.yaml")
+    loaded = GazeCalibration.load(path)
+    assert loaded.head_position == (0.01, -0.6, 0.2) and loaded.offset_pitch_deg == -30.0 and loaded.targets == 9
+    np.testing.assert_allclose(loaded.apply([0.0, 1.0, 0.0]), offset_rotation(2.5, -30.0) @ [0.0, 1.0, 0.0])
+    (tmp_path / "bad.yaml").write_text("head_position: [0, 1]\n")
+    with pytest.raises(ValueError, match="head_position must be three numbers"):
+        GazeCalibration.load(tmp_path / "bad.yaml")
+    with pytest.raises(ValueError, match="three targets or more"):
+        fit_calibration([[0.0, 1.0, 0.0]], [[0.0, 0.0, 0.15]], (0.0, -0.6, 0.2), fit_head=True)
+
+
+# --- the Diagram: the live person and the simulated one, one builder -------------------------------------
+
+
+def test_with_the_gaze_estimator_in_the_loop_the_robot_selects_the_banana_the_face_turned_toward(
+        two_bananas, face_photo, calibration):
+    frames = [turned_face(face_photo, -TURN_DEG * min(1.0, k / 30.0)) for k in range(150)]   # to the right
+    person = make_live_person(two_bananas, frames=frames, command="hand me the banana", calibration=calibration)
+    handover = build_handover_diagram(two_bananas, person=person)
+    try:
+        selection, context = run_until_selected(handover)
+    finally:
+        person.gaze.close()
+    assert handover.request is None and handover.target is None
+    assert selected_instance(handover, selection) == "obj1_banana"       # the right one (u about 426)
+    assert selection.used_gaze
+    pixel = handover.heatmap.GetOutputPort("pixel_of_interest").Eval(handover.heatmap.GetMyContextFromRoot(context))
+    assert pixel[0] > 360.0                                                 # right of the centre (320)
+    assert handover.diagram.GetSubsystemByName("face_camera") is handover.user.camera
+    assert isinstance(handover.user.camera.GetOutputPort("face_image").Eval(
+        handover.user.camera.GetMyContextFromRoot(context)), ImageRgba8U)
+
+
+def test_the_simulated_person_asking_for_the_same_banana_is_wired_by_the_same_builder(two_bananas):
+    from handover_drake.person.scene_truth import render_view
+
+    request = request_for_target(render_view(two_bananas), "obj1_banana", two_bananas)
+    handover = build_handover_diagram(two_bananas, request)
+    selection, _ = run_until_selected(handover)
+    assert selected_instance(handover, selection) == "obj1_banana"
+    live_names = {"face_camera", "gaze_estimator", "command_source"}
+    names = {handover.diagram.GetSystems()[k].get_name() for k in range(len(handover.diagram.GetSystems()))}
+    assert "simulated_user" in names and not (live_names & names)
+    robot = {"gaze_heatmap", "command_parser", "object_selector", "grasp_planner", "handover_supervisor",
+             "rmp_controller", "simulated_hand", "station"}
+    assert robot <= names
+
+
+def test_a_live_person_and_a_request_together_are_refused(two_bananas, face_photo):
+    from handover_drake.person.scene_truth import render_view
+
+    request = request_for_target(render_view(two_bananas), "banana", two_bananas)
+    person = make_live_person(two_bananas, frames=[face_photo], command="hand me the banana")
+    try:
+        with pytest.raises(ValueError, match="give `person` or `request`"):
+            build_handover_diagram(two_bananas, request, person=person)
+    finally:
+        person.gaze.close()
+
+
+# --- the verb ---------------------------------------------------------------------------------------------
+
+
+def test_live_with_a_face_video_turned_left_hands_over_the_left_banana(tmp_path, two_bananas, face_photo,
+                                                                       calibration, capsys):
+    video = write_face_video(tmp_path / "face.mp4", face_photo, TURN_DEG, seconds=5.0)
+    scenario = tmp_path / "two_bananas.yaml"
+    scenario.write_text("objects:\n  - {class_name: banana, xy: [0.0, 0.12]}\n"
+                        "  - {class_name: banana, xy: [0.0, -0.12]}\n")
+    cal = calibration.save(tmp_path / "calibration.yaml")
+    out = tmp_path / "out"
+    code = main(["live", "--scenario", str(scenario), "--face-video", str(video), "--calibration", str(cal),
+                 "--command", "hand me the banana", "--out", str(out), "--quiet"])
+    result = json.loads((out / "result.json").read_text())
+    assert result["selected_instance"] == "obj0_banana"                   # the left one (u about 216)
+    assert code == 0 and result["outcome"] == "handed over" and result["in_hand"]
+    assert result["command"] == "hand me the banana" and result["gaze"]["frames"] == 150
+    assert "selected_correct" not in result and "part_left_free" not in result    # the person's wish: unknown
+    assert (out / "summary.png").stat().st_size > 10_000
+    assert "obj0_banana" in capsys.readouterr().out
+
+
+def test_live_names_what_is_wrong_with_its_input(tmp_path, capsys):
+    assert main(["live", "--face-video", str(tmp_path / "nope.mp4"), "--command", "hand me the mug"]) == 2
+    assert "cannot open the face video file" in capsys.readouterr().err
+    (tmp_path / "bad.yaml").write_text("offset_yaw_deg: 3\n")
+    video = tmp_path / "v.mp4"
+    write_face_video(video, np.zeros((64, 64, 3), np.uint8), 0.0, seconds=0.2)
+    assert main(["live", "--face-video", str(video), "--calibration", str(tmp_path / "bad.yaml"),
+                 "--command", "hand me the mug"]) == 2
+    assert "head_position must be three numbers" in capsys.readouterr().err
+    assert main(["live", "--face-video", str(video)]) == 2
+    assert "--command" in capsys.readouterr().err
