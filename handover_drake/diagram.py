@@ -307,18 +307,21 @@ class LivePerson:
 
 @dataclass
 class LiveSystems:
-    camera: object
-    estimator: object
-    command: object
+    camera: object                       # FaceCamera
+    estimator: object                    # GazeEstimator
+    command: object                      # CommandSource: `say(text)`
+    stop: object                         # StopSwitch: `request(code)`; a lost camera stops by itself
 
 
 def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenario, person: LivePerson,
                     robot: RobotSide) -> tuple[LiveSystems, SimulatedHand]:
     """The real person as a front end of the robot's side: `FaceCamera -> GazeEstimator` on the heatmap's
-    gaze ports, the `CommandSource` on the parser's utterance, and a simulated hand that takes the object
-    the robot presents (whichever it is) by its usual part."""
+    gaze ports, the `CommandSource` on the parser's utterance, a `StopSwitch` on the supervisor's stop (a
+    cancel, Ctrl+C, the camera lost), and a simulated hand that takes the object the robot presents
+    (whichever it is) by its usual part."""
     from handover_drake.systems.face_camera import FaceCamera
     from handover_drake.systems.gaze_estimator import GazeEstimator
+    from handover_drake.systems.stop_switch import StopSwitch
 
     camera = builder.AddNamedSystem("face_camera", FaceCamera(person.frames))
     estimator = builder.AddNamedSystem("gaze_estimator", GazeEstimator(person.gaze, 1.0 / scenario.gaze.rate_hz))
@@ -327,12 +330,15 @@ def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenari
     builder.Connect(estimator.GetOutputPort("gaze_direction"), robot.heatmap.GetInputPort("gaze_direction"))
     builder.Connect(estimator.GetOutputPort("head_position"), robot.heatmap.GetInputPort("head_position"))
     builder.Connect(command.GetOutputPort("utterance"), robot.parser.GetInputPort("utterance"))
+    stop = builder.AddNamedSystem("stop_switch", StopSwitch())
+    builder.Connect(camera.GetOutputPort("camera_lost"), stop.GetInputPort("camera_lost"))
+    builder.Connect(stop.GetOutputPort("stop"), robot.supervisor.GetInputPort("stop"))
     plant = station.plant
     config = make_hand_config(scenario)
     candidates = [hand_model_for(station, scenario, o.name, None, config) for o in station.objects]
     gripper = plant.GetBodyByName("gripper_base", station.gripper).index()
     hand = connect_hand(builder, station, robot.supervisor, SimulatedHand.taking_any(candidates, gripper))
-    return LiveSystems(camera, estimator, command), hand
+    return LiveSystems(camera, estimator, command, stop), hand
 
 
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,

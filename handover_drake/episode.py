@@ -23,9 +23,11 @@ class EpisodeObserver(Protocol):
 
 
 def simulate_episode(handover: HandoverDiagram, realtime_rate: float = 0.0, progress=None,
-                     max_s: float = MAX_EPISODE_S, observers: tuple[EpisodeObserver, ...] = ()):
+                     max_s: float = MAX_EPISODE_S, observers: tuple[EpisodeObserver, ...] = (), on_interrupt=None):
     """Run until the supervisor is done or failed (or `max_s`); returns the simulator. `progress(t, phase)`
-    is called every 0.1 s; so is each observer, with the supervisor's state."""
+    is called every 0.1 s; so is each observer, with the supervisor's state. `on_interrupt()`: what a first
+    Ctrl+C does instead of ending the run (a live run asks the supervisor to stop, then runs on until it
+    has); a second one ends it."""
     from pydrake.systems.analysis import Simulator
 
     simulator = Simulator(handover.diagram)
@@ -35,7 +37,13 @@ def simulate_episode(handover: HandoverDiagram, realtime_rate: float = 0.0, prog
     sup_context = handover.supervisor.GetMyContextFromRoot(context)
     state = handover.supervisor.state(sup_context)
     while context.get_time() < max_s:
-        simulator.AdvanceTo(context.get_time() + 0.1)
+        try:
+            simulator.AdvanceTo(context.get_time() + 0.1)
+        except KeyboardInterrupt:
+            if on_interrupt is None:
+                raise
+            on_interrupt()
+            on_interrupt = None
         state = handover.supervisor.state(sup_context)
         for observer in observers:
             observer.observe(context, state)

@@ -64,6 +64,9 @@ class Phase(StrEnum):
 
 PHASES = tuple(Phase)
 
+# Why a handover was stopped from outside (the supervisor's ``stop`` input carries the code; 0: go on).
+STOP_REASONS = {1: "cancelled by the person", 2: "the face camera was lost", 3: "interrupted (Ctrl+C)"}
+
 
 class Waypoint(IntEnum):
     """Where an approach is heading (`SupervisorState.waypoint`)."""
@@ -315,6 +318,15 @@ class HandoverSequence:
                 q_D = self.ik(new.X_WD, reference)
             new = dataclasses.replace(new, q_D=q_D)
         return dataclasses.replace(new, width_m=width_m)
+
+    def stop(self, s: SupervisorState, t: float, q: np.ndarray, X_WG: np.ndarray, code: int) -> SupervisorState:
+        """Stop now, wherever the handover is (`STOP_REASONS[code]`): the arm held where it is, the gripper
+        as it is (what it holds stays held). A finished handover stays finished."""
+        if s.phase in (Phase.DONE, Phase.FAILED):
+            return s
+        reason = f"stopped: {STOP_REASONS.get(int(code), 'a stop was asked for')}"
+        return self._go(s, t, Phase.FAILED, reason=reason, X_WD=np.asarray(X_WG, float).copy(),
+                        q_D=np.asarray(q, float).copy())
 
     @staticmethod
     def obstacles(s: SupervisorState, scene: tuple, person: tuple) -> tuple:

@@ -43,7 +43,7 @@ def test_the_live_front_end_is_documented_as_the_rows_it_changes(default_scenari
         person.gaze.close()
     live_rows = documented_connections("## The live person's front end")
     expected = {row for row in documented_connections() if "simulated_user" not in (row[0], row[2])} | live_rows
-    assert len(live_rows) == 4
+    assert len(live_rows) == 6
     assert built - expected == set(), "wired but not in docs/ARCHITECTURE.md"
     assert expected - built == set(), "in docs/ARCHITECTURE.md but not wired"
 

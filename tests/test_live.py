@@ -251,3 +251,54 @@ def test_live_names_what_is_wrong_with_its_input(tmp_path, capsys):
     assert "head_position must be three numbers" in capsys.readouterr().err
     assert main(["live", "--face-video", str(video)]) == 2
     assert "--command" in capsys.readouterr().err
+
+
+# --- stopping a live run --------------------------------------------------------------------------------
+
+
+def test_a_face_camera_lost_before_the_command_stops_the_handover_with_the_arm_where_it_was(two_bananas, face_photo):
+    class CameraUnplugged(FrameSource):            # ten frames, then nothing
+        def __init__(self):
+            super().__init__(frames=[face_photo] * 10, rate_hz=30.0)
+            self.is_camera = True
+
+    person = make_live_person(two_bananas, frames=[face_photo], command="hand me the banana")
+    person = dataclasses.replace(person, frames=CameraUnplugged())
+    handover = build_handover_diagram(two_bananas, person=person)
+    simulator = Simulator(handover.diagram)
+    try:
+        simulator.AdvanceTo(1.5)
+    finally:
+        person.gaze.close()
+    context = simulator.get_context()
+    state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
+    assert state.phase == "failed" and state.reason == "stopped: the face camera was lost"
+    q = handover.diagram.GetOutputPort("ur5e.state").Eval(context)[:6]
+    np.testing.assert_allclose(q, two_bananas.robot.observation_q, atol=0.01)
+    parsed = handover.parser.GetOutputPort("command").Eval(handover.parser.GetMyContextFromRoot(context))
+    assert parsed.object is None                     # stopped before the command was said (3 s)
+
+
+def test_a_cancel_on_the_way_to_the_banana_holds_the_arm_where_it_is(two_bananas, face_photo, calibration):
+    person = make_live_person(two_bananas, frames=[face_photo] * 300, command="hand me the banana",
+                              calibration=calibration, speak_after_s=0.5)
+    handover = build_handover_diagram(two_bananas, person=person)
+    simulator = Simulator(handover.diagram)
+    context = simulator.get_mutable_context()
+    sup_context = handover.supervisor.GetMyContextFromRoot(context)
+    try:
+        while handover.supervisor.state(sup_context).phase != "approach" and context.get_time() < 10.0:
+            simulator.AdvanceTo(context.get_time() + 0.1)
+        simulator.AdvanceTo(context.get_time() + 0.5)              # moving toward the pre-grasp
+        handover.user.stop.request()
+        simulator.AdvanceTo(context.get_time() + 0.1)
+        X_stopped = handover.arm.grasp_pose(handover.diagram.GetOutputPort("ur5e.state").Eval(context)[:6])
+        simulator.AdvanceTo(context.get_time() + 1.5)
+    finally:
+        person.gaze.close()
+    state = handover.supervisor.state(sup_context)
+    assert state.phase == "failed" and state.reason == "stopped: cancelled by the person"
+    X_later = handover.arm.grasp_pose(handover.diagram.GetOutputPort("ur5e.state").Eval(context)[:6])
+    assert np.linalg.norm(X_later[:3, 3] - X_stopped[:3, 3]) < 0.02       # it coasts to a stop, then holds
+    v = handover.diagram.GetOutputPort("ur5e.state").Eval(context)[6:]
+    assert np.abs(v).max() < 0.02

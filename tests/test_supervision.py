@@ -466,3 +466,26 @@ def test_the_persons_hand_is_avoided_on_the_way_and_not_while_it_takes_the_objec
         assert kept[phase] == ["mug", "upper_arm", "torso"]
     assert sum(len(names) == 5 for names in kept.values()) == len(PHASES) - 3
     assert Phase.LIFT == "lift" and PHASES.index("present") == 5          # the phase port's index, as logged
+
+
+def test_a_stop_holds_the_arm_where_it_is_and_the_gripper_as_it_is_whatever_the_phase():
+    core = HandoverSequence(X_OBSERVE, np.zeros(6), SupervisorConfig(patience_s=5.0))
+    s = core.initial_state()
+    grasp = a_grasp()
+    for k in range(2000):                         # a scripted run into the transport, holding a 3 cm object
+        s = core.step(s, k * 0.01, np.zeros(6), s.X_WD.copy(), 0.0, holding(s, k * 0.01), grasp,
+                      grasp.person_point_W)
+        if s.phase == "transport":
+            break
+    assert s.phase == "transport"
+    X_WG = s.X_WD.copy()
+    X_WG[:3, 3] += [0.01, -0.02, 0.005]           # where the arm is, on its way
+    q = np.full(6, 0.3)
+    stopped = core.stop(s, 20.0, q, X_WG, 2)
+    assert stopped.phase == "failed" and stopped.reason == "stopped: the face camera was lost"
+    np.testing.assert_allclose(stopped.X_WD, X_WG)
+    np.testing.assert_allclose(stopped.q_D, q)
+    assert stopped.width_command_m == s.width_command_m and core.gripper_command(stopped) < 0.03   # still holding
+    later = core.step(stopped, 21.0, q, X_WG, 0.0, 0.03, grasp, grasp.person_point_W)
+    np.testing.assert_allclose(later.X_WD, X_WG)                   # and stays there
+    assert core.stop(later, 22.0, q, X_WG, 1).reason == stopped.reason      # the first stop's reason stays

@@ -78,8 +78,6 @@ def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult
     success = bool(state.phase == "done" and in_hand and clearance_ok and limits)
     if success:
         outcome = "handed over"
-    elif lost:
-        outcome = "the face camera was lost"
     elif state.reason:
         outcome = state.reason
     elif not said:
@@ -106,9 +104,12 @@ def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate
              max_s: float = MAX_EPISODE_S) -> tuple[LiveResult, HandoverDiagram, object]:
     """Build the handover Diagram with the live person, run it to its end, report it."""
     start = time.perf_counter()
+    from handover_drake.systems.stop_switch import INTERRUPTED
+
     handover = build_handover_diagram(scenario, meshcat=meshcat, person=person)
     try:
-        simulator = simulate_episode(handover, realtime_rate, progress, max_s)
+        simulator = simulate_episode(handover, realtime_rate, progress, max_s,
+                                     on_interrupt=lambda: handover.user.stop.request(INTERRUPTED))
     finally:
         person.frames.close()
         person.gaze.close()

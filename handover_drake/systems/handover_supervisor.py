@@ -1,7 +1,8 @@
 """`HandoverSupervisor`: the handover phases as a Drake system, a shell over `supervision.py`.
 
 Inputs ``grasp`` (`GraspResult`), ``ur5e.state``, ``gripper.state`` (width, rate) and,
-optionally, ``person`` (spheres of the person, from the person tracker or `SimulatedHand`). Outputs ``X_WG_desired``,
+optionally, ``person`` (spheres of the person, from the person tracker or `SimulatedHand`) and ``stop``
+(a `supervision.STOP_REASONS` code: above 0 stops the handover with the arm held where it is). Outputs ``X_WG_desired``,
 ``gripper.command``, ``q_desired`` (the IK solution of the set-point, the route hint),
 ``phase`` (index into `supervision.PHASES`), ``attempt`` (the try at the request: the
 selector looks again when it grows) and ``obstacles`` for the RMP controller
@@ -21,6 +22,7 @@ from handover_drake.supervision import PHASES, HandoverSequence
 from handover_drake.systems.ports import OptionalInputs
 
 PENDING = GraspResult(False, "waiting for a grasp", pending=True)
+NO_STOP = np.zeros(1)
 
 
 class HandoverSupervisor(LeafSystem):
@@ -36,6 +38,7 @@ class HandoverSupervisor(LeafSystem):
         self._arm_state = self.DeclareVectorInputPort("ur5e.state", 2 * n)
         self._gripper = self.DeclareVectorInputPort("gripper.state", 2)
         self._person = self.DeclareAbstractInputPort("person", AbstractValue.Make(()))
+        self._stop = self.DeclareVectorInputPort("stop", 1)
         self._state = self.DeclareAbstractState(AbstractValue.Make(core.initial_state()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
         tickets = {self.all_state_ticket()}
@@ -70,6 +73,11 @@ class HandoverSupervisor(LeafSystem):
         n = len(self._arm.effort_limits)
         x = self._arm_state.Eval(context)
         X_WG, V_WG = self._arm.grasp_frame_motion(x[:n], x[n:])
+        stop = self._optional.eval(self._stop, context, NO_STOP)[0]
+        if stop > 0.0:
+            new = self._core.stop(self.state(context), context.get_time(), x[:n], X_WG, round(stop))
+            state.get_mutable_abstract_state(0).set_value(new)
+            return
         result = self._grasp_result(context)
         person_point = None if result is None else result.person_point_W
         new = self._core.step(self.state(context), context.get_time(), x[:n], X_WG, float(np.linalg.norm(V_WG[3:])),
