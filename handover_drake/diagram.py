@@ -303,6 +303,7 @@ class LivePerson:
     frames: object                       # systems.face_camera.FrameSource
     gaze: object                         # perception.face_gaze.GazeEstimatorCore
     command: object                      # systems.command_source.CommandSource
+    stop: object = None                  # systems.stop_switch.StopSwitch (None: one is made)
 
 
 @dataclass
@@ -330,7 +331,7 @@ def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenari
     builder.Connect(estimator.GetOutputPort("gaze_direction"), robot.heatmap.GetInputPort("gaze_direction"))
     builder.Connect(estimator.GetOutputPort("head_position"), robot.heatmap.GetInputPort("head_position"))
     builder.Connect(command.GetOutputPort("utterance"), robot.parser.GetInputPort("utterance"))
-    stop = builder.AddNamedSystem("stop_switch", StopSwitch())
+    stop = builder.AddNamedSystem("stop_switch", person.stop if person.stop is not None else StopSwitch())
     builder.Connect(camera.GetOutputPort("camera_lost"), stop.GetInputPort("camera_lost"))
     builder.Connect(stop.GetOutputPort("stop"), robot.supervisor.GetInputPort("stop"))
     plant = station.plant
@@ -341,11 +342,30 @@ def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenari
     return LiveSystems(camera, estimator, command, stop), hand
 
 
+def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenario, robot: RobotSide, sink,
+                     period_s: float = 0.1):
+    """The monitor page's publisher (`MonitorPublisher`), reading the wrist camera and the robot's side; it
+    publishes to `sink` (a `monitor.server.MonitorServer`) and feeds nothing back."""
+    from handover_drake.systems.monitor_publisher import MonitorPublisher
+
+    publisher = builder.AddNamedSystem("monitor_publisher", MonitorPublisher(sink, intrinsics(scenario), period_s))
+    d = station.diagram
+    for source, output, name in ((d, "camera.rgb_image", "rgb_image"), (d, "camera.X_WC", "X_WC"),
+                                 (robot.heatmap, "heatmap", "heatmap"),
+                                 (robot.heatmap, "pixel_of_interest", "pixel_of_interest"),
+                                 (robot.selector, "selection", "selection"), (robot.planner, "grasp", "grasp"),
+                                 (robot.supervisor, "phase", "phase"), (robot.parser, "command", "command")):
+        builder.Connect(source.GetOutputPort(output), publisher.GetInputPort(name))
+    return publisher
+
+
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
-                           meshcat: Meshcat | None = None, person: LivePerson | None = None) -> HandoverDiagram:
+                           meshcat: Meshcat | None = None, person: LivePerson | None = None,
+                           monitor=None) -> HandoverDiagram:
     """Station + the robot's side (`add_robot_side`) + a person front end: the simulated person
     (`add_simulated_person`, asking for `request`) or, given `person`, the real one (`add_live_person`;
-    then `request` and `target` are None) (+ Meshcat), wired as docs/ARCHITECTURE.md's table lists."""
+    then `request` and `target` are None) (+ Meshcat; + the monitor page's publisher to `monitor`, a
+    `monitor.server.MonitorServer`), wired as docs/ARCHITECTURE.md's table lists."""
     from handover_drake.person.scene_truth import render_view
 
     view = render_view(scenario)                      # what the monitor shows (the simulated person's truth)
@@ -365,6 +385,8 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
         from handover_drake.systems.person_visualizer import PersonVisualizer
         visualizer = builder.AddNamedSystem("person_visualizer", PersonVisualizer(meshcat))
         builder.Connect(hand.GetOutputPort("person"), visualizer.GetInputPort("person"))
+    if monitor is not None:
+        add_monitor_page(builder, station, scenario, robot, monitor)
     for name in ("body_poses", "gripper.state", "ur5e.state", "camera.rgb_image"):
         builder.ExportOutput(station.diagram.GetOutputPort(name), name)
     diagram = builder.Build()

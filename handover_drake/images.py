@@ -52,3 +52,56 @@ def label_colours(labels: np.ndarray) -> np.ndarray:
         colour = cv2.cvtColor(np.uint8([[[hue, 200, 230]]]), cv2.COLOR_HSV2RGB)[0, 0]
         out[labels == value] = colour
     return out
+
+
+def _draw_points(image: np.ndarray, pixels: np.ndarray, colour, radius: int = 2) -> None:
+    for u, v in np.round(pixels).astype(int):
+        if 0 <= u < image.shape[1] and 0 <= v < image.shape[0]:
+            cv2.circle(image, (int(u), int(v)), radius, colour, -1, cv2.LINE_AA)
+
+
+def project(points_W: np.ndarray, X_WC: np.ndarray, K) -> np.ndarray:
+    """Pixels (u, v) of points in W seen by the camera at X_WC with intrinsics K (fx, fy, cx, cy)."""
+    p_C = (points_W - X_WC[:3, 3]) @ X_WC[:3, :3]
+    return np.column_stack([K.fx * p_C[:, 0] / p_C[:, 2] + K.cx, K.fy * p_C[:, 1] / p_C[:, 2] + K.cy])
+
+
+def summary_image(rgb: np.ndarray, heatmap: np.ndarray | None, selection, grasp, X_WC: np.ndarray, K,
+                  caption: list[str], gaze_pixel=None) -> np.ndarray:
+    """The monitor view: the gaze heatmap (and its point, a cross), the candidate and chosen boxes, the
+    part region, the chosen grasp and the predicted hands, a caption below."""
+    from handover_drake.grasping.cograsp import gripper_points, hand_points
+    from handover_drake.grasping.planner import hold_points
+
+    image = rgb[:, :, :3].copy()
+    if heatmap is not None and heatmap.shape == image.shape[:2] and heatmap.max() > 0:
+        heat = cv2.applyColorMap((255 * heatmap / heatmap.max()).astype(np.uint8), cv2.COLORMAP_JET)[:, :, ::-1]
+        weight = (0.55 * heatmap / heatmap.max())[:, :, None]
+        image = (image * (1 - weight) + heat * weight).astype(np.uint8)
+    if selection is not None:
+        for candidate in selection.candidates:
+            u0, v0, u1, v1 = candidate.box
+            cv2.rectangle(image, (u0, v0), (u1 - 1, v1 - 1), (255, 255, 255), 1)
+        if selection.object_box is not None:
+            u0, v0, u1, v1 = selection.object_box
+            cv2.rectangle(image, (u0, v0), (u1 - 1, v1 - 1), (40, 220, 40), 2)
+        if selection.part_mask is not None and selection.part_mask.any():
+            contours, _ = cv2.findContours(selection.part_mask.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                           cv2.CHAIN_APPROX_SIMPLE)
+            cv2.drawContours(image, contours, -1, (0, 230, 230), 2)
+    if grasp is not None and grasp.ok and grasp.grasp is not None:
+        for hand in grasp.hands:
+            _draw_points(image, project(hand_points(hand), X_WC, K), (255, 150, 40), 1)
+        g = grasp.grasp
+        _draw_points(image, project(gripper_points(g.X_WG, g.width_m), X_WC, K), (230, 40, 40), 1)
+        contacts = project(hold_points([g])[0][:2], X_WC, K)
+        _draw_points(image, contacts, (255, 255, 0), 4)
+        a, b = np.round(contacts).astype(int)
+        cv2.line(image, tuple(int(x) for x in a), tuple(int(x) for x in b), (255, 255, 0), 1, cv2.LINE_AA)
+    if gaze_pixel is not None and np.all(np.isfinite(gaze_pixel)):
+        cv2.drawMarker(image, (round(float(gaze_pixel[0])), round(float(gaze_pixel[1]))), (255, 255, 255),
+                       cv2.MARKER_CROSS, 22, 2)
+    banner = np.full((22 * len(caption) + 8, image.shape[1], 3), 30, np.uint8)
+    for k, line in enumerate(caption):
+        cv2.putText(banner, line, (8, 20 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (235, 235, 235), 1, cv2.LINE_AA)
+    return np.vstack([image, banner])

@@ -24,6 +24,7 @@ def make_live_person(scenario: Scenario, source: int | str | None = None, frames
     from handover_drake.gaze_tracking import make_estimator
     from handover_drake.systems.command_source import CommandSource
     from handover_drake.systems.face_camera import FrameSource
+    from handover_drake.systems.stop_switch import StopSwitch
 
     eye_backend = None
     if gaze_model:
@@ -31,4 +32,4 @@ def make_live_person(scenario: Scenario, source: int | str | None = None, frames
         eye_backend = TorchGazeNetBackend(gaze_model)
     frame_source = FrameSource(source, frames, frame_rate_hz or (None if frames is None else scenario.gaze.rate_hz))
     return LivePerson(frame_source, make_estimator(scenario, eye_backend, calibration=calibration),
-                      CommandSource(command, speak_after_s))
+                      CommandSource(command, speak_after_s), StopSwitch())

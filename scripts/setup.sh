@@ -18,6 +18,18 @@ if ! ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0"; then
   fi
 fi
 
+# The monitor page's tests run in a real browser: Debian's chromium and its driver (Selenium drives the
+# system browser; Selenium's and Playwright's own browser downloads fail offline).
+if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then
+  if [ "$(id -u)" = "0" ]; then
+    echo "[setup] installing chromium and chromium-driver (the monitor page's browser tests)"
+    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver; } >/dev/null 2>&1 \
+      || echo "[setup] chromium could not be installed: the browser tests will skip, saying so" >&2
+  else
+    echo "[setup] for the monitor page's browser tests: sudo apt-get install -y chromium chromium-driver" >&2
+  fi
+fi
+
 if [ ! -x "$VENV/bin/python" ]; then
   echo "[setup] creating virtual environment $VENV"
   "$PYTHON" -m venv "$VENV"

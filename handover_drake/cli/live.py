@@ -15,6 +15,8 @@ from handover_drake.cli.common import (
     scenario_of,
 )
 
+TYPED_EPISODE_S = 120.0      # simulated seconds at most when the person types on the page
+
 
 def add(verbs) -> None:
     """The `live` verb's flags."""
@@ -32,13 +34,20 @@ def add(verbs) -> None:
     source = live.add_mutually_exclusive_group(required=True)
     source.add_argument("--camera", type=int, metavar="N", help="a webcam, by its OpenCV index (0: the first)")
     source.add_argument("--face-video", metavar="FILE", help="a video of the person's face, in place of a webcam")
-    live.add_argument("--command", help='what the person says, e.g. "hand me the mug" (said 3 s into the run)')
+    live.add_argument("--command", help='what the person says, e.g. "hand me the mug" (said 3 s into the run; '
+                                        'default: typed on the monitor page)')
+    live.add_argument("--page", action=argparse.BooleanOptionalAction, default=True,
+                      help="serve the monitor page (the wrist camera's picture with your gaze, the choice, a text "
+                           "box for the command, a cancel button) on localhost; its URL is printed (default on)")
+    live.add_argument("--page-port", type=int, default=8600, metavar="PORT",
+                      help="the page's port (default 8600; a free one if it is taken)")
     live.add_argument("--calibration", metavar="FILE.yaml",
                       help="your gaze calibration (head position and gaze offset; default: the scenario's head)")
     live.add_argument("--gaze-model", metavar="WEIGHTS.pt2",
                       help="eye gaze from a torch network (exported program) instead of the iris model")
     live.add_argument("--out", default="out/live", help="folder for summary.png and result.json (default out/live)")
-    live.add_argument("--duration", type=float, help="simulated seconds at most (default 45)")
+    live.add_argument("--duration", type=float,
+                      help="simulated seconds at most (default 45; 120 when the command is typed on the page)")
     live.add_argument("--meshcat", action="store_true", help="start Meshcat and show the simulation live")
     live.add_argument("--record", metavar="OUT.html", help="save a static HTML replay (implies Meshcat)")
     live.add_argument("--realtime-rate", type=float,
@@ -60,9 +69,8 @@ def run(args) -> int:
     from handover_drake.perception.face_gaze import FaceModelError
 
     scenario = scenario_of(args)
-    if not args.command:
-        print("error: say what you want with --command TEXT (the monitor page's text box and speech come later)",
-              file=sys.stderr)
+    if not args.command and not args.page:
+        print("error: say what you want: --command TEXT, or type it on the monitor page (--page)", file=sys.stderr)
         return 2
     source = args.camera if args.camera is not None else args.face_video
     try:
@@ -72,20 +80,34 @@ def run(args) -> int:
     except (FileNotFoundError, FaceModelError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+    monitor = None
+    if args.page:
+        from handover_drake.monitor.server import MonitorServer
+        from handover_drake.systems.stop_switch import CANCELLED
+
+        handlers = {"on_command": person.command.say, "on_cancel": lambda: person.stop.request(CANCELLED)}
+        try:
+            monitor = MonitorServer(port=args.page_port, **handlers)
+        except OSError:                                  # the port is taken: any free one
+            monitor = MonitorServer(port=0, **handlers)
+        print(f"monitor page: {monitor.url}")
     meshcat = StartMeshcat() if (args.meshcat or args.record) else None
     if meshcat is not None:
         print(f"Meshcat: {meshcat.web_url()}")
     rate = args.realtime_rate if args.realtime_rate is not None else \
         (1.0 if (args.meshcat or args.camera is not None) else 0.0)
-    print(f"face: {person.frames.name} at {person.frames.rate_hz:g} Hz; the person will say: \"{args.command}\"")
+    said = f'the person will say: "{args.command}"' if args.command else "type the command on the monitor page"
+    print(f"face: {person.frames.name} at {person.frames.rate_hz:g} Hz; {said}")
     record = Path(args.record) if args.record else None
-    progress = PhaseProgress(args.duration or MAX_EPISODE_S, args.quiet, desc="live handover")
+    duration = args.duration or (MAX_EPISODE_S if args.command else TYPED_EPISODE_S)
+    progress = PhaseProgress(duration, args.quiet, desc="live handover")
     try:
         with meshcat_recording(meshcat, record):
-            result, handover, simulator = run_live(scenario, person, meshcat, rate, progress,
-                                                   args.duration or MAX_EPISODE_S)
+            result, handover, simulator = run_live(scenario, person, meshcat, rate, progress, duration, monitor)
     finally:
         progress.close()
+        if monitor is not None:
+            monitor.close()
     context = simulator.get_context()
     stages = result.stages_s
     print(f"  gaze       {result.gaze['frames']} frames from {result.gaze['source']}"
@@ -97,6 +119,10 @@ def run(args) -> int:
     for note in result.notes:
         print(f"  note       {note}")
     print(f"  result     {result.outcome}  ({result.wall_s:.1f} s wall, {result.sim_s:.1f} s simulated)")
+    if monitor is not None and monitor.delays_s:
+        import numpy as np
+
+        print(f"  page       {len(monitor.delays_s)} frames shown, delay median {1000 * np.median(monitor.delays_s):.0f} ms")
     out = Path(args.out)
     picture = save_summary(out / "summary.png", handover, context, result)
     (out / "result.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))

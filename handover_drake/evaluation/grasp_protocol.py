@@ -27,6 +27,7 @@ import numpy as np
 
 from handover_drake.evaluation.part_truth import PartSurfaces
 from handover_drake.grasping.planner import hold_points
+from handover_drake.images import project
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.detector import CatalogDetector
@@ -39,11 +40,6 @@ from handover_drake.settings import intrinsics, planner_config
 
 PAPER = {"robot_part": 0.92, "human_part": 0.92, "none": 0.76}
 SETTINGS = ("robot_part", "human_part", "none")
-
-
-def project(points_W: np.ndarray, X_WC: np.ndarray, K) -> np.ndarray:
-    p_C = (points_W - X_WC[:3, 3]) @ X_WC[:3, :3]
-    return np.column_stack([K.fx * p_C[:, 0] / p_C[:, 2] + K.cx, K.fy * p_C[:, 1] / p_C[:, 2] + K.cy])
 
 
 def touches(pixels: np.ndarray, mask: np.ndarray, grow: int = 2) -> np.ndarray:

@@ -101,12 +101,13 @@ def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult
 
 
 def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate: float = 0.0, progress=None,
-             max_s: float = MAX_EPISODE_S) -> tuple[LiveResult, HandoverDiagram, object]:
-    """Build the handover Diagram with the live person, run it to its end, report it."""
+             max_s: float = MAX_EPISODE_S, monitor=None) -> tuple[LiveResult, HandoverDiagram, object]:
+    """Build the handover Diagram with the live person (and the monitor page's publisher to `monitor`),
+    run it to its end, report it."""
     start = time.perf_counter()
     from handover_drake.systems.stop_switch import INTERRUPTED
 
-    handover = build_handover_diagram(scenario, meshcat=meshcat, person=person)
+    handover = build_handover_diagram(scenario, meshcat=meshcat, person=person, monitor=monitor)
     try:
         simulator = simulate_episode(handover, realtime_rate, progress, max_s,
                                      on_interrupt=lambda: handover.user.stop.request(INTERRUPTED))

@@ -1,0 +1,1 @@
+"""The monitor page: what the paper's participant sees, served on localhost (`server.MonitorServer`)."""

@@ -1,0 +1,166 @@
+"""The monitor page in a real browser (Debian's chromium, driven by Selenium): it opens, its picture
+updates, a typed command reaches the parser, cancel stops the arm; the delay from a frame made to the
+picture shown."""
+
+import shutil
+import tempfile
+import threading
+import time
+import urllib.request
+
+import cv2
+import numpy as np
+import pytest
+
+from handover_drake.monitor.server import MonitorServer
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+
+
+@pytest.fixture(scope="module")
+def browser():
+    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (scripts/setup.sh does it)")
+    from selenium.webdriver.chrome.service import Service
+
+    if not (shutil.which(CHROMIUM) and shutil.which(CHROMEDRIVER)):
+        pytest.skip(f"no browser here: {CHROMIUM} and {CHROMEDRIVER} (Debian's chromium and chromium-driver; "
+                    "scripts/setup.sh installs them when run as root)")
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    profile = tempfile.mkdtemp(prefix="handover-chromium-")
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--disable-dev-shm-usage", f"--user-data-dir={profile}"):
+        options.add_argument(flag)
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver.set_page_load_timeout(30)
+    yield driver
+    driver.quit()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+def wait_for(condition, timeout_s=10.0, step=None):
+    end = time.perf_counter() + timeout_s
+    while time.perf_counter() < end:
+        if step is not None:
+            step()
+        value = condition()
+        if value:
+            return value
+        if step is None:
+            time.sleep(0.02)
+    raise AssertionError(f"not within {timeout_s} s")
+
+
+def shown_frame(driver) -> int:
+    value = driver.find_element("id", "picture").get_attribute("data-frame")
+    return int(value) if value else 0
+
+
+def jpeg(k: int) -> bytes:
+    image = np.zeros((120, 160, 3), np.uint8)
+    cv2.putText(image, str(k), (10, 80), cv2.FONT_HERSHEY_SIMPLEX, 2.0, (255, 255, 255), 3)
+    return cv2.imencode(".jpg", image)[1].tobytes()
+
+
+def test_the_page_shows_each_new_picture_and_sends_what_the_person_types_and_clicks(browser):
+    heard, cancels = [], []
+    server = MonitorServer(on_command=heard.append, on_cancel=lambda: cancels.append(time.perf_counter()))
+    stop = threading.Event()
+
+    def camera():                                   # 20 frames a second, as the publisher would
+        k = 0
+        while not stop.is_set():
+            k += 1
+            server.publish_frame(jpeg(k), k)
+            server.publish_status({"phase": "observe", "command": heard[-1] if heard else ""})
+            time.sleep(0.05)
+
+    thread = threading.Thread(target=camera, daemon=True)
+    thread.start()
+    try:
+        browser.get(server.url)
+        first = wait_for(lambda: shown_frame(browser))
+        time.sleep(1.0)
+        later = shown_frame(browser)
+        assert later >= first + 10                 # about 20 a second
+        box = browser.find_element("id", "command")
+        box.send_keys("hand me the mug, I want to hold the handle")
+        browser.find_element("id", "send").click()
+        wait_for(lambda: heard)
+        assert heard == ["hand me the mug, I want to hold the handle"]
+        wait_for(lambda: browser.find_element("id", "heard").text == heard[0])
+        assert browser.find_element("id", "cancel").is_displayed()
+        assert not browser.find_element("id", "confirm").is_displayed()      # no handler: not offered
+        browser.find_element("id", "cancel").click()
+        wait_for(lambda: cancels)
+        wait_for(lambda: len(server.delays_s) > 20)
+        assert np.median(server.delays_s) < 0.1
+    finally:
+        stop.set()
+        thread.join()
+        server.close()
+
+
+def test_an_action_without_a_handler_is_refused_and_a_body_too_long_too():
+    server = MonitorServer(on_command=lambda text: None)
+    try:
+        for path, body, code in (("confirm", b"", 404), ("command", b"x" * 5000, 413), ("ack", b"nine", 400)):
+            request = urllib.request.Request(server.url + path, data=body, method="POST")
+            with pytest.raises(urllib.error.HTTPError) as error:
+                urllib.request.urlopen(request, timeout=5)
+            assert error.value.code == code
+        with urllib.request.urlopen(server.url, timeout=5) as page:
+            assert b"EventSource" in page.read()
+    finally:
+        server.close()
+
+
+def test_in_the_diagram_the_page_shows_the_wrist_camera_a_typed_command_reaches_the_parser_and_cancel_stops_the_arm(
+        browser, default_scenario):
+    import dataclasses
+
+    from pydrake.systems.analysis import Simulator
+    from skimage import data
+
+    from handover_drake.diagram import build_handover_diagram
+    from handover_drake.live import make_live_person
+    from handover_drake.scenario import ObjectPlacement
+    from handover_drake.systems.stop_switch import CANCELLED
+
+    scenario = dataclasses.replace(default_scenario, objects=[ObjectPlacement("banana", xy=[0.0, 0.0])]).validate()
+    person = make_live_person(scenario, frames=[data.astronaut()] * 900)
+    server = MonitorServer(on_command=person.command.say, on_cancel=lambda: person.stop.request(CANCELLED))
+    handover = build_handover_diagram(scenario, person=person, monitor=server)
+    simulator = Simulator(handover.diagram)
+    context = simulator.get_mutable_context()
+
+    def step():
+        simulator.AdvanceTo(context.get_time() + 0.05)
+
+    def sub(system):
+        return system.GetMyContextFromRoot(context)
+
+    try:
+        simulator.Initialize()
+        browser.get(server.url)
+        first = wait_for(lambda: shown_frame(browser), step=step)
+        wait_for(lambda: shown_frame(browser) >= first + 5, step=step)          # the picture updates
+        picture = browser.find_element("id", "picture")
+        assert picture.get_attribute("naturalWidth") == "640"                   # the wrist camera's, captioned
+        browser.find_element("id", "command").send_keys("hand me the banana")
+        browser.find_element("id", "send").click()
+        wait_for(lambda: handover.parser.GetOutputPort("command").Eval(sub(handover.parser)).object == "banana",
+                 step=step)
+        wait_for(lambda: handover.supervisor.state(sub(handover.supervisor)).phase == "approach", timeout_s=60.0,
+                 step=step)
+        wait_for(lambda: browser.find_element("id", "phase").text == "approach", step=step)
+        assert browser.find_element("id", "object").text == "banana"
+        browser.find_element("id", "cancel").click()
+        wait_for(lambda: handover.supervisor.state(sub(handover.supervisor)).phase == "failed", step=step)
+        assert handover.supervisor.state(sub(handover.supervisor)).reason == "stopped: cancelled by the person"
+        wait_for(lambda: browser.find_element("id", "phase").text == "failed", step=step)
+    finally:
+        person.gaze.close()
+        server.close()
