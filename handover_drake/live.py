@@ -33,3 +33,42 @@ def make_live_person(scenario: Scenario, source: int | str | None = None, frames
     frame_source = FrameSource(source, frames, frame_rate_hz or (None if frames is None else scenario.gaze.rate_hz))
     return LivePerson(frame_source, make_estimator(scenario, eye_backend, calibration=calibration),
                       CommandSource(command, speak_after_s), StopSwitch())
+
+
+def record_microphone(seconds: float, sample_rate: int = 16_000):
+    """`seconds` of the default microphone, 16 kHz mono float32 (`sounddevice`, which MediaPipe's set-up
+    installs). Raises SpeechError when there is no microphone."""
+    from handover_drake.perception.speech import SpeechError
+
+    try:
+        import sounddevice
+    except (ImportError, OSError) as error:          # OSError: no PortAudio library on this machine
+        raise SpeechError(f"no microphone access ({error}): pip install sounddevice, or type the command") from None
+    try:
+        recording = sounddevice.rec(int(seconds * sample_rate), samplerate=sample_rate, channels=1, dtype="float32")
+        sounddevice.wait()
+    except Exception as error:                       # noqa: BLE001 - PortAudio's errors have no common base
+        raise SpeechError(f"the microphone could not be read: {error}") from None
+    return recording[:, 0]
+
+
+def listen_in_background(command, seconds: float, model=None, on_heard=print):
+    """Record the microphone for `seconds`, transcribe it (Whisper base) and `command.say` the text, in a
+    thread; what was heard (or why nothing was) goes to `on_heard`. Returns the thread."""
+    import threading
+
+    from handover_drake.perception.speech import SpeechError, transcribe_samples
+
+    def run():
+        try:
+            text = transcribe_samples(record_microphone(seconds), model)
+        except SpeechError as error:
+            on_heard(f"speech: {error}")
+            return
+        on_heard(f'heard: "{text}"' if text else "heard nothing")
+        if text:
+            command.say(text)
+
+    thread = threading.Thread(target=run, name="microphone", daemon=True)
+    thread.start()
+    return thread

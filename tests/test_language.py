@@ -167,7 +167,30 @@ def test_speech_hook_transcribes_a_wav_with_a_tiny_ctc_model(tmp_path):
     text = transcribe(recording, tmp_path)
     assert isinstance(text, str) and set(text) <= set("abcdefghijklmnopqrstuvwxyz' ")
     assert isinstance(parse(text), ParsedCommand)       # whatever it heard, the parser gives a defined outcome
-    with pytest.raises(SpeechError, match="no speech model"):
-        transcribe(recording)
     with pytest.raises(SpeechError, match="not found"):
         transcribe(tmp_path / "missing.wav", tmp_path)
+
+
+def test_whisper_base_hears_a_spoken_command_and_the_parser_finds_its_object(capsys):
+    # A synthetic voice (espeak-ng, en-us+m3 at 150 words a minute, 16 kHz) saying "Please hand me the banana.";
+    # Whisper base through faster-whisper (the speech extra, which scripts/setup.sh installs).
+    from pathlib import Path
+
+    from handover_drake.cli import main
+    from handover_drake.perception.speech import (
+        SpeechError,
+        transcribe,
+        whisper_model_dir,
+    )
+
+    try:
+        whisper_model_dir()
+    except SpeechError as error:
+        pytest.skip(str(error))
+    recording = Path(__file__).parent / "data" / "hand_me_the_banana.wav"
+    text = transcribe(recording)
+    assert text.lower().strip(" .") == "please hand me the banana"
+    assert parse(text).object == "banana"
+    assert main(["parse", "--wav", str(recording)]) == 0
+    out = capsys.readouterr()
+    assert '"object": "banana"' in out.out and "heard:" in out.err

@@ -230,7 +230,7 @@ def test_live_with_a_face_video_turned_left_hands_over_the_left_banana(tmp_path,
     cal = calibration.save(tmp_path / "calibration.yaml")
     out = tmp_path / "out"
     code = main(["live", "--scenario", str(scenario), "--face-video", str(video), "--calibration", str(cal),
-                 "--command", "hand me the banana", "--out", str(out), "--quiet"])
+                 "--command", "hand me the banana", "--out", str(out), "--quiet", "--page-port", "0"])
     result = json.loads((out / "result.json").read_text())
     assert result["selected_instance"] == "obj0_banana"                   # the left one (u about 216)
     assert code == 0 and result["outcome"] == "handed over" and result["in_hand"]
@@ -249,8 +249,8 @@ def test_live_names_what_is_wrong_with_its_input(tmp_path, capsys):
     assert main(["live", "--face-video", str(video), "--calibration", str(tmp_path / "bad.yaml"),
                  "--command", "hand me the mug"]) == 2
     assert "head_position must be three numbers" in capsys.readouterr().err
-    assert main(["live", "--face-video", str(video)]) == 2
-    assert "--command" in capsys.readouterr().err
+    assert main(["live", "--face-video", str(video), "--no-page"]) == 2
+    assert "--command TEXT, --speech FILE.wav, --microphone" in capsys.readouterr().err
 
 
 # --- stopping a live run --------------------------------------------------------------------------------
@@ -302,3 +302,29 @@ def test_a_cancel_on_the_way_to_the_banana_holds_the_arm_where_it_is(two_bananas
     assert np.linalg.norm(X_later[:3, 3] - X_stopped[:3, 3]) < 0.02       # it coasts to a stop, then holds
     v = handover.diagram.GetOutputPort("ur5e.state").Eval(context)[6:]
     assert np.abs(v).max() < 0.02
+
+
+def test_live_hears_a_spoken_command_and_selects_by_the_face_in_the_video(tmp_path, face_photo, calibration, capsys):
+    from pathlib import Path
+
+    from handover_drake.perception.speech import SpeechError, whisper_model_dir
+
+    try:
+        whisper_model_dir()
+    except SpeechError as error:
+        pytest.skip(str(error))
+    video = write_face_video(tmp_path / "face.mp4", face_photo, TURN_DEG, seconds=5.0)
+    scenario = tmp_path / "two_bananas.yaml"
+    scenario.write_text("objects:\n  - {class_name: banana, xy: [0.0, 0.12]}\n"
+                        "  - {class_name: banana, xy: [0.0, -0.12]}\n")
+    out = tmp_path / "out"
+    speech = Path(__file__).parent / "data" / "hand_me_the_banana.wav"
+    main(["live", "--scenario", str(scenario), "--face-video", str(video), "--calibration",
+          str(calibration.save(tmp_path / "calibration.yaml")), "--speech", str(speech), "--no-page",
+          "--duration", "6", "--out", str(out), "--quiet"])
+    result = json.loads((out / "result.json").read_text())
+    assert result["command"].lower().strip(" .") == "please hand me the banana"
+    assert result["selected_instance"] == "obj0_banana" and result["grasp_ok"]
+    assert 'heard in' in capsys.readouterr().out
+    assert main(["live", "--face-video", str(video), "--speech", str(tmp_path / "none.wav")]) == 2
+    assert "recording not found" in capsys.readouterr().err

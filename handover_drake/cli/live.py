@@ -34,8 +34,16 @@ def add(verbs) -> None:
     source = live.add_mutually_exclusive_group(required=True)
     source.add_argument("--camera", type=int, metavar="N", help="a webcam, by its OpenCV index (0: the first)")
     source.add_argument("--face-video", metavar="FILE", help="a video of the person's face, in place of a webcam")
-    live.add_argument("--command", help='what the person says, e.g. "hand me the mug" (said 3 s into the run; '
+    said = live.add_mutually_exclusive_group()
+    said.add_argument("--command", help='what the person says, e.g. "hand me the mug" (said 3 s into the run; '
                                         'default: typed on the monitor page)')
+    said.add_argument("--speech", metavar="FILE.wav", help="a recording of the command, transcribed by Whisper base "
+                                                           "(the speech extra: pip install '.[speech]') before the run")
+    said.add_argument("--microphone", action="store_true",
+                      help="listen to the microphone for --listen-s seconds from the start, then transcribe it")
+    live.add_argument("--listen-s", type=float, default=5.0, metavar="S", help="how long --microphone listens (5)")
+    live.add_argument("--speech-model", metavar="DIR", help="another speech model folder (CTranslate2 Whisper or a "
+                                                           "transformers CTC model) in place of Whisper base")
     live.add_argument("--page", action=argparse.BooleanOptionalAction, default=True,
                       help="serve the monitor page (the wrist camera's picture with your gaze, the choice, a text "
                            "box for the command, a cancel button) on localhost; its URL is printed (default on)")
@@ -67,11 +75,23 @@ def run(args) -> int:
     from handover_drake.live import make_live_person
     from handover_drake.perception.calibration import GazeCalibration
     from handover_drake.perception.face_gaze import FaceModelError
+    from handover_drake.perception.speech import SpeechError, transcribe
 
     scenario = scenario_of(args)
-    if not args.command and not args.page:
-        print("error: say what you want: --command TEXT, or type it on the monitor page (--page)", file=sys.stderr)
+    if not (args.command or args.speech or args.microphone or args.page):
+        print("error: say what you want: --command TEXT, --speech FILE.wav, --microphone, or type it on the "
+              "monitor page (--page)", file=sys.stderr)
         return 2
+    if args.speech:
+        try:
+            args.command = transcribe(args.speech, args.speech_model)
+        except SpeechError as error:
+            print(f"error: --speech: {error}", file=sys.stderr)
+            return 2
+        print(f'heard in {args.speech}: "{args.command}"')
+        if not args.command:
+            print("error: --speech: nothing was heard in the recording", file=sys.stderr)
+            return 2
     source = args.camera if args.camera is not None else args.face_video
     try:
         calibration = None if not args.calibration else GazeCalibration.load(args.calibration)
@@ -96,10 +116,18 @@ def run(args) -> int:
         print(f"Meshcat: {meshcat.web_url()}")
     rate = args.realtime_rate if args.realtime_rate is not None else \
         (1.0 if (args.meshcat or args.camera is not None) else 0.0)
-    said = f'the person will say: "{args.command}"' if args.command else "type the command on the monitor page"
+    if args.microphone:
+        from handover_drake.live import listen_in_background
+
+        listen_in_background(person.command, args.listen_s, args.speech_model)
+        said = f"listening to the microphone for {args.listen_s:g} s"
+    elif args.command:
+        said = f'the person will say: "{args.command}"'
+    else:
+        said = "type the command on the monitor page"
     print(f"face: {person.frames.name} at {person.frames.rate_hz:g} Hz; {said}")
     record = Path(args.record) if args.record else None
-    duration = args.duration or (MAX_EPISODE_S if args.command else TYPED_EPISODE_S)
+    duration = args.duration or (MAX_EPISODE_S if args.command and not args.microphone else TYPED_EPISODE_S)
     progress = PhaseProgress(duration, args.quiet, desc="live handover")
     try:
         with meshcat_recording(meshcat, record):

@@ -15,8 +15,10 @@ def add(verbs) -> None:
     parse_verb.add_argument("text", nargs="*", help="the command, e.g. \"hand me the mug by the handle\"")
     parse_verb.add_argument("--qa-model", metavar="PATH_OR_ID",
                             help="find the object with an extractive QA model (transformers) instead of the rules")
-    parse_verb.add_argument("--wav", metavar="FILE", help="transcribe this recording first (needs --speech-model)")
-    parse_verb.add_argument("--speech-model", metavar="PATH", help="a transformers Whisper model folder")
+    parse_verb.add_argument("--wav", metavar="FILE", help="transcribe this recording first (Whisper base, the speech "
+                                                          "extra; or --speech-model)")
+    parse_verb.add_argument("--speech-model", metavar="PATH", help="a speech model folder in place of Whisper base: "
+                                                                   "CTranslate2 Whisper (model.bin) or transformers CTC")
     parse_verb.set_defaults(func=run)
 
 
@@ -30,8 +32,13 @@ def run(args) -> int:
         finder = QuestionAnsweringObjectFinder(args.qa_model)
     text = " ".join(args.text)
     if args.wav:
-        from handover_drake.perception.speech import transcribe
-        text = transcribe(args.wav, args.speech_model)
+        from handover_drake.perception.speech import SpeechError, transcribe
+        try:
+            text = transcribe(args.wav, args.speech_model)
+        except SpeechError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        print(f'heard: "{text}"', file=sys.stderr)
     command = SpacyCommandParser(finder)(text)
     print(json.dumps(command.as_dict()))
     if command.object is None:
