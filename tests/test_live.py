@@ -328,3 +328,27 @@ def test_live_hears_a_spoken_command_and_selects_by_the_face_in_the_video(tmp_pa
     assert 'heard in' in capsys.readouterr().out
     assert main(["live", "--face-video", str(video), "--speech", str(tmp_path / "none.wav")]) == 2
     assert "recording not found" in capsys.readouterr().err
+
+
+def test_calibrate_on_a_face_video_writes_a_file_live_reads_and_says_when_the_gaze_did_not_follow(
+        tmp_path, face_photo, capsys):
+    import cv2
+
+    from handover_drake.perception.calibration import target_pixels
+
+    video = tmp_path / "calibration.mp4"            # the face turns toward each of 5 targets, 2.5 s each
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 30.0, face_photo.shape[1::-1])
+    for u, _ in target_pixels(5, (640, 480)):
+        frame = cv2.cvtColor(turned_face(face_photo, -(u - 320) / 320 * TURN_DEG), cv2.COLOR_RGB2BGR)
+        for _ in range(75):
+            writer.write(frame)
+    writer.release()
+    out = tmp_path / "me.yaml"
+    assert main(["calibrate", "--face-video", str(video), "--targets", "5", "--out", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "rays on 5 of 5 targets" in printed.out and "px on the monitor's picture" in printed.out
+    fit = GazeCalibration.load(out)
+    assert fit.targets == 5 and np.all(np.abs(np.array(fit.head_position) - [0.0, -0.6, 0.2]) <= 0.2 + 1e-9)
+    # The photo only turns left and right: the targets above and below cannot be met, and it says so.
+    assert fit.residual_deg > 3.0 and "the residual is large" in printed.err
+    assert main(["calibrate", "--face-video", str(tmp_path / "none.mp4")]) == 2

@@ -7,6 +7,7 @@ Verbs
   scene     print the objects of a (seeded) scene as JSON
   parse     parse a spoken command into {"object", "part", "holder"} (JSON)
   live      a handover driven by a real person: a webcam (or a face video) and their words
+  calibrate fit a person's gaze calibration by looking at targets on the monitor page
   gaze      gaze from a face video or camera: a track on the monitor and a heatmap overlay
   evaluate  run one of the paper's experiments in simulation (`--protocol gaze`, `gaze-margin`,
             `selection`, `grasp-preference`, `stability`, `e2e`, or `all`)
@@ -27,11 +28,22 @@ from __future__ import annotations
 import argparse
 import sys
 
-from handover_drake.cli import bench, catalog, evaluate, gaze, live, parse, render, scene, simulate
+from handover_drake.cli import (
+    bench,
+    calibrate,
+    catalog,
+    evaluate,
+    gaze,
+    live,
+    parse,
+    render,
+    scene,
+    simulate,
+)
 from handover_drake.models.catalog import CatalogError
 from handover_drake.scenario import ScenarioError
 
-VERBS = (simulate, live, render, scene, parse, gaze, evaluate, bench, catalog)   # each module: add(verbs) and run(args)
+VERBS = (simulate, live, calibrate, render, scene, parse, gaze, evaluate, bench, catalog)   # each module: add(verbs) and run(args)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -18,6 +18,8 @@ import numpy as np
 
 from handover_drake.perception.gaze import MonitorGeometry, intersect_monitor
 
+HEAD_RANGE_M = 0.2          # how far a fit may move the head from where it was measured, per axis
+
 
 def offset_rotation(yaw_deg: float, pitch_deg: float) -> np.ndarray:
     """Yaw about U's z (to the left positive), then pitch about U's x (up positive)."""
@@ -109,13 +111,19 @@ def fit_calibration(directions, targets_U, head_guess, monitor: MonitorGeometry 
     def residual(x):
         head = x[2:] if fit_head else head0
         err = np.radians(_angles(directions, targets, head, x[0], x[1]))
-        # The head stays near where it was measured: a weak prior (10 cm off weighs as a 0.05 degree miss), for
+        # The head stays near where it was measured: a weak prior (10 cm off weighs as a 0.01 degree miss), for
         # the directions the targets leave free. A sideways head and a yaw trade nearly one for the other
         # (targets within 20 cm of the centre, 60 cm away): the gaze points they predict agree either way.
-        return np.concatenate([err, (head - head0) / 0.1 * np.radians(0.05)]) if fit_head else err
+        return np.concatenate([err, (head - head0) / 0.1 * np.radians(0.01)]) if fit_head else err
 
     x0 = np.concatenate([[0.0, 0.0], head0]) if fit_head else np.zeros(2)
-    fit = least_squares(residual, x0, x_scale=np.concatenate([[5.0, 5.0], [0.05] * 3])[:len(x0)])
+    # The head within HEAD_RANGE_M of where it was measured, the offset within 45 degrees: rays that barely
+    # move (a gaze estimate that under-reads the eyes) would otherwise send the head metres away, where
+    # every target lies in about one direction.
+    low = np.concatenate([[-45.0, -45.0], head0 - HEAD_RANGE_M])[:len(x0)]
+    high = np.concatenate([[45.0, 45.0], head0 + HEAD_RANGE_M])[:len(x0)]
+    fit = least_squares(residual, x0, x_scale=np.concatenate([[5.0, 5.0], [0.05] * 3])[:len(x0)], bounds=(low, high),
+                        xtol=1e-12, ftol=1e-12, gtol=1e-12)
     yaw, pitch = float(fit.x[0]), float(fit.x[1])
     head = fit.x[2:] if fit_head else head0
     angles = _angles(directions, targets, head, yaw, pitch)
@@ -131,3 +139,43 @@ def fit_calibration(directions, targets_U, head_guess, monitor: MonitorGeometry 
         residual_px = float(np.sqrt(np.mean(np.square(errors)))) if errors else None
     return GazeCalibration(tuple(float(h) for h in head), yaw, pitch, float(np.sqrt(np.mean(angles ** 2))),
                            residual_px, distinct)
+
+
+def target_pixels(count: int, image_size: tuple[int, int], margin: float = 0.1) -> list[tuple[float, float]]:
+    """`count` calibration targets (5: the centre and four corners; 9: a 3 x 3 grid) as pixels of the
+    monitor's picture, `margin` of its size in from the edges."""
+    width, height = image_size
+    lo, hi = margin, 1.0 - margin
+    if count == 5:
+        fractions = [(0.5, 0.5), (lo, lo), (hi, lo), (lo, hi), (hi, hi)]
+    elif count == 9:
+        fractions = [(0.5, 0.5)] + [(l, m) for m in (lo, 0.5, hi) for l in (lo, 0.5, hi) if (l, m) != (0.5, 0.5)]
+    else:
+        raise ValueError(f"calibration takes 5 or 9 targets, not {count}")
+    return [(l * width, m * height) for l, m in fractions]
+
+
+def record_rays(frames, estimator, targets_px: list[tuple[float, float]], frames_per_target: int,
+                settle_frames: int, on_target=None) -> tuple[list, list, int]:
+    """Rays from a stream of face frames while the person looks at each target in turn: the first
+    `settle_frames` of a target's `frames_per_target` are skipped (the eyes move there), the rest kept
+    where a face is found. ``on_target(k, pixel)`` is called as each target starts (to show it). Returns
+    (rays, the target pixel of each ray, frames with no face)."""
+    rays, looked_at, missed = [], [], 0
+    frames = iter(frames)
+    for k, pixel in enumerate(targets_px):
+        if on_target is not None:
+            on_target(k, pixel)
+        for j in range(frames_per_target):
+            rgb = next(frames, None)
+            if rgb is None:
+                return rays, looked_at, missed
+            if j < settle_frames:
+                continue
+            estimate = estimator.estimate(rgb)
+            if estimate.face_found:
+                rays.append(estimate.gaze_direction)
+                looked_at.append(pixel)
+            else:
+                missed += 1
+    return rays, looked_at, missed
