@@ -17,7 +17,8 @@ def add(verbs) -> None:
                                          "ms per frame and the heatmap's ms per sample. `language`: median "
                                          "parse latency of a command. `selection`: latency of one object "
                                          "selection request. `grasp`: latency of one grasp plan. `control`: "
-                                         "the RMP controller's step time. `all`: every one of these and a "
+                                         "the RMP controller's step time. `live`: the face camera, gaze "
+                                         "estimator and monitor page in the handover Diagram. `all`: every one of these and a "
                                          "whole handover, as the paper's Table 7.")
     bench.add_argument("target", choices=[*TARGETS, "all"],
                        help="what to measure")
@@ -62,6 +63,22 @@ def _gaze(result: dict) -> list[str]:
             f"  heatmap (Eq. 2-4 + Gaussian)          {result['heatmap_ms_median']:.2f} ms/frame median"]
 
 
+def _live(result: dict) -> list[str]:
+    if result["page_pictures_per_s"] is not None:
+        page = (f"  monitor page        {result['page_pictures_per_s']} pictures/s shown, delay "
+                f"{result['page_delay_ms_median']} ms median, {result['page_delay_ms_p95']} ms p95 (goal < 100 ms); "
+                f"drawing {result['publish_ms_median']} ms")
+    else:
+        page = f"  monitor page        not shown ({result['browser']})"
+    head = (f"live bench (a face video through FaceCamera -> GazeEstimator -> heatmap in the handover Diagram, "
+            f"{result['sim_s']} s simulated, {result['frames']} frames at {result['rate_hz']:g} Hz)")
+    estimator = (f"  estimator           {result['estimator_ms_median']} ms/frame median, "
+                 f"{result['estimator_ms_p95']} ms p95 (30 Hz leaves 33 ms)")
+    delay = f"  frame to heatmap    {result['frame_to_heatmap_sim_ms']} ms simulated (two ticks) + the estimator's time"
+    factor = f"  realtime factor     {result['realtime_factor']:.2f} (the whole Diagram, the robot waiting; goal >= 1)"
+    return [head, estimator, delay, factor, page]
+
+
 def _station(result: dict) -> list[str]:
     return [f"station bench ({result['objects']} objects, {result['sim_time_s']} s simulated, "
             f"camera at {result['camera_hz']} Hz: colour + depth)",
@@ -77,12 +94,14 @@ def _measure(target: str, scenario: Scenario, args) -> dict:
 
     if target == "station":
         return b.bench_station(scenario, args.duration, args.camera_hz)
+    if target == "live":
+        return b.bench_live(scenario, args.duration)
     if target == "language":
         return b.bench_language()
     return getattr(b, f"bench_{target}")(scenario)
 
 
-TARGETS = {"station": _station, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
+TARGETS = {"station": _station, "live": _live, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
            "control": _control}      # what each measures is `evaluation/benchmarks.bench_<target>`
 
 

@@ -191,3 +191,109 @@ def bench_control(scenario: Scenario, steps: int = 2000) -> dict:
         q = q + v * 0.002
     return {"steps": steps, "median_ms": round(1000 * statistics.median(times), 3),
             "p95_ms": round(1000 * float(np.percentile(times, 95)), 3), "obstacles": len(obstacles)}
+
+
+class _TimedCore:
+    """A gaze estimator core that times each frame (wall), for `bench_live`."""
+
+    def __init__(self, core):
+        self.core, self.times_s = core, []
+
+    def estimate(self, rgb):
+        start = time.perf_counter()
+        estimate = self.core.estimate(rgb)
+        if rgb is not None:
+            self.times_s.append(time.perf_counter() - start)
+        return estimate
+
+    def close(self):
+        self.core.close()
+
+
+def _headless_browser():
+    """Debian's chromium under Selenium, or None (with why) where it is missing."""
+    import shutil
+    import tempfile
+
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        return None, "selenium is not installed"
+    if not (shutil.which("chromium") and shutil.which("chromedriver")):
+        return None, "no chromium / chromedriver"
+    options = webdriver.ChromeOptions()
+    options.binary_location = shutil.which("chromium")
+    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--disable-dev-shm-usage", f"--user-data-dir={tempfile.mkdtemp(prefix='handover-bench-')}"):
+        options.add_argument(flag)
+    return webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=options), ""
+
+
+def bench_live(scenario: Scenario, duration_s: float = 5.0) -> dict:
+    """The live front end in the handover Diagram: a face video (the astronaut photo turning) through the
+    FaceCamera, the GazeEstimator and the heatmap, the monitor page published at 10 Hz and, where Debian's
+    chromium is installed, shown in a headless browser. Estimator ms per frame (median, p95), the frame to
+    heatmap delay in simulated time, the Diagram's realtime factor (no command: the robot waits), the
+    page's pictures a second and the delay from a picture made to it shown."""
+    import dataclasses
+
+    from pydrake.systems.analysis import Simulator
+    from skimage import data
+
+    from handover_drake.diagram import build_handover_diagram
+    from handover_drake.live import make_live_person
+    from handover_drake.monitor.server import MonitorServer
+
+    face = data.astronaut()
+    frames = [_turned(face, 15.0 * np.sin(2 * np.pi * k / 90.0)) for k in range(round(duration_s * 30.0) + 30)]
+    person = make_live_person(scenario, frames=frames)
+    timed = _TimedCore(person.gaze)
+    person = dataclasses.replace(person, gaze=timed)
+    server = MonitorServer()
+    browser, why = _headless_browser()
+    try:
+        start = time.perf_counter()
+        handover = build_handover_diagram(scenario, person=person, monitor=server)
+        build_s = time.perf_counter() - start
+        simulator = Simulator(handover.diagram)
+        simulator.Initialize()
+        if browser is not None:
+            browser.get(server.url)
+        start = time.perf_counter()
+        simulator.AdvanceTo(duration_s)
+        wall = time.perf_counter() - start
+        time.sleep(0.3)                             # the last pictures reach the browser
+        shown = len(server.delays_s)
+    finally:
+        if browser is not None:
+            browser.quit()
+        server.close()
+        timed.close()
+    publisher = handover.diagram.GetSubsystemByName("monitor_publisher")
+    times = sorted(timed.times_s)
+    delays = sorted(server.delays_s)
+    period = 1.0 / scenario.gaze.rate_hz
+    return {"sim_s": duration_s, "wall_s": round(wall, 2), "realtime_factor": round(duration_s / wall, 3),
+            "build_s": round(build_s, 2), "frames": len(times), "rate_hz": scenario.gaze.rate_hz,
+            "estimator_ms_median": round(1000 * statistics.median(times), 1),
+            "estimator_ms_p95": round(1000 * times[int(0.95 * (len(times) - 1))], 1),
+            # the camera's frame reaches the estimator one tick later and its ray the heatmap one more
+            "frame_to_heatmap_sim_ms": round(1000 * 2 * period, 1),
+            "publish_ms_median": round(1000 * statistics.median(publisher.publish_s), 1),
+            "page_pictures": shown, "page_pictures_per_s": round(shown / wall, 1) if browser is not None else None,
+            "page_delay_ms_median": round(1000 * statistics.median(delays), 1) if delays else None,
+            "page_delay_ms_p95": round(1000 * delays[int(0.95 * (len(delays) - 1))], 1) if delays else None,
+            "browser": "chromium (headless)" if browser is not None else f"none: {why}"}
+
+
+def _turned(rgb: np.ndarray, yaw_deg: float) -> np.ndarray:
+    """The photo as a plane turned about its vertical centre line (a face turning), seen by a pinhole."""
+    import cv2
+
+    height, width = rgb.shape[:2]
+    K = np.array([[width, 0.0, width / 2], [0.0, width, height / 2], [0.0, 0.0, 1.0]])
+    a = np.radians(yaw_deg)
+    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    return cv2.warpPerspective(rgb, K @ R @ np.linalg.inv(K), (width, height), borderMode=cv2.BORDER_REPLICATE)
