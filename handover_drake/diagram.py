@@ -304,6 +304,7 @@ class LivePerson:
     gaze: object                         # perception.face_gaze.GazeEstimatorCore
     command: object                      # systems.command_source.CommandSource
     stop: object = None                  # systems.stop_switch.StopSwitch (None: one is made)
+    asynchronous_gaze: bool = False      # the estimator on a worker thread (live cameras at realtime)
 
 
 @dataclass
@@ -325,7 +326,8 @@ def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenari
     from handover_drake.systems.stop_switch import StopSwitch
 
     camera = builder.AddNamedSystem("face_camera", FaceCamera(person.frames))
-    estimator = builder.AddNamedSystem("gaze_estimator", GazeEstimator(person.gaze, 1.0 / scenario.gaze.rate_hz))
+    estimator = builder.AddNamedSystem("gaze_estimator", GazeEstimator(person.gaze, 1.0 / scenario.gaze.rate_hz,
+                                                                       person.asynchronous_gaze))
     command = builder.AddNamedSystem("command_source", person.command)
     builder.Connect(camera.GetOutputPort("face_image"), estimator.GetInputPort("face_image"))
     builder.Connect(estimator.GetOutputPort("gaze_direction"), robot.heatmap.GetInputPort("gaze_direction"))

@@ -151,3 +151,37 @@ def test_the_eth_xgaze_network_loads_strictly_and_sees_a_face_turned_either_way_
     assert np.sign(net_left - net_right) == np.sign(iris_left - iris_right)  # the same way as the iris model
     patch, R_NF = net.normalized_patch(face_photo, tracker.detect(face_photo))
     assert patch.shape == (224, 224, 3) and np.allclose(R_NF @ R_NF.T, np.eye(3), atol=1e-9)
+
+
+def test_an_asynchronous_estimator_never_holds_the_simulation_and_outputs_the_latest_finished_frame():
+    import threading
+
+    from handover_drake.perception.face_gaze import GazeEstimate
+
+    class SlowCore:                        # each frame waits until the test lets it finish
+        def __init__(self):
+            self.calls, self.release = 0, threading.Event()
+
+        def estimate(self, rgb):
+            if rgb is None:
+                return GazeEstimate(False, np.array([0.0, 1.0, 0.0]), HEAD.copy())
+            self.calls += 1
+            self.release.wait(timeout=30.0)
+            return GazeEstimate(True, np.array([0.6, 0.8, 0.0]), HEAD.copy())
+
+    core = SlowCore()
+    system = GazeEstimator(core, period_s=0.1, asynchronous=True)
+    context = system.CreateDefaultContext()
+    image = ImageRgba8U(8, 8)
+    system.get_input_port(0).FixValue(context, image)
+    simulator = Simulator(system, context)
+    simulator.AdvanceTo(0.35)                       # four ticks: one frame taken, still being estimated
+    assert core.calls == 1 and system.GetOutputPort("face_found").Eval(context)[0] == 0.0
+    core.release.set()
+    for _ in range(50):                             # the worker finishes; the next ticks pick it up
+        simulator.AdvanceTo(context.get_time() + 0.1)
+        if system.GetOutputPort("face_found").Eval(context)[0] == 1.0:
+            break
+    np.testing.assert_allclose(system.GetOutputPort("gaze_direction").Eval(context), [0.6, 0.8, 0.0])
+    system.close()
+    assert core.calls >= 2                          # a new frame went to the worker once it was free

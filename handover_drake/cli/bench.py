@@ -63,20 +63,25 @@ def _gaze(result: dict) -> list[str]:
             f"  heatmap (Eq. 2-4 + Gaussian)          {result['heatmap_ms_median']:.2f} ms/frame median"]
 
 
-def _live(result: dict) -> list[str]:
-    if result["page_pictures_per_s"] is not None:
-        page = (f"  monitor page        {result['page_pictures_per_s']} pictures/s shown, delay "
-                f"{result['page_delay_ms_median']} ms median, {result['page_delay_ms_p95']} ms p95 (goal < 100 ms); "
-                f"drawing {result['publish_ms_median']} ms")
-    else:
-        page = f"  monitor page        not shown ({result['browser']})"
+def _live(results: dict) -> list[str]:
+    lines = []
+    for name, r in results.items():
+        if r["page_pictures_per_s"] is not None:
+            page = (f"    monitor page        {r['page_pictures_per_s']} pictures/s shown, delay "
+                    f"{r['page_delay_ms_median']} ms median, {r['page_delay_ms_p95']} ms p95 (goal < 100 ms); "
+                    f"drawing {r['publish_ms_median']} ms")
+        else:
+            page = f"    monitor page        not shown ({r['browser']})"
+        estimated = f"  {name} estimator: {r['frames']} of {r['ticks']} ticks' frames estimated"
+        timing = (f"    estimator           {r['estimator_ms_median']} ms/frame median, {r['estimator_ms_p95']} ms p95 "
+                  "(30 Hz leaves 33 ms)")
+        delay = f"    frame to heatmap    {r['frame_to_heatmap_sim_ms']} ms simulated (two ticks) + the estimator's time"
+        factor = f"    realtime factor     {r['realtime_factor']:.2f} (the whole Diagram, the robot waiting; goal >= 1)"
+        lines += [estimated, timing, delay, factor, page]
+    first = next(iter(results.values()))
     head = (f"live bench (a face video through FaceCamera -> GazeEstimator -> heatmap in the handover Diagram, "
-            f"{result['sim_s']} s simulated, {result['frames']} frames at {result['rate_hz']:g} Hz)")
-    estimator = (f"  estimator           {result['estimator_ms_median']} ms/frame median, "
-                 f"{result['estimator_ms_p95']} ms p95 (30 Hz leaves 33 ms)")
-    delay = f"  frame to heatmap    {result['frame_to_heatmap_sim_ms']} ms simulated (two ticks) + the estimator's time"
-    factor = f"  realtime factor     {result['realtime_factor']:.2f} (the whole Diagram, the robot waiting; goal >= 1)"
-    return [head, estimator, delay, factor, page]
+            f"{first['sim_s']} s simulated at {first['rate_hz']:g} Hz)")
+    return [head, *lines]
 
 
 def _station(result: dict) -> list[str]:
@@ -95,7 +100,8 @@ def _measure(target: str, scenario: Scenario, args) -> dict:
     if target == "station":
         return b.bench_station(scenario, args.duration, args.camera_hz)
     if target == "live":
-        return b.bench_live(scenario, args.duration)
+        return {"synchronous": b.bench_live(scenario, args.duration),
+                "asynchronous": b.bench_live(scenario, args.duration, asynchronous=True)}
     if target == "language":
         return b.bench_language()
     return getattr(b, f"bench_{target}")(scenario)

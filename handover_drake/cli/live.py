@@ -97,8 +97,10 @@ def run(args) -> int:
     source = args.camera if args.camera is not None else args.face_video
     try:
         calibration = None if not args.calibration else GazeCalibration.load(args.calibration)
+        # A camera runs at realtime: its estimator on a worker thread keeps the camera's rate (a video is
+        # estimated frame by frame, repeatably).
         person = make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
-                                  calibration=calibration)
+                                  calibration=calibration, asynchronous_gaze=args.camera is not None)
     except (FileNotFoundError, FaceModelError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2

@@ -231,12 +231,13 @@ def _headless_browser():
     return webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=options), ""
 
 
-def bench_live(scenario: Scenario, duration_s: float = 5.0) -> dict:
+def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool = False) -> dict:
     """The live front end in the handover Diagram: a face video (the astronaut photo turning) through the
     FaceCamera, the GazeEstimator and the heatmap, the monitor page published at 10 Hz and, where Debian's
     chromium is installed, shown in a headless browser. Estimator ms per frame (median, p95), the frame to
     heatmap delay in simulated time, the Diagram's realtime factor (no command: the robot waits), the
-    page's pictures a second and the delay from a picture made to it shown."""
+    page's pictures a second and the delay from a picture made to it shown. `asynchronous`: the
+    estimator on its worker thread (as `live --camera` runs it)."""
     import dataclasses
 
     from pydrake.systems.analysis import Simulator
@@ -248,7 +249,7 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0) -> dict:
 
     face = data.astronaut()
     frames = [_turned(face, 15.0 * np.sin(2 * np.pi * k / 90.0)) for k in range(round(duration_s * 30.0) + 30)]
-    person = make_live_person(scenario, frames=frames)
+    person = make_live_person(scenario, frames=frames, asynchronous_gaze=asynchronous)
     timed = _TimedCore(person.gaze)
     person = dataclasses.replace(person, gaze=timed)
     server = MonitorServer()
@@ -270,12 +271,14 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0) -> dict:
         if browser is not None:
             browser.quit()
         server.close()
+        handover.user.estimator.close()
         timed.close()
     publisher = handover.diagram.GetSubsystemByName("monitor_publisher")
     times = sorted(timed.times_s)
     delays = sorted(server.delays_s)
     period = 1.0 / scenario.gaze.rate_hz
-    return {"sim_s": duration_s, "wall_s": round(wall, 2), "realtime_factor": round(duration_s / wall, 3),
+    return {"asynchronous": asynchronous, "sim_s": duration_s, "wall_s": round(wall, 2),
+            "realtime_factor": round(duration_s / wall, 3), "ticks": round(duration_s * scenario.gaze.rate_hz),
             "build_s": round(build_s, 2), "frames": len(times), "rate_hz": scenario.gaze.rate_hz,
             "estimator_ms_median": round(1000 * statistics.median(times), 1),
             "estimator_ms_p95": round(1000 * times[int(0.95 * (len(times) - 1))], 1),

@@ -112,6 +112,7 @@ def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate
         simulator = simulate_episode(handover, realtime_rate, progress, max_s,
                                      on_interrupt=lambda: handover.user.stop.request(INTERRUPTED))
     finally:
+        handover.user.estimator.close()
         person.frames.close()
         person.gaze.close()
     return live_result(handover, simulator.get_context(), time.perf_counter() - start), handover, simulator

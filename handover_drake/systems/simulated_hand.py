@@ -24,6 +24,8 @@ from pydrake.systems.framework import LeafSystem
 
 from handover_drake.person.hand import HandModel, state_from_vector, state_to_vector
 
+WATCH_EVERY = 10          # a hand taking any object looks for the presented one every 10 updates (50 Hz)
+
 
 class SimulatedHand(LeafSystem):
     def __init__(self, model: HandModel, body_index, period_s: float = 0.002, open_margin_m: float = 0.005):
@@ -103,7 +105,8 @@ class SimulatedHand(LeafSystem):
     def _update(self, context, discrete_state) -> None:
         old = self.hand_state(context)
         k = self._chosen_index(context)
-        if len(self._candidates) > 1 and old.mode == "wait":
+        step = round(context.get_time() / self._period)
+        if len(self._candidates) > 1 and old.mode == "wait" and step % WATCH_EVERY == 0:
             watched = self._watch(context)
             if watched != k:                       # another object: its own settling time from now
                 k, old = watched, dataclasses.replace(old, settled_since_s=None)
