@@ -229,8 +229,10 @@ def test_live_with_a_face_video_turned_left_hands_over_the_left_banana(tmp_path,
                         "  - {class_name: banana, xy: [0.0, -0.12]}\n")
     cal = calibration.save(tmp_path / "calibration.yaml")
     out = tmp_path / "out"
+    record = tmp_path / "page"
     code = main(["live", "--scenario", str(scenario), "--face-video", str(video), "--calibration", str(cal),
-                 "--command", "hand me the banana", "--out", str(out), "--quiet", "--page-port", "0"])
+                 "--command", "hand me the banana", "--out", str(out), "--quiet", "--page-port", "0",
+                 "--monitor-record", str(record)])
     result = json.loads((out / "result.json").read_text())
     assert result["selected_instance"] == "obj0_banana"                   # the left one (u about 216)
     assert code == 0 and result["outcome"] == "handed over" and result["in_hand"]
@@ -238,6 +240,13 @@ def test_live_with_a_face_video_turned_left_hands_over_the_left_banana(tmp_path,
     assert "selected_correct" not in result and "part_left_free" not in result    # the person's wish: unknown
     assert (out / "summary.png").stat().st_size > 10_000
     assert "obj0_banana" in capsys.readouterr().out
+    # The monitor page was kept: every picture at 10 Hz of the run, the last one showing the handover done.
+    lines = [json.loads(line) for line in (record / "monitor.jsonl").read_text().splitlines()]
+    assert len(lines) == pytest.approx(10 * result["sim_s"], abs=2)
+    assert lines[-1]["status"]["phase"] == "done" and lines[-1]["status"]["object"] == "banana"
+    assert all((record / "frames" / line["file"]).stat().st_size > 5_000 for line in lines[::20])
+    assert main(["live", "--replay", str(record), "--realtime-rate", "0", "--no-wait", "--page-port", "0"]) == 0
+    assert f"replaying {len(lines)} pictures" in capsys.readouterr().out
 
 
 def test_live_names_what_is_wrong_with_its_input(tmp_path, capsys):
@@ -352,3 +361,34 @@ def test_calibrate_on_a_face_video_writes_a_file_live_reads_and_says_when_the_ga
     # The photo only turns left and right: the targets above and below cannot be met, and it says so.
     assert fit.residual_deg > 3.0 and "the residual is large" in printed.err
     assert main(["calibrate", "--face-video", str(tmp_path / "none.mp4")]) == 2
+
+
+def test_a_recording_replays_in_order_at_its_pace_and_a_missing_one_is_named(tmp_path, capsys):
+    from handover_drake.monitor.recording import MonitorRecorder, Tee, replay
+
+    recorder = MonitorRecorder(tmp_path / "rec")
+
+    class Seen:
+        def __init__(self):
+            self.frames, self.statuses = [], []
+
+        def publish_frame(self, jpeg, frame, info=None):
+            self.frames.append((frame, jpeg, info))
+
+        def publish_status(self, status):
+            self.statuses.append(status)
+
+    live_page = Seen()
+    both = Tee(recorder, live_page, None)
+    for k in range(1, 4):
+        both.publish_status({"phase": "observe" if k < 3 else "approach"})
+        both.publish_frame(bytes([k]) * 10, k, {"t_sim": 0.1 * k})
+    recorder.close()
+    assert [f for f, _, _ in live_page.frames] == [1, 2, 3]
+    played, waits = Seen(), []
+    assert replay(tmp_path / "rec", played, rate=2.0, sleep=waits.append) == 3
+    assert [f for f, _, _ in played.frames] == [1, 2, 3] and played.frames[2][1] == bytes([3]) * 10
+    assert played.statuses[2]["phase"] == "approach" and played.statuses[0]["replay"]
+    assert waits == pytest.approx([0.05, 0.05])            # 0.1 s apart at twice the pace
+    assert main(["live", "--replay", str(tmp_path / "nothing"), "--no-wait"]) == 2
+    assert "no monitor recording in" in capsys.readouterr().err

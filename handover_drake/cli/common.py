@@ -58,6 +58,44 @@ def run_simulation(diagram, duration_s: float, realtime_rate: float, progress: b
     return simulator, wall
 
 
+class MonitorSinks:
+    """Where a run's monitor picture goes: the page (`--page`) and a recording (`--monitor-record DIR`)."""
+
+    def __init__(self, server=None, recorder=None):
+        from handover_drake.monitor.recording import Tee
+
+        self.server, self.recorder = server, recorder
+        present = [s for s in (server, recorder) if s is not None]
+        self.sink = None if not present else present[0] if len(present) == 1 else Tee(*present)
+
+    def close(self) -> None:
+        if self.server is not None:
+            self.server.close()
+        if self.recorder is not None:
+            self.recorder.close()
+            print(f"monitor recording: {self.recorder.frames} pictures in {self.recorder.folder} "
+                  f"(live --replay {self.recorder.folder})")
+
+
+def monitor_sinks(args, **handlers) -> MonitorSinks:
+    """The page (with the person's `handlers`: on_command, on_cancel) and the recording the flags ask for;
+    the page's URL printed. Port `args.page_port` (8600 by default), a free one if it is taken."""
+    server = recorder = None
+    if getattr(args, "page", False):
+        from handover_drake.monitor.server import MonitorServer
+
+        try:
+            server = MonitorServer(port=getattr(args, "page_port", 8600), **handlers)
+        except OSError:
+            server = MonitorServer(port=0, **handlers)
+        print(f"monitor page: {server.url}")
+    if getattr(args, "monitor_record", None):
+        from handover_drake.monitor.recording import MonitorRecorder
+
+        recorder = MonitorRecorder(args.monitor_record)
+    return MonitorSinks(server, recorder)
+
+
 class PhaseProgress:
     """A progress bar in simulated seconds with the supervisor's phase beside it; remembers when each
     phase began (`phases`). Call it as `progress(t, phase)` (`episode.simulate_episode`'s callback)."""

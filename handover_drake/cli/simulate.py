@@ -13,6 +13,7 @@ from handover_drake.cli.common import (
     add_scenario_flags,
     keep_meshcat_up,
     meshcat_recording,
+    monitor_sinks,
     run_simulation,
     scenario_of,
 )
@@ -45,6 +46,10 @@ def add(verbs) -> None:
                                                           "else as fast as possible)")
     sim.add_argument("--wait", action=argparse.BooleanOptionalAction, default=None,
                      help="keep Meshcat up after the run until Ctrl+C (default: when run from a terminal)")
+    sim.add_argument("--page", action="store_true", help="serve the monitor page (what the person sees) on "
+                                                          "localhost while it runs; its URL is printed")
+    sim.add_argument("--monitor-record", metavar="DIR", help="keep the monitor page's pictures in DIR "
+                                                             "(replay with `live --replay DIR`)")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
     sim.set_defaults(func=run)
 
@@ -77,7 +82,12 @@ def run(args) -> int:
 
 def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     """The whole handover (the demo): stage by stage results and times, a replay and a summary picture."""
-    from handover_drake.diagram import HandoverRequest, build_handover_diagram, default_request, request_for_target
+    from handover_drake.diagram import (
+        HandoverRequest,
+        build_handover_diagram,
+        default_request,
+        request_for_target,
+    )
     from handover_drake.episode import MAX_EPISODE_S, simulate_episode
     from handover_drake.evaluation.episode import EpisodeRecorder, judge
     from handover_drake.evaluation.summary_figure import save_summary
@@ -99,7 +109,8 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     if args.unwilling:
         request = HandoverRequest(request.command, request.target, request.hold_part, willing=False)
     print(f'the person looks at {request.target} and says: "{request.command}"')
-    handover = build_handover_diagram(scenario, request, meshcat)
+    sinks = monitor_sinks(args)
+    handover = build_handover_diagram(scenario, request, meshcat, monitor=sinks.sink)
     if meshcat is not None:
         print(f"Meshcat: {meshcat.web_url()}")
     record = Path(args.record) if args.record else None
@@ -107,7 +118,10 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     progress = PhaseProgress(args.duration or MAX_EPISODE_S, args.quiet)
     recorder = EpisodeRecorder(handover)
     with meshcat_recording(meshcat, record):
-        simulator = simulate_episode(handover, rate, progress, args.duration or MAX_EPISODE_S, (recorder,))
+        try:
+            simulator = simulate_episode(handover, rate, progress, args.duration or MAX_EPISODE_S, (recorder,))
+        finally:
+            sinks.close()
     progress.close()
     context = simulator.get_context()
     result = judge(handover, context, time.perf_counter() - start, recorder)
