@@ -305,6 +305,7 @@ class LivePerson:
     command: object                      # systems.command_source.CommandSource
     stop: object = None                  # systems.stop_switch.StopSwitch (None: one is made)
     asynchronous_gaze: bool = False      # the estimator on a worker thread (live cameras at realtime)
+    confirm: object = None               # systems.confirm_gate.ConfirmGate: the robot waits for a confirm
 
 
 @dataclass
@@ -336,6 +337,10 @@ def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenari
     stop = builder.AddNamedSystem("stop_switch", person.stop if person.stop is not None else StopSwitch())
     builder.Connect(camera.GetOutputPort("camera_lost"), stop.GetInputPort("camera_lost"))
     builder.Connect(stop.GetOutputPort("stop"), robot.supervisor.GetInputPort("stop"))
+    if person.confirm is not None:
+        gate = builder.AddNamedSystem("confirm_gate", person.confirm)
+        builder.Connect(command.GetOutputPort("said_at"), gate.GetInputPort("said_at"))
+        builder.Connect(gate.GetOutputPort("wait"), robot.supervisor.GetInputPort("wait"))
     plant = station.plant
     config = make_hand_config(scenario)
     candidates = [hand_model_for(station, scenario, o.name, None, config) for o in station.objects]

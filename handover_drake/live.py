@@ -29,12 +29,12 @@ def eye_backend_named(gaze_model: str | None):
 def make_live_person(scenario: Scenario, source: int | str | None = None, frames=None, command: str | None = None,
                      gaze_model: str | None = None, frame_rate_hz: float | None = None,
                      speak_after_s: float = SPEAK_AFTER_S, calibration=None,
-                     asynchronous_gaze: bool = False) -> LivePerson:
+                     asynchronous_gaze: bool = False, confirm: bool = False) -> LivePerson:
     """The live front end: frames from a camera index or a video file (or `frames`, RGB arrays), the
     scenario's gaze estimator (MediaPipe head + iris, or the net `gaze_model` names, `eye_backend_named`; the person's
     `calibration.GazeCalibration` if given), and `command` said at `speak_after_s` (None: only what
     `person.command.say()` is given). `asynchronous_gaze`: the estimator on a worker thread (a camera
-    at realtime; not repeatable)."""
+    at realtime; not repeatable). `confirm`: the robot waits for the person's confirmation (`ConfirmGate`)."""
     from handover_drake.gaze_tracking import make_estimator
     from handover_drake.systems.command_source import CommandSource
     from handover_drake.systems.face_camera import FrameSource
@@ -42,8 +42,13 @@ def make_live_person(scenario: Scenario, source: int | str | None = None, frames
 
     eye_backend = eye_backend_named(gaze_model)
     frame_source = FrameSource(source, frames, frame_rate_hz or (None if frames is None else scenario.gaze.rate_hz))
-    return LivePerson(frame_source, make_estimator(scenario, eye_backend, calibration=calibration),
-                      CommandSource(command, speak_after_s), StopSwitch(), asynchronous_gaze)
+    words = CommandSource(command, speak_after_s)
+    gate = None
+    if confirm:
+        from handover_drake.systems.confirm_gate import ConfirmGate
+        gate = ConfirmGate(words)
+    return LivePerson(frame_source, make_estimator(scenario, eye_backend, calibration=calibration), words,
+                      StopSwitch(), asynchronous_gaze, gate)
 
 
 def record_microphone(seconds: float, sample_rate: int = 16_000):

@@ -392,3 +392,41 @@ def test_a_recording_replays_in_order_at_its_pace_and_a_missing_one_is_named(tmp
     assert waits == pytest.approx([0.05, 0.05])            # 0.1 s apart at twice the pace
     assert main(["live", "--replay", str(tmp_path / "nothing"), "--no-wait"]) == 2
     assert "no monitor recording in" in capsys.readouterr().err
+
+
+def test_with_confirm_the_robot_waits_for_the_person_and_ask_again_withdraws_the_command(two_bananas, face_photo):
+    person = make_live_person(two_bananas, frames=[face_photo] * 400, command="hand me the banana",
+                              speak_after_s=0.5, confirm=True)
+    handover = build_handover_diagram(two_bananas, person=person)
+    simulator = Simulator(handover.diagram)
+    context = simulator.get_mutable_context()
+    sup_context = handover.supervisor.GetMyContextFromRoot(context)
+
+    def phase():
+        return handover.supervisor.state(sup_context).phase
+
+    def planned():
+        grasp = handover.planner.GetOutputPort("grasp").Eval(handover.planner.GetMyContextFromRoot(context))
+        return grasp.ok
+
+    try:
+        while not planned() and context.get_time() < 10.0:
+            simulator.AdvanceTo(context.get_time() + 0.25)
+        assert planned()
+        simulator.AdvanceTo(context.get_time() + 2.0)
+        assert phase() == "observe"                      # a plan, and no move without a confirm
+        person.confirm.again()                           # ask again: the command goes
+        simulator.AdvanceTo(context.get_time() + 0.2)
+        assert handover.parser.GetOutputPort("command").Eval(
+            handover.parser.GetMyContextFromRoot(context)).object is None
+        person.confirm.confirm()                         # nothing said: nothing to confirm
+        simulator.AdvanceTo(context.get_time() + 0.5)
+        assert phase() == "observe"
+        person.command.say("hand me the banana please")
+        simulator.AdvanceTo(context.get_time() + 0.3)
+        person.confirm.confirm()
+        while phase() == "observe" and context.get_time() < 20.0:
+            simulator.AdvanceTo(context.get_time() + 0.1)
+        assert phase() == "approach"
+    finally:
+        person.gaze.close()

@@ -51,6 +51,9 @@ def add(verbs) -> None:
     live.add_argument("--page", action=argparse.BooleanOptionalAction, default=True,
                       help="serve the monitor page (the wrist camera's picture with your gaze, the choice, a text "
                            "box for the command, a cancel button) on localhost; its URL is printed (default on)")
+    live.add_argument("--confirm", action="store_true",
+                      help="the robot waits, showing its choice and grasp on the page, until you press Confirm "
+                           "(Ask again withdraws the command)")
     live.add_argument("--page-port", type=int, default=8600, metavar="PORT",
                       help="the page's port (default 8600; a free one if it is taken)")
     live.add_argument("--calibration", metavar="FILE.yaml",
@@ -108,13 +111,20 @@ def run(args) -> int:
         # A camera runs at realtime: its estimator on a worker thread keeps the camera's rate (a video is
         # estimated frame by frame, repeatably).
         person = make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
-                                  calibration=calibration, asynchronous_gaze=args.camera is not None)
+                                  calibration=calibration, asynchronous_gaze=args.camera is not None,
+                                  confirm=args.confirm)
     except (FileNotFoundError, FaceModelError, ValueError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     from handover_drake.systems.stop_switch import CANCELLED
 
-    sinks = monitor_sinks(args, on_command=person.command.say, on_cancel=lambda: person.stop.request(CANCELLED))
+    if args.confirm and not args.page:
+        print("error: --confirm needs the monitor page (its Confirm button)", file=sys.stderr)
+        return 2
+    handlers = {"on_command": person.command.say, "on_cancel": lambda: person.stop.request(CANCELLED)}
+    if person.confirm is not None:
+        handlers.update(on_confirm=person.confirm.confirm, on_again=person.confirm.again)
+    sinks = monitor_sinks(args, **handlers)
     meshcat = StartMeshcat() if (args.meshcat or args.record) else None
     if meshcat is not None:
         print(f"Meshcat: {meshcat.web_url()}")

@@ -1,7 +1,8 @@
 """`CommandSource`: what the person says, on the parser's ``utterance`` port when it arrives.
 
 The words come from anywhere outside the simulation, thread-safe: `say(text)` (the monitor page's text
-box, a speech recogniser's thread), or a fixed text said at `at_s` (``live --command``). Checked every
+box, a speech recogniser's thread), or a fixed text said at `at_s` (``live --command``); `clear()`
+withdraws them (the page's "ask again"). Checked every
 `period_s`; the latest utterance stays on the port until another arrives (the parser and selector
 latch on a new text, as with the simulated person). ``said_at`` is the simulated time it arrived (NaN
 before).
@@ -14,6 +15,9 @@ import queue
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
+
+
+CLEAR = object()          # in the inbox: withdraw the utterance
 
 
 class CommandSource(LeafSystem):
@@ -38,6 +42,10 @@ class CommandSource(LeafSystem):
         if text.strip():
             self._inbox.put(text.strip())
 
+    def clear(self) -> None:
+        """Withdraw what was said (any thread): the port goes empty until a new utterance."""
+        self._inbox.put(CLEAR)
+
     def _step(self, context, state) -> None:
         text = None
         if self._scheduled is not None and context.get_time() >= self._scheduled[1] \
@@ -48,6 +56,10 @@ class CommandSource(LeafSystem):
                 text = self._inbox.get_nowait()
             except queue.Empty:
                 break
-        if text is not None and text != context.get_abstract_state(int(self._text)).get_value():
+        if text is CLEAR:
+            self._scheduled = None
+            state.get_mutable_abstract_state(int(self._text)).set_value("")
+            state.get_mutable_discrete_state(int(self._said_at)).SetFromVector([np.nan])
+        elif text is not None and text != context.get_abstract_state(int(self._text)).get_value():
             state.get_mutable_abstract_state(int(self._text)).set_value(text)
             state.get_mutable_discrete_state(int(self._said_at)).SetFromVector([context.get_time()])

@@ -2,7 +2,8 @@
 
 Inputs ``grasp`` (`GraspResult`), ``ur5e.state``, ``gripper.state`` (width, rate) and,
 optionally, ``person`` (spheres of the person, from the person tracker or `SimulatedHand`) and ``stop``
-(a `supervision.STOP_REASONS` code: above 0 stops the handover with the arm held where it is). Outputs ``X_WG_desired``,
+(a `supervision.STOP_REASONS` code: above 0 stops the handover with the arm held where it is) and
+``wait`` (above 0.5: stay observing, the person has not confirmed the plan; `ConfirmGate`). Outputs ``X_WG_desired``,
 ``gripper.command``, ``q_desired`` (the IK solution of the set-point, the route hint),
 ``phase`` (index into `supervision.PHASES`), ``attempt`` (the try at the request: the
 selector looks again when it grows) and ``obstacles`` for the RMP controller
@@ -39,6 +40,7 @@ class HandoverSupervisor(LeafSystem):
         self._gripper = self.DeclareVectorInputPort("gripper.state", 2)
         self._person = self.DeclareAbstractInputPort("person", AbstractValue.Make(()))
         self._stop = self.DeclareVectorInputPort("stop", 1)
+        self._wait = self.DeclareVectorInputPort("wait", 1)
         self._state = self.DeclareAbstractState(AbstractValue.Make(core.initial_state()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_s, 0.0, self._update)
         tickets = {self.all_state_ticket()}
@@ -78,6 +80,8 @@ class HandoverSupervisor(LeafSystem):
             new = self._core.stop(self.state(context), context.get_time(), x[:n], X_WG, round(stop))
             state.get_mutable_abstract_state(0).set_value(new)
             return
+        if self.state(context).phase == "observe" and self._optional.eval(self._wait, context, NO_STOP)[0] > 0.5:
+            return                                   # holding the observation pose until the person confirms
         result = self._grasp_result(context)
         person_point = None if result is None else result.person_point_W
         new = self._core.step(self.state(context), context.get_time(), x[:n], X_WG, float(np.linalg.norm(V_WG[3:])),
