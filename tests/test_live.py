@@ -430,3 +430,16 @@ def test_with_confirm_the_robot_waits_for_the_person_and_ask_again_withdraws_the
         assert phase() == "approach"
     finally:
         person.gaze.close()
+
+
+def test_an_evaluated_episode_keeps_its_monitor_page_when_asked_and_its_record_is_the_same(tmp_path):
+    from handover_drake.evaluation.e2e_protocol import run_e2e_episode
+    from handover_drake.monitor.recording import read_recording
+
+    spec = {"scene_seed": 70000, "request": 0}
+    kept = run_e2e_episode(spec, monitor_dir=str(tmp_path))
+    lines = read_recording(tmp_path / "70000_0")
+    assert len(lines) == pytest.approx(10 * kept["sim_s"], abs=2) and lines[-1]["status"]["phase"] == kept["phase"]
+    plain = run_e2e_episode(spec)
+    for field in ("outcome", "sim_s", "grasp", "motion", "attempts"):
+        assert kept[field] == plain[field], field             # the page only watches

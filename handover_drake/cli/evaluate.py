@@ -69,7 +69,8 @@ def _e2e(args, scenario: Scenario, out: Path) -> str:
     from handover_drake.evaluation import e2e_protocol as e2e
     from handover_drake.evaluation import gaze_protocol as gp
     report, results = e2e.run_e2e_protocol(out, scenes=args.scenes, requests=args.requests, workers=args.workers,
-                                           progress=not args.quiet, seed=args.seed, scenario=args.scenario)
+                                           progress=not args.quiet, seed=args.seed, scenario=args.scenario,
+                                           monitor_dir=args.monitor_record)
     gp.write_outputs(out, "e2e", report, e2e.e2e_markdown(report))
     e2e.save_e2e_figures(out, report, results)
     return e2e.e2e_markdown(report)
@@ -132,6 +133,9 @@ def add(verbs) -> None:
                        help="novel-objects: every catalog class known to the robot (default: as the file says)")
     knows.add_argument("--robot-does-not-know", dest="robot_knows", action="store_false",
                        help="novel-objects: no catalog class known to the robot: asked for as 'that one' or by name")
+    evaluate.add_argument("--monitor-record", metavar="DIR",
+                          help="e2e: keep each episode's monitor page in DIR/<scene>_<request> (replay with "
+                               "`live --replay`; the wrist camera drawn at 10 Hz makes episodes slower)")
     evaluate.add_argument("--out", default="out/eval", help="output folder (default out/eval)")
     evaluate.add_argument("--quiet", action="store_true", help="no progress bar")
     evaluate.set_defaults(func=run)

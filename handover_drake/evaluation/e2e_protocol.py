@@ -46,13 +46,23 @@ def request_for(spec: dict, view):
                            spec["scene_seed"] * 10 + spec["request"])
 
 
-def run_e2e_episode(spec: dict) -> dict:
+def run_e2e_episode(spec: dict, monitor_dir: str | None = None) -> dict:
+    """One episode's record; with `monitor_dir`, its monitor page kept in ``monitor_dir/<scene>_<request>``
+    (`monitor.recording`; replay with `live --replay`)."""
     from handover_drake.evaluation.episode import run_recorded
     from handover_drake.person.scene_truth import render_view
     from handover_drake.scenario import load_scenario, with_overrides
 
     scenario = with_overrides(load_scenario(spec.get("scenario")), seed=spec["scene_seed"])
-    return run_recorded(spec, lambda: (scenario, request_for(spec, render_view(scenario)), {}))
+    recorder = None
+    if monitor_dir is not None:
+        from handover_drake.monitor.recording import MonitorRecorder
+        recorder = MonitorRecorder(Path(monitor_dir) / f"{spec['scene_seed']}_{spec['request']}")
+    try:
+        return run_recorded(spec, lambda: (scenario, request_for(spec, render_view(scenario)), {}), recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
 
 
 def summarise(results: list[dict]) -> dict:
@@ -153,9 +163,15 @@ def save_e2e_figures(out: Path, report: dict, results: list[dict]) -> None:
 
 
 def run_e2e_protocol(out_dir, scenes: int = 50, requests: int = 2, workers: int = 1, progress: bool = True,
-                     seed: int = 0, scenario: str | None = None) -> tuple[dict, list[dict]]:
+                     seed: int = 0, scenario: str | None = None,
+                     monitor_dir: str | None = None) -> tuple[dict, list[dict]]:
+    """The episodes, resumable from ``out_dir/e2e.trials.jsonl``; `monitor_dir`: each episode run here keeps
+    its monitor page there (the wrist camera drawn at 10 Hz: slower)."""
+    import functools
+
     from handover_drake.evaluation.trials import run_trials
 
     specs = episode_specs(scenes, requests, seed, scenario)
-    results = run_trials(specs, run_e2e_episode, Path(out_dir) / "e2e.trials.jsonl", workers, progress, "e2e")
+    run = run_e2e_episode if monitor_dir is None else functools.partial(run_e2e_episode, monitor_dir=str(monitor_dir))
+    results = run_trials(specs, run, Path(out_dir) / "e2e.trials.jsonl", workers, progress, "e2e")
     return summarise(results), results
