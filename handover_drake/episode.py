@@ -44,6 +44,7 @@ def simulate_episode(handover: HandoverDiagram, realtime_rate: float = 0.0, prog
                 raise
             on_interrupt()
             on_interrupt = None
+            simulator.Initialize()          # the interrupted step left the simulator's clock behind its context
         state = handover.supervisor.state(sup_context)
         for observer in observers:
             observer.observe(context, state)

@@ -443,3 +443,31 @@ def test_an_evaluated_episode_keeps_its_monitor_page_when_asked_and_its_record_i
     plain = run_e2e_episode(spec)
     for field in ("outcome", "sim_s", "grasp", "motion", "attempts"):
         assert kept[field] == plain[field], field             # the page only watches
+
+
+def test_ctrl_c_during_a_live_run_stops_the_handover_with_the_arm_held_and_the_run_reported(two_bananas, face_photo):
+    from handover_drake.evaluation.live import run_live
+
+    class InterruptedPage:                       # the person presses Ctrl+C 2 s in (the 20th picture)
+        def __init__(self):
+            self.frames = 0
+
+        def publish_frame(self, jpeg, frame, info=None):
+            self.frames += 1
+            if self.frames == 20:
+                raise KeyboardInterrupt
+
+        def publish_status(self, status):
+            pass
+
+    person = make_live_person(two_bananas, frames=[face_photo] * 300, command="hand me the banana",
+                              speak_after_s=0.5)
+    result, handover, simulator = run_live(two_bananas, person, monitor=InterruptedPage(), max_s=10.0)
+    assert result.phase == "failed" and result.outcome == "stopped: interrupted (Ctrl+C)"
+    assert not result.success and result.sim_s < 4.0
+    context = simulator.get_context()
+    x = handover.diagram.GetOutputPort("ur5e.state").Eval(context)
+    state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
+    # Held where it was when stopped: the set-point is that pose, and the arm is there, coming to rest.
+    assert np.linalg.norm(handover.arm.grasp_pose(x[:6])[:3, 3] - state.X_WD[:3, 3]) < 0.02
+    assert np.abs(x[6:]).max() < 0.1

@@ -60,6 +60,15 @@ def motion_report(times: np.ndarray, states: np.ndarray, phases: np.ndarray, cle
     """`states` (12, T) q and v; `phases` (T,); `clearances` (3, T) table/person/object; grasp_pose(q) -> X_WG;
     `torques` (6, T') the controller's commands (sampled as the states), with the joints' `effort_limits`."""
     n = states.shape[0] // 2
+    # A sample logged twice at one time (a simulator initialised again mid-run, after a live run's Ctrl+C) is
+    # kept once: the rates below divide by the time between samples.
+    if len(times) > 1 and np.any(np.diff(times) <= 0.0):
+        keep = np.concatenate([[True], np.diff(times) > 0.0])
+
+        def kept(a):
+            return a if a is None or a.shape[-1] != keep.size else a[..., keep]
+
+        times, states, phases, clearances, torques = (kept(a) for a in (times, states, phases, clearances, torques))
     q, v = states[:n], states[n:]
     dt = np.diff(times)
     accel = np.diff(v, axis=1) / dt if len(dt) else np.zeros((n, 0))
