@@ -334,11 +334,11 @@ def test_the_pads_close_onto_their_contacts_before_any_other_part_of_the_object(
 def test_a_heavy_object_is_not_held_where_its_weight_twists_it_out_of_the_pads(default_scenario):
     # e2e 70040/0: a drill standing on its handle taken at the end of its barrel turned out of the pads
     # on the lift (0.9 kg, 7.7 cm from the grasp). The same grasp wins this scene's plan without the check
-    # (sampler seed 2).
+    # (sampler seed 2; the arm's gap to the mug's spheres not ranked, `arm_gaps`, which puts another first).
     objects = [ObjectPlacement("power_drill", "yellow", 1.0, [0.0, 0.0], 30.0),
                ObjectPlacement("mug", "red", 1.0, [-0.05, 0.15], 30.0)]
     drill = rendered(dataclasses.replace(default_scenario, objects=objects).validate())
-    config = dataclasses.replace(drill["config"], seed=2)
+    config = dataclasses.replace(drill["config"], seed=2, arm_gaps=None)
     checked = plan_for(drill, "power_drill", dataclasses.replace(config, load_check=False))
     unchecked = plan_for(drill, "power_drill", dataclasses.replace(config, max_twist_ratio=np.inf, load_check=False))
     by_load = plan_for(drill, "power_drill", dataclasses.replace(config, max_twist_ratio=np.inf, load_check=True))
