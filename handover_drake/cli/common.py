@@ -122,6 +122,20 @@ class PhaseProgress:
             print(f"  {phase:<10} {t0:5.1f} -> {t1:5.1f} s (sim)")
 
 
+def write_run(out: Path, handover, context, result, record: Path | None, meshcat, args) -> int:
+    """A finished run's summary picture and result.json in `out` (printed), Meshcat kept up if asked; the
+    exit status (0: handed over)."""
+    import json
+
+    from handover_drake.evaluation.summary_figure import save_summary
+
+    picture = save_summary(out / "summary.png", handover, context, result)
+    (out / "result.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))
+    print(f"summary picture: {picture}; result: {out / 'result.json'}" + (f"; replay: {record}" if record else ""))
+    keep_meshcat_up(meshcat, args)
+    return 0 if result.success else 1
+
+
 def keep_meshcat_up(meshcat, args) -> None:
     """With --meshcat, keep the server up until Ctrl+C (--wait, or by default from a terminal)."""
     if meshcat is not None and args.meshcat and (args.wait or (args.wait is None and sys.stdin.isatty())):

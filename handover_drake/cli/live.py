@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -11,10 +10,10 @@ from pathlib import Path
 from handover_drake.cli.common import (
     PhaseProgress,
     add_scenario_flags,
-    keep_meshcat_up,
     meshcat_recording,
     monitor_sinks,
     scenario_of,
+    write_run,
 )
 
 TYPED_EPISODE_S = 120.0      # simulated seconds at most when the person types on the page
@@ -82,7 +81,6 @@ def run(args) -> int:
 
     from handover_drake.episode import MAX_EPISODE_S
     from handover_drake.evaluation.live import run_live
-    from handover_drake.evaluation.summary_figure import save_summary
     from handover_drake.live import make_live_person
     from handover_drake.perception.calibration import GazeCalibration
     from handover_drake.perception.face_gaze import FaceModelError
@@ -165,12 +163,7 @@ def run(args) -> int:
 
         delays = sinks.server.delays_s
         print(f"  page       {len(delays)} pictures shown, delay median {1000 * np.median(delays):.0f} ms")
-    out = Path(args.out)
-    picture = save_summary(out / "summary.png", handover, context, result)
-    (out / "result.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))
-    print(f"summary picture: {picture}; result: {out / 'result.json'}" + (f"; replay: {record}" if record else ""))
-    keep_meshcat_up(meshcat, args)
-    return 0 if result.success else 1
+    return write_run(Path(args.out), handover, context, result, record, meshcat, args)
 
 
 def _replay(args) -> int:

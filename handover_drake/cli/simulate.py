@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -16,6 +15,7 @@ from handover_drake.cli.common import (
     monitor_sinks,
     run_simulation,
     scenario_of,
+    write_run,
 )
 from handover_drake.scenario import Scenario
 
@@ -90,7 +90,6 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     )
     from handover_drake.episode import MAX_EPISODE_S, simulate_episode
     from handover_drake.evaluation.episode import EpisodeRecorder, judge
-    from handover_drake.evaluation.summary_figure import save_summary
     from handover_drake.person.scene_truth import render_view
 
     start = time.perf_counter()
@@ -138,11 +137,6 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     tries = f"; {result.attempts} tries" if result.attempts > 1 else ""
     print(f"  result     {result.outcome}  (pick {stages['pick_s']:.1f} s, handover {stages['handover_s']:.1f} s "
           f"simulated; {result.wall_s:.1f} s wall{tries})")
-    out = Path(args.out)
-    picture = save_summary(out / "summary.png", handover, context, result)
-    (out / "result.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))
-    print(f"summary picture: {picture}; result: {out / 'result.json'}" + (f"; replay: {record}" if record else ""))
-    keep_meshcat_up(meshcat, args)
-    return 0 if result.success else 1
+    return write_run(Path(args.out), handover, context, result, record, meshcat, args)
 
 

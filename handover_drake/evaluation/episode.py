@@ -136,15 +136,21 @@ def judge(handover: HandoverDiagram, context, wall_s: float, recorder: EpisodeRe
         outcome = "the robot held the person's part"
     else:
         outcome = "clearance or limits violated"
-    stages = {"selection_s": round(selection.compute_s, 3),
-              "grasp_prediction_s": round(first_plan.timing_s.get("total_s", 0.0), 3),
-              "pick_s": motion.pick_s, "handover_s": motion.handover_s}
-    stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
+    stages = episode_stages(selection, first_plan, motion)
     return EpisodeResult(asdict(request), success, outcome, state.phase, selection.object_label, selected_correct,
                          bool(grasp.ok), part_free, in_hand, bool(clearance_ok), bool(limits), stages,
                          motion.as_dict(), round(wall_s, 2), round(context.get_time(), 2), list(state.notes),
                          round(handover.supervisor.core.grip_force_n(state), 1) if state.planned else None,
                          tried_grasp(state), state.attempt + 1, dict(recorder.grip_records))
+
+
+def episode_stages(selection, first_plan, motion) -> dict:
+    """Each stage's time: the first look's selection and plan (wall), the pick and the handover (simulated)."""
+    stages = {"selection_s": round(selection.compute_s, 3),
+              "grasp_prediction_s": round(first_plan.timing_s.get("total_s", 0.0), 3),
+              "pick_s": motion.pick_s, "handover_s": motion.handover_s}
+    stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
+    return stages
 
 
 def tried_grasp(state) -> dict:

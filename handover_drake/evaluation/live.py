@@ -54,6 +54,7 @@ def selected_instance(handover: HandoverDiagram, selection) -> str | None:
 
 
 def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult:
+    from handover_drake.evaluation.episode import episode_stages
     from handover_drake.evaluation.motion import report_from_loggers
 
     def output(system, port):
@@ -88,10 +89,7 @@ def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult
         outcome = "the object did not end in the person's hand"
     else:
         outcome = "clearance or limits violated"
-    stages = {"selection_s": round(selection.compute_s, 3),
-              "grasp_prediction_s": round(first_plan.timing_s.get("total_s", 0.0), 3),
-              "pick_s": motion.pick_s, "handover_s": motion.handover_s}
-    stages["perception_planning_s"] = round(stages["selection_s"] + stages["grasp_prediction_s"], 3)
+    stages = episode_stages(selection, first_plan, motion)
     gaze = {"frames": int(counts[0]), "camera_lost": lost, "source": live.camera.source.name,
             "face_found_last": bool(output(live.estimator, "face_found")[0])}
     return LiveResult(said, success, outcome, state.phase, selection.object_label, selected_instance(handover, selection),
