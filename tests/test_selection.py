@@ -431,3 +431,23 @@ def test_a_touching_neighbour_of_the_same_class_is_not_joined(two_mugs):
         whole, joined, fit = complete_instance(instance, two_mugs.segmentation, "cup")
         assert joined == ()
         assert iou(whole.mask, cup.mask) > 0.8
+
+
+def test_the_word_model_is_loaded_only_for_a_noun_that_names_no_class(monkeypatch):
+    import handover_drake.perception.detector as detector
+
+    loaded = []
+    real = detector._minilm
+
+    def counting():
+        loaded.append(1)
+        return real()
+
+    monkeypatch.setattr(detector, "_minilm", counting)
+    matcher = detector.WordMatcher({"mug": ["mug", "cup"], "banana": ["banana"]})
+    assert matcher.similarities("mug") == {"mug": 1.0} and matcher.similarities("bananas") == {"banana": 1.0}
+    assert loaded == []                                   # names and synonyms: no model
+    similar = matcher.similarities("coffee mug")
+    assert loaded == [1] and max(similar, key=similar.get) == "mug"
+    matcher.similarities("yellow fruit")
+    assert loaded == [1]                                  # loaded once

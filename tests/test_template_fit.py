@@ -112,3 +112,33 @@ def test_the_3d_judge_names_the_part_a_contact_touches(drill_scene):
     assert surfaces.touched_parts(np.array([[5.0, 5.0, 5.0]])) == [None]          # in the air: no part
     assert not surfaces.part_left_free(np.vstack([on_body[:3], on_handle[:1]]), "handle")
     assert surfaces.part_left_free(on_body[:4] + [0.0, 0.0, 0.02], "handle")
+
+
+def test_a_template_is_sampled_once_kept_in_the_cache_and_read_back_bit_for_bit(tmp_path, monkeypatch):
+    import shutil
+
+    import numpy as np
+
+    from handover_drake.models.catalog import OBJECTS_DIR
+    from handover_drake.perception import template_fit as tf
+
+    monkeypatch.setenv("HANDOVER_DRAKE_CACHE", str(tmp_path / "cache"))
+    folder = tmp_path / "mug"
+    shutil.copytree(OBJECTS_DIR / "mug", folder)
+    parts = tuple(sorted(p.stem for p in folder.glob("*.obj") if "_" not in p.stem))
+    tf._surface_template.cache_clear()
+    first = tf._surface_template(str(folder), True, parts)
+    kept = list((tmp_path / "cache" / "templates").glob("*.npz"))
+    assert len(kept) == 1
+    tf._surface_template.cache_clear()
+    again = tf._surface_template(str(folder), True, parts)             # read from the cache
+    sampled = tf._sample_template(str(folder), True, parts)
+    for a, b, c in zip((first.points, first.normals, first.part_index), (again.points, again.normals,
+                                                                         again.part_index), sampled):
+        assert np.array_equal(a, b) and np.array_equal(a, c)
+    mesh = folder / f"{parts[0]}.obj"
+    mesh.write_text(mesh.read_text().replace("v ", "v  ", 1))           # the same shape, another file
+    tf._surface_template.cache_clear()
+    tf._surface_template(str(folder), True, parts)
+    assert len(list((tmp_path / "cache" / "templates").glob("*.npz"))) == 2   # a changed mesh: a new key
+    tf._surface_template.cache_clear()

@@ -17,7 +17,8 @@ def add(verbs) -> None:
                                          "ms per frame and the heatmap's ms per sample. `language`: median "
                                          "parse latency of a command. `selection`: latency of one object "
                                          "selection request. `grasp`: latency of one grasp plan. `control`: "
-                                         "the RMP controller's step time. `live`: the face camera, gaze "
+                                         "the RMP controller's step time. `startup`: the demo's start-up in a fresh "
+                                         "process. `live`: the face camera, gaze "
                                          "estimator and monitor page in the handover Diagram. `all`: every one of these and a "
                                          "whole handover, as the paper's Table 7.")
     bench.add_argument("target", choices=[*TARGETS, "all"],
@@ -84,6 +85,14 @@ def _live(results: dict) -> list[str]:
     return [head, *lines]
 
 
+def _startup(result: dict) -> list[str]:
+    head = f"start-up bench (the demo in a fresh process, median of {result['repeats']})"
+    total = f"  to the first step   {result['total_s']:.2f} s   (goal < 3 s; the first run {result['first_total_s']:.2f} s)"
+    parts = (f"  imports {result['imports_s']:.2f} s, the Diagram's build {result['build_s']:.2f} s, its first step "
+             f"{result['first_step_s']:.2f} s (the rest: the interpreter)")
+    return [head, total, parts]
+
+
 def _station(result: dict) -> list[str]:
     return [f"station bench ({result['objects']} objects, {result['sim_time_s']} s simulated, "
             f"camera at {result['camera_hz']} Hz: colour + depth)",
@@ -104,10 +113,12 @@ def _measure(target: str, scenario: Scenario, args) -> dict:
                 "asynchronous": b.bench_live(scenario, args.duration, asynchronous=True)}
     if target == "language":
         return b.bench_language()
+    if target == "startup":
+        return b.bench_startup()
     return getattr(b, f"bench_{target}")(scenario)
 
 
-TARGETS = {"station": _station, "live": _live, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
+TARGETS = {"startup": _startup, "station": _station, "live": _live, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
            "control": _control}      # what each measures is `evaluation/benchmarks.bench_<target>`
 
 

@@ -300,3 +300,38 @@ def _turned(rgb: np.ndarray, yaw_deg: float) -> np.ndarray:
     a = np.radians(yaw_deg)
     R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
     return cv2.warpPerspective(rgb, K @ R @ np.linalg.inv(K), (width, height), borderMode=cv2.BORDER_REPLICATE)
+
+
+STARTUP_PROBE = """
+import json, time
+t0 = time.perf_counter()
+from handover_drake.diagram import build_handover_diagram
+from handover_drake.scenario import load_scenario
+from pydrake.systems.analysis import Simulator
+t1 = time.perf_counter()
+handover = build_handover_diagram(load_scenario())
+t2 = time.perf_counter()
+simulator = Simulator(handover.diagram)
+simulator.Initialize()
+simulator.AdvanceTo(0.002)
+t3 = time.perf_counter()
+print(json.dumps({"imports_s": t1 - t0, "build_s": t2 - t1, "first_step_s": t3 - t2}))
+"""
+
+
+def bench_startup(repeats: int = 3) -> dict:
+    """Start-up of the demo in a fresh process: the interpreter, the imports, the handover Diagram's build
+    (models, templates, compiled kernels) and its first step; the median of `repeats` runs (the first run
+    on a machine also fills the caches: the kernels, the class templates)."""
+    import json
+    import subprocess
+    import sys
+
+    runs = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-c", STARTUP_PROBE], capture_output=True, text=True, check=True)
+        total = time.perf_counter() - start
+        runs.append({**json.loads(done.stdout.strip().splitlines()[-1]), "total_s": total})
+    return {"repeats": repeats, **{key: round(statistics.median(r[key] for r in runs), 2) for key in runs[0]},
+            "first_total_s": round(runs[0]["total_s"], 2)}

@@ -200,15 +200,25 @@ def _minilm():
 
 
 class WordMatcher:
-    """Query noun to catalog classes: exact names and synonyms, else MiniLM cosine similarity."""
+    """Query noun to catalog classes: exact names and synonyms, else MiniLM cosine similarity.
+
+    MiniLM (7 s to import and load here) is loaded at the first noun that is no class's name or synonym,
+    not before: most requests name their object ("the mug") and never need it."""
 
     def __init__(self, names: dict[str, list[str]], threshold: float = SIMILARITY_THRESHOLD):
         self._threshold = threshold
         self._names = {cls: [n.lower() for n in words] for cls, words in names.items()}
         self._flat = [(cls, name) for cls, words in self._names.items() for name in words]
-        self._embed = _minilm()
-        self._vectors = self._embed([name for _, name in self._flat])
+        self._embed = None
+        self._vectors = None
         self._asked: dict[str, dict[str, float]] = {}   # noun -> its matches (`knows` then `detect` ask both)
+
+    def _embedded(self):
+        """(the embedding function, the class names' vectors), loaded once."""
+        if self._embed is None:
+            self._embed = _minilm()
+            self._vectors = self._embed([name for _, name in self._flat])
+        return self._embed, self._vectors
 
     def exact(self, noun: str) -> set[str]:
         """Classes whose name or a synonym is exactly `noun` (or its singular)."""
@@ -228,7 +238,8 @@ class WordMatcher:
         exact = self.exact(noun)
         if exact:
             return {cls: 1.0 for cls in exact}
-        scores = self._vectors @ self._embed([noun])[0]
+        embed, vectors = self._embedded()
+        scores = vectors @ embed([noun])[0]
         best: dict[str, float] = {}
         for (cls, _), score in zip(self._flat, scores):
             best[cls] = max(best.get(cls, -1.0), float(score))

@@ -16,6 +16,7 @@ on), not the scene's ground truth: the pose comes from the depth points alone.
 from __future__ import annotations
 
 import functools
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -93,9 +94,54 @@ def warm_up() -> float:
     return time.perf_counter() - start
 
 
+def _template_key(folder: str, between_pieces: bool, parts: tuple[str, ...], spacing_m: float | None) -> str:
+    """What a template is made from: the code that samples it, its numbers, and every mesh it reads."""
+    import hashlib
+    import inspect
+
+    digest = hashlib.sha256()
+    for source in (_sample_template, _inside_pieces):
+        digest.update(inspect.getsource(source).encode())
+    digest.update(repr((between_pieces, parts, spacing_m, TEMPLATE_POINTS_PER_PART, DENSE_MAX_PER_PART, INSIDE_M,
+                        TOUCH_M)).encode())
+    for part in parts:
+        for path in [Path(folder) / f"{part}.obj", *sorted(Path(folder).glob(f"{part}_*.obj"))]:
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes() if path.is_file() else b"-")
+    return digest.hexdigest()[:32]
+
+
 @functools.lru_cache(maxsize=64)
 def _surface_template(folder: str, between_pieces: bool, parts: tuple[str, ...],
                       spacing_m: float | None = None) -> SurfaceTemplate:
+    """A class's surface template, sampled once per machine: kept in the cache (``templates/<key>.npz``
+    under `user_catalog.cache_dir`), keyed by the meshes, the numbers and the sampling code."""
+    from handover_drake.models.user_catalog import cache_dir
+
+    path = cache_dir() / "templates" / f"{_template_key(folder, between_pieces, parts, spacing_m)}.npz"
+    try:
+        with np.load(path) as kept:
+            points, normals, labels = kept["points"], kept["normals"], kept["labels"]
+    except (OSError, KeyError, ValueError):
+        points, normals, labels = _sample_template(folder, between_pieces, parts, spacing_m)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            partial = path.with_suffix(f".{os.getpid()}.npz")
+            np.savez(partial, points=points, normals=normals, labels=labels)
+            partial.replace(path)
+        except OSError:
+            pass                                        # a read-only cache: sampled again next time
+    cells = np.floor(points[:, :2] / 0.005).astype(np.int64)
+    order = np.lexsort((-points[:, 2], cells[:, 1], cells[:, 0]))
+    _, first = np.unique(cells[order], axis=0, return_index=True)
+    top = points[order[first]]
+    return SurfaceTemplate(points, normals, labels, parts, cKDTree(points),
+                           top[:, :2].mean(axis=0))
+
+
+def _sample_template(folder: str, between_pieces: bool, parts: tuple[str, ...],
+                     spacing_m: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The template's points, normals and part labels, sampled from the part meshes (seeded)."""
     import trimesh
 
     points, normals, labels = [], [], []
@@ -112,12 +158,7 @@ def _surface_template(folder: str, between_pieces: bool, parts: tuple[str, ...],
     if between_pieces:
         outer = ~_inside_pieces(folder, parts, points, normals)
         points, normals, labels = points[outer], normals[outer], labels[outer]
-    cells = np.floor(points[:, :2] / 0.005).astype(np.int64)
-    order = np.lexsort((-points[:, 2], cells[:, 1], cells[:, 0]))
-    _, first = np.unique(cells[order], axis=0, return_index=True)
-    top = points[order[first]]
-    return SurfaceTemplate(points, normals, labels, parts, cKDTree(points),
-                           top[:, :2].mean(axis=0))
+    return points, normals, labels
 
 
 def _inside_pieces(folder: str, parts: tuple[str, ...], points: np.ndarray, normals: np.ndarray,
