@@ -434,7 +434,7 @@ def test_a_touching_neighbour_of_the_same_class_is_not_joined(two_mugs):
 
 
 def test_the_word_model_is_loaded_only_for_a_noun_that_names_no_class(monkeypatch):
-    import handover_drake.perception.detector as detector
+    from handover_drake.perception import detector
 
     loaded = []
     real = detector._minilm
