@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -125,6 +126,12 @@ def add(verbs) -> None:
                                "(stability, default 3)")
     evaluate.add_argument("--classes", help="comma-separated object classes (stability; default: Table 6's 15)")
     evaluate.add_argument("--workers", type=int, default=1, help="parallel processes (stability, e2e, novel-objects)")
+    evaluate.add_argument("--engine", choices=("processes", "ray"), default="processes",
+                          help="processes (--workers on this machine) or ray: every stability, e2e and "
+                               "novel-objects trial a Ray task, on a local Ray or a cluster (--address); the "
+                               "same records, resumable either way")
+    evaluate.add_argument("--address", help="the Ray cluster to join (auto, ray://host:port; default: start a "
+                                            "local Ray with --workers CPUs)")
     evaluate.add_argument("--requests", type=int, default=2, help="requests per scene (e2e; default 2)")
     evaluate.add_argument("--noise-deg", type=float, help="every participant's mean angular gaze error (deg)")
     evaluate.add_argument("--catalog", metavar="FILE", help="a catalog of your own objects (novel-objects)")
@@ -145,15 +152,25 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
     names = [n for n, p in PROTOCOLS.items() if p.in_all] if args.protocol == "all" else [args.protocol]
+    from handover_drake.evaluation.trials import RayEngine, engine
+
+    runner = None
+    if args.engine == "ray":
+        try:
+            runner = RayEngine(args.address, num_cpus=max(args.workers, 1))
+        except RuntimeError as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
     sections = []
-    for name in names:
-        if len(names) > 1:
-            print(f"== {name} ==")
-        protocol = PROTOCOLS[name]
-        trials = args.trials if args.trials is not None else protocol.trials
-        markdown = protocol.run(argparse.Namespace(**{**vars(args), "trials": trials}), scenario, out)
-        print(markdown)
-        sections.append((out / f"{name}.md").read_text())
+    with engine(runner):
+        for name in names:
+            if len(names) > 1:
+                print(f"== {name} ==")
+            protocol = PROTOCOLS[name]
+            trials = args.trials if args.trials is not None else protocol.trials
+            markdown = protocol.run(argparse.Namespace(**{**vars(args), "trials": trials}), scenario, out)
+            print(markdown)
+            sections.append((out / f"{name}.md").read_text())
     if len(names) > 1:
         report = "# handover_drake: the paper's experiments in simulation\n\n" + "\n".join(sections)
         (out / "report.md").write_text(report)

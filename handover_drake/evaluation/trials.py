@@ -1,18 +1,108 @@
-"""Running many trials: one JSON line per finished trial, resume, parallel workers.
+"""Running many trials: one JSON line per finished trial, resume, parallel workers, or a Ray cluster.
 
 `run_trials(specs, run_one, log_path)` skips the specs whose key already has a line in
 `log_path` (an interrupted run resumes where it stopped, nothing repeated or lost),
 appends each result as soon as it is done, and with `workers > 1` runs trials in
 separate processes (each trial is seeded by its spec, so the results do not depend on
 how many workers ran them). Results come back in the order of `specs`.
+
+`with engine(RayEngine(address)):` runs every trial inside as a Ray task instead (`evaluate --engine ray`):
+the same records, written as each task finishes; a task that raises or whose worker dies is tried once
+more, then recorded as an error with its traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import multiprocessing
-from collections.abc import Callable
+import os
+import sys
+import traceback
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Self
+
+RAY_EXTRA = "Ray is not installed: pip install '.[cluster]' (ray==2.60.0), or run with --workers N"
+
+
+class RayEngine:
+    """Trials as Ray tasks on a local Ray (`address` None: started here with `num_cpus`) or a cluster
+    (`auto`, ``ray://host:port``). Local workers get this process's ``sys.path`` (the package as installed or
+    checked out here); on a cluster, install the package on every machine (a shared install)."""
+
+    def __init__(self, address: str | None = None, num_cpus: int | None = None):
+        try:
+            import ray
+        except ImportError:
+            raise RuntimeError(RAY_EXTRA) from None
+        self._ray = ray
+        self.address, self.num_cpus = address, num_cpus
+
+    def __enter__(self) -> Self:
+        ray = self._ray
+        if not ray.is_initialized():
+            env = {"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}} if self.address is None else None
+            ray.init(address=self.address, num_cpus=self.num_cpus if self.address is None else None,
+                     include_dashboard=False, log_to_driver=False, runtime_env=env)
+            self._started = True
+        else:
+            self._started = False
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._started:
+            self._ray.shutdown()
+
+    def map(self, run_one: Callable[[dict], dict], todo: list[dict]) -> Iterator[tuple[dict, dict]]:
+        """(spec, result) as each task finishes; a task that fails twice gives an error record."""
+        ray = self._ray
+        task = ray.remote(max_retries=1, retry_exceptions=True)(_run_guarded)
+        pending = {task.remote(run_one, spec): spec for spec in todo}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            spec = pending.pop(ready[0])
+            try:
+                result = ray.get(ready[0])
+            except Exception as error:                # noqa: BLE001 - Ray wraps what the task raised or died of
+                cause = getattr(error, "cause", None)   # a RayTaskError carries the task's own exception
+                result = error_record(cause if isinstance(cause, BaseException) else error,
+                                      _plain(str(error)) or traceback.format_exc())
+            yield spec, result
+
+
+def _plain(text: str) -> str:
+    """Ray's messages without their terminal colours."""
+    import re
+
+    return re.sub(r"\x1b\[[0-9;]*m", "", text)
+
+
+def _run_guarded(run_one: Callable[[dict], dict], spec: dict) -> dict:
+    return run_one(spec)
+
+
+def error_record(error: BaseException, trace: str) -> dict:
+    """What a trial that could not run leaves on record: a failure, why, and where."""
+    return {"success": False, "outcome": f"error: {type(error).__name__}: {str(error).splitlines()[0][:300]}",
+            "traceback": trace[-4000:], "stages_s": {}, "request": {}, "motion": {}}
+
+
+_ENGINE: list = []
+
+
+@contextlib.contextmanager
+def engine(runner):
+    """Within the block, `run_trials` runs on `runner` (a `RayEngine`); None: processes as before."""
+    if runner is None:
+        yield None
+        return
+    with runner:
+        _ENGINE.append(runner)
+        try:
+            yield runner
+        finally:
+            _ENGINE.pop()
 
 
 def trial_key(spec: dict) -> str:
@@ -51,7 +141,10 @@ def run_trials(specs: list[dict], run_one: Callable[[dict], dict], log_path: Pat
             log.flush()
             bar.update(1)
 
-        if workers <= 1 or len(todo) <= 1:
+        if _ENGINE:
+            for spec, result in _ENGINE[-1].map(run_one, todo):
+                record(spec, result)
+        elif workers <= 1 or len(todo) <= 1:
             for spec in todo:
                 record(spec, run_one(spec))
         else:
