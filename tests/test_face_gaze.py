@@ -1,5 +1,7 @@
 """The face gaze estimator on a real photo, without a face, through its ports, and the torch backend."""
 
+import time
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -178,10 +180,11 @@ def test_an_asynchronous_estimator_never_holds_the_simulation_and_outputs_the_la
     simulator.AdvanceTo(0.35)                       # four ticks: one frame taken, still being estimated
     assert core.calls == 1 and system.GetOutputPort("face_found").Eval(context)[0] == 0.0
     core.release.set()
-    for _ in range(50):                             # the worker finishes; the next ticks pick it up
-        simulator.AdvanceTo(context.get_time() + 0.1)
+    for _ in range(1000):                           # the worker finishes (its own thread: wait for it, up to
+        simulator.AdvanceTo(context.get_time() + 0.1)   # 10 s of wall time); the next tick picks it up
         if system.GetOutputPort("face_found").Eval(context)[0] == 1.0:
             break
+        time.sleep(0.01)
     np.testing.assert_allclose(system.GetOutputPort("gaze_direction").Eval(context), [0.6, 0.8, 0.0])
     system.close()
     assert core.calls >= 2                          # a new frame went to the worker once it was free
