@@ -101,10 +101,10 @@ def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult
 def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate: float = 0.0, progress=None,
              max_s: float = MAX_EPISODE_S, monitor=None) -> tuple[LiveResult, HandoverDiagram, object]:
     """Build the handover Diagram with the live person (and the monitor page's publisher to `monitor`),
-    run it to its end, report it."""
-    start = time.perf_counter()
+    run it to its end, report it. A first Ctrl+C stops the handover (the arm held) and the run is reported."""
     from handover_drake.systems.stop_switch import INTERRUPTED
 
+    start = time.perf_counter()
     handover = build_handover_diagram(scenario, meshcat=meshcat, person=person, monitor=monitor)
     try:
         simulator = simulate_episode(handover, realtime_rate, progress, max_s,
