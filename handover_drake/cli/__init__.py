@@ -11,6 +11,7 @@ Verbs
   gaze      gaze from a face video or camera: a track on the monitor and a heatmap overlay
   evaluate  run one of the paper's experiments in simulation (`--protocol gaze`, `gaze-margin`,
             `selection`, `grasp-preference`, `stability`, `e2e`, or `all`)
+  sweep     a grid or list of scenario overrides x protocols x seeds: a table and plots
   bench     print performance figures (`bench station`, `gaze`, `language`, `selection`, `grasp`,
             `control`, or `all`)
   catalog   check a user catalog file (your own objects as meshes: `catalog check FILE`) or render
@@ -39,11 +40,12 @@ from handover_drake.cli import (
     render,
     scene,
     simulate,
+    sweep,
 )
 from handover_drake.models.catalog import CatalogError
 from handover_drake.scenario import ScenarioError
 
-VERBS = (simulate, live, calibrate, render, scene, parse, gaze, evaluate, bench, catalog)   # each module: add(verbs) and run(args)
+VERBS = (simulate, live, calibrate, render, scene, parse, gaze, evaluate, sweep, bench, catalog)   # each module: add(verbs) and run(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
