@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import sys
@@ -29,8 +30,8 @@ def run(args) -> int:
     import contextlib
     import io
 
-    from handover_drake.cli import build_parser
     from handover_drake.cli.evaluate import PROTOCOLS
+    from handover_drake.cli.evaluate import add as add_evaluate
     from handover_drake.evaluation.sweep import (
         apply_overrides,
         headline,
@@ -40,6 +41,8 @@ def run(args) -> int:
     from handover_drake.scenario import dump_scenario, load_scenario
 
     plan = load_sweep(args.file, list(PROTOCOLS))
+    evaluate_parser = argparse.ArgumentParser(prog="handover-drake")   # evaluate's own flags, as its verb has them
+    add_evaluate(evaluate_parser.add_subparsers(dest="verb", required=True))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     base = load_scenario(plan.scenario)
@@ -62,7 +65,7 @@ def run(args) -> int:
                 for key, value in plan.options.items():
                     argv += [f"--{key.replace('_', '-')}", str(value)]
                 print(f"[{done}/{total}] {point_name(point)} seed {seed}: {protocol}", flush=True)
-                evaluate_args = build_parser().parse_args(argv)
+                evaluate_args = evaluate_parser.parse_args(argv)
                 with contextlib.redirect_stdout(io.StringIO()):
                     code = evaluate_args.func(evaluate_args)
                 if code != 0:
