@@ -19,3 +19,13 @@ def small_scenario(default_scenario) -> Scenario:
                ObjectPlacement("screwdriver", "yellow", 1.0, [0.1, -0.1], -45.0),
                ObjectPlacement("chef_can", "blue", 1.0, [0.1, 0.12], 0.0)]
     return dataclasses.replace(default_scenario, objects=objects).validate()
+
+
+def optional_missing(reason: str) -> None:
+    """An optional install (speech, gaze net, browser, Ray) is missing: skip, saying why; but fail where
+    scripts/test.sh runs (CI sets HANDOVER_REQUIRE_OPTIONAL=1 after installing them all)."""
+    import os
+
+    if os.environ.get("HANDOVER_REQUIRE_OPTIONAL") == "1":
+        pytest.fail(f"an optional install that scripts/setup.sh makes is missing: {reason}")
+    pytest.skip(reason, allow_module_level=True)

@@ -4,6 +4,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import optional_missing
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.sensors import ImageRgba8U
 from skimage import data
@@ -140,7 +141,7 @@ def test_the_eth_xgaze_network_loads_strictly_and_sees_a_face_turned_either_way_
     try:
         find_eth_xgaze_weights()
     except FaceModelError as error:
-        pytest.skip(str(error))
+        optional_missing(str(error))
     net = EthXGazeBackend()
     yaws = {}
     for turn in (-10.0, 0.0, 10.0):

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from conftest import optional_missing
 
 from handover_drake.perception.language import ParsedCommand, parse
 
@@ -108,7 +109,11 @@ def tiny_qa_model(folder):
     """A randomly initialised RoBERTa QA model and a word-level tokenizer, saved offline."""
     import torch
     from tokenizers import Tokenizer, models, pre_tokenizers, processors, trainers
-    from transformers import PreTrainedTokenizerFast, RobertaConfig, RobertaForQuestionAnswering
+    from transformers import (
+        PreTrainedTokenizerFast,
+        RobertaConfig,
+        RobertaForQuestionAnswering,
+    )
     torch.manual_seed(0)
     tokenizer = Tokenizer(models.WordLevel(unk_token="<unk>"))
     tokenizer.pre_tokenizer = pre_tokenizers.Whitespace()
@@ -126,7 +131,10 @@ def tiny_qa_model(folder):
 
 
 def test_question_answering_backend_runs_a_tiny_model_from_a_path(tmp_path):
-    from handover_drake.perception.language import QuestionAnsweringObjectFinder, SpacyCommandParser
+    from handover_drake.perception.language import (
+        QuestionAnsweringObjectFinder,
+        SpacyCommandParser,
+    )
     tiny_qa_model(tmp_path)
     finder = QuestionAnsweringObjectFinder(str(tmp_path))
     text = "give me the red mug by the handle"
@@ -145,7 +153,12 @@ def test_speech_hook_transcribes_a_wav_with_a_tiny_ctc_model(tmp_path):
 
     import numpy as np
     import torch
-    from transformers import Wav2Vec2Config, Wav2Vec2CTCTokenizer, Wav2Vec2FeatureExtractor, Wav2Vec2ForCTC
+    from transformers import (
+        Wav2Vec2Config,
+        Wav2Vec2CTCTokenizer,
+        Wav2Vec2FeatureExtractor,
+        Wav2Vec2ForCTC,
+    )
 
     from handover_drake.perception.speech import SpeechError, transcribe
     torch.manual_seed(0)
@@ -186,7 +199,7 @@ def test_whisper_base_hears_a_spoken_command_and_the_parser_finds_its_object(cap
     try:
         whisper_model_dir()
     except SpeechError as error:
-        pytest.skip(str(error))
+        optional_missing(str(error))
     recording = Path(__file__).parent / "data" / "hand_me_the_banana.wav"
     text = transcribe(recording)
     assert text.lower().strip(" .") == "please hand me the banana"

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import optional_missing
 from face_video import turned_face, write_face_video
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.sensors import ImageRgba8U
@@ -321,7 +322,7 @@ def test_live_hears_a_spoken_command_and_selects_by_the_face_in_the_video(tmp_pa
     try:
         whisper_model_dir()
     except SpeechError as error:
-        pytest.skip(str(error))
+        optional_missing(str(error))
     video = write_face_video(tmp_path / "face.mp4", face_photo, TURN_DEG, seconds=5.0)
     scenario = tmp_path / "two_bananas.yaml"
     scenario.write_text("objects:\n  - {class_name: banana, xy: [0.0, 0.12]}\n"

@@ -11,6 +11,7 @@ import urllib.request
 import cv2
 import numpy as np
 import pytest
+from conftest import optional_missing
 
 from handover_drake.monitor.server import MonitorServer
 
@@ -20,11 +21,14 @@ CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
 
 @pytest.fixture(scope="module")
 def browser():
-    webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (scripts/setup.sh does it)")
-    from selenium.webdriver.chrome.service import Service
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        optional_missing("selenium is not installed (scripts/setup.sh does it)")
 
     if not (shutil.which(CHROMIUM) and shutil.which(CHROMEDRIVER)):
-        pytest.skip(f"no browser here: {CHROMIUM} and {CHROMEDRIVER} (Debian's chromium and chromium-driver; "
+        optional_missing(f"no browser here: {CHROMIUM} and {CHROMEDRIVER} (Debian's chromium and chromium-driver; "
                     "scripts/setup.sh installs them when run as root)")
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM

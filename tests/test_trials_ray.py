@@ -6,11 +6,15 @@ import os
 from pathlib import Path
 
 import pytest
+from conftest import optional_missing
 
 from handover_drake.cli import main
 from handover_drake.evaluation.trials import RayEngine, engine, run_trials
 
-ray = pytest.importorskip("ray", reason="Ray is an optional extra: pip install '.[cluster]' (scripts/setup.sh does)")
+try:
+    import ray  # noqa: F401
+except ImportError:
+    optional_missing("Ray is an optional extra: pip install '.[cluster]' (scripts/setup.sh does)")
 
 
 @pytest.fixture(scope="module")
@@ -33,7 +37,8 @@ def dies_once(spec: dict) -> dict:
 
 
 def always_fails(spec: dict) -> dict:
-    Path(spec["marker"]).open("a").write("tried\n")
+    with Path(spec["marker"]).open("a") as marker:
+        marker.write("tried\n")
     raise ValueError(f"trial {spec['k']} cannot run")
 
 

@@ -76,49 +76,68 @@ def add(verbs) -> None:
     live.set_defaults(func=run)
 
 
+class InputError(Exception):
+    """A flag the run cannot use: its message is printed and `live` exits 2."""
+
+
 def run(args) -> int:
-    from pydrake.geometry import StartMeshcat
-
-    from handover_drake.episode import MAX_EPISODE_S
-    from handover_drake.evaluation.live import run_live
-    from handover_drake.live import make_live_person
-    from handover_drake.perception.calibration import GazeCalibration
-    from handover_drake.perception.face_gaze import FaceModelError
-    from handover_drake.perception.speech import SpeechError, transcribe
-
     if args.replay:
         return _replay(args)
-    scenario = scenario_of(args)
-    if not (args.command or args.speech or args.microphone or args.page):
-        print("error: say what you want: --command TEXT, --speech FILE.wav, --microphone, or type it on the "
-              "monitor page (--page)", file=sys.stderr)
+    try:
+        scenario = scenario_of(args)
+        _heard_command(args)
+        person = _person(args, scenario)
+    except InputError as error:
+        print(f"error: {error}", file=sys.stderr)
         return 2
+    return _run_person(args, scenario, person)
+
+
+def _heard_command(args) -> None:
+    """Check there is a way to say what is wanted; transcribe `--speech` into `args.command`."""
+    from handover_drake.perception.speech import SpeechError, transcribe
+
+    if not (args.command or args.speech or args.microphone or args.page):
+        raise InputError("say what you want: --command TEXT, --speech FILE.wav, --microphone, or type it on the "
+                         "monitor page (--page)")
+    if args.confirm and not args.page:
+        raise InputError("--confirm needs the monitor page (its Confirm button)")
     if args.speech:
         try:
             args.command = transcribe(args.speech, args.speech_model)
         except SpeechError as error:
-            print(f"error: --speech: {error}", file=sys.stderr)
-            return 2
+            raise InputError(f"--speech: {error}") from None
         print(f'heard in {args.speech}: "{args.command}"')
         if not args.command:
-            print("error: --speech: nothing was heard in the recording", file=sys.stderr)
-            return 2
+            raise InputError("--speech: nothing was heard in the recording")
+
+
+def _person(args, scenario):
+    """The live front end the flags describe (`live.make_live_person`)."""
+    from handover_drake.live import make_live_person
+    from handover_drake.perception.calibration import GazeCalibration
+    from handover_drake.perception.face_gaze import FaceModelError
+
     source = args.camera if args.camera is not None else args.face_video
     try:
         calibration = None if not args.calibration else GazeCalibration.load(args.calibration)
         # A camera runs at realtime: its estimator on a worker thread keeps the camera's rate (a video is
         # estimated frame by frame, repeatably).
-        person = make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
-                                  calibration=calibration, asynchronous_gaze=args.camera is not None,
-                                  confirm=args.confirm)
+        return make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
+                                calibration=calibration, asynchronous_gaze=args.camera is not None,
+                                confirm=args.confirm)
     except (FileNotFoundError, FaceModelError, ValueError) as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        raise InputError(str(error)) from None
+
+
+def _run_person(args, scenario, person) -> int:
+    """The page and Meshcat up, the handover run with the person, its report printed and written."""
+    from pydrake.geometry import StartMeshcat
+
+    from handover_drake.episode import MAX_EPISODE_S
+    from handover_drake.evaluation.live import run_live
     from handover_drake.systems.stop_switch import CANCELLED
 
-    if args.confirm and not args.page:
-        print("error: --confirm needs the monitor page (its Confirm button)", file=sys.stderr)
-        return 2
     handlers = {"on_command": person.command.say, "on_cancel": lambda: person.stop.request(CANCELLED)}
     if person.confirm is not None:
         handlers.update(on_confirm=person.confirm.confirm, on_again=person.confirm.again)
@@ -148,22 +167,26 @@ def run(args) -> int:
         progress.close()
         sinks.close()
     context = simulator.get_context()
+    _print_result(result, progress, context.get_time(), sinks.server)
+    return write_run(Path(args.out), handover, context, result, record, meshcat, args)
+
+
+def _print_result(result, progress, end_s: float, server) -> None:
     stages = result.stages_s
     print(f"  gaze       {result.gaze['frames']} frames from {result.gaze['source']}"
           + ("; the camera was lost" if result.gaze["camera_lost"] else ""))
     print(f"  select     {result.selected or '-'} ({result.selected_instance or '-'}), part {result.part!r} for the "
           f"{result.holder or '-'}  [{stages['selection_s']:.2f} s]")
     print(f"  grasp      {'ok' if result.grasp_ok else 'none'}  [{stages['grasp_prediction_s']:.2f} s]")
-    progress.print_phases(context.get_time())
+    progress.print_phases(end_s)
     for note in result.notes:
         print(f"  note       {note}")
     print(f"  result     {result.outcome}  ({result.wall_s:.1f} s wall, {result.sim_s:.1f} s simulated)")
-    if sinks.server is not None and sinks.server.delays_s:
+    if server is not None and server.delays_s:
         import numpy as np
 
-        delays = sinks.server.delays_s
-        print(f"  page       {len(delays)} pictures shown, delay median {1000 * np.median(delays):.0f} ms")
-    return write_run(Path(args.out), handover, context, result, record, meshcat, args)
+        print(f"  page       {len(server.delays_s)} pictures shown, delay median "
+              f"{1000 * np.median(server.delays_s):.0f} ms")
 
 
 def _replay(args) -> int:

@@ -84,6 +84,42 @@ class MonitorServer:
         if sent is not None:
             self.delays_s.append(time.perf_counter() - sent)
 
+    def _stream(self, write) -> None:
+        """Server-sent events to one page until it goes or the server closes: each new picture and status."""
+        seen, sent_frame, sent_status = -1, None, None
+        while True:
+            with self._changed:
+                self._changed.wait_for(lambda seen=seen: self._closed or self._sequence != seen, timeout=5.0)
+                if self._closed:
+                    return
+                seen, frame, status = self._sequence, self._frame, self._status
+            chunks = []
+            if frame is not None and frame is not sent_frame:
+                chunks.append(f"event: frame\ndata: {json.dumps(frame)}\n\n")
+                sent_frame = frame
+            if status is not sent_status:
+                chunks.append(f"event: status\ndata: {json.dumps(status, default=str)}\n\n")
+                sent_status = status
+            write("".join(chunks).encode() if chunks else b": keep-alive\n\n")
+
+    def _post(self, action: str, text: str) -> tuple[int, bytes]:
+        """What the page posted: an ack, or an action for its handler. (HTTP status, body)."""
+        if action == "ack":
+            try:
+                self._ack(int(text))
+            except ValueError:
+                return 400, b"an ack is a frame number"
+            return 204, b""
+        handler = self._actions.get(action)
+        if handler is None:
+            return 404, f"no action {action!r} here".encode()
+        self.actions.append((action, text))
+        try:
+            handler(text) if action == "command" else handler()
+        except (ValueError, TypeError, RuntimeError) as error:   # the person's to fix, not a crash
+            return 400, str(error).encode()
+        return 204, b""
+
     def _handler(self):
         server = self
 
@@ -93,7 +129,7 @@ class MonitorServer:
             def log_message(self, *args) -> None:        # quiet: the run prints what matters
                 pass
 
-            def _send(self, code: int, body: bytes, kind: str) -> None:
+            def _send(self, code: int, body: bytes, kind: str = "text/plain") -> None:
                 self.send_response(code)
                 self.send_header("Content-Type", kind)
                 self.send_header("Content-Length", str(len(body)))
@@ -104,65 +140,32 @@ class MonitorServer:
             def do_GET(self) -> None:
                 if self.path in ("/", "/index.html"):
                     self._send(200, server._page.encode(), "text/html; charset=utf-8")
-                elif self.path == "/events":
-                    self._events()
                 elif self.path == "/status":
                     self._send(200, json.dumps(server._status).encode(), "application/json")
-                else:
-                    self._send(404, b"not found", "text/plain")
+                elif self.path == "/events":
+                    self.send_response(200)
+                    self.send_header("Content-Type", "text/event-stream")
+                    self.send_header("Cache-Control", "no-store")
+                    self.send_header("Connection", "close")
+                    self.end_headers()
 
-            def _events(self) -> None:
-                self.send_response(200)
-                self.send_header("Content-Type", "text/event-stream")
-                self.send_header("Cache-Control", "no-store")
-                self.send_header("Connection", "close")
-                self.end_headers()
-                seen, sent_frame, sent_status = -1, None, None
-                try:
-                    while True:
-                        with server._changed:
-                            server._changed.wait_for(lambda seen=seen: server._closed or server._sequence != seen,
-                                                     timeout=5.0)
-                            if server._closed:
-                                return
-                            seen, frame, status = server._sequence, server._frame, server._status
-                        chunks = []
-                        if frame is not None and frame is not sent_frame:
-                            chunks.append(f"event: frame\ndata: {json.dumps(frame)}\n\n")
-                            sent_frame = frame
-                        if status is not sent_status:
-                            chunks.append(f"event: status\ndata: {json.dumps(status, default=str)}\n\n")
-                            sent_status = status
-                        self.wfile.write("".join(chunks).encode() if chunks else b": keep-alive\n\n")
+                    def write(data: bytes) -> None:
+                        self.wfile.write(data)
                         self.wfile.flush()
-                except (BrokenPipeError, ConnectionResetError):
-                    return
+
+                    try:
+                        server._stream(write)
+                    except (BrokenPipeError, ConnectionResetError):
+                        return
+                else:
+                    self._send(404, b"not found")
 
             def do_POST(self) -> None:
-                action = self.path.strip("/")
                 length = int(self.headers.get("Content-Length") or 0)
                 if length > MAX_BODY_BYTES:
-                    self._send(413, b"too long", "text/plain")
+                    self._send(413, b"too long")
                     return
                 text = self.rfile.read(length).decode("utf-8", "replace") if length else ""
-                if action == "ack":
-                    try:
-                        server._ack(int(text))
-                    except ValueError:
-                        self._send(400, b"an ack is a frame number", "text/plain")
-                        return
-                    self._send(204, b"", "text/plain")
-                    return
-                handler = server._actions.get(action)
-                if handler is None:
-                    self._send(404, f"no action {action!r} here".encode(), "text/plain")
-                    return
-                server.actions.append((action, text))
-                try:
-                    handler(text) if action == "command" else handler()
-                except (ValueError, TypeError, RuntimeError) as error:   # the person's to fix, not a crash
-                    self._send(400, str(error).encode(), "text/plain")
-                    return
-                self._send(204, b"", "text/plain")
+                self._send(*server._post(self.path.strip("/"), text))
 
         return Handler
