@@ -55,6 +55,17 @@ def video_frames(source: str | int, max_frames: int | None = None) -> Iterator[t
         capture.release()
 
 
+def turned_face(rgb: np.ndarray, yaw_deg: float) -> np.ndarray:
+    """A face photo as a plane turned `yaw_deg` about its vertical centre line, seen by a pinhole camera of
+    focal length the image width (positive: the face turns to its left, the viewer's right): a synthetic
+    face video for tests and benchmarks."""
+    height, width = rgb.shape[:2]
+    K = np.array([[width, 0.0, width / 2], [0.0, width, height / 2], [0.0, 0.0, 1.0]])
+    a = np.radians(yaw_deg)
+    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
+    return cv2.warpPerspective(rgb, K @ R @ np.linalg.inv(K), (width, height), borderMode=cv2.BORDER_REPLICATE)
+
+
 def track(frames: Iterator[tuple[float, np.ndarray]], estimator: GazeEstimatorCore,
           smoother: GazeSmoother, on_frame=None) -> tuple[list[TrackRow], np.ndarray]:
     """Run estimator and smoother over the frames; the track and the final smoother state.

@@ -8,15 +8,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-
-def turned_face(rgb: np.ndarray, yaw_deg: float) -> np.ndarray:
-    """The photo as a plane turned `yaw_deg` about its vertical centre line, seen by a pinhole camera of
-    focal length the image width (positive: the face turns to its left, the viewer's right)."""
-    height, width = rgb.shape[:2]
-    K = np.array([[width, 0.0, width / 2], [0.0, width, height / 2], [0.0, 0.0, 1.0]])
-    a = np.radians(yaw_deg)
-    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
-    return cv2.warpPerspective(rgb, K @ R @ np.linalg.inv(K), (width, height), borderMode=cv2.BORDER_REPLICATE)
+from handover_drake.gaze_tracking import turned_face
 
 
 def write_face_video(path, rgb: np.ndarray, yaw_deg: float, seconds: float = 5.0, fps: float = 30.0,

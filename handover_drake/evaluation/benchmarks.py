@@ -244,11 +244,12 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
     from skimage import data
 
     from handover_drake.diagram import build_handover_diagram
+    from handover_drake.gaze_tracking import turned_face
     from handover_drake.live import make_live_person
     from handover_drake.monitor.server import MonitorServer
 
     face = data.astronaut()
-    frames = [_turned(face, 15.0 * np.sin(2 * np.pi * k / 90.0)) for k in range(round(duration_s * 30.0) + 30)]
+    frames = [turned_face(face, 15.0 * np.sin(2 * np.pi * k / 90.0)) for k in range(round(duration_s * 30.0) + 30)]
     person = make_live_person(scenario, frames=frames, asynchronous_gaze=asynchronous)
     timed = _TimedCore(person.gaze)
     person = dataclasses.replace(person, gaze=timed)
@@ -289,17 +290,6 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
             "page_delay_ms_median": round(1000 * statistics.median(delays), 1) if delays else None,
             "page_delay_ms_p95": round(1000 * delays[int(0.95 * (len(delays) - 1))], 1) if delays else None,
             "browser": "chromium (headless)" if browser is not None else f"none: {why}"}
-
-
-def _turned(rgb: np.ndarray, yaw_deg: float) -> np.ndarray:
-    """The photo as a plane turned about its vertical centre line (a face turning), seen by a pinhole."""
-    import cv2
-
-    height, width = rgb.shape[:2]
-    K = np.array([[width, 0.0, width / 2], [0.0, width, height / 2], [0.0, 0.0, 1.0]])
-    a = np.radians(yaw_deg)
-    R = np.array([[np.cos(a), 0.0, np.sin(a)], [0.0, 1.0, 0.0], [-np.sin(a), 0.0, np.cos(a)]])
-    return cv2.warpPerspective(rgb, K @ R @ np.linalg.inv(K), (width, height), borderMode=cv2.BORDER_REPLICATE)
 
 
 STARTUP_PROBE = """

@@ -185,3 +185,16 @@ class HandModel:
             spheres.append(Obstacle(s.p_WH + f * (shoulder - s.p_WH), 0.06, "person", name))
         spheres.append(Obstacle(np.array(c.body_W), c.body_radius_m, "person", "body"))
         return tuple(spheres)
+
+
+def presented_candidate(models, X_WOs, p_W_gripper: np.ndarray) -> int:
+    """Of a hand's candidate objects (`HandModel`s and their poses), the one a person waiting for whatever
+    is presented watches: the object moved from its rest nearest the gripper (none moved: the first)."""
+    best, best_distance = 0, np.inf
+    for k, (model, X_WO) in enumerate(zip(models, X_WOs)):
+        com = X_WO[:3, :3] @ model.com_O + X_WO[:3, 3]
+        moved = model.rest_com_W is None or np.linalg.norm(com - model.rest_com_W) >= model.config.min_moved_m
+        distance = np.linalg.norm(com - p_W_gripper)
+        if moved and distance < best_distance:
+            best, best_distance = k, distance
+    return best

@@ -22,7 +22,12 @@ from pydrake.multibody.math import SpatialForce, SpatialVelocity
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
-from handover_drake.person.hand import HandModel, state_from_vector, state_to_vector
+from handover_drake.person.hand import (
+    HandModel,
+    presented_candidate,
+    state_from_vector,
+    state_to_vector,
+)
 
 WATCH_EVERY = 10          # a hand taking any object looks for the presented one every 10 updates (50 Hz)
 
@@ -89,18 +94,11 @@ class SimulatedHand(LeafSystem):
         return X, np.concatenate([V.rotational(), V.translational()])
 
     def _watch(self, context) -> int:
-        """The candidate a waiting hand watches: the moved object nearest the gripper."""
+        """The candidate a waiting hand watches (`person.hand.presented_candidate`)."""
         poses = self._poses.Eval(context)
-        p_gripper = poses[int(self._gripper_body)].translation()
-        best, best_distance = 0, np.inf
-        for k, (model, body) in enumerate(self._candidates):
-            X = poses[int(body)].GetAsMatrix4()
-            com = X[:3, :3] @ model.com_O + X[:3, 3]
-            moved = model.rest_com_W is None or np.linalg.norm(com - model.rest_com_W) >= model.config.min_moved_m
-            distance = np.linalg.norm(com - p_gripper)
-            if moved and distance < best_distance:
-                best, best_distance = k, distance
-        return best
+        return presented_candidate([model for model, _ in self._candidates],
+                                   [poses[int(body)].GetAsMatrix4() for _, body in self._candidates],
+                                   poses[int(self._gripper_body)].translation())
 
     def _update(self, context, discrete_state) -> None:
         old = self.hand_state(context)
