@@ -162,3 +162,33 @@ def test_a_route_that_asks_for_more_than_the_speed_cap_is_held_to_it_through_the
     cap = controller.policy.cap.max()
     assert peak > 0.95 * cap                           # it did run at the cap ...
     assert peak <= 1.01 * cap                          # ... and not past it
+
+
+def test_the_compiled_tree_resolves_what_the_numpy_reference_does_with_obstacles_routes_and_half_turns(arm, scenario):
+    from handover_drake.messages import Obstacle
+
+    q0 = np.asarray(scenario.robot.observation_q, float)
+    policy = HandoverPolicy(arm.lower, arm.upper, posture_q=q0)
+    rng = np.random.default_rng(1)
+    worst, half_turns = 0.0, 0
+    for trial in range(120):
+        q, v = q0 + rng.normal(0, 0.5, 6), rng.normal(0, 0.8, 6)
+        snapshot = arm.snapshot(q, v, rng.uniform(0.0, 0.085))
+        X_WD = arm.grasp_pose(q0 + rng.normal(0, 0.3, 6))
+        if trial % 3 == 0:                               # near the goal: the corridor, the lowered floor
+            X_WD[:3, 3] = snapshot.X_WG[:3, 3] + rng.normal(0, 0.05, 3)
+        if trial % 10 == 0:                              # a goal half a turn (less 1e-4 rad) about the approach
+            c, s = np.cos(np.pi - 1e-4), np.sin(np.pi - 1e-4)
+            X_WD[:3, :3] = snapshot.X_WG[:3, :3] @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            half_turns += 1
+        obstacles = tuple(Obstacle(snapshot.points.p_W[rng.integers(0, 15)] + rng.normal(0, 0.08, 3),
+                                   rng.uniform(0.01, 0.1), "person" if rng.random() < 0.3 else "object")
+                          for _ in range(rng.integers(0, 12)))
+        route = None if trial % 4 == 0 else q + rng.normal(0, 0.3, 6)
+        bias = rng.normal(0, 1, 6) if trial % 2 else None
+        numpy_tree, compiled = policy.reference(snapshot, X_WD, obstacles, route, bias), \
+            policy(snapshot, X_WD, obstacles, route, bias)
+        worst = max(worst, float(np.max(np.abs(numpy_tree.qdd - compiled.qdd)) / (1 + np.max(np.abs(numpy_tree.qdd)))))
+        for kind, gap in numpy_tree.clearance_m.items():
+            assert compiled.clearance_m[kind] == pytest.approx(gap, abs=1e-12), kind
+    assert half_turns == 12 and worst < 1e-10

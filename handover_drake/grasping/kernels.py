@@ -1,4 +1,4 @@
-"""The planner's compiled kernels (numba), compiled ahead of the first request.
+"""The planner's and the controller's compiled kernels (numba), compiled ahead of the first request.
 
 numba compiles each kernel on its first call and caches the machine code beside the module
 (`__pycache__/*.nbi`, `*.nbc`; where the package is read-only, in `NUMBA_CACHE_DIR`). Compiling
@@ -20,6 +20,7 @@ def compile_kernels() -> float:
     from handover_drake.grasping.grasp_quality import _pressure
     from handover_drake.grasping.point_grid import PointGrid, boxes_hit, farthest_partners
     from handover_drake.grasping.ur5e_ik import forward, inverse, points_many
+    from handover_drake.rmp.kernels import warm_up
 
     start = time.perf_counter()
     points = np.random.default_rng(0).uniform(-0.02, 0.02, (50, 3))
@@ -30,6 +31,7 @@ def compile_kernels() -> float:
     points_many(np.zeros((1, 6)), np.array([6]), np.zeros((1, 3)))
     _free_of_itself(np.zeros((1, 3, 3)), np.ones(3), np.array([0]), np.array([1]), 0.01)
     _pressure(points, 0.03, 10.0, 1.0, None)
+    warm_up()
     return time.perf_counter() - start
 
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from handover_drake.gripper import PREGRASP_M
 from handover_drake.messages import Obstacle
+from handover_drake.rmp import kernels
 from handover_drake.rmp.core import Rmp, pullback, resolve
 from handover_drake.rmp.leaves import (
     DistanceAvoidance,
@@ -98,6 +99,22 @@ class PolicyConfig:
     max_joint_jerk_rad_s3: float = 150.0
 
 
+CLEARANCE_KINDS = ("table", "person", "object")
+_UNKNOWN_ERROR = np.full(3, np.nan)         # `kernels.resolve` computes the rotation error itself
+
+
+def _c(array: np.ndarray) -> np.ndarray:
+    """C order (the plant's matrices come in Fortran order): `kernels.resolve` is compiled for one layout."""
+    return np.ascontiguousarray(array, dtype=float)
+
+
+def obstacle_arrays(obstacles: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(centres (K, 3), radii (K,), which are the person's (K,)) of the obstacle spheres."""
+    return (np.array([o.centre_W for o in obstacles], float).reshape(-1, 3),
+            np.array([o.radius_m for o in obstacles], float),
+            np.array([o.kind == "person" for o in obstacles], bool))
+
+
 @dataclass
 class PolicyOutput:
     qdd: np.ndarray
@@ -121,11 +138,34 @@ class HandoverPolicy:
         self.joint_limits = JointLimitAvoidance(tuple(self.lower), tuple(self.upper), gain=config.joint_limit_gain)
         self.velocity_cap = VelocityCap(tuple(self.cap))
         self.posture_q = None if posture_q is None else np.asarray(posture_q, float)
+        self._parameters = kernels.policy_parameters(config, self.joint_limits, self.velocity_cap)
+        self._obstacles: tuple = (None, None)
 
     def __call__(self, arm: ArmSnapshot, X_WD: np.ndarray, obstacles: tuple[Obstacle, ...] = (),
                  q_goal: np.ndarray | None = None, goal_bias: np.ndarray | None = None) -> PolicyOutput:
-        """`goal_bias` (rotational, translational; 6): an acceleration added to the two attractors,
-        the controller's integral action against model error (an unknown payload)."""
+        """The tree resolved (compiled, `kernels.resolve`; `reference` is the same in numpy). `goal_bias`
+        (rotational, translational; 6): an acceleration added to the two attractors, the controller's
+        integral action against model error (an unknown payload)."""
+        n = len(arm.q)
+        reference, kind = (q_goal, 1) if q_goal is not None else (self.posture_q, 2) \
+            if self.posture_q is not None else (None, 0)
+        if obstacles is not self._obstacles[0]:           # the same tuple step after step: its arrays kept
+            self._obstacles = (obstacles, obstacle_arrays(obstacles))
+        centres, radii, is_person = self._obstacles[1]
+        p = arm.points
+        args = (arm.q, arm.v, _c(arm.X_WG), arm.V_WG, _c(arm.J_G), arm.bias_G, _UNKNOWN_ERROR,
+                _c(X_WD), np.zeros(n) if reference is None
+                else np.asarray(reference, float), kind, np.zeros(6) if goal_bias is None
+                else np.asarray(goal_bias, float), p.p_W, p.v_W, p.J, p.bias, p.radius_m, p.p_G, centres, radii,
+                is_person, self.lower, self.upper, self.cap, self._parameters)
+        qdd, clearance = kernels.resolve(*args)
+        if np.isnan(qdd[0]):              # within 1e-3 rad of a half turn: the rotation error's axis from scipy
+            qdd, clearance = kernels.resolve(*args[:6], rotation_error(X_WD[:3, :3], arm.X_WG[:3, :3]), *args[7:])
+        return PolicyOutput(qdd, dict(zip(CLEARANCE_KINDS, map(float, clearance))))
+
+    def reference(self, arm: ArmSnapshot, X_WD: np.ndarray, obstacles: tuple[Obstacle, ...] = (),
+                 q_goal: np.ndarray | None = None, goal_bias: np.ndarray | None = None) -> PolicyOutput:
+        """`__call__` in numpy: the reference the compiled tree is held to."""
         c = self.config
         n = len(arm.q)
         J_rot, J_pos = arm.J_G[:3], arm.J_G[3:]

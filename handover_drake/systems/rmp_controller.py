@@ -19,10 +19,9 @@ from pydrake.systems.framework import LeafSystem
 
 from handover_drake.arm_model import ArmModel
 from handover_drake.rmp.command import GoalIntegrator, PayloadObserver, limit_jerk
-from handover_drake.rmp.policy import HandoverPolicy
+from handover_drake.rmp.policy import CLEARANCE_KINDS, HandoverPolicy
 from handover_drake.systems.ports import OptionalInputs
 
-CLEARANCE_KINDS = ("table", "person", "object")
 
 
 class RmpController(LeafSystem):
