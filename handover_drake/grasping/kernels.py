@@ -18,7 +18,11 @@ def compile_kernels() -> float:
     """Call every kernel once on a tiny input (compiling it, or loading it from the cache); the seconds taken."""
     from handover_drake.arm_model import _free_of_itself
     from handover_drake.grasping.grasp_quality import _pressure
-    from handover_drake.grasping.point_grid import PointGrid, boxes_hit, farthest_partners
+    from handover_drake.grasping.point_grid import (
+        PointGrid,
+        boxes_hit,
+        farthest_partners,
+    )
     from handover_drake.grasping.ur5e_ik import forward, inverse, points_many
     from handover_drake.rmp.kernels import warm_up
 

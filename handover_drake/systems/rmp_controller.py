@@ -23,7 +23,6 @@ from handover_drake.rmp.policy import CLEARANCE_KINDS, HandoverPolicy
 from handover_drake.systems.ports import OptionalInputs
 
 
-
 class RmpController(LeafSystem):
     """ur5e.state + X_WG_desired (+ obstacles, q_desired) -> ur5e.actuation, at `period_s`."""
 
