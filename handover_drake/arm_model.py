@@ -16,7 +16,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
-from handover_drake.grasping.ur5e_ik import forward, frames_many, points_many
+from handover_drake.grasping.ur5e_ik import _dh_one, forward, frames_many, points_many
 from handover_drake.gripper import STROKE_M
 from handover_drake.rmp.policy import ArmSnapshot, ControlPoints
 from handover_drake.scenario import Scenario
@@ -98,6 +98,7 @@ class ArmModel:
         self.velocity_limits = plant.GetVelocityUpperLimits()
         self._chain = _dh_chain(self, [*(s.frame for s in spheres), "shoulder_link"],
                                 np.array([*(s.p_F for s in spheres), (0.0, 0.0, 0.0)], float))
+        self._X_6G = _grasp_frame_in_tool0(self, self._chain[0])
 
     @classmethod
     def for_scenario(cls, scenario: Scenario) -> ArmModel:
@@ -105,7 +106,24 @@ class ArmModel:
         return cls(make_arm_control_plant(scenario))
 
     def snapshot(self, q: np.ndarray, v: np.ndarray, opening_m: float | None = None) -> ArmSnapshot:
-        """Everything the policy needs at (q, v); `opening_m`: the fingers' opening (None: fully open)."""
+        """Everything the policy needs at (q, v); `opening_m`: the fingers' opening (None: fully open). By the
+        UR5e's closed-form kinematics (`_kinematics`, compiled: the controller asks at 500 Hz), within 1e-12 of
+        the plant's (`snapshot_from_plant`, the reference)."""
+        q, v = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float)
+        X_W0, joint, p_J = self._chain
+        P = len(self.spheres)
+        p_J, p_G = p_J[:P], self._p_G
+        if opening_m is not None:
+            p_G = p_G.copy()
+            p_G[self._finger_rows, 0] = self._finger_sides * min(opening_m, STROKE_M) / 2 + self._finger_outside
+            p_J = p_J.copy()
+            p_J[self._finger_rows] = p_G[self._finger_rows] @ self._X_6G[:3, :3].T + self._X_6G[:3, 3]
+        X_WG, J_G, bias_G, p_W, v_W, J, bias = _kinematics(q, v, X_W0, self._X_6G, joint[:P], p_J)
+        points = ControlPoints(self._names, p_W, v_W, J, bias, self._radii, p_G)
+        return ArmSnapshot(q, v, X_WG, J_G @ v, J_G, bias_G, points)
+
+    def snapshot_from_plant(self, q: np.ndarray, v: np.ndarray, opening_m: float | None = None) -> ArmSnapshot:
+        """`snapshot` through the plant (its Jacobians and Jdot v): the reference `snapshot` is held to."""
         plant, context, world, kV = self.plant, self.context, self.world, JacobianWrtVariable.kV
         plant.SetPositions(context, q)
         plant.SetVelocities(context, v)
@@ -244,6 +262,70 @@ def _free_of_itself(p, radii, a, b, margin_m):   # pragma: no cover (compiled)
                 free[k] = False
                 break
     return free
+
+
+@numba.njit(cache=True)
+def _kinematics(q, v, X_W0, X_6G, joint, p_J):   # pragma: no cover (compiled)
+    """The grasp frame (X_WG, its spatial Jacobian [rotational; translational] and Jdot v) and the points
+    `p_J` fixed in DH frames `joint` (positions, velocities, translational Jacobians, Jdot v), in W, at (q, v).
+    Joint j turns about the z axis of DH frame j through its origin; a point on frame i moves with joints
+    0..i-1: its Jacobian's column j is z_j x (p - o_j), and Jdot v = sum_j v_j (zdot_j x (p - o_j)
+    + z_j x (pdot - odot_j)), with zdot_j = w_j x z_j (w_j, odot_j: frame j's angular and origin velocity)."""
+    n = 6
+    W = np.empty((n + 1, 4, 4))
+    W[0] = X_W0
+    for i in range(n):
+        W[i + 1] = W[i] @ _dh_one(i, q[i])
+    z, o = np.empty((n + 1, 3)), np.empty((n + 1, 3))
+    for i in range(n + 1):
+        z[i], o[i] = W[i, :3, 2], W[i, :3, 3]
+    omega, o_dot = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    for i in range(1, n + 1):
+        omega[i] = omega[i - 1] + z[i - 1] * v[i - 1]
+        for j in range(i):
+            o_dot[i] += np.cross(z[j], o[i] - o[j]) * v[j]
+    z_dot = np.empty((n + 1, 3))
+    for j in range(n + 1):
+        z_dot[j] = np.cross(omega[j], z[j])
+
+    def point(p, frame):
+        Jp, p_dot, a = np.zeros((3, n)), np.zeros(3), np.zeros(3)
+        for j in range(frame):
+            Jp[:, j] = np.cross(z[j], p - o[j])
+            p_dot += Jp[:, j] * v[j]
+        for j in range(frame):
+            a += (np.cross(z_dot[j], p - o[j]) + np.cross(z[j], p_dot - o_dot[j])) * v[j]
+        return Jp, p_dot, a
+
+    X_WG = W[n] @ X_6G
+    J_G, bias_G = np.zeros((6, n)), np.zeros(6)
+    Jp, _, a = point(X_WG[:3, 3].copy(), n)
+    for j in range(n):
+        J_G[:3, j] = z[j]
+        bias_G[:3] += z_dot[j] * v[j]
+    J_G[3:] = Jp
+    bias_G[3:] = a
+    count = len(joint)
+    p_W, v_W, J, bias = np.empty((count, 3)), np.empty((count, 3)), np.empty((count, 3, n)), np.empty((count, 3))
+    for m in range(count):
+        F = W[joint[m]]
+        for r in range(3):
+            p_W[m, r] = F[r, 0] * p_J[m, 0] + F[r, 1] * p_J[m, 1] + F[r, 2] * p_J[m, 2] + F[r, 3]
+        J[m], v_W[m], bias[m] = point(p_W[m].copy(), joint[m])
+    return X_WG, J_G, bias_G, p_W, v_W, J, bias
+
+
+def _grasp_frame_in_tool0(arm: ArmModel, X_W0: np.ndarray, tolerance_m: float = 1e-9) -> np.ndarray:
+    """The grasp frame in DH frame 6 (tool0), from the plant at three configurations (a ValueError where it moves)."""
+    plant, context = arm.plant, arm.context
+    seen = []
+    for q in np.random.default_rng(1).uniform(-np.pi, np.pi, (3, 6)):
+        plant.SetPositions(context, q)
+        X_WG = plant.CalcRelativeTransform(context, arm.world, arm.grasp_frame).GetAsMatrix4()
+        seen.append(np.linalg.solve(X_W0 @ forward(q), X_WG))
+    if not all(np.allclose(X, seen[0], atol=tolerance_m) for X in seen):
+        raise ValueError("ArmModel: the grasp frame does not stay put in the UR5e's tool0 (ur5e_ik)")
+    return seen[0]
 
 
 def _dh_chain(arm: ArmModel, frames: list[str], p_F: np.ndarray, tolerance_m: float = 1e-9):

@@ -40,6 +40,21 @@ def test_jacobian_and_bias_agree_with_the_motion_of_the_grasp_frame(arm, scenari
     assert np.allclose(accel, (p[2] - 2 * p[1] + p[0]) / dt ** 2, atol=2e-3)
 
 
+def test_the_compiled_kinematics_give_the_plants_poses_jacobians_and_biases_for_the_frame_and_every_sphere(arm):
+    rng = np.random.default_rng(0)
+    worst = 0.0
+    for trial in range(60):
+        q, v = rng.uniform(-3.0, 3.0, 6), rng.normal(0.0, 1.0, 6)
+        opening = None if trial % 3 == 0 else rng.uniform(0.0, 0.1)
+        plant, compiled = arm.snapshot_from_plant(q, v, opening), arm.snapshot(q, v, opening)
+        for name in ("X_WG", "V_WG", "J_G", "bias_G"):
+            worst = max(worst, float(np.abs(getattr(plant, name) - getattr(compiled, name)).max()))
+        for name in ("p_W", "v_W", "J", "bias"):
+            worst = max(worst, float(np.abs(getattr(plant.points, name) - getattr(compiled.points, name)).max()))
+        assert np.array_equal(plant.points.p_G, compiled.points.p_G, equal_nan=True)
+    assert worst < 1e-12
+
+
 def reach(scenario, arm, X_WD, seconds=5.0):
     builder = DiagramBuilder()
     station = build_station(scenario)

@@ -16,7 +16,7 @@ import numpy as np
 
 def compile_kernels() -> float:
     """Call every kernel once on a tiny input (compiling it, or loading it from the cache); the seconds taken."""
-    from handover_drake.arm_model import _free_of_itself
+    from handover_drake.arm_model import _free_of_itself, _kinematics
     from handover_drake.grasping.grasp_quality import _pressure
     from handover_drake.grasping.point_grid import (
         PointGrid,
@@ -36,6 +36,7 @@ def compile_kernels() -> float:
     _free_of_itself(np.zeros((1, 3, 3)), np.ones(3), np.array([0]), np.array([1]), 0.01)
     _pressure(points, 0.03, 10.0, 1.0, None)
     warm_up()
+    _kinematics(np.zeros(6), np.zeros(6), np.eye(4), np.eye(4), np.array([6]), np.zeros((1, 3)))
     return time.perf_counter() - start
 
 
