@@ -110,10 +110,22 @@ def connect_hand(builder: DiagramBuilder, station: Station, supervisor: Handover
                  hand: SimulatedHand) -> SimulatedHand:
     """The hand added and wired: it reads the station, pushes on the object, tells the supervisor where the
     person is (its ``person`` input)."""
-    d = station.diagram
+    from pydrake.systems.primitives import Multiplexer
+
+    from handover_drake.systems.simulated_hand import FREE_BODY_STATE
+
+    d, plant = station.diagram, station.plant
     builder.AddNamedSystem("simulated_hand", hand)
-    builder.Connect(d.GetOutputPort("body_poses"), hand.GetInputPort("body_poses"))
-    builder.Connect(d.GetOutputPort("body_spatial_velocities"), hand.GetInputPort("body_spatial_velocities"))
+    states = [d.GetOutputPort(f"{plant.GetModelInstanceName(plant.get_body(body).model_instance())}.state")
+              for body in hand.body_indices]
+    if len(states) == 1:
+        builder.Connect(states[0], hand.GetInputPort("object_states"))
+    else:
+        stack = builder.AddNamedSystem("object_states", Multiplexer([FREE_BODY_STATE] * len(states)))
+        for k, port in enumerate(states):
+            builder.Connect(port, stack.get_input_port(k))
+        builder.Connect(stack.get_output_port(), hand.GetInputPort("object_states"))
+        builder.Connect(d.GetOutputPort("body_poses"), hand.GetInputPort("body_poses"))
     builder.Connect(d.GetOutputPort("gripper.state"), hand.GetInputPort("gripper.state"))
     builder.Connect(hand.GetOutputPort("applied_spatial_force"), d.GetInputPort("applied_spatial_force"))
     builder.Connect(hand.GetOutputPort("person"), supervisor.GetInputPort("person"))

@@ -321,6 +321,8 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(plant.get_body_spatial_velocities_output_port(), "body_spatial_velocities")
+    for placed, model in zip(objects, models):    # one object's free body: [quaternion, position, w, v] (13)
+        builder.ExportOutput(plant.get_state_output_port(model), f"{placed.name}.state")
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
     diagram = builder.Build()
     diagram.set_name("station")

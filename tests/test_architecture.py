@@ -15,9 +15,20 @@ def documented_connections(heading: str = "## The handover Diagram") -> set[tupl
     return {ROW.match(line).groups() for line in section.splitlines() if ROW.match(line)}
 
 
+OBJECT_STATE = re.compile(r"^obj\d+_\w+\.state$")
+STACKED = re.compile(r"^u\d+$")
+
+
 def connections(diagram) -> set[tuple[str, str, str, str]]:
-    return {(source.get_name(), source.get_output_port(o).get_name(), sink.get_name(), sink.get_input_port(i).get_name())
-            for (sink, i), (source, o) in diagram.connection_map().items()}
+    """Each connection as (system, output, system, input); an object's state port is `<object>.state` and a
+    stack's k-th input `u<k>`, as the table writes them."""
+    def output(name):
+        return "<object>.state" if OBJECT_STATE.match(name) else name
+
+    def input_(name):
+        return "u<k>" if STACKED.match(name) else name
+    return {(source.get_name(), output(source.get_output_port(o).get_name()), sink.get_name(),
+             input_(sink.get_input_port(i).get_name())) for (sink, i), (source, o) in diagram.connection_map().items()}
 
 
 def test_the_architecture_documents_every_connection_of_the_handover_diagram(default_scenario):
@@ -42,8 +53,9 @@ def test_the_live_front_end_is_documented_as_the_rows_it_changes(default_scenari
     finally:
         person.gaze.close()
     live_rows = documented_connections("## The live person's front end")
-    expected = {row for row in documented_connections() if "simulated_user" not in (row[0], row[2])} | live_rows
-    assert len(live_rows) == 6
+    gone = {("station", "<object>.state", "simulated_hand", "object_states")}
+    expected = {row for row in documented_connections() if "simulated_user" not in (row[0], row[2])} - gone | live_rows
+    assert len(live_rows) == 9
     assert built - expected == set(), "wired but not in docs/ARCHITECTURE.md"
     assert expected - built == set(), "in docs/ARCHITECTURE.md but not wired"
 

@@ -161,3 +161,30 @@ def test_payload_observer_learns_a_held_weight_and_its_moment_and_lets_go_on_sup
     assert np.allclose(run(np.zeros(6), state=state), 0.0, atol=0.01)   # the person takes its weight: back to 0
     table = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -20.0])                   # pressed on the table: pushes up
     assert np.allclose(run(table), 0.0)                                   # never a negative payload
+
+
+def test_the_compiled_integrator_and_payload_steps_match_their_numpy_references():
+    from scipy.spatial.transform import Rotation
+
+    from handover_drake.rmp.command import GoalIntegrator, PayloadObserver
+
+    rng = np.random.default_rng(3)
+    integrator, observer = GoalIntegrator(), PayloadObserver()
+    worst, inside = 0.0, 0
+    for trial in range(200):
+        X_WD, X_WG = np.eye(4), np.eye(4)
+        X_WD[:3, :3] = Rotation.random(random_state=trial).as_matrix()
+        X_WD[:3, 3] = rng.normal(0, 0.3, 3)
+        turn = np.pi - 1e-4 if trial % 20 == 0 else rng.uniform(0, 0.5)       # half turns: the scipy axis
+        X_WG[:3, :3] = X_WD[:3, :3] @ Rotation.from_rotvec(turn * Rotation.random(random_state=500 + trial)
+                                                           .apply([1.0, 0, 0])).as_matrix()
+        X_WG[:3, 3] = X_WD[:3, 3] + rng.normal(0, 0.04, 3)
+        state = np.concatenate([rng.normal(0, 0.01, 6), X_WD[:3, 3] if trial % 2 else rng.normal(0, 1, 3),
+                                np.zeros(3)])
+        new, reference = integrator.step(state, X_WG, X_WD, 0.002), integrator.step_reference(state, X_WG, X_WD, 0.002)
+        inside += bool(np.any(new[:6] != 0) and np.any(new[:6] != state[:6]))
+        worst = max(worst, float(np.abs(new - reference).max()))
+        M, J = rng.normal(0, 1, (6, 6)), rng.normal(0, 1, (6, 6))
+        args = (rng.uniform(0, 1, 3), M @ M.T, J, rng.normal(0, 1, 6), rng.normal(0, 1, 6), 0.002)
+        worst = max(worst, float(np.abs(observer.step(*args) - observer.step_reference(*args)).max()))
+    assert inside > 20 and worst < 1e-12

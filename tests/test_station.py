@@ -18,7 +18,9 @@ def test_station_exposes_the_architecture_ports(small_scenario):
     station = build_station(small_scenario)
     diagram = station.diagram
     assert [diagram.get_input_port(i).get_name() for i in range(diagram.num_input_ports())] == INPUTS
-    assert [diagram.get_output_port(i).get_name() for i in range(diagram.num_output_ports())] == OUTPUTS
+    assert [diagram.get_output_port(i).get_name() for i in range(diagram.num_output_ports())] == OUTPUTS + [
+        f"{placed.name}.state" for placed in station.objects]
+    assert diagram.GetOutputPort(f"{station.objects[0].name}.state").size() == 13
     assert diagram.GetInputPort("ur5e.actuation").size() == 6
     assert diagram.GetOutputPort("ur5e.state").size() == 12
     assert diagram.GetOutputPort("gripper.state").size() == 2

@@ -1,10 +1,12 @@
-"""What happens to the resolved acceleration before it is commanded (pure numpy): integral action
-near a goal against model error, an observer of the payload's weight, and a jerk limit."""
+"""What happens to the resolved acceleration before it is commanded (pure functions of their state):
+integral action near a goal against model error, an observer of the payload's weight, and a jerk limit.
+The two 500 Hz steps are compiled (`kernels`), their numpy forms kept as `step_reference`."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from handover_drake.rmp import kernels
 from handover_drake.rmp.leaves import rotation_error
 
 
@@ -31,6 +33,13 @@ class GoalIntegrator:
         return np.clip(self.gain * state[:6], -self.max_accel, self.max_accel)
 
     def step(self, state: np.ndarray, X_WG: np.ndarray, X_WD: np.ndarray, dt: float) -> np.ndarray:
+        """Compiled (`kernels.integrator_step`, 500 Hz); `step_reference` is the same in numpy."""
+        new = kernels.integrator_step(np.ascontiguousarray(state, dtype=float), np.ascontiguousarray(X_WG, dtype=float),
+                                      np.ascontiguousarray(X_WD, dtype=float), float(dt), self.gain, self.radius_m,
+                                      self.angle_rad, self.max_accel)
+        return self.step_reference(state, X_WG, X_WD, dt) if np.isnan(new[0]) else new
+
+    def step_reference(self, state: np.ndarray, X_WG: np.ndarray, X_WD: np.ndarray, dt: float) -> np.ndarray:
         new = state.copy()
         if np.linalg.norm(X_WD[:3, 3] - state[6:9]) > 1e-6:
             new[:6] = 0.0
@@ -75,6 +84,14 @@ class PayloadObserver:
 
     def step(self, state: np.ndarray, M: np.ndarray, J_G: np.ndarray, qdd_commanded: np.ndarray,
              qdd_measured: np.ndarray, dt: float) -> np.ndarray:
+        """Compiled (`kernels.payload_step`, 500 Hz); `step_reference` is the same in numpy."""
+        def c(a):
+            return np.ascontiguousarray(a, dtype=float)
+        return kernels.payload_step(c(state), c(M), c(J_G), c(qdd_commanded), c(qdd_measured), float(dt),
+                                    self.time_constant_s, self.max_kg, self.max_offset_m, self.gravity)
+
+    def step_reference(self, state: np.ndarray, M: np.ndarray, J_G: np.ndarray, qdd_commanded: np.ndarray,
+                       qdd_measured: np.ndarray, dt: float) -> np.ndarray:
         residual = M @ (np.asarray(qdd_commanded) - np.asarray(qdd_measured))       # = J_G^T r
         r = np.linalg.lstsq(J_G.T, residual, rcond=None)[0]
         alpha = min(dt / self.time_constant_s, 1.0)

@@ -265,6 +265,46 @@ def resolve(q, v, X_WG, V_WG, J_G, bias_G, error, X_WD, q_ref, ref_kind, goal_bi
     return qdd, clearance
 
 
+@numba.njit(cache=True)
+def integrator_step(state, X_WG, X_WD, dt, gain, radius_m, angle_rad, max_accel):   # pragma: no cover
+    """`command.GoalIntegrator.step` (NaN: the rotation error within 1e-3 rad of a half turn, for scipy)."""
+    new = state.copy()
+    goal = X_WD[:3, 3]
+    if np.sqrt(np.sum((goal - state[6:9]) ** 2)) > 1e-6:
+        new[:6] = 0.0
+        new[6:9] = goal
+    e_p = goal - X_WG[:3, 3]
+    e_r = rotation_error(np.ascontiguousarray(X_WD[:3, :3]), np.ascontiguousarray(X_WG[:3, :3]))
+    if np.isnan(e_r[0]):
+        return np.full(len(state), np.nan)
+    distance, angle = np.sqrt(np.sum(e_p * e_p)), np.sqrt(np.sum(e_r * e_r))
+    if distance < radius_m and angle < angle_rad:
+        limit = max_accel / gain
+        for k in range(3):
+            new[k] = min(max(new[k] + e_r[k] * dt, -limit), limit)
+            new[3 + k] = min(max(new[3 + k] + e_p[k] * dt, -limit), limit)
+    elif distance > 2 * radius_m or angle > 2 * angle_rad:
+        new[:6] = 0.0
+    return new
+
+
+@numba.njit(cache=True)
+def payload_step(state, M, J_G, qdd_commanded, qdd_measured, dt, time_constant_s, max_kg, max_offset_m,
+                 gravity):   # pragma: no cover (compiled)
+    """`command.PayloadObserver.step`: the support still missing, r = (J_G^T)^+ M (qdd_cmd - qdd), filtered."""
+    residual = M @ (qdd_commanded - qdd_measured)
+    JT = np.ascontiguousarray(J_G.T)
+    r = np.linalg.lstsq(JT, residual, np.finfo(np.float64).eps * max(JT.shape[0], JT.shape[1]))[0]
+    alpha = min(dt / time_constant_s, 1.0)
+    mass = min(max(state[0] + alpha * r[5] / gravity, 0.0), max_kg)
+    limit = mass * gravity * max_offset_m
+    out = np.empty(3)
+    out[0] = mass
+    for k in range(2):
+        out[1 + k] = min(max(state[1 + k] + alpha * r[k], -limit), limit)
+    return out
+
+
 def warm_up() -> None:
     """`resolve` once on a small arm (compiled, or loaded from the cache): `grasping.kernels.compile_kernels`."""
     n, count = 6, 2
@@ -274,3 +314,5 @@ def warm_up() -> None:
     resolve(np.zeros(n), np.zeros(n), X, np.zeros(6), np.ones((6, n)), np.zeros(6), np.full(3, np.nan), X,
             np.zeros(n), 1, np.zeros(6), *spheres, np.ones((1, 3)), np.full(1, 0.1), np.zeros(1, np.bool_),
             np.full(n, -6.0), np.full(n, 6.0), np.full(n, 2.0), np.ones(len(PARAMETERS)))
+    integrator_step(np.zeros(12), X, X, 0.002, 300.0, 0.06, 0.3, 8.0)
+    payload_step(np.zeros(3), np.eye(n), np.eye(n), np.zeros(n), np.zeros(n), 0.002, 0.15, 1.5, 0.15, 9.81)

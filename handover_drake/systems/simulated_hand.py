@@ -1,14 +1,14 @@
 """`SimulatedHand`: the person's hand at the handover, a shell over `person.hand.HandModel`.
 
-Reads the true pose and velocity of the object the person asked for (``body_poses``,
-``body_spatial_velocities``: the person is not perception) and ``gripper.state`` (to
-feel whether the robot still grips). Outputs ``hand_pose``, ``applied_spatial_force``
+Reads the true pose and velocity of the object the person asked for (``object_states``: the free
+body's state of each object it may take, 13 numbers each, the station's ``<object>.state``; the person
+is not perception) and ``gripper.state`` (to feel whether the robot still grips). Outputs ``hand_pose``, ``applied_spatial_force``
 (its hold on the object, for the plant) and ``person`` (spheres the robot keeps clear
 of). Updated at `period_s` in discrete time.
 
 `SimulatedHand.taking_any` is the hand of a person whose wish the simulation does not know (a real
 person at the monitor, `live`): it takes whichever object the robot presents, the moved object nearest
-the gripper while it waits, by that object's standard part.
+the gripper while it waits, by that object's standard part (it reads ``body_poses`` for that, at 50 Hz).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import dataclasses
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
-from pydrake.multibody.math import SpatialForce, SpatialVelocity
+from pydrake.multibody.math import SpatialForce
 from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
@@ -30,17 +30,37 @@ from handover_drake.person.hand import (
 )
 
 WATCH_EVERY = 10          # a hand taking any object looks for the presented one every 10 updates (50 Hz)
+FREE_BODY_STATE = 13      # a free body's state: quaternion (w, x, y, z), position, angular and linear velocity in W
+
+
+def pose_from_state(x: np.ndarray) -> np.ndarray:
+    """X_WB (4 x 4) from a free body's state: Drake's rotation of a quaternion that need not be of unit norm
+    (the simulator's drifts by 1e-5 in a grasp; pydrake's `Quaternion` refuses it), scaled by 2 / |q|^2 as
+    `RotationMatrix(Quaternion)` does; within 1e-15 of the plant's pose."""
+    w, qx, qy, qz = x[:4]
+    s = 2.0 / (w * w + qx * qx + qy * qy + qz * qz)
+    sx, sy, sz = s * qx, s * qy, s * qz
+    X = np.eye(4)
+    X[:3, :3] = [[1.0 - sy * qy - sz * qz, sy * qx - sz * w, sz * qx + sy * w],
+                 [sy * qx + sz * w, 1.0 - sx * qx - sz * qz, sz * qy - sx * w],
+                 [sz * qx - sy * w, sz * qy + sx * w, 1.0 - sx * qx - sy * qy]]
+    X[:3, 3] = x[4:7]
+    return X
 
 
 class SimulatedHand(LeafSystem):
-    def __init__(self, model: HandModel, body_index, period_s: float = 0.002, open_margin_m: float = 0.005):
+    def __init__(self, model: HandModel, body_index, period_s: float = 0.002, open_margin_m: float = 0.005,
+                 others=(), gripper_body_index=None):
+        """`others`, `gripper_body_index`: `taking_any`'s."""
         super().__init__()
-        self._candidates = ((model, body_index),)
-        self._gripper_body = None
+        self._candidates = ((model, body_index), *others)
+        self._gripper_body = gripper_body_index
         self._period, self._open_margin = period_s, open_margin_m
-        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
-        self._velocities = self.DeclareAbstractInputPort("body_spatial_velocities",
-                                                         AbstractValue.Make([SpatialVelocity()]))
+        self._poses = None
+        # The object's state as a vector (its pose in `body_poses` costs a list of every body's, 36 us, twice a step).
+        self._objects = self.DeclareVectorInputPort("object_states", FREE_BODY_STATE * len(self._candidates))
+        if len(self._candidates) > 1:
+            self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
         self._gripper = self.DeclareVectorInputPort("gripper.state", 2)
         # The hand's state as numbers (a vector state is not deep-copied at every update, unlike a Python
         # object), and the finger width when it took hold.
@@ -65,9 +85,8 @@ class SimulatedHand(LeafSystem):
         candidates = tuple(candidates)
         if not candidates:
             raise ValueError("the hand needs at least one object it may take")
-        hand = cls(*candidates[0], period_s=period_s, open_margin_m=open_margin_m)
-        hand._candidates, hand._gripper_body = candidates, gripper_body_index
-        return hand
+        return cls(*candidates[0], period_s=period_s, open_margin_m=open_margin_m, others=candidates[1:],
+                   gripper_body_index=gripper_body_index)
 
     @property
     def model(self) -> HandModel:
@@ -87,11 +106,16 @@ class SimulatedHand(LeafSystem):
     def hand_state(self, context):
         return state_from_vector(context.get_discrete_state(self._state).get_value())
 
+    @property
+    def body_indices(self) -> tuple:
+        """The bodies of the objects it may take, in the order of ``object_states``."""
+        return tuple(body for _, body in self._candidates)
+
     def _object(self, context, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        body = int(self._candidates[self._chosen_index(context) if k is None else k][1])
-        X = self._poses.Eval(context)[body].GetAsMatrix4()
-        V = self._velocities.Eval(context)[body]
-        return X, np.concatenate([V.rotational(), V.translational()])
+        """(X_WO, V_WO [w, v]) of candidate k (default: the chosen one)."""
+        k = self._chosen_index(context) if k is None else k
+        x = self._objects.Eval(context)[FREE_BODY_STATE * k:FREE_BODY_STATE * (k + 1)]
+        return pose_from_state(x), x[7:]
 
     def _watch(self, context) -> int:
         """The candidate a waiting hand watches (`person.hand.presented_candidate`)."""
