@@ -10,6 +10,17 @@ import numpy as np
 Holder = Literal["human", "robot"]
 
 
+def shared_when_copied(cls):
+    """A frozen message that copies share (`copy.copy` and `copy.deepcopy` give the message itself): Drake's
+    abstract values clone what they hold by `deepcopy`, the latching shells' whole state at every periodic
+    update (the selector's latched segmentation and selection, 2.7 ms a copy at 10 Hz; the supervisor's
+    state at 100 Hz), and nothing here changes a message after it is made: a new one replaces it."""
+    cls.__copy__ = lambda self: self
+    cls.__deepcopy__ = lambda self, memo: self
+    return cls
+
+
+@shared_when_copied
 @dataclass(frozen=True)
 class ParsedCommand:
     """What the person asked for; None where the command does not say, with the reason."""
@@ -24,6 +35,7 @@ class ParsedCommand:
         return {"object": self.object, "part": self.part, "holder": self.holder}
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class Candidate:
     """One candidate object of a selection, with how it scored."""
@@ -36,6 +48,7 @@ class Candidate:
     gaze_box_mass: float         # the same inside its box, as the paper computes it
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class Selection:
     """Algorithm 1's result: the object, the region the robot may grasp, and why.
@@ -69,6 +82,7 @@ class Selection:
                                          # it (fitted within the prior's error), never its identity or parts
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class Obstacle:
     """A sphere the arm keeps clear of: part of the person ("person") or an object on the table ("object")."""
@@ -79,6 +93,7 @@ class Obstacle:
     name: str = ""
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class Grasp:
     """A robot grasp as Contact-GraspNet writes it, and as the gripper pose X_WG."""
@@ -99,6 +114,7 @@ class Grasp:
                                        # and the grasp, at least (`planner.arm_gap`); None: no obstacles checked
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class GraspResult:
     """Algorithm 2's result: the chosen grasp, the runners-up, predicted hands; or why none."""

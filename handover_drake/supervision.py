@@ -43,7 +43,7 @@ from typing import NamedTuple
 import numpy as np
 
 from handover_drake.gripper import FINGER_KP_N_PER_M, FORCE_LIMIT_N, PREGRASP_M, STROKE_M
-from handover_drake.messages import Grasp, GraspResult
+from handover_drake.messages import Grasp, GraspResult, shared_when_copied
 from handover_drake.rmp.leaves import rotation_error
 from handover_drake.scenario import HANDOVER_XYZ, PERSON_XYZ
 
@@ -131,6 +131,7 @@ class _Seen:
     q: object = None
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class SupervisorState:
     phase: Phase = Phase.OBSERVE

@@ -18,7 +18,8 @@ def add(verbs) -> None:
                                          "parse latency of a command. `selection`: latency of one object "
                                          "selection request. `grasp`: latency of one grasp plan. `control`: "
                                          "the RMP controller's step time. `startup`: the demo's start-up in a fresh "
-                                         "process. `live`: the face camera, gaze "
+                                         "process. `episode`: the demo's whole handover Diagram, its realtime "
+                                         "factor cold and warm, beside the station alone. `live`: the face camera, gaze "
                                          "estimator and monitor page in the handover Diagram. `all`: every one of these and a "
                                          "whole handover, as the paper's Table 7.")
     bench.add_argument("target", choices=[*TARGETS, "all"],
@@ -93,6 +94,17 @@ def _startup(result: dict) -> list[str]:
     return [head, total, parts]
 
 
+def _episode(result: dict) -> list[str]:
+    cold, warm = result["cold"], result["warm"]
+    return [f"episode bench (the demo's handover Diagram to its end: {result['request']}; the camera at 10 Hz)",
+            f"  warm   realtime factor {warm['realtime_factor']:.2f}   ({warm['sim_s']:.1f} s simulated in "
+            f"{warm['wall_s']:.1f} s; ended {warm['phase']})   (goal >= 1)",
+            f"  cold   realtime factor {cold['realtime_factor']:.2f}   ({cold['wall_s']:.1f} s: the first request "
+            "also loads the parser's and the detector's models)",
+            f"  the station alone (physics, camera) {result['station_wall_s']:.1f} s, realtime factor "
+            f"{result['station_realtime_factor']:.2f}; the systems' own time {result['systems_s']:.1f} s"]
+
+
 def _station(result: dict) -> list[str]:
     return [f"station bench ({result['objects']} objects, {result['sim_time_s']} s simulated, "
             f"camera at {result['camera_hz']} Hz: colour + depth)",
@@ -115,10 +127,12 @@ def _measure(target: str, scenario: Scenario, args) -> dict:
         return b.bench_language()
     if target == "startup":
         return b.bench_startup()
+    if target == "episode":
+        return b.bench_episode(scenario, args.camera_hz)
     return getattr(b, f"bench_{target}")(scenario)
 
 
-TARGETS = {"startup": _startup, "station": _station, "live": _live, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
+TARGETS = {"startup": _startup, "episode": _episode, "station": _station, "live": _live, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
            "control": _control}      # what each measures is `evaluation/benchmarks.bench_<target>`
 
 

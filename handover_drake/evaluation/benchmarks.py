@@ -46,6 +46,34 @@ def bench_station(scenario: Scenario, duration_s: float = 5.0, camera_hz: float 
             "render_ms_first": round(1000 * renders[0], 2) if renders else None}
 
 
+def bench_episode(scenario: Scenario, camera_hz: float = 10.0) -> dict:
+    """The demo's whole handover Diagram (the simulated person, the robot's side, the station with its camera)
+    run to its end twice in this process: `cold`, the first, pays for the models a request loads on first use
+    (the parser's spaCy, the detector's, the templates) inside the run; `warm`, the second, finds them loaded,
+    as every episode after an evaluation worker's first does. Beside them the station alone (the physics and
+    the camera, `bench_station`) over the same simulated time: what is left is the systems' own time."""
+    from handover_drake.diagram import build_handover_diagram, default_request
+    from handover_drake.episode import simulate_episode
+    from handover_drake.person.scene_truth import render_view
+
+    request = default_request(scenario, render_view(scenario))
+    runs = {}
+    for name in ("cold", "warm"):
+        build = time.perf_counter()
+        handover = build_handover_diagram(scenario, request)
+        start = time.perf_counter()
+        simulator = simulate_episode(handover)
+        wall = time.perf_counter() - start
+        sim_s = simulator.get_context().get_time()
+        phase = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(simulator.get_context())).phase
+        runs[name] = {"sim_s": round(sim_s, 2), "wall_s": round(wall, 2), "realtime_factor": round(sim_s / wall, 3),
+                      "build_s": round(start - build, 2), "phase": phase}
+    station = bench_station(scenario, runs["warm"]["sim_s"], camera_hz)
+    return {"request": f"{request.command} ({request.target})", **runs,
+            "station_wall_s": station["wall_time_s"], "station_realtime_factor": station["realtime_factor"],
+            "systems_s": round(runs["warm"]["wall_s"] - station["wall_time_s"], 2)}
+
+
 def bench_gaze(scenario: Scenario, frames: int = 60) -> dict:
     """Estimator ms per frame on a real face photo; heatmap ms (intersection + EMA + Gaussian)."""
     from skimage import data

@@ -21,6 +21,8 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from handover_drake.messages import shared_when_copied
+
 TABLE_DISTANCE_M = 0.002     # simulated depth is exact; a real D435 wants about 4 mm
 MIN_HEIGHT_M = 0.002
 MAX_HEIGHT_M = 0.4
@@ -78,6 +80,7 @@ class Instance:
         return int(self.mask.sum())
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class Segmentation:
     instances: list[Instance]

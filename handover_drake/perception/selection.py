@@ -24,7 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from handover_drake.messages import Candidate, ParsedCommand, Selection
+from handover_drake.messages import (
+    Candidate,
+    ParsedCommand,
+    Selection,
+    shared_when_copied,
+)
 from handover_drake.perception.detector import CatalogDetector
 from handover_drake.perception.gaze import is_flat, mass_in_box
 from handover_drake.perception.parts import complete_instance, locate_part
@@ -35,6 +40,7 @@ MASK_MARGIN_PX = 3     # gaze near the object's outline still counts for it
 TRACK_MIN_M = 0.05     # an object moved by a failed try is looked for this far from where it was, or its own size
 
 
+@shared_when_copied
 @dataclass(frozen=True)
 class LastSeen:
     """Where an earlier look at this request had its object: its finite points (W, N x 3) and class."""
