@@ -77,6 +77,9 @@ class HandState:
 MODES = ("wait", "reach", "hold")
 
 
+HAND_POSITION = slice(2, 5)      # p_WH in `state_to_vector`'s layout
+
+
 def state_to_vector(s: HandState) -> np.ndarray:
     """[mode, since, p_WH (3), settled_since (nan: none), grip_W (3), X_HO (16)] (24 numbers)."""
     grip = s.grip_W if s.grip_W is not None else np.full(3, np.nan)

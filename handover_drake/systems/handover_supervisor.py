@@ -34,6 +34,7 @@ class HandoverSupervisor(LeafSystem):
         super().__init__()
         self._core, self._arm = core, arm
         self._optional = OptionalInputs()
+        self._obstacles: tuple = (None, None, None, ())
         n = len(arm.effort_limits)
         self._grasp = self.DeclareAbstractInputPort("grasp", AbstractValue.Make(PENDING))
         self._arm_state = self.DeclareVectorInputPort("ur5e.state", 2 * n)
@@ -96,4 +97,8 @@ class HandoverSupervisor(LeafSystem):
         result = self._grasp_result(context)
         scene = () if result is None else result.obstacles
         person = self._optional.eval(self._person, context, ())
-        output.set_value(self._core.obstacles(self.state(context), scene, person))
+        state = self.state(context)
+        last = self._obstacles                  # the same tuple while its inputs are (the controller keeps the
+        if not (last[0] is scene and last[1] is person and last[2] == state.phase):   # arrays it made of it)
+            self._obstacles = (scene, person, state.phase, self._core.obstacles(state, scene, person))
+        output.set_value(self._obstacles[3])

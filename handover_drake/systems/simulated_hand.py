@@ -23,12 +23,15 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.framework import LeafSystem
 
 from handover_drake.person.hand import (
+    HAND_POSITION,
+    MODES,
     HandModel,
     presented_candidate,
     state_from_vector,
     state_to_vector,
 )
 
+HOLDING = MODES.index("hold")   # the mode's number in the hand's state vector
 WATCH_EVERY = 10          # a hand taking any object looks for the presented one every 10 updates (50 Hz)
 FREE_BODY_STATE = 13      # a free body's state: quaternion (w, x, y, z), position, angular and linear velocity in W
 
@@ -56,6 +59,8 @@ class SimulatedHand(LeafSystem):
         self._candidates = ((model, body_index), *others)
         self._gripper_body = gripper_body_index
         self._period, self._open_margin = period_s, open_margin_m
+        self._person_spheres: tuple = (None, ())
+        self._no_force: tuple = (None, [])
         self._poses = None
         # The object's state as a vector (its pose in `body_poses` costs a list of every body's, 36 us, twice a step).
         self._objects = self.DeclareVectorInputPort("object_states", FREE_BODY_STATE * len(self._candidates))
@@ -144,17 +149,31 @@ class SimulatedHand(LeafSystem):
         output.set_value(RigidTransform(self.model_in(context).X_WH(self.hand_state(context))))
 
     def _calc_force(self, context, output) -> None:
+        if context.get_discrete_state(self._state).get_value()[0] != HOLDING:     # no hold, no force
+            body = self.body_index_in(context)                                   # (`HandModel.force`)
+            if self._no_force[0] != body:
+                self._no_force = (body, [self._applied(body, np.zeros(3), np.zeros(3), np.zeros(3))])
+            output.set_value(self._no_force[1])
+            return
         s = self.hand_state(context)
         model = self.model_in(context)
         X_WO, V_WO = self._object(context)
         grip_width = context.get_discrete_state(self._grip_width).get_value()[0]
         gripping = self._gripper.Eval(context)[0] < grip_width + self._open_margin
         torque, force = model.force(s, X_WO, V_WO, gripping)
+        output.set_value([self._applied(self.body_index_in(context), model.com_O, torque, force)])
+
+    @staticmethod
+    def _applied(body, p_BoBq_B, torque, force) -> ExternallyAppliedSpatialForce:
         applied = ExternallyAppliedSpatialForce()
-        applied.body_index = self.body_index_in(context)
-        applied.p_BoBq_B = model.com_O
-        applied.F_Bq_W = SpatialForce(torque, force)
-        output.set_value([applied])
+        applied.body_index, applied.p_BoBq_B, applied.F_Bq_W = body, p_BoBq_B, SpatialForce(torque, force)
+        return applied
 
     def _calc_person(self, context, output) -> None:
-        output.set_value(self.model_in(context).obstacles(self.hand_state(context)))
+        """The person's spheres; the same tuple while the hand stays put (the controller keeps the arrays it
+        made of the last one: this output changes with the hand's state at every step)."""
+        model, x = self.model_in(context), context.get_discrete_state(self._state).get_value()
+        key = (id(model), x[HAND_POSITION].tobytes())
+        if self._person_spheres[0] != key:
+            self._person_spheres = (key, model.obstacles(state_from_vector(x)))
+        output.set_value(self._person_spheres[1])
