@@ -207,3 +207,28 @@ def test_the_compiled_tree_resolves_what_the_numpy_reference_does_with_obstacles
         for kind, gap in numpy_tree.clearance_m.items():
             assert compiled.clearance_m[kind] == pytest.approx(gap, abs=1e-12), kind
     assert half_turns == 12 and worst < 1e-10
+
+
+def test_the_compiled_step_gives_what_the_python_step_gives_with_the_payload_observer_and_the_fingers(arm, scenario):
+    from handover_drake.messages import Obstacle
+
+    q0 = np.asarray(scenario.robot.observation_q, float)
+    controller = RmpController(arm, HandoverPolicy(arm.lower, arm.upper, posture_q=q0))
+    rng = np.random.default_rng(2)
+    worst, observed = 0.0, 0
+    for trial in range(80):
+        q, v = q0 + rng.normal(0, 0.5, 6), rng.normal(0, 0.8, 6)
+        X_WD = arm.grasp_pose(q0 + rng.normal(0, 0.3, 6))
+        obstacles = tuple(Obstacle(arm.grasp_pose(q)[:3, 3] + rng.normal(0, 0.1, 3), 0.05,
+                                   "person" if rng.random() < 0.3 else "object") for _ in range(rng.integers(0, 8)))
+        integral = np.concatenate([rng.normal(0, 0.01, 6), X_WD[:3, 3] if trial % 2 else np.zeros(3), np.zeros(3)])
+        observer = np.full(9, np.nan) if trial % 5 == 0 else np.concatenate([v + rng.normal(0, 0.01, 6),
+                                                                              rng.uniform(0, 0.5, 3)])
+        observed += trial % 5 != 0
+        args = (np.concatenate([q, v]), X_WD, obstacles, None if trial % 3 == 0 else q + rng.normal(0, 0.2, 6),
+                integral, rng.normal(0, 2, 6), observer, None if trial % 4 == 0 else rng.uniform(0, 0.085))
+        python, compiled = controller.torques(*args), controller.step(*args)
+        assert compiled[1] == pytest.approx(python[1], abs=1e-12)
+        for k in (0, 2, 3, 4):
+            worst = max(worst, float(np.abs(python[k] - compiled[k]).max() / (1 + np.abs(python[k]).max())))
+    assert observed == 64 and worst < 1e-12

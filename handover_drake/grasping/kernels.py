@@ -24,6 +24,7 @@ def compile_kernels() -> float:
         farthest_partners,
     )
     from handover_drake.grasping.ur5e_ik import forward, inverse, points_many
+    from handover_drake.rmp import controller_step
     from handover_drake.rmp.kernels import warm_up
 
     start = time.perf_counter()
@@ -36,6 +37,7 @@ def compile_kernels() -> float:
     _free_of_itself(np.zeros((1, 3, 3)), np.ones(3), np.array([0]), np.array([1]), 0.01)
     _pressure(points, 0.03, 10.0, 1.0, None)
     warm_up()
+    controller_step.warm_up()
     _kinematics(np.zeros(6), np.zeros(6), np.eye(4), np.eye(4), np.array([6]), np.zeros((1, 3)))
     return time.perf_counter() - start
 

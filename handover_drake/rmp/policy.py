@@ -138,7 +138,7 @@ class HandoverPolicy:
         self.joint_limits = JointLimitAvoidance(tuple(self.lower), tuple(self.upper), gain=config.joint_limit_gain)
         self.velocity_cap = VelocityCap(tuple(self.cap))
         self.posture_q = None if posture_q is None else np.asarray(posture_q, float)
-        self._parameters = kernels.policy_parameters(config, self.joint_limits, self.velocity_cap)
+        self.parameters = kernels.policy_parameters(config, self.joint_limits, self.velocity_cap)
         self._obstacles: tuple = (None, None)
 
     def __call__(self, arm: ArmSnapshot, X_WD: np.ndarray, obstacles: tuple[Obstacle, ...] = (),
@@ -146,22 +146,29 @@ class HandoverPolicy:
         """The tree resolved (compiled, `kernels.resolve`; `reference` is the same in numpy). `goal_bias`
         (rotational, translational; 6): an acceleration added to the two attractors, the controller's
         integral action against model error (an unknown payload)."""
-        n = len(arm.q)
-        reference, kind = (q_goal, 1) if q_goal is not None else (self.posture_q, 2) \
-            if self.posture_q is not None else (None, 0)
-        if obstacles is not self._obstacles[0]:           # the same tuple step after step: its arrays kept
-            self._obstacles = (obstacles, obstacle_arrays(obstacles))
-        centres, radii, is_person = self._obstacles[1]
+        reference, kind = self.route(q_goal, len(arm.q))
+        centres, radii, is_person = self.obstacle_arrays(obstacles)
         p = arm.points
         args = (arm.q, arm.v, _c(arm.X_WG), arm.V_WG, _c(arm.J_G), arm.bias_G, _UNKNOWN_ERROR,
-                _c(X_WD), np.zeros(n) if reference is None
-                else np.asarray(reference, float), kind, np.zeros(6) if goal_bias is None
+                _c(X_WD), reference, kind, np.zeros(6) if goal_bias is None
                 else np.asarray(goal_bias, float), p.p_W, p.v_W, p.J, p.bias, p.radius_m, p.p_G, centres, radii,
-                is_person, self.lower, self.upper, self.cap, self._parameters)
+                is_person, self.lower, self.upper, self.cap, self.parameters)
         qdd, clearance = kernels.resolve(*args)
         if np.isnan(qdd[0]):              # within 1e-3 rad of a half turn: the rotation error's axis from scipy
             qdd, clearance = kernels.resolve(*args[:6], rotation_error(X_WD[:3, :3], arm.X_WG[:3, :3]), *args[7:])
         return PolicyOutput(qdd, dict(zip(CLEARANCE_KINDS, map(float, clearance))))
+
+    def route(self, q_goal: np.ndarray | None, n: int) -> tuple[np.ndarray, int]:
+        """`kernels.resolve`'s (q_ref, ref_kind): the goal's IK solution (1), else the rest posture (2), else none (0)."""
+        if q_goal is not None:
+            return np.asarray(q_goal, float), 1
+        return (np.zeros(n), 0) if self.posture_q is None else (self.posture_q, 2)
+
+    def obstacle_arrays(self, obstacles: tuple[Obstacle, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`obstacle_arrays`, kept while the same tuple comes step after step."""
+        if obstacles is not self._obstacles[0]:
+            self._obstacles = (obstacles, obstacle_arrays(obstacles))
+        return self._obstacles[1]
 
     def reference(self, arm: ArmSnapshot, X_WD: np.ndarray, obstacles: tuple[Obstacle, ...] = (),
                  q_goal: np.ndarray | None = None, goal_bias: np.ndarray | None = None) -> PolicyOutput:

@@ -18,9 +18,12 @@ from pydrake.math import RigidTransform
 from pydrake.systems.framework import LeafSystem
 
 from handover_drake.arm_model import ArmModel
+from handover_drake.rmp import controller_step
 from handover_drake.rmp.command import GoalIntegrator, PayloadObserver, limit_jerk
 from handover_drake.rmp.policy import CLEARANCE_KINDS, HandoverPolicy
 from handover_drake.systems.ports import OptionalInputs
+
+_NO_MASS = np.zeros((6, 6))       # the payload observer's mass matrix before its first estimate (unused)
 
 
 class RmpController(LeafSystem):
@@ -77,11 +80,36 @@ class RmpController(LeafSystem):
         return (np.clip(tau, -limits, limits), out.clearance_m, integral, qdd,
                 np.concatenate([v, payload]))
 
+    def step(self, x: np.ndarray, X_WD: np.ndarray, obstacles=(), q_goal=None, integral=None, last_qdd=None,
+             observer=None, opening_m: float | None = None):
+        """`torques` in one compiled call (`rmp.controller_step.step`) where it can (`last_qdd` given, the
+        rotation error not within 1e-3 rad of a half turn), else `torques`; the same five results."""
+        n = len(self._arm.effort_limits)
+        if last_qdd is None:
+            return self.torques(x, X_WD, obstacles, q_goal, integral, last_qdd, observer, opening_m)
+        q, v = np.ascontiguousarray(x[:n], dtype=float), np.ascontiguousarray(x[n:], dtype=float)
+        observer = np.full(n + 3, np.nan) if observer is None else np.asarray(observer, float)
+        M = np.ascontiguousarray(self._arm.mass_matrix(q)) if np.all(np.isfinite(observer)) else _NO_MASS
+        policy, i, o = self._policy, self._integrator, self._payload
+        reference, kind = policy.route(q_goal, n)
+        qdd, clearance, integral_new, estimate, support, ok = controller_step.step(
+            q, v, np.ascontiguousarray(X_WD, dtype=float), *policy.obstacle_arrays(tuple(obstacles)), reference, kind,
+            np.zeros(12) if integral is None else np.asarray(integral, float), np.asarray(last_qdd, float), observer,
+            M, *self._arm.chain(opening_m), self._arm.radii, policy.lower, policy.upper, policy.cap, policy.parameters,
+            np.array([i.gain, i.radius_m, i.angle_rad, i.max_accel]),
+            np.array([o.time_constant_s, o.max_kg, o.max_offset_m, o.gravity]), self._period, self._max_jerk)
+        if not ok:
+            return self.torques(x, X_WD, obstacles, q_goal, integral, last_qdd, observer, opening_m)
+        tau = self._arm.inverse_dynamics(q, v, qdd) + support
+        limits = self._arm.effort_limits
+        return (np.clip(tau, -limits, limits), dict(zip(CLEARANCE_KINDS, map(float, clearance))), integral_new, qdd,
+                np.concatenate([v, estimate]))
+
     def _update(self, context, discrete_state) -> None:
         obstacles = self._optional.eval(self._obstacles_in, context, ())
         q_goal = self._optional.eval(self._q_goal_in, context, None)
         gripper = self._optional.eval(self._gripper_in, context, None)
-        tau, clearance, integral, qdd, observer = self.torques(
+        tau, clearance, integral, qdd, observer = self.step(
             self._state_in.Eval(context), self._goal_in.Eval(context).GetAsMatrix4(), obstacles, q_goal,
             context.get_discrete_state(self._integral).get_value(), context.get_discrete_state(self._qdd).get_value(),
             context.get_discrete_state(self._observer).get_value(), None if gripper is None else float(gripper[0]))
