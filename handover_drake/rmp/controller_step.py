@@ -12,7 +12,12 @@ import numba
 import numpy as np
 
 from handover_drake.arm_model import _kinematics
-from handover_drake.rmp.kernels import PARAMETERS, integrator_step, payload_step, resolve
+from handover_drake.rmp.kernels import (
+    PARAMETERS,
+    integrator_step,
+    payload_step,
+    resolve,
+)
 
 
 @numba.njit(cache=True)
