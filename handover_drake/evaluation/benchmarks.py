@@ -192,8 +192,9 @@ COMMANDS_FOR_BENCH = [
 
 
 def bench_control(scenario: Scenario, steps: int = 2000) -> dict:
-    """RmpController step time (snapshot + RMP resolve + inverse dynamics) along a reaching motion,
-    with the person's spheres and 30 scene spheres as obstacles."""
+    """RmpController step time (its compiled `step`, as the Diagram runs it: snapshot + payload observer + RMP
+    resolve + inverse dynamics) along a reaching motion, with the person's spheres and 30 scene spheres as
+    obstacles."""
     from handover_drake.arm_model import ArmModel
     from handover_drake.messages import Obstacle
     from handover_drake.rmp.policy import HandoverPolicy
@@ -212,8 +213,8 @@ def bench_control(scenario: Scenario, steps: int = 2000) -> dict:
     times = []
     for _ in range(steps):
         start = time.perf_counter()
-        _, _, integral, qdd, observer = controller.torques(np.concatenate([q, v]), X_WD, obstacles, None, integral,
-                                                           qdd, observer)
+        _, _, integral, qdd, observer = controller.step(np.concatenate([q, v]), X_WD, obstacles, None, integral,
+                                                         qdd, observer)
         times.append(time.perf_counter() - start)
         v = v + qdd * 0.002
         q = q + v * 0.002
