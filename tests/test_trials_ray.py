@@ -92,3 +92,13 @@ def test_a_stability_evaluation_on_ray_gives_the_records_of_two_worker_processes
                 result.pop(timing, None)
         assert a == b, key
     assert (tmp_path / "ray" / "stability.md").read_text() == (tmp_path / "processes" / "stability.md").read_text()
+
+
+def test_the_gaze_and_selection_scenes_on_ray_give_the_report_of_one_process(tmp_path):
+    for protocol in ("gaze", "selection"):
+        common = ["evaluate", "--protocol", protocol, "--scenes", "2", "--quiet"]
+        assert main([*common, "--out", str(tmp_path / protocol / "one")]) == 0
+        assert main([*common, "--workers", "2", "--engine", "ray", "--out", str(tmp_path / protocol / "ray")]) == 0
+        one, on_ray = (json.loads((tmp_path / protocol / name / f"{protocol}.json").read_text()) for name in ("one", "ray"))
+        assert one == on_ray and one["errors"] == 0
+        assert len((tmp_path / protocol / "ray" / f"{protocol}.trials.jsonl").read_text().splitlines()) == 2

@@ -24,7 +24,7 @@ class Protocol:
 def _gaze(args, scenario: Scenario, out: Path) -> str:
     from handover_drake.evaluation import gaze_protocol as gp
     report, example = gp.run_gaze_protocol(scenario, scenes=args.scenes, seed=args.seed, noise_deg=args.noise_deg,
-                                           progress=not args.quiet)
+                                           progress=not args.quiet, out_dir=out, workers=args.workers)
     gp.write_outputs(out, "gaze", report, gp.gaze_markdown(report))
     if example is not None:
         gp.save_gaze_figure(out / "gaze_heatmap.png", scenario, example)
@@ -43,7 +43,7 @@ def _selection(args, scenario: Scenario, out: Path) -> str:
     from handover_drake.evaluation import gaze_protocol as gp
     from handover_drake.evaluation import selection_protocol as sp
     report = sp.run_selection_protocol(scenario, scenes=args.scenes, seed=args.seed, noise_deg=args.noise_deg,
-                                       progress=not args.quiet)
+                                       progress=not args.quiet, out_dir=out, workers=args.workers)
     gp.write_outputs(out, "selection", report, sp.selection_markdown(report))
     return sp.selection_markdown(report)
 
@@ -51,7 +51,8 @@ def _selection(args, scenario: Scenario, out: Path) -> str:
 def _grasp_preference(args, scenario: Scenario, out: Path) -> str:
     from handover_drake.evaluation import gaze_protocol as gp
     from handover_drake.evaluation import grasp_protocol as gr
-    report = gr.run_grasp_protocol(scenario, scenes=args.scenes, seed=args.seed, progress=not args.quiet)
+    report = gr.run_grasp_protocol(scenario, scenes=args.scenes, seed=args.seed, progress=not args.quiet, out_dir=out,
+                                   workers=args.workers)
     gp.write_outputs(out, "grasp-preference", report, gr.grasp_markdown(report))
     return gr.grasp_markdown(report)
 
@@ -125,10 +126,11 @@ def add(verbs) -> None:
                           help="trials per gap and participant (gaze-margin, default 10); per object and setting "
                                "(stability, default 3)")
     evaluate.add_argument("--classes", help="comma-separated object classes (stability; default: Table 6's 15)")
-    evaluate.add_argument("--workers", type=int, default=1, help="parallel processes (stability, e2e, novel-objects)")
+    evaluate.add_argument("--workers", type=int, default=1,
+                          help="parallel processes (gaze, selection, grasp-preference, stability, e2e, novel-objects)")
     evaluate.add_argument("--engine", choices=("processes", "ray"), default="processes",
-                          help="processes (--workers on this machine) or ray: every stability, e2e and "
-                               "novel-objects trial a Ray task, on a local Ray or a cluster (--address); the "
+                          help="processes (--workers on this machine) or ray: every gaze, selection and grasp-preference scene and every "
+                               "stability, e2e and novel-objects trial a Ray task, on a local Ray or a cluster (--address); the "
                                "same records, resumable either way")
     evaluate.add_argument("--address", help="the Ray cluster to join (auto, ray://host:port; default: start a "
                                             "local Ray with --workers CPUs)")

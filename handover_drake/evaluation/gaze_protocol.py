@@ -93,36 +93,56 @@ def _summary(trials: list[dict]) -> dict:
             "iou": round(100.0 * float(np.mean([t["iou"] for t in trials])), 2), "trials": len(trials)}
 
 
-def run_gaze_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, noise_deg: float | None = None,
-                      progress: bool = True) -> tuple[dict, dict]:
-    """Table 1 in simulation. Returns (report, an example trial for the figure)."""
-    from tqdm import tqdm
+def _picks(view, scene_seed: int) -> list:
+    """The scene's two targets (seeded)."""
+    rng = np.random.default_rng(scene_seed)
+    return [view.objects[k] for k in rng.choice(len(view.objects), size=min(2, len(view.objects)), replace=False)]
 
+
+def run_gaze_scene(spec: dict, scenario: Scenario, noise_deg: float | None = None) -> dict:
+    """One scene's trials (two targets x the participants): {"trials": [...]}."""
     catalog = load_catalog()
+    s, scene_seed = spec["scene"], spec["scene_seed"]
+    view = render_view(with_overrides(scenario, seed=scene_seed, count=9))
+    trials = []
+    for t_index, target in enumerate(_picks(view, scene_seed), start=1):
+        part = catalog.get(target.class_name).standard_part
+        for p_index, profile in enumerate(participants(noise_deg)):
+            trial = run_gaze_trial(scenario, view.objects, target, part, profile,
+                                   seed=int(scene_seed * 100 + t_index * 10 + p_index))
+            trial.update(scene=s, scene_seed=scene_seed, object=t_index, participant=profile.name)
+            trials.append(trial)
+    return {"trials": trials}
+
+
+def run_gaze_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, noise_deg: float | None = None,
+                      progress: bool = True, out_dir: Path | None = None, workers: int = 1) -> tuple[dict, dict]:
+    """Table 1 in simulation: every scene a trial (`run_gaze_scene`) on `run_trials`' engine, logged to
+    OUT/gaze.trials.jsonl (resumed from there; no `out_dir`: a temporary folder). Returns (report, an example
+    trial for the figure: the first scene's first target and participant)."""
+    import functools
+    import tempfile
+
+    from handover_drake.evaluation.trials import run_trials
+
     people = participants(noise_deg)
-    trials: list[dict] = []
+    specs = [{"scene": s, "scene_seed": seed * 10007 + s} for s in range(scenes)]
+    run = functools.partial(run_gaze_scene, scenario=scenario, noise_deg=noise_deg)
+    with tempfile.TemporaryDirectory() as scratch:
+        records = run_trials(specs, run, Path(out_dir or scratch) / "gaze.trials.jsonl", workers, progress, "gaze")
+    trials: list[dict] = [trial for record in records for trial in record.get("trials", [])]   # none in an error
     example = None
-    for s in tqdm(range(scenes), desc="gaze: scenes", disable=not progress):
-        scene_seed = seed * 10007 + s
-        view = render_view(with_overrides(scenario, seed=scene_seed, count=9))
-        rng = np.random.default_rng(scene_seed)
-        picks = rng.choice(len(view.objects), size=min(2, len(view.objects)), replace=False)
-        for t_index, pick in enumerate(picks, start=1):
-            target = view.objects[pick]
-            part = catalog.get(target.class_name).standard_part
-            for p_index, profile in enumerate(people):
-                trial = run_gaze_trial(scenario, view.objects, target, part, profile,
-                                       seed=int(scene_seed * 100 + t_index * 10 + p_index))
-                trial.update(scene=s, scene_seed=scene_seed, object=t_index, participant=profile.name)
-                trials.append(trial)
-                if example is None:
-                    example = {"view": view, "trial": trial, "profile": profile, "part": part, "target": target}
+    if trials:
+        view = render_view(with_overrides(scenario, seed=specs[0]["scene_seed"], count=9))
+        target = _picks(view, specs[0]["scene_seed"])[0]
+        example = {"view": view, "trial": trials[0], "profile": people[0], "target": target,
+                   "part": load_catalog().get(target.class_name).standard_part}
     report = {"overall": _summary(trials), "participants": {}, "paper": PAPER_TABLE_1,
               "settings": {"scenes": scenes, "seed": seed, "noise_deg": noise_deg, "alpha": scenario.gaze.alpha,
                            "beta": scenario.gaze.beta, "sigma_px": scenario.gaze.sigma_px,
                            "utterance_s": UTTERANCE_S,
                            "participants": [dataclasses.asdict(p) for p in people]},
-              "trials": trials}
+              "errors": sum("traceback" in r for r in records), "trials": trials}
     for profile in people:
         mine = [t for t in trials if t["participant"] == profile.name]
         report["participants"][profile.name] = {

@@ -23,6 +23,10 @@ misjudges contacts the camera cannot see.
 
 from __future__ import annotations
 
+import functools
+import tempfile
+from pathlib import Path
+
 import numpy as np
 
 from handover_drake.evaluation.part_truth import PartSurfaces
@@ -69,54 +73,78 @@ def has_preference_parts(cls) -> bool:
     return cls.standard_part != "body" and len(cls.parts) >= 2
 
 
-def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, progress: bool = True,
-                       detector: CatalogDetector | None = None) -> dict:
-    from tqdm import tqdm
+def scene_specs(scenes: int = 50, seed: int = 0) -> list[dict]:
+    """One trial record a scene (its two objects' three settings): the unit `run_trials` runs, logs and resumes."""
+    return [{"scene": s, "scene_seed": 30000 + seed * 10007 + s} for s in range(scenes)]
 
-    detector = detector or CatalogDetector()
+
+@functools.lru_cache(maxsize=1)
+def _detector() -> CatalogDetector:
+    """The detector, loaded once per process (a worker keeps it for all its scenes)."""
+    return CatalogDetector()
+
+
+def run_grasp_scene(spec: dict, scenario: Scenario, detector: CatalogDetector | None = None) -> dict:
+    """One scene's trials (`scene_specs`): {"trials": [...]}, each object's three settings planned and judged."""
+    detector = detector or _detector()
     catalog = load_catalog()
     config = planner_config(scenario)
     K = intrinsics(scenario)
+    s, scene_seed = spec["scene"], spec["scene_seed"]
+    base = with_overrides(scenario, seed=scene_seed, count=9)
+    rgb, depth, labels, X_WC, station = camera_frame(base)
+    truth = objects_in_view(station, labels)
+    placed = {o.name: o for o in station.objects}
+    segmentation = segment(rgb, depth, K, X_WC)
+    descriptions = detector.describe(segmentation)
+    rng = np.random.default_rng(scene_seed)
+    eligible = [o for o in truth if has_preference_parts(catalog.get(o.class_name))]
     trials = []
-    for s in tqdm(range(scenes), desc="grasp-preference: scenes", disable=not progress):
-        scene_seed = 30000 + seed * 10007 + s
-        base = with_overrides(scenario, seed=scene_seed, count=9)
-        rgb, depth, labels, X_WC, station = camera_frame(base)
-        truth = objects_in_view(station, labels)
-        placed = {o.name: o for o in station.objects}
-        segmentation = segment(rgb, depth, K, X_WC)
-        descriptions = detector.describe(segmentation)
-        rng = np.random.default_rng(scene_seed)
-        eligible = [o for o in truth if has_preference_parts(catalog.get(o.class_name))]
-        for pick in rng.choice(len(eligible), size=min(2, len(eligible)), replace=False):
-            target = eligible[pick]
-            cls = catalog.get(target.class_name)
-            robot_part, human_part = choose_parts(cls)
-            surfaces = PartSurfaces.of(placed[target.name])
-            heatmap = gaussian_heatmap(tuple(target.centroid), (K.width, K.height))
-            name = cls.name.replace("_", " ")
-            commands = {"robot_part": ParsedCommand("", name, robot_part, "robot"),
-                        "human_part": ParsedCommand("", name, human_part, "human"),
-                        "none": ParsedCommand("", name)}
-            for setting, command in commands.items():
-                _, result = select_and_plan(segmentation, heatmap, command, detector, config, descriptions)
-                trial = {"scene": s, "object": target.name, "class": cls.name, "setting": setting,
-                         "part": command.part, "planned": result.ok, "reason": result.reason,
-                         "latency_s": round(result.timing_s.get("total_s", 0.0), 4)}
-                success = image_success = False
-                if result.ok:
-                    points = grasp_contacts(result.grasp)
-                    pixels = project(points, X_WC, K)
-                    if setting == "robot_part":
-                        success = surfaces.grasp_on_part(points[:2], robot_part)
-                        image_success = bool(touches(pixels[:2], target.part_masks[robot_part]).all())
-                    else:
-                        part = human_part if setting == "human_part" else cls.standard_part
-                        success = surfaces.part_left_free(points, part)
-                        image_success = not bool(touches(pixels, target.part_masks[part]).any())
-                trial["success"] = success
-                trial["image_judge_success"] = image_success
-                trials.append(trial)
+    for pick in rng.choice(len(eligible), size=min(2, len(eligible)), replace=False):
+        target = eligible[pick]
+        cls = catalog.get(target.class_name)
+        robot_part, human_part = choose_parts(cls)
+        surfaces = PartSurfaces.of(placed[target.name])
+        heatmap = gaussian_heatmap(tuple(target.centroid), (K.width, K.height))
+        name = cls.name.replace("_", " ")
+        commands = {"robot_part": ParsedCommand("", name, robot_part, "robot"),
+                    "human_part": ParsedCommand("", name, human_part, "human"),
+                    "none": ParsedCommand("", name)}
+        for setting, command in commands.items():
+            _, result = select_and_plan(segmentation, heatmap, command, detector, config, descriptions)
+            trial = {"scene": s, "object": target.name, "class": cls.name, "setting": setting,
+                     "part": command.part, "planned": result.ok, "reason": result.reason,
+                     "latency_s": round(result.timing_s.get("total_s", 0.0), 4)}
+            success = image_success = False
+            if result.ok:
+                points = grasp_contacts(result.grasp)
+                pixels = project(points, X_WC, K)
+                if setting == "robot_part":
+                    success = surfaces.grasp_on_part(points[:2], robot_part)
+                    image_success = bool(touches(pixels[:2], target.part_masks[robot_part]).all())
+                else:
+                    part = human_part if setting == "human_part" else cls.standard_part
+                    success = surfaces.part_left_free(points, part)
+                    image_success = not bool(touches(pixels, target.part_masks[part]).any())
+            trial["success"] = success
+            trial["image_judge_success"] = image_success
+            trials.append(trial)
+    return {"trials": trials}
+
+
+def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, progress: bool = True,
+                       detector: CatalogDetector | None = None, out_dir: Path | None = None,
+                       workers: int = 1) -> dict:
+    """Table 5: every scene a trial (`run_grasp_scene`) on `run_trials`' engine (processes or Ray), logged to
+    OUT/grasp-preference.trials.jsonl (resumed from there; no `out_dir`: a temporary folder)."""
+    from handover_drake.evaluation.trials import run_trials
+
+    run = functools.partial(run_grasp_scene, scenario=scenario, detector=detector)
+    with tempfile.TemporaryDirectory() as scratch:
+        log = Path(out_dir or scratch) / "grasp-preference.trials.jsonl"
+        records = run_trials(scene_specs(scenes, seed), run, log, workers, progress, "grasp-preference")
+    trials = [trial for record in records for trial in record.get("trials", [])]     # an error record has none
+
     def rate(key: str, setting: str) -> float:
         return round(float(np.mean([t[key] for t in trials if t["setting"] == setting])), 4)
 
@@ -127,7 +155,8 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
             "planned": {k: rate("planned", k) for k in SETTINGS},
             "latency_s": {"median": round(float(np.median(latencies)), 4) if latencies else None,
                           "p95": round(float(np.percentile(latencies, 95)), 4) if latencies else None},
-            "settings": {"scenes": scenes, "seed": seed}, "per_trial": trials}
+            "settings": {"scenes": scenes, "seed": seed}, "errors": sum("traceback" in r for r in records),
+            "per_trial": trials}
 
 
 def grasp_markdown(report: dict) -> str:

@@ -18,7 +18,10 @@ and by mask IoU against the label image, over every object in the scenes.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -62,65 +65,98 @@ def _chosen_is(selection, segmentation, target: ObjectTruth) -> bool:
     return iou(selection.object_mask, target.mask) >= 0.5
 
 
-def run_selection_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, noise_deg: float | None = None,
-                           copies: int = 1, progress: bool = True, detector: CatalogDetector | None = None) -> dict:
-    from tqdm import tqdm
+def scene_specs(scenes: int = 50, seed: int = 0) -> list[dict]:
+    """One trial record a scene (the detector on its objects, the three selections for each participant)."""
+    return [{"scene": s, "scene_seed": 20000 + seed * 10007 + s} for s in range(scenes)]
 
-    detector = detector or CatalogDetector()
+
+@functools.lru_cache(maxsize=1)
+def _detector() -> CatalogDetector:
+    """The detector, loaded once per process (a worker keeps it for all its scenes)."""
+    return CatalogDetector()
+
+
+def _detector_counts(detector, segmentation, descriptions, truth) -> dict[str, list[int]]:
+    """Per class in view: [true positives, false positives, false negatives] of the detector by the class name."""
+    counts = {}
+    for cls in sorted({o.class_name for o in truth}):
+        found = detector.detect(segmentation, cls.replace("_", " "), descriptions)
+        hits = set()
+        tp = fp = 0
+        for detection in found:
+            match = [k for k, o in enumerate(truth) if o.class_name == cls
+                     and iou(segmentation.instances[detection.instance].mask, o.mask) >= 0.5]
+            if match and match[0] not in hits:
+                tp += 1
+                hits.add(match[0])
+            else:
+                fp += 1
+        counts[cls] = [tp, fp, sum(1 for o in truth if o.class_name == cls) - len(hits)]
+    return counts
+
+
+def run_selection_scene(spec: dict, scenario: Scenario, noise_deg: float | None = None, copies: int = 1,
+                        detector: CatalogDetector | None = None) -> dict:
+    """One scene (`scene_specs`): the detector's counts and mask IoUs, and a trial per participant."""
+    detector = detector or _detector()
     catalog = load_catalog()
-    people = participants(noise_deg)
-    results = {"language": [], "gaze": [], "both": []}
-    per_class = {}
-    mask_ious = []
+    s, scene_seed = spec["scene"], spec["scene_seed"]
+    base = with_overrides(scenario, seed=scene_seed, count=9)
+    base = dataclasses.replace(base, scene=dataclasses.replace(base.scene, copies=copies))
+    rgb, depth, labels, X_WC, station = camera_frame(base)
+    truth = objects_in_view(station, labels)
+    segmentation = segment(rgb, depth, intrinsics(base), X_WC)
+    descriptions = detector.describe(segmentation)
+    mask_ious = [max((iou(inst.mask, obj.mask) for inst in segmentation.instances), default=0.0) for obj in truth]
+    # The target: one of the copies of the repeated class.
+    classes = [o.class_name for o in truth]
+    repeated = [o for o in truth if classes.count(o.class_name) > 1]
+    rng = np.random.default_rng(scene_seed)
+    target = (repeated or truth)[rng.integers(len(repeated or truth))]
+    name = target.class_name.replace("_", " ")
+    part = catalog.get(target.class_name).standard_part
+    words = ParsedCommand(f"give me the {name}", name)
+    language = _chosen_is(select_object(segmentation, None, words, detector, descriptions), segmentation, target)
     trials = []
-    for s in tqdm(range(scenes), desc="selection: scenes", disable=not progress):
-        scene_seed = 20000 + seed * 10007 + s
-        base = with_overrides(scenario, seed=scene_seed, count=9)
-        base = dataclasses.replace(base, scene=dataclasses.replace(base.scene, copies=copies))
-        rgb, depth, labels, X_WC, station = camera_frame(base)
-        truth = objects_in_view(station, labels)
-        segmentation = segment(rgb, depth, intrinsics(base), X_WC)
-        descriptions = detector.describe(segmentation)
-        # The detector on every object of the scene, by its class name.
-        for obj in truth:
-            best = max((iou(inst.mask, obj.mask) for inst in segmentation.instances), default=0.0)
-            mask_ious.append(best)
-        for cls in sorted({o.class_name for o in truth}):
-            found = detector.detect(segmentation, cls.replace("_", " "), descriptions)
-            hits = set()
-            tp = fp = 0
-            for detection in found:
-                match = [k for k, o in enumerate(truth) if o.class_name == cls
-                         and iou(segmentation.instances[detection.instance].mask, o.mask) >= 0.5]
-                if match and match[0] not in hits:
-                    tp += 1
-                    hits.add(match[0])
-                else:
-                    fp += 1
-            fn = sum(1 for o in truth if o.class_name == cls) - len(hits)
-            counts = per_class.setdefault(cls, [0, 0, 0])
-            counts[0] += tp
-            counts[1] += fp
-            counts[2] += fn
-        # The target: one of the copies of the repeated class.
-        classes = [o.class_name for o in truth]
-        repeated = [o for o in truth if classes.count(o.class_name) > 1]
-        rng = np.random.default_rng(scene_seed)
-        target = (repeated or truth)[rng.integers(len(repeated or truth))]
-        name = target.class_name.replace("_", " ")
-        part = catalog.get(target.class_name).standard_part
-        words = ParsedCommand(f"give me the {name}", name)
-        language = select_object(segmentation, None, words, detector, descriptions)
-        results["language"].append(_chosen_is(language, segmentation, target))
-        for p_index, profile in enumerate(people):
-            heatmap = gaze_heatmap(base, truth, target, part, profile, seed=scene_seed * 10 + p_index)
-            gaze = select_object(segmentation, heatmap, ParsedCommand("", None), detector, descriptions)
-            both = select_object(segmentation, heatmap, words, detector, descriptions)
-            results["gaze"].append(_chosen_is(gaze, segmentation, target))
-            results["both"].append(_chosen_is(both, segmentation, target))
-            trials.append({"scene": s, "scene_seed": scene_seed, "target": target.name, "colour": target.colour,
-                           "participant": profile.name, "language": results["language"][-1],
-                           "gaze": results["gaze"][-1], "both": results["both"][-1]})
+    for p_index, profile in enumerate(participants(noise_deg)):
+        heatmap = gaze_heatmap(base, truth, target, part, profile, seed=scene_seed * 10 + p_index)
+        gaze = select_object(segmentation, heatmap, ParsedCommand("", None), detector, descriptions)
+        both = select_object(segmentation, heatmap, words, detector, descriptions)
+        trials.append({"scene": s, "scene_seed": scene_seed, "target": target.name, "colour": target.colour,
+                       "participant": profile.name, "language": language,
+                       "gaze": _chosen_is(gaze, segmentation, target), "both": _chosen_is(both, segmentation, target)})
+    return {"language": language, "mask_ious": [float(v) for v in mask_ious],
+            "per_class": _detector_counts(detector, segmentation, descriptions, truth), "trials": trials}
+
+
+def run_selection_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, noise_deg: float | None = None,
+                           copies: int = 1, progress: bool = True, detector: CatalogDetector | None = None,
+                           out_dir: Path | None = None, workers: int = 1) -> dict:
+    """Tables 3-4: every scene a trial (`run_selection_scene`) on `run_trials`' engine, logged to
+    OUT/selection.trials.jsonl (resumed from there; no `out_dir`: a temporary folder)."""
+    from handover_drake.evaluation.trials import run_trials
+
+    run = functools.partial(run_selection_scene, scenario=scenario, noise_deg=noise_deg, copies=copies,
+                            detector=detector)
+    with tempfile.TemporaryDirectory() as scratch:
+        log = Path(out_dir or scratch) / "selection.trials.jsonl"
+        records = run_trials(scene_specs(scenes, seed), run, log, workers, progress, "selection")
+    results = {"language": [], "gaze": [], "both": []}
+    per_class: dict[str, list[int]] = {}
+    mask_ious, trials = [], []
+    for record in records:
+        if "traceback" in record:                # a scene that failed twice: counted in the report, not judged
+            continue
+        mask_ious += record["mask_ious"]
+        for cls, counts in record["per_class"].items():
+            total = per_class.setdefault(cls, [0, 0, 0])
+            for k in range(3):
+                total[k] += counts[k]
+        results["language"].append(record["language"])
+        for trial in record["trials"]:
+            results["gaze"].append(trial["gaze"])
+            results["both"].append(trial["both"])
+        trials += record["trials"]
     n = {k: len(v) for k, v in results.items()}
     wins = {k: int(sum(v)) for k, v in results.items()}
     accuracy = {k: round(100.0 * wins[k] / max(n[k], 1), 2) for k in results}
@@ -139,6 +175,7 @@ def run_selection_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, 
                         "z_critical_5pct": -1.645},
             "detector": detector_report, "paper": PAPER,
             "settings": {"scenes": scenes, "seed": seed, "noise_deg": noise_deg, "copies": copies},
+            "errors": sum("traceback" in r for r in records),
             "per_trial": trials}
 
 
