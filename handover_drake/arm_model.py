@@ -281,6 +281,31 @@ def _free_of_itself(p, radii, a, b, margin_m):   # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True)
+def _cross_into(out, a0, a1, a2, b0, b1, b2):   # pragma: no cover (compiled)
+    out[0], out[1], out[2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@numba.njit(cache=True)
+def _point(p, frame, z, o, z_dot, o_dot, v, Jp, p_dot, a):   # pragma: no cover (compiled)
+    """A point p on DH frame `frame`: its Jacobian Jp (3, n), velocity and Jdot v, written in place."""
+    c, d = np.empty(3), np.empty(3)
+    Jp[:] = 0.0
+    p_dot[:] = 0.0
+    a[:] = 0.0
+    for j in range(frame):
+        _cross_into(c, z[j, 0], z[j, 1], z[j, 2], p[0] - o[j, 0], p[1] - o[j, 1], p[2] - o[j, 2])
+        for r in range(3):
+            Jp[r, j] = c[r]
+            p_dot[r] += c[r] * v[j]
+    for j in range(frame):
+        _cross_into(c, z_dot[j, 0], z_dot[j, 1], z_dot[j, 2], p[0] - o[j, 0], p[1] - o[j, 1], p[2] - o[j, 2])
+        _cross_into(d, z[j, 0], z[j, 1], z[j, 2], p_dot[0] - o_dot[j, 0], p_dot[1] - o_dot[j, 1],
+                    p_dot[2] - o_dot[j, 2])
+        for r in range(3):
+            a[r] += (c[r] + d[r]) * v[j]
+
+
+@numba.njit(cache=True)
 def _kinematics(q, v, X_W0, X_6G, joint, p_J):   # pragma: no cover (compiled)
     """The grasp frame (X_WG, its spatial Jacobian [rotational; translational] and Jdot v) and the points
     `p_J` fixed in DH frames `joint` (positions, velocities, translational Jacobians, Jdot v), in W, at (q, v).
@@ -294,32 +319,27 @@ def _kinematics(q, v, X_W0, X_6G, joint, p_J):   # pragma: no cover (compiled)
         W[i + 1] = W[i] @ _dh_one(i, q[i])
     z, o = np.empty((n + 1, 3)), np.empty((n + 1, 3))
     for i in range(n + 1):
-        z[i], o[i] = W[i, :3, 2], W[i, :3, 3]
-    omega, o_dot = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+        for r in range(3):
+            z[i, r], o[i, r] = W[i, r, 2], W[i, r, 3]
+    omega, o_dot, z_dot, c = np.zeros((n + 1, 3)), np.zeros((n + 1, 3)), np.empty((n + 1, 3)), np.empty(3)
     for i in range(1, n + 1):
-        omega[i] = omega[i - 1] + z[i - 1] * v[i - 1]
+        for r in range(3):
+            omega[i, r] = omega[i - 1, r] + z[i - 1, r] * v[i - 1]
         for j in range(i):
-            o_dot[i] += np.cross(z[j], o[i] - o[j]) * v[j]
-    z_dot = np.empty((n + 1, 3))
+            _cross_into(c, z[j, 0], z[j, 1], z[j, 2], o[i, 0] - o[j, 0], o[i, 1] - o[j, 1], o[i, 2] - o[j, 2])
+            for r in range(3):
+                o_dot[i, r] += c[r] * v[j]
     for j in range(n + 1):
-        z_dot[j] = np.cross(omega[j], z[j])
-
-    def point(p, frame):
-        Jp, p_dot, a = np.zeros((3, n)), np.zeros(3), np.zeros(3)
-        for j in range(frame):
-            Jp[:, j] = np.cross(z[j], p - o[j])
-            p_dot += Jp[:, j] * v[j]
-        for j in range(frame):
-            a += (np.cross(z_dot[j], p - o[j]) + np.cross(z[j], p_dot - o_dot[j])) * v[j]
-        return Jp, p_dot, a
-
+        _cross_into(z_dot[j], omega[j, 0], omega[j, 1], omega[j, 2], z[j, 0], z[j, 1], z[j, 2])
     X_WG = W[n] @ X_6G
     J_G, bias_G = np.zeros((6, n)), np.zeros(6)
-    Jp, _, a = point(X_WG[:3, 3].copy(), n)
+    Jp, p_dot, a = np.empty((3, n)), np.empty(3), np.empty(3)
+    _point(X_WG[:3, 3].copy(), n, z, o, z_dot, o_dot, v, Jp, p_dot, a)
     for j in range(n):
-        J_G[:3, j] = z[j]
-        bias_G[:3] += z_dot[j] * v[j]
-    J_G[3:] = Jp
+        for r in range(3):
+            J_G[r, j] = z[j, r]
+            bias_G[r] += z_dot[j, r] * v[j]
+            J_G[3 + r, j] = Jp[r, j]
     bias_G[3:] = a
     count = len(joint)
     p_W, v_W, J, bias = np.empty((count, 3)), np.empty((count, 3)), np.empty((count, 3, n)), np.empty((count, 3))
@@ -327,7 +347,7 @@ def _kinematics(q, v, X_W0, X_6G, joint, p_J):   # pragma: no cover (compiled)
         F = W[joint[m]]
         for r in range(3):
             p_W[m, r] = F[r, 0] * p_J[m, 0] + F[r, 1] * p_J[m, 1] + F[r, 2] * p_J[m, 2] + F[r, 3]
-        J[m], v_W[m], bias[m] = point(p_W[m].copy(), joint[m])
+        _point(p_W[m], joint[m], z, o, z_dot, o_dot, v, J[m], v_W[m], bias[m])
     return X_WG, J_G, bias_G, p_W, v_W, J, bias
 
 

@@ -55,6 +55,18 @@ def policy_parameters(config, joint_limits, velocity_cap) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def _dot(a, b):   # pragma: no cover (compiled)
+    """a . b of two 3-vectors, summed in `np.sum`'s order."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@numba.njit(cache=True)
+def _distance(a, b):   # pragma: no cover (compiled)
+    """|a - b| of two 3-vectors."""
+    return np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+
+
+@numba.njit(cache=True)
 def _soft_normalize(v, c):   # pragma: no cover (compiled)
     z = np.sqrt(np.sum(v * v))
     return v / (z + c * np.log1p(np.exp(-2.0 * c * z)))
@@ -112,13 +124,13 @@ def _table(p_W, v_W, J, bias, radius, gripper, at_goal, X_WD, P, M, h):   # prag
     if np.sum(X_WD[:3, 3] * normal) > height:
         for i in range(count):
             if gripper[i]:
-                floor[i] = min(max(np.sum(at_goal[i] * normal) - radius[i] - P[TABLE], height - P[NORMAL + 4]),
+                floor[i] = min(max(_dot(at_goal[i], normal) - radius[i] - P[TABLE], height - P[NORMAL + 4]),
                                height)
     d, d_dot, J_d, Jdot = np.empty(count), np.empty(count), np.empty((count, n)), np.empty(count)
     for i in range(count):
-        d[i] = np.sum(p_W[i] * normal) - floor[i] - radius[i]
-        d_dot[i] = np.sum(v_W[i] * normal)
-        Jdot[i] = np.sum(bias[i] * normal)
+        d[i] = _dot(p_W[i], normal) - floor[i] - radius[i]
+        d_dot[i] = _dot(v_W[i], normal)
+        Jdot[i] = _dot(bias[i], normal)
         for j in range(n):
             J_d[i, j] = normal[0] * J[i, 0, j] + normal[1] * J[i, 1, j] + normal[2] * J[i, 2, j]
     f, a = _distances(d, d_dot, P, TABLE)
@@ -126,7 +138,7 @@ def _table(p_W, v_W, J, bias, radius, gripper, at_goal, X_WD, P, M, h):   # prag
     clearance = np.inf
     for i in range(count):
         if radius[i] > 0:
-            clearance = min(clearance, np.sum(p_W[i] * normal) - height - radius[i])
+            clearance = min(clearance, _dot(p_W[i], normal) - height - radius[i])
     return clearance
 
 
@@ -135,17 +147,18 @@ def _spheres(p_W, v_W, J, bias, radius, pairs_p, pairs_k, centres, radii, P, at,
     """One sphere leaf (`taskmaps.to_sphere`, `leaves.DistanceAvoidance`) over the pairs, added to (M, h)."""
     count, n = len(pairs_p), J.shape[2]
     d, d_dot, J_d, Jdot = np.empty(count), np.empty(count), np.empty((count, n)), np.empty(count)
+    u = np.empty(3)
     for m in range(count):
         p, k = pairs_p[m], pairs_k[m]
-        r = p_W[p] - centres[k]
-        length = max(np.sqrt(np.sum(r * r)), 1e-9)
-        u = r / length
-        d_dot[m] = np.sum(u * v_W[p])
-        curvature = (np.sum(v_W[p] * v_W[p]) - d_dot[m] ** 2) / length
+        length = max(_distance(p_W[p], centres[k]), 1e-9)
+        for r in range(3):
+            u[r] = (p_W[p, r] - centres[k, r]) / length
+        d_dot[m] = _dot(u, v_W[p])
+        curvature = (_dot(v_W[p], v_W[p]) - d_dot[m] ** 2) / length
         d[m] = length - (radii[k] + radius[p])
         for j in range(n):
             J_d[m, j] = u[0] * J[p, 0, j] + u[1] * J[p, 1, j] + u[2] * J[p, 2, j]
-        Jdot[m] = np.sum(u * bias[p]) + curvature
+        Jdot[m] = _dot(u, bias[p]) + curvature
     f, a = _distances(d, d_dot, P, at)
     _pull_scalars(J_d, Jdot, f, a, M, h)
 
@@ -165,16 +178,13 @@ def avoidance(p_W, v_W, J, bias, radius, p_G, X_WD, centres, radii, is_person, P
     clearance[0] = _table(p_W, v_W, J, bias, radius, gripper, at_goal, X_WD, P, M, h)
     if K == 0:
         return M, h, clearance
-    last = at_goal[count - 1] - p_W[count - 1]
-    arriving = np.sqrt(np.sum(last * last)) < P[NORMAL + 6]
+    arriving = _distance(at_goal[count - 1], p_W[count - 1]) < P[NORMAL + 6]
     gaps, considered = np.empty((count, K)), np.ones((count, K), np.bool_)
     for i in range(count):
         for k in range(K):
-            r = p_W[i] - centres[k]
-            gaps[i, k] = np.sqrt(np.sum(r * r)) - radii[k] - radius[i]
+            gaps[i, k] = _distance(p_W[i], centres[k]) - radii[k] - radius[i]
             if gripper[i] and arriving and not is_person[k]:
-                g = at_goal[i] - centres[k]
-                if np.sqrt(np.sum(g * g)) - radii[k] - radius[i] < P[NORMAL + 5]:
+                if _distance(at_goal[i], centres[k]) - radii[k] - radius[i] < P[NORMAL + 5]:
                     considered[i, k] = False
     for kind, at in ((1, PERSON), (2, OBJECTS)):
         person = kind == 1
