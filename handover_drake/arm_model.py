@@ -116,6 +116,13 @@ class ArmModel:
         points = ControlPoints(self._names, p_W, v_W, J, bias, self._radii, p_G)
         return ArmSnapshot(q, v, X_WG, J_G @ v, J_G, bias_G, points)
 
+    def fingers(self) -> tuple[np.ndarray, ...]:
+        """What `place_fingers` reads: the finger spheres' rows, their sides (+1, -1) and how far out of the
+        opening's half their centres sit, and the stroke; with `chain()` (fully open) the compiled step's
+        arrays."""
+        return (np.ascontiguousarray(self._finger_rows, dtype=np.int64), self._finger_sides, self._finger_outside,
+                float(STROKE_M))
+
     @property
     def radii(self) -> np.ndarray:
         """The control spheres' radii (the last, between the pads, 0)."""
@@ -278,6 +285,21 @@ def _free_of_itself(p, radii, a, b, margin_m):   # pragma: no cover (compiled)
                 free[k] = False
                 break
     return free
+
+
+@numba.njit(cache=True)
+def place_fingers(p_J, p_G, X_6G, opening_m, rows, sides, outside, stroke_m):   # pragma: no cover (compiled)
+    """`ArmModel.chain(opening_m)`'s sphere centres (in their DH frames, in the grasp frame) from the fully
+    open ones; NaN: fully open (the arrays themselves)."""
+    if np.isnan(opening_m):
+        return p_J, p_G
+    p_J, p_G = p_J.copy(), p_G.copy()
+    for m in range(len(rows)):
+        k = rows[m]
+        p_G[k, 0] = sides[m] * min(opening_m, stroke_m) / 2 + outside[m]
+        for r in range(3):
+            p_J[k, r] = p_G[k, 0] * X_6G[r, 0] + p_G[k, 1] * X_6G[r, 1] + p_G[k, 2] * X_6G[r, 2] + X_6G[r, 3]
+    return p_J, p_G
 
 
 @numba.njit(cache=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from handover_drake.arm_model import _kinematics
+from handover_drake.arm_model import _kinematics, place_fingers
 from handover_drake.rmp.kernels import (
     PARAMETERS,
     integrator_step,
@@ -21,13 +21,16 @@ from handover_drake.rmp.kernels import (
 
 
 @numba.njit(cache=True)
-def step(q, v, X_WD, centres, radii, is_person, q_ref, ref_kind, integral, last_qdd, observer, M,
-         X_W0, X_6G, joint, p_J, p_G, radius, lower, upper, cap, P, integrator, payload, dt, max_jerk):  # pragma: no cover
+def step(q, v, X_WD, centres, radii, is_person, q_ref, ref_kind, integral, last_qdd, observer, M, opening_m,
+         X_W0, X_6G, joint, p_J, p_G, fingers, sides, outside, stroke_m, radius, lower, upper, cap, P, integrator,
+         payload, dt, max_jerk):  # pragma: no cover
     """(qdd, clearances, new integral, payload state, J_G^T w (the payload's support torques), ok). `integrator`:
     GoalIntegrator's (gain, radius, angle, max accel); `payload`: PayloadObserver's (time constant, max kg, max
     offset, gravity). `observer`: last velocity and payload state, NaN at the start (no estimate, `M` unused).
+    `opening_m` (NaN: fully open) places the finger spheres (`arm_model.place_fingers`, `ArmModel.fingers`).
     ok False: a rotation error within 1e-3 rad of a half turn, for the Python step (scipy's axis)."""
     n = len(q)
+    p_J, p_G = place_fingers(p_J, p_G, X_6G, opening_m, fingers, sides, outside, stroke_m)
     X_WG, J_G, bias_G, p_W, v_W, J, bias = _kinematics(q, v, X_W0, X_6G, joint, p_J)
     V_WG = J_G @ v
     estimate = np.zeros(3)
@@ -53,7 +56,8 @@ def warm_up() -> None:
     X = np.eye(4)
     vector = np.zeros(n)
     step(vector, vector, X, np.ones((1, 3)), np.full(1, 0.1), np.zeros(1, np.bool_), vector, 1, np.zeros(12), vector,
-         np.full(n + 3, np.nan), np.eye(n), X, X, np.full(count, 6, np.int64), np.zeros((count, 3)),
-         np.array([[np.nan] * 3, [0.0, 0.0, 0.1]]), np.full(count, 0.05), np.full(n, -6.0), np.full(n, 6.0),
+         np.full(n + 3, np.nan), np.eye(n), 0.05, X, X, np.full(count, 6, np.int64), np.zeros((count, 3)),
+         np.array([[np.nan] * 3, [0.0, 0.0, 0.1]]), np.array([1], np.int64), np.ones(1), np.zeros(1), 0.085,
+         np.full(count, 0.05), np.full(n, -6.0), np.full(n, 6.0),
          np.full(n, 2.0), np.ones(len(PARAMETERS)), np.array([300.0, 0.06, 0.3, 8.0]), np.array([0.15, 1.5, 0.15, 9.81]), 0.002,
          150.0)

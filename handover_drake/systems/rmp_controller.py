@@ -38,6 +38,9 @@ class RmpController(LeafSystem):
         self._integrator = integrator or GoalIntegrator()
         self._payload = payload or PayloadObserver()
         self._optional = OptionalInputs()
+        i, o = self._integrator, self._payload       # their settings as `controller_step.step` reads them
+        self._settings = (np.array([i.gain, i.radius_m, i.angle_rad, i.max_accel]),
+                          np.array([o.time_constant_s, o.max_kg, o.max_offset_m, o.gravity]))
         n = len(arm.effort_limits)
         self._state_in = self.DeclareVectorInputPort("ur5e.state", 2 * n)
         self._goal_in = self.DeclareAbstractInputPort("X_WG_desired", AbstractValue.Make(RigidTransform()))
@@ -90,14 +93,14 @@ class RmpController(LeafSystem):
         q, v = np.ascontiguousarray(x[:n], dtype=float), np.ascontiguousarray(x[n:], dtype=float)
         observer = np.full(n + 3, np.nan) if observer is None else np.asarray(observer, float)
         M = np.ascontiguousarray(self._arm.mass_matrix(q)) if np.all(np.isfinite(observer)) else _NO_MASS
-        policy, i, o = self._policy, self._integrator, self._payload
+        policy = self._policy
         reference, kind = policy.route(q_goal, n)
         qdd, clearance, integral_new, estimate, support, ok = controller_step.step(
             q, v, np.ascontiguousarray(X_WD, dtype=float), *policy.obstacle_arrays(tuple(obstacles)), reference, kind,
             np.zeros(12) if integral is None else np.asarray(integral, float), np.asarray(last_qdd, float), observer,
-            M, *self._arm.chain(opening_m), self._arm.radii, policy.lower, policy.upper, policy.cap, policy.parameters,
-            np.array([i.gain, i.radius_m, i.angle_rad, i.max_accel]),
-            np.array([o.time_constant_s, o.max_kg, o.max_offset_m, o.gravity]), self._period, self._max_jerk)
+            M, np.nan if opening_m is None else float(opening_m), *self._arm.chain(), *self._arm.fingers(),
+            self._arm.radii, policy.lower, policy.upper, policy.cap, policy.parameters,
+            self._settings[0], self._settings[1], self._period, self._max_jerk)
         if not ok:
             return self.torques(x, X_WD, obstacles, q_goal, integral, last_qdd, observer, opening_m)
         tau = self._arm.inverse_dynamics(q, v, qdd) + support
