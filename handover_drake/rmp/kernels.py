@@ -183,9 +183,9 @@ def avoidance(p_W, v_W, J, bias, radius, p_G, X_WD, centres, radii, is_person, P
     for i in range(count):
         for k in range(K):
             gaps[i, k] = _distance(p_W[i], centres[k]) - radii[k] - radius[i]
-            if gripper[i] and arriving and not is_person[k]:
-                if _distance(at_goal[i], centres[k]) - radii[k] - radius[i] < P[NORMAL + 5]:
-                    considered[i, k] = False
+            if gripper[i] and arriving and not is_person[k] \
+                    and _distance(at_goal[i], centres[k]) - radii[k] - radius[i] < P[NORMAL + 5]:
+                considered[i, k] = False
     for kind, at in ((1, PERSON), (2, OBJECTS)):
         person = kind == 1
         chosen = 0
