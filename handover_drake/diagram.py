@@ -380,14 +380,15 @@ def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenar
 
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
                            meshcat: Meshcat | None = None, person: LivePerson | None = None,
-                           monitor=None) -> HandoverDiagram:
+                           monitor=None, view=None) -> HandoverDiagram:
     """Station + the robot's side (`add_robot_side`) + a person front end: the simulated person
     (`add_simulated_person`, asking for `request`) or, given `person`, the real one (`add_live_person`;
     then `request` and `target` are None) (+ Meshcat; + the monitor page's publisher to `monitor`, a
-    `monitor.server.MonitorServer`), wired as docs/ARCHITECTURE.md's table lists."""
+    `monitor.server.MonitorServer`), wired as docs/ARCHITECTURE.md's table lists. `view`: the scenario's
+    `render_view`, where the caller has it already (it chose the request from it)."""
     from handover_drake.person.scene_truth import render_view
 
-    view = render_view(scenario)                      # what the monitor shows (the simulated person's truth)
+    view = render_view(scenario) if view is None else view    # what the monitor shows (the person's truth)
     if person is not None and request is not None:
         raise ValueError("a live person asks for themselves: give `person` or `request`, not both")
     request = None if person is not None else request or default_request(scenario, view)

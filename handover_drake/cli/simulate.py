@@ -109,7 +109,7 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
         request = HandoverRequest(request.command, request.target, request.hold_part, willing=False)
     print(f'the person looks at {request.target} and says: "{request.command}"')
     sinks = monitor_sinks(args)
-    handover = build_handover_diagram(scenario, request, meshcat, monitor=sinks.sink)
+    handover = build_handover_diagram(scenario, request, meshcat, monitor=sinks.sink, view=view)
     if meshcat is not None:
         print(f"Meshcat: {meshcat.web_url()}")
     record = Path(args.record) if args.record else None

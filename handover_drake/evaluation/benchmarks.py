@@ -56,11 +56,12 @@ def bench_episode(scenario: Scenario, camera_hz: float = 10.0) -> dict:
     from handover_drake.episode import simulate_episode
     from handover_drake.person.scene_truth import render_view
 
-    request = default_request(scenario, render_view(scenario))
+    view = render_view(scenario)
+    request = default_request(scenario, view)
     runs = {}
     for name in ("cold", "warm"):
         build = time.perf_counter()
-        handover = build_handover_diagram(scenario, request)
+        handover = build_handover_diagram(scenario, request, view=view)
         start = time.perf_counter()
         simulator = simulate_episode(handover)
         wall = time.perf_counter() - start

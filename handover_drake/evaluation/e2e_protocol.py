@@ -58,8 +58,11 @@ def run_e2e_episode(spec: dict, monitor_dir: str | None = None) -> dict:
     if monitor_dir is not None:
         from handover_drake.monitor.recording import MonitorRecorder
         recorder = MonitorRecorder(Path(monitor_dir) / f"{spec['scene_seed']}_{spec['request']}")
+    def prepare():
+        view = render_view(scenario)
+        return scenario, request_for(spec, view), {}, view
     try:
-        return run_recorded(spec, lambda: (scenario, request_for(spec, render_view(scenario)), {}), recorder)
+        return run_recorded(spec, prepare, recorder)
     finally:
         if recorder is not None:
             recorder.close()

@@ -101,7 +101,8 @@ def run_novel_episode(spec: dict) -> dict:
     def prepare():
         scenario = scenario_for(spec)
         cls = catalog_of(scenario).get(spec["class"])
-        return scenario, request_for(spec, render_view(scenario), cls, cls.robot_knows), {"robot_knows": cls.robot_knows}
+        view = render_view(scenario)
+        return scenario, request_for(spec, view, cls, cls.robot_knows), {"robot_knows": cls.robot_knows}, view
     return run_recorded(spec, prepare)
 
 
