@@ -247,9 +247,9 @@ def camera_cores(scenario: Scenario) -> tuple[ColorRenderCamera, DepthRenderCame
 
 
 def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station:
-    """Build the station Diagram for a validated scenario."""
+    """Build the station Diagram for a validated scenario: the plant (arm, gripper, table, objects), the
+    gripper's interface, the wrist camera, Meshcat if given, and the exported ports (`_export_ports`)."""
     catalog = catalog_of(scenario)
-    placements = resolve_objects(scenario, catalog)
     builder = DiagramBuilder()
     config = MultibodyPlantConfig(time_step=scenario.plant.time_step_s,
                                   discrete_contact_approximation=scenario.plant.discrete_contact_approximation,
@@ -266,6 +266,31 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     X_WT = table_pose(scenario)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName("table_top", table), X_WT)
 
+    objects, models, label_names = _add_objects(plant, scene_graph, parser, catalog,
+                                                resolve_objects(scenario, catalog), X_WT)
+    _relabel(plant, scene_graph, table, lambda _: LABEL_TABLE)
+    _relabel(plant, scene_graph, ur5e, lambda _: LABEL_ROBOT)
+    _relabel(plant, scene_graph, gripper, lambda _: LABEL_GRIPPER)
+    label_names.update({LABEL_TABLE: "table", LABEL_ROBOT: "ur5e", LABEL_GRIPPER: "gripper"})
+    _filter_gripper_wrist_collisions(plant, scene_graph, ur5e, gripper)
+    _filter_feet_from_the_robot(plant, scene_graph, models, ur5e, gripper)
+    _filter_pads_from_the_table(plant, scene_graph, gripper, table)
+    plant.Finalize()
+    plant.SetDefaultPositions(ur5e, np.asarray(scenario.robot.observation_q, float))
+
+    command, width = add_gripper_interface(builder, plant, gripper, full_squeeze_command_m(scenario.gripper))
+    camera = _add_wrist_camera(builder, plant, scene_graph, gripper, scenario)
+    if meshcat is not None:
+        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams())
+    _export_ports(builder, plant, ur5e, command, width, camera, list(zip(objects, models)))
+    diagram = builder.Build()
+    diagram.set_name("station")
+    return Station(diagram, plant, scene_graph, scenario, objects, ur5e, gripper, label_names, meshcat, catalog=catalog)
+
+
+def _add_objects(plant, scene_graph, parser, catalog, placements, X_WT):
+    """The placed objects, each its own model instance named obj<k>_<class>, at rest on the table, its parts
+    labelled: (the placed instances, their model instances, label -> "name/part")."""
     objects: list[PlacedInstance] = []
     models: list[ModelInstanceIndex] = []
     label_names: dict[int, str] = {}
@@ -281,19 +306,11 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
         _relabel(plant, scene_graph, model, lambda geometry_name, labels=part_labels: labels[geometry_name.split("::")[-1]])
         label_names.update({label: f"{name}/{part}" for part, label in part_labels.items()})
         objects.append(PlacedInstance(name, cls.name, placement.colour, placement.scale, X_WO, part_labels))
-    _relabel(plant, scene_graph, table, lambda _: LABEL_TABLE)
-    _relabel(plant, scene_graph, ur5e, lambda _: LABEL_ROBOT)
-    _relabel(plant, scene_graph, gripper, lambda _: LABEL_GRIPPER)
-    label_names.update({LABEL_TABLE: "table", LABEL_ROBOT: "ur5e", LABEL_GRIPPER: "gripper"})
-    _filter_gripper_wrist_collisions(plant, scene_graph, ur5e, gripper)
-    _filter_feet_from_the_robot(plant, scene_graph, models, ur5e, gripper)
-    _filter_pads_from_the_table(plant, scene_graph, gripper, table)
-    plant.Finalize()
-    plant.SetDefaultPositions(ur5e, np.asarray(scenario.robot.observation_q, float))
+    return objects, models, label_names
 
-    command, width = add_gripper_interface(builder, plant, gripper, full_squeeze_command_m(scenario.gripper))
 
-    # Wrist camera on the gripper's camera frame.
+def _add_wrist_camera(builder, plant, scene_graph, gripper, scenario: Scenario) -> RgbdSensor:
+    """The wrist camera on the gripper's camera frame, rendered by VTK."""
     scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(
         backend=scenario.camera.renderer_backend,
         # Room light from above plus a dimmer lamp on the camera: shapes read as 3D.
@@ -306,10 +323,11 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
         parent_id=plant.GetBodyFrameIdOrThrow(camera_frame.body().index()),
         X_PB=camera_frame.GetFixedPoseInBodyFrame(), color_camera=color, depth_camera=depth))
     builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
+    return camera
 
-    if meshcat is not None:
-        MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, MeshcatVisualizerParams())
 
+def _export_ports(builder, plant, ur5e, command, width, camera, placed_models) -> None:
+    """The station's ports, in docs/ARCHITECTURE.md's order (`placed_models`: each object and its model instance)."""
     builder.ExportInput(plant.get_actuation_input_port(ur5e), "ur5e.actuation")
     builder.ExportInput(command.get_input_port(), "gripper.command")
     builder.ExportOutput(plant.get_state_output_port(ur5e), "ur5e.state")
@@ -321,12 +339,9 @@ def build_station(scenario: Scenario, meshcat: Meshcat | None = None) -> Station
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(plant.get_body_spatial_velocities_output_port(), "body_spatial_velocities")
-    for placed, model in zip(objects, models):    # one object's free body: [quaternion, position, w, v] (13)
+    for placed, model in placed_models:        # one object's free body: [quaternion, position, w, v] (13)
         builder.ExportOutput(plant.get_state_output_port(model), f"{placed.name}.state")
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
-    diagram = builder.Build()
-    diagram.set_name("station")
-    return Station(diagram, plant, scene_graph, scenario, objects, ur5e, gripper, label_names, meshcat, catalog=catalog)
 
 
 def make_arm_plant(scenario: Scenario) -> MultibodyPlant:
