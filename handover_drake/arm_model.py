@@ -99,7 +99,9 @@ class ArmModel:
         self._chain = _dh_chain(self, [*(s.frame for s in spheres), "shoulder_link"],
                                 np.array([*(s.p_F for s in spheres), (0.0, 0.0, 0.0)], float))
         self._X_6G = _grasp_frame_in_tool0(self, self._chain[0])
-        self._last_chain: tuple = (np.nan, None)
+        P = len(spheres)
+        self._open_chain = (self._chain[0], self._X_6G, np.ascontiguousarray(self._chain[1][:P]),
+                            np.ascontiguousarray(self._chain[2][:P]), self._p_G)
 
     @classmethod
     def for_scenario(cls, scenario: Scenario) -> ArmModel:
@@ -111,7 +113,8 @@ class ArmModel:
         UR5e's closed-form kinematics (`_kinematics`, compiled: the controller asks at 500 Hz), within 1e-12 of
         the plant's (`snapshot_from_plant`, the reference)."""
         q, v = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(v, dtype=float)
-        X_W0, X_6G, joint, p_J, p_G = self.chain(opening_m)
+        X_W0, X_6G, joint, p_J, p_G = self.chain()
+        p_J, p_G = place_fingers(p_J, p_G, X_6G, np.nan if opening_m is None else float(opening_m), *self.fingers())
         X_WG, J_G, bias_G, p_W, v_W, J, bias = _kinematics(q, v, X_W0, X_6G, joint, p_J)
         points = ControlPoints(self._names, p_W, v_W, J, bias, self._radii, p_G)
         return ArmSnapshot(q, v, X_WG, J_G @ v, J_G, bias_G, points)
@@ -128,22 +131,11 @@ class ArmModel:
         """The control spheres' radii (the last, between the pads, 0)."""
         return self._radii
 
-    def chain(self, opening_m: float | None = None) -> tuple[np.ndarray, ...]:
-        """What `_kinematics` reads for the control spheres with the fingers at `opening_m` (None: fully open):
-        (X_W0 the DH base in W, X_6G the grasp frame in DH frame 6, each sphere's DH frame, its centre there, and
-        its place in the grasp frame, NaN off the gripper); the last opening's kept (it rarely changes)."""
-        if self._last_chain[0] != opening_m:
-            X_W0, joint, p_J = self._chain
-            P = len(self.spheres)
-            p_J, p_G = p_J[:P], self._p_G
-            if opening_m is not None:
-                p_G = p_G.copy()
-                p_G[self._finger_rows, 0] = self._finger_sides * min(opening_m, STROKE_M) / 2 + self._finger_outside
-                p_J = p_J.copy()
-                p_J[self._finger_rows] = p_G[self._finger_rows] @ self._X_6G[:3, :3].T + self._X_6G[:3, 3]
-            self._last_chain = (opening_m, (X_W0, self._X_6G, np.ascontiguousarray(joint[:P]),
-                                            np.ascontiguousarray(p_J), p_G))
-        return self._last_chain[1]
+    def chain(self) -> tuple[np.ndarray, ...]:
+        """What `_kinematics` reads for the control spheres, the fingers fully open (`place_fingers` moves them):
+        (X_W0 the DH base in W, X_6G the grasp frame in DH frame 6, each sphere's DH frame, its centre there,
+        and its place in the grasp frame, NaN off the gripper)."""
+        return self._open_chain
 
     def snapshot_from_plant(self, q: np.ndarray, v: np.ndarray, opening_m: float | None = None) -> ArmSnapshot:
         """`snapshot` through the plant (its Jacobians and Jdot v): the reference `snapshot` is held to."""

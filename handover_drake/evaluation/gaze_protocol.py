@@ -121,15 +121,13 @@ def run_gaze_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, noise
     OUT/gaze.trials.jsonl (resumed from there; no `out_dir`: a temporary folder). Returns (report, an example
     trial for the figure: the first scene's first target and participant)."""
     import functools
-    import tempfile
 
-    from handover_drake.evaluation.trials import run_trials
+    from handover_drake.evaluation.trials import run_logged
 
     people = participants(noise_deg)
     specs = [{"scene": s, "scene_seed": seed * 10007 + s} for s in range(scenes)]
     run = functools.partial(run_gaze_scene, scenario=scenario, noise_deg=noise_deg)
-    with tempfile.TemporaryDirectory() as scratch:
-        records = run_trials(specs, run, Path(out_dir or scratch) / "gaze.trials.jsonl", workers, progress, "gaze")
+    records = run_logged(specs, run, out_dir, "gaze", workers, progress)
     trials: list[dict] = [trial for record in records for trial in record.get("trials", [])]   # none in an error
     example = None
     if trials:

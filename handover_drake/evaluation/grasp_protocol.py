@@ -24,7 +24,6 @@ misjudges contacts the camera cannot see.
 from __future__ import annotations
 
 import functools
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +33,7 @@ from handover_drake.grasping.planner import hold_points
 from handover_drake.images import project
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
-from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.detector import CatalogDetector, shared_detector
 from handover_drake.perception.gaze import gaussian_heatmap
 from handover_drake.perception.segmentation import grown, segment
 from handover_drake.person.scene_truth import camera_frame, objects_in_view
@@ -78,15 +77,9 @@ def scene_specs(scenes: int = 50, seed: int = 0) -> list[dict]:
     return [{"scene": s, "scene_seed": 30000 + seed * 10007 + s} for s in range(scenes)]
 
 
-@functools.lru_cache(maxsize=1)
-def _detector() -> CatalogDetector:
-    """The detector, loaded once per process (a worker keeps it for all its scenes)."""
-    return CatalogDetector()
-
-
 def run_grasp_scene(spec: dict, scenario: Scenario, detector: CatalogDetector | None = None) -> dict:
     """One scene's trials (`scene_specs`): {"trials": [...]}, each object's three settings planned and judged."""
-    detector = detector or _detector()
+    detector = detector or shared_detector()
     catalog = load_catalog()
     config = planner_config(scenario)
     K = intrinsics(scenario)
@@ -137,12 +130,10 @@ def run_grasp_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, prog
                        workers: int = 1) -> dict:
     """Table 5: every scene a trial (`run_grasp_scene`) on `run_trials`' engine (processes or Ray), logged to
     OUT/grasp-preference.trials.jsonl (resumed from there; no `out_dir`: a temporary folder)."""
-    from handover_drake.evaluation.trials import run_trials
+    from handover_drake.evaluation.trials import run_logged
 
     run = functools.partial(run_grasp_scene, scenario=scenario, detector=detector)
-    with tempfile.TemporaryDirectory() as scratch:
-        log = Path(out_dir or scratch) / "grasp-preference.trials.jsonl"
-        records = run_trials(scene_specs(scenes, seed), run, log, workers, progress, "grasp-preference")
+    records = run_logged(scene_specs(scenes, seed), run, out_dir, "grasp-preference", workers, progress)
     trials = [trial for record in records for trial in record.get("trials", [])]     # an error record has none
 
     def rate(key: str, setting: str) -> float:

@@ -20,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +27,7 @@ import numpy as np
 from handover_drake.evaluation.gaze_protocol import participants, simulate_gaze
 from handover_drake.messages import ParsedCommand
 from handover_drake.models.catalog import load_catalog
-from handover_drake.perception.detector import CatalogDetector
+from handover_drake.perception.detector import CatalogDetector, shared_detector
 from handover_drake.perception.segmentation import segment
 from handover_drake.perception.selection import select_object
 from handover_drake.person.participants import UTTERANCE_S
@@ -70,12 +69,6 @@ def scene_specs(scenes: int = 50, seed: int = 0) -> list[dict]:
     return [{"scene": s, "scene_seed": 20000 + seed * 10007 + s} for s in range(scenes)]
 
 
-@functools.lru_cache(maxsize=1)
-def _detector() -> CatalogDetector:
-    """The detector, loaded once per process (a worker keeps it for all its scenes)."""
-    return CatalogDetector()
-
-
 def _detector_counts(detector, segmentation, descriptions, truth) -> dict[str, list[int]]:
     """Per class in view: [true positives, false positives, false negatives] of the detector by the class name."""
     counts = {}
@@ -98,7 +91,7 @@ def _detector_counts(detector, segmentation, descriptions, truth) -> dict[str, l
 def run_selection_scene(spec: dict, scenario: Scenario, noise_deg: float | None = None, copies: int = 1,
                         detector: CatalogDetector | None = None) -> dict:
     """One scene (`scene_specs`): the detector's counts and mask IoUs, and a trial per participant."""
-    detector = detector or _detector()
+    detector = detector or shared_detector()
     catalog = load_catalog()
     s, scene_seed = spec["scene"], spec["scene_seed"]
     base = with_overrides(scenario, seed=scene_seed, count=9)
@@ -134,13 +127,11 @@ def run_selection_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, 
                            out_dir: Path | None = None, workers: int = 1) -> dict:
     """Tables 3-4: every scene a trial (`run_selection_scene`) on `run_trials`' engine, logged to
     OUT/selection.trials.jsonl (resumed from there; no `out_dir`: a temporary folder)."""
-    from handover_drake.evaluation.trials import run_trials
+    from handover_drake.evaluation.trials import run_logged
 
     run = functools.partial(run_selection_scene, scenario=scenario, noise_deg=noise_deg, copies=copies,
                             detector=detector)
-    with tempfile.TemporaryDirectory() as scratch:
-        log = Path(out_dir or scratch) / "selection.trials.jsonl"
-        records = run_trials(scene_specs(scenes, seed), run, log, workers, progress, "selection")
+    records = run_logged(scene_specs(scenes, seed), run, out_dir, "selection", workers, progress)
     results = {"language": [], "gaze": [], "both": []}
     per_class: dict[str, list[int]] = {}
     mask_ious, trials = [], []

@@ -122,6 +122,16 @@ def load_done(log_path: Path) -> dict[str, dict]:
     return done
 
 
+def run_logged(specs: list[dict], run_one: Callable[[dict], dict], out_dir: Path | None, name: str,
+               workers: int = 1, progress: bool = True) -> list[dict]:
+    """`run_trials` logging to OUT/<name>.trials.jsonl (resumed from there), or, with no `out_dir`, to a
+    temporary folder removed after."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as scratch:
+        return run_trials(specs, run_one, Path(out_dir or scratch) / f"{name}.trials.jsonl", workers, progress, name)
+
+
 def run_trials(specs: list[dict], run_one: Callable[[dict], dict], log_path: Path, workers: int = 1,
                progress: bool = True, desc: str = "trials", start_method: str = "spawn") -> list[dict]:
     from tqdm import tqdm

@@ -376,3 +376,9 @@ class CatalogDetector:
                                             float(similarity), float(colour), float(size)))
         detections.sort(key=lambda d: -d.score)
         return [d for d in detections if d.score >= self._relative * detections[0].score] if detections else []
+
+
+@functools.lru_cache(maxsize=1)
+def shared_detector() -> CatalogDetector:
+    """One `CatalogDetector` per process: an evaluation worker keeps it for all its trials."""
+    return CatalogDetector()
