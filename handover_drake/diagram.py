@@ -250,9 +250,13 @@ class RobotSide:
     arm: ArmModel
 
 
-def add_robot_side(builder: DiagramBuilder, station: Station, scenario: Scenario) -> RobotSide:
+def add_robot_side(builder: DiagramBuilder, station: Station, scenario: Scenario,
+                   warm_up: bool = False) -> RobotSide:
     """GazeHeatmap + CommandParser + ObjectSelector + GraspPlanner + HandoverSupervisor + RmpController,
-    wired to each other and the station (the robot's side, whoever the person is)."""
+    wired to each other and the station (the robot's side, whoever the person is). `warm_up`: the selector and
+    the planner load what a request needs (Open3D, the class templates, the planner's compiled kernels: about
+    1 s) now, not in the first request (a live person's first command is not kept waiting for them; a
+    simulated episode pays the same either way, and starts sooner without)."""
     from handover_drake.perception.gaze import GazeSmoother
 
     d = station.diagram
@@ -264,8 +268,9 @@ def add_robot_side(builder: DiagramBuilder, station: Station, scenario: Scenario
     if scenario.catalogs:
         from handover_drake.models.learning import robot_detector
         detector = robot_detector(scenario)
-    selector = builder.AddNamedSystem("object_selector", ObjectSelector(intrinsics(scenario), detector))
-    planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(planner_config(scenario)))
+    selector = builder.AddNamedSystem("object_selector", ObjectSelector(intrinsics(scenario), detector,
+                                                                        warm_up=warm_up))
+    planner = builder.AddNamedSystem("grasp_planner", GraspPlanner(planner_config(scenario), warm_up=warm_up))
     for name in ("rgb_image", "depth_image"):
         builder.Connect(d.GetOutputPort(f"camera.{name}"), selector.GetInputPort(name))
     builder.Connect(heatmap.GetOutputPort("heatmap"), selector.GetInputPort("heatmap"))
@@ -380,22 +385,23 @@ def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenar
 
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
                            meshcat: Meshcat | None = None, person: LivePerson | None = None,
-                           monitor=None, view=None) -> HandoverDiagram:
+                           monitor=None, view=None, warm_up: bool | None = None) -> HandoverDiagram:
     """Station + the robot's side (`add_robot_side`) + a person front end: the simulated person
     (`add_simulated_person`, asking for `request`) or, given `person`, the real one (`add_live_person`;
     then `request` and `target` are None) (+ Meshcat; + the monitor page's publisher to `monitor`, a
     `monitor.server.MonitorServer`), wired as docs/ARCHITECTURE.md's table lists. `view`: the scenario's
-    `render_view`, where the caller has it already (it chose the request from it)."""
+    `render_view`, where the caller has it already (it chose the request from it). `warm_up`
+    (`add_robot_side`; default: for a live person only)."""
     from handover_drake.person.scene_truth import render_view
 
-    view = render_view(scenario) if view is None else view    # what the monitor shows (the person's truth)
     if person is not None and request is not None:
         raise ValueError("a live person asks for themselves: give `person` or `request`, not both")
+    station = build_station(scenario, meshcat)
+    view = render_view(scenario, station) if view is None else view    # what the monitor shows (the person's truth)
     request = None if person is not None else request or default_request(scenario, view)
     builder = DiagramBuilder()
-    station = build_station(scenario, meshcat)
     builder.AddNamedSystem("station", station.diagram)
-    robot = add_robot_side(builder, station, scenario)
+    robot = add_robot_side(builder, station, scenario, person is not None if warm_up is None else warm_up)
     if person is None:
         user, hand = add_simulated_person(builder, station, scenario, request, view, robot)
     else:

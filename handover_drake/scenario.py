@@ -18,7 +18,7 @@ import yaml
 from pydrake.common.yaml import yaml_dump_typed, yaml_load_typed
 
 from handover_drake.gripper import FINGER_KP_N_PER_M, FORCE_LIMIT_N, STROKE_M
-from handover_drake.models.catalog import Catalog, CatalogError
+from handover_drake.models.catalog import YAML_LOADER, Catalog, CatalogError
 
 SCENARIOS_DIR = Path(__file__).resolve().parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIOS_DIR / "default.yaml"
@@ -296,7 +296,7 @@ def load_scenario(source: str | Path | None = None, text: str | None = None) -> 
     else:
         where, base = "scenario text", Path.cwd()
     try:
-        parsed = yaml.safe_load(text)
+        parsed = yaml.load(text, Loader=YAML_LOADER)
     except yaml.YAMLError as error:
         raise ScenarioError(f"{where}: malformed YAML: {error}") from None
     if parsed is None:

@@ -17,6 +17,9 @@ import yaml
 
 MODELS_DIR = Path(__file__).resolve().parent
 OBJECTS_DIR = MODELS_DIR / "objects"
+# libyaml's parser where PyYAML was built with it (its wheels are): the same documents as its Python parser,
+# 8x faster (the catalog's 26 files: 0.16 s in Python, 0.02 s).
+YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 PACKAGE_NAME = "handover_drake"
 
 # Contact parameters of the objects (compliant hydroelastic against the pads,
@@ -130,14 +133,14 @@ def load_catalog() -> Catalog:
     path = OBJECTS_DIR / "classes.yaml"
     if not path.exists():
         raise CatalogError(f"object catalog missing: {path}")
-    data = yaml.safe_load(path.read_text())
+    data = yaml.load(path.read_text(), Loader=YAML_LOADER)
     classes = {}
     for name, spec in data["classes"].items():
         geometry_path = OBJECTS_DIR / name / "geometry.yaml"
         if not geometry_path.exists():
             raise CatalogError(f"class {name!r}: generated geometry missing ({geometry_path}); "
                                "run python -m handover_drake.models.generate")
-        geometry = yaml.safe_load(geometry_path.read_text())
+        geometry = yaml.load(geometry_path.read_text(), Loader=YAML_LOADER)
         if set(geometry["parts"]) != set(spec["parts"]):
             raise CatalogError(f"class {name!r}: parts in classes.yaml {sorted(spec['parts'])} "
                                f"differ from the generated meshes {sorted(geometry['parts'])}")

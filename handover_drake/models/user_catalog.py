@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from handover_drake.models.catalog import Catalog, CatalogError, load_catalog, object_class
+from handover_drake.models.catalog import YAML_LOADER, Catalog, CatalogError, load_catalog, object_class
 
 PIPELINE_VERSION = 1                # bump when the assets a mesh becomes change
 DEFAULT_DENSITY_KG_M3 = 500.0
@@ -117,7 +117,7 @@ def read_catalog_file(path: str | Path, named_colours: dict[str, list[float]],
     if not path.exists():
         raise CatalogError(f"catalog file not found: {path}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=YAML_LOADER)
     except yaml.YAMLError as error:
         raise CatalogError(f"{path}: malformed YAML: {error}") from None
     if not isinstance(data, dict) or not isinstance(data.get("classes"), dict) or not data["classes"]:
@@ -273,7 +273,7 @@ def processed_mesh(where: _Where, mesh_path: Path, scale: float, boxes: dict) ->
     folder = cache_dir() / "meshes" / _class_key(mesh_path, scale, boxes)
     summary = folder / "geometry.yaml"
     if summary.exists():
-        geometry = yaml.safe_load(summary.read_text())
+        geometry = yaml.load(summary.read_text(), Loader=YAML_LOADER)
         return geometry, {"asset_dir": str(folder), "watertight": geometry["watertight"],
                           "notes": tuple(geometry["notes"]), "seconds": 0.0, "cached": True}
     start = time.perf_counter()

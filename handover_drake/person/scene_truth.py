@@ -63,12 +63,17 @@ class CameraView:
     X_WC: np.ndarray | None = None     # the camera pose of the frame
 
 
-def camera_frame(scenario):
-    """(rgb, depth m, labels, X_WC 4x4, station) of the scenario's wrist camera at the observation pose."""
+def camera_frame(scenario, station=None):
+    """(rgb, depth m, labels, X_WC 4x4, station) of the scenario's wrist camera at the observation pose.
+    `station`: the scenario's, built already (`build_station`; its default state is that pose), rendered from
+    a context of its own: the same pictures as a station built for them, without building one (0.3 s)."""
     from handover_drake.images import depth_array
     from handover_drake.station import build_holding_diagram
 
-    diagram, station = build_holding_diagram(scenario)
+    if station is None:
+        diagram, station = build_holding_diagram(scenario)
+    else:
+        diagram = station.diagram
     context = diagram.CreateDefaultContext()
     return (rgb_array(diagram.GetOutputPort("camera.rgb_image").Eval(context)),
             depth_array(diagram.GetOutputPort("camera.depth_image").Eval(context)),
@@ -76,7 +81,8 @@ def camera_frame(scenario):
             diagram.GetOutputPort("camera.X_WC").Eval(context).GetAsMatrix4(), station)
 
 
-def render_view(scenario) -> CameraView:
-    """Build the scenario's station, render the wrist camera at the observation pose."""
-    rgb, _, labels, X_WC, station = camera_frame(scenario)
+def render_view(scenario, station=None) -> CameraView:
+    """Render the scenario's wrist camera at the observation pose (`camera_frame`: on `station`, else one built
+    for it)."""
+    rgb, _, labels, X_WC, station = camera_frame(scenario, station)
     return CameraView(rgb, labels, objects_in_view(station, labels), X_WC)

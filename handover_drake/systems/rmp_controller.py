@@ -91,13 +91,15 @@ class RmpController(LeafSystem):
         if last_qdd is None:
             return self.torques(x, X_WD, obstacles, q_goal, integral, last_qdd, observer, opening_m)
         q, v = np.ascontiguousarray(x[:n], dtype=float), np.ascontiguousarray(x[n:], dtype=float)
-        observer = np.full(n + 3, np.nan) if observer is None else np.asarray(observer, float)
+        # Copies, writable: the Diagram's discrete state reads are read-only views, and numba compiles (and loads
+        # from its cache, 0.5 s) another `step` for read-only arrays than `controller_step.warm_up`'s.
+        observer = np.full(n + 3, np.nan) if observer is None else np.array(observer, float)
         M = np.ascontiguousarray(self._arm.mass_matrix(q)) if np.all(np.isfinite(observer)) else _NO_MASS
         policy = self._policy
         reference, kind = policy.route(q_goal, n)
         qdd, clearance, integral_new, estimate, support, ok = controller_step.step(
             q, v, np.ascontiguousarray(X_WD, dtype=float), *policy.obstacle_arrays(tuple(obstacles)), reference, kind,
-            np.zeros(12) if integral is None else np.asarray(integral, float), np.asarray(last_qdd, float), observer,
+            np.zeros(12) if integral is None else np.array(integral, float), np.array(last_qdd, float), observer,
             M, np.nan if opening_m is None else float(opening_m), *self._arm.chain(), *self._arm.fingers(),
             self._arm.radii, policy.lower, policy.upper, policy.cap, policy.parameters,
             self._settings[0], self._settings[1], self._period, self._max_jerk)
