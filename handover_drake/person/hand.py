@@ -134,7 +134,8 @@ class HandModel:
             moved = self.rest_com_W is None or \
                 np.linalg.norm(X_WO[:3, :3] @ self.com_O + X_WO[:3, 3] - self.rest_com_W) >= c.min_moved_m
             if not (c.willing and near and still and moved and target[2] >= c.min_height_m):
-                return dataclasses.replace(s, settled_since_s=None)
+                # Unchanged while it waits for nothing (most of an episode's 500 Hz steps): the same state.
+                return s if s.settled_since_s is None else dataclasses.replace(s, settled_since_s=None)
             since = s.settled_since_s if s.settled_since_s is not None else t
             if t - since < c.settled_s:
                 return dataclasses.replace(s, settled_since_s=since)

@@ -130,7 +130,7 @@ class SimulatedHand(LeafSystem):
                                    poses[int(self._gripper_body)].translation())
 
     def _update(self, context, discrete_state) -> None:
-        old = self.hand_state(context)
+        old = stored = self.hand_state(context)
         k = self._chosen_index(context)
         step = round(context.get_time() / self._period)
         if len(self._candidates) > 1 and old.mode == "wait" and step % WATCH_EVERY == 0:
@@ -141,6 +141,8 @@ class SimulatedHand(LeafSystem):
         model = self._candidates[k][0]
         X_WO, V_WO = self._object(context, k)
         new = model.step(old, context.get_time(), self._period, X_WO, V_WO[3:])
+        if new is stored:                          # waiting, nothing changed: the state stays as it is
+            return
         if old.mode != "hold" and new.mode == "hold":
             discrete_state.get_mutable_vector(self._grip_width).SetFromVector([self._gripper.Eval(context)[0]])
         discrete_state.get_mutable_vector(self._state).SetFromVector(state_to_vector(new))
