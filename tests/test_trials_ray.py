@@ -102,3 +102,14 @@ def test_the_gaze_and_selection_scenes_on_ray_give_the_report_of_one_process(tmp
         one, on_ray = (json.loads((tmp_path / protocol / name / f"{protocol}.json").read_text()) for name in ("one", "ray"))
         assert one == on_ray and one["errors"] == 0
         assert len((tmp_path / protocol / "ray" / f"{protocol}.trials.jsonl").read_text().splitlines()) == 2
+
+
+def test_the_gaze_margin_on_ray_gives_the_report_of_one_process_a_trial_per_participant_and_size(tmp_path):
+    common = ["evaluate", "--protocol", "gaze-margin", "--trials", "1", "--quiet"]
+    assert main([*common, "--out", str(tmp_path / "one")]) == 0
+    assert main([*common, "--workers", "2", "--engine", "ray", "--out", str(tmp_path / "ray")]) == 0
+    one, on_ray = (json.loads((tmp_path / name / "gaze-margin.json").read_text()) for name in ("one", "ray"))
+    assert one == on_ray and one["errors"] == 0
+    lines = (tmp_path / "ray" / "gaze-margin.trials.jsonl").read_text().splitlines()
+    assert len(lines) == len(one["settings"]["sizes_cm"]) * len(one["per_participant_cm"]["small"]) == 9
+    assert (tmp_path / "ray" / "gaze-margin.md").read_text() == (tmp_path / "one" / "gaze-margin.md").read_text()

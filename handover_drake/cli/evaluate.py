@@ -34,7 +34,7 @@ def _gaze(args, scenario: Scenario, out: Path) -> str:
 def _gaze_margin(args, scenario: Scenario, out: Path) -> str:
     from handover_drake.evaluation import gaze_protocol as gp
     results = gp.run_margin_protocol(scenario, seed=args.seed, trials_per_gap=args.trials, noise_deg=args.noise_deg,
-                                     progress=not args.quiet)
+                                     progress=not args.quiet, out_dir=out, workers=args.workers)
     gp.write_outputs(out, "gaze-margin", results, gp.margin_markdown(results))
     return gp.margin_markdown(results)
 

@@ -225,49 +225,66 @@ def pair_on_table(scenario: Scenario, X_WC, X_WT, along_cm: float, across_cm: fl
     return objects
 
 
+def run_margin_pair(spec: dict, scenario: Scenario, X_WC: np.ndarray, noise_deg: float | None = None) -> dict:
+    """One trial of `run_margin_protocol`: one participant and one object size, the gap narrowed from 10 cm in
+    0.25 cm steps until fewer than `threshold` of `trials_per_gap` looks pick the right one of the two.
+    {"smallest_cm": the last gap that passed (None: not even 10 cm), "rates": {gap: success rate}}."""
+    from pydrake.math import RigidTransform
+
+    from handover_drake.station import table_pose
+
+    camera, X_WT = RigidTransform(np.asarray(X_WC, float)), table_pose(scenario)
+    along, across = MARGIN_SIZES_CM[spec["size"]]
+    p_index, seed, trials_per_gap = spec["participant"], spec["seed"], spec["trials_per_gap"]
+    profile = participants(noise_deg)[p_index]
+    smallest, rates = None, {}
+    for g_index, gap in enumerate(np.round(np.arange(10.0, 0.0, -0.25), 2)):
+        rng = np.random.default_rng([seed, p_index, g_index, int(along * 10)])
+        wins = 0
+        for trial in range(trials_per_gap):
+            pair = pair_on_table(scenario, camera, X_WT, along, across, gap, rng.choice([0.0, np.pi / 2]),
+                                 rng.uniform(-0.05, 0.05, 2))
+            result = run_gaze_trial(scenario, pair, pair[trial % 2], None, profile, seed=int(rng.integers(1 << 31)))
+            wins += result["success"]
+        rates[float(gap)] = wins / trials_per_gap
+        if rates[float(gap)] < spec["threshold"]:
+            break
+        smallest = float(gap)
+    return {"smallest_cm": smallest, "rates": rates}
+
+
 def run_margin_protocol(scenario: Scenario, seed: int = 0, trials_per_gap: int = 10, noise_deg: float | None = None,
                         threshold: float = 0.8, progress: bool = True,
-                        sizes: tuple[str, ...] = tuple(MARGIN_SIZES_CM)) -> dict:
-    """Smallest gap (cm) at which each participant still selects the right one of two identical objects."""
-    from tqdm import tqdm
+                        sizes: tuple[str, ...] = tuple(MARGIN_SIZES_CM), out_dir: Path | None = None,
+                        workers: int = 1) -> dict:
+    """Smallest gap (cm) at which each participant still selects the right one of two identical objects: each
+    participant and size a trial (`run_margin_pair`) on `run_trials`' engine, logged to
+    OUT/gaze-margin.trials.jsonl (resumed from there; no `out_dir`: a temporary folder)."""
+    import functools
 
-    from handover_drake.station import build_holding_diagram, table_pose
+    from handover_drake.evaluation.trials import run_logged
+    from handover_drake.station import build_holding_diagram
 
     diagram, _ = build_holding_diagram(with_overrides(scenario, seed=seed, count=1))
-    X_WC = diagram.GetOutputPort("camera.X_WC").Eval(diagram.CreateDefaultContext())
-    X_WT = table_pose(scenario)
-    gaps = np.round(np.arange(10.0, 0.0, -0.25), 2)
+    X_WC = diagram.GetOutputPort("camera.X_WC").Eval(diagram.CreateDefaultContext()).GetAsMatrix4()
     people = participants(noise_deg)
+    specs = [{"size": size, "participant": p_index, "seed": seed, "trials_per_gap": trials_per_gap,
+              "threshold": threshold} for size in sizes for p_index in range(len(people))]
+    run = functools.partial(run_margin_pair, scenario=scenario, X_WC=X_WC, noise_deg=noise_deg)
+    records = run_logged(specs, run, out_dir, "gaze-margin", workers, progress)
     results: dict = {"min_gap_cm": {}, "per_participant_cm": {}, "success_by_gap": {}, "paper_cm": PAPER_MARGIN_CM,
                      "settings": {"seed": seed, "trials_per_gap": trials_per_gap, "threshold": threshold,
-                                  "noise_deg": noise_deg, "sizes_cm": MARGIN_SIZES_CM}}
-    total = len(sizes) * len(people)
-    with tqdm(total=total, desc="gaze-margin", disable=not progress) as bar:
-        for size in sizes:
-            along, across = MARGIN_SIZES_CM[size]
-            results["per_participant_cm"][size] = {}
-            results["success_by_gap"][size] = {}
-            for p_index, profile in enumerate(people):
-                smallest, rates = None, {}
-                for g_index, gap in enumerate(gaps):
-                    rng = np.random.default_rng([seed, p_index, g_index, int(along * 10)])
-                    wins = 0
-                    for trial in range(trials_per_gap):
-                        pair = pair_on_table(scenario, X_WC, X_WT, along, across, gap,
-                                             rng.choice([0.0, np.pi / 2]), rng.uniform(-0.05, 0.05, 2))
-                        target = pair[trial % 2]
-                        result = run_gaze_trial(scenario, pair, target, None, profile,
-                                                seed=int(rng.integers(1 << 31)))
-                        wins += result["success"]
-                    rates[float(gap)] = wins / trials_per_gap
-                    if rates[float(gap)] < threshold:
-                        break
-                    smallest = float(gap)
-                results["per_participant_cm"][size][profile.name] = smallest
-                results["success_by_gap"][size][profile.name] = rates
-                bar.update()
-            values = [v for v in results["per_participant_cm"][size].values() if v is not None]
-            results["min_gap_cm"][size] = round(float(np.mean(values)), 2) if len(values) == len(people) else None
+                                  "noise_deg": noise_deg, "sizes_cm": MARGIN_SIZES_CM},
+                     "errors": sum("traceback" in r for r in records)}
+    for size in sizes:
+        results["per_participant_cm"][size], results["success_by_gap"][size] = {}, {}
+        for spec, record in zip(specs, records):
+            if spec["size"] == size and "traceback" not in record:
+                name = people[spec["participant"]].name
+                results["per_participant_cm"][size][name] = record["smallest_cm"]
+                results["success_by_gap"][size][name] = {float(gap): rate for gap, rate in record["rates"].items()}
+        values = [v for v in results["per_participant_cm"][size].values() if v is not None]
+        results["min_gap_cm"][size] = round(float(np.mean(values)), 2) if len(values) == len(people) else None
     return results
 
 
