@@ -93,6 +93,18 @@ def test_the_arm_reaches_a_pose_within_5_mm_and_3_degrees_and_stops_within_its_l
     assert np.all(data[:6] >= arm.lower[:, None]) and np.all(data[:6] <= arm.upper[:, None])
 
 
+def test_a_diagram_steps_the_controller_with_the_one_compiled_step_its_warm_up_loads(scenario, arm):
+    # numba keeps a specialisation per argument type, and a read-only array (Drake's discrete state views)
+    # is another type than a writable one: the Diagram's reads had loaded a second step at its first step.
+    from handover_drake.rmp import controller_step
+
+    controller_step.warm_up()
+    loaded = set(controller_step.step.signatures)
+    data, _ = reach(scenario, arm, arm.grasp_pose(np.asarray(scenario.robot.observation_q)), seconds=0.05)
+    assert data.shape[1] >= 5                                       # it ran: 50 ms of 500 Hz steps, logged at 100 Hz
+    assert set(controller_step.step.signatures) == loaded
+
+
 def test_the_arm_keeps_clear_of_the_table_when_the_goal_is_through_it(scenario, arm):
     """A goal 10 cm under the table top, straight below the gripper: the arm stops above the table."""
     q0 = np.asarray(scenario.robot.observation_q)
