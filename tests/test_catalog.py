@@ -74,3 +74,15 @@ def test_a_missing_asset_is_named(catalog, tmp_path, monkeypatch):
     monkeypatch.setattr(catalog_module, "OBJECTS_DIR", tmp_path)
     with pytest.raises(CatalogError, match="missing asset .*mug"):
         object_sdf(catalog.get("mug"), "red", 1.0, "m")
+
+
+def test_the_catalog_files_parse_the_same_with_libyaml_as_with_the_python_parser():
+    import yaml
+
+    from handover_drake.models.catalog import OBJECTS_DIR, YAML_LOADER
+
+    files = [OBJECTS_DIR / "classes.yaml", *sorted(OBJECTS_DIR.glob("*/geometry.yaml"))]
+    assert len(files) == 26
+    for path in files:
+        text = path.read_text()
+        assert yaml.load(text, Loader=YAML_LOADER) == yaml.safe_load(text), path.name

@@ -117,3 +117,17 @@ def test_the_objects_feet_touch_the_table_but_never_the_gripper(small_scenario):
         assert all(inspector.CollisionFiltered(f, r) for f in feet for r in robot)
         assert not any(inspector.CollisionFiltered(b, r) for b in body for r in robot)
         assert not any(inspector.CollisionFiltered(f, t) for f in feet for t in geometries(table, lambda n: True))
+
+
+def test_the_wrist_camera_renders_the_same_pictures_on_a_built_station_as_on_one_built_for_them(small_scenario):
+    # The demo renders its view on the handover Diagram's own station (its default state is the observation
+    # pose) instead of building a second station for it: the same pictures, bit for bit.
+    from handover_drake.person.scene_truth import camera_frame, render_view
+
+    alone = camera_frame(small_scenario)
+    on_built = camera_frame(small_scenario, build_station(small_scenario))
+    for a, b in zip(alone[:4], on_built[:4]):            # rgb, depth, labels, X_WC
+        assert np.array_equal(a, b, equal_nan=True)
+    assert alone[0].std() > 10 and np.count_nonzero(alone[2] >= LABEL_OBJECT_BASE) > 100   # a real picture
+    view = render_view(small_scenario, build_station(small_scenario))
+    assert [o.name for o in view.objects] == [o.name for o in render_view(small_scenario).objects]
