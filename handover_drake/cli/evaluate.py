@@ -130,8 +130,9 @@ def add(verbs) -> None:
                           help="parallel processes (gaze, gaze-margin, selection, grasp-preference, stability, e2e, "
                                "novel-objects)")
     evaluate.add_argument("--engine", choices=("processes", "ray"), default="processes",
-                          help="processes (--workers on this machine) or ray: every gaze, selection and grasp-preference scene, every "
-                               "gaze-margin participant and size, and every stability, e2e and novel-objects trial a Ray task, on a local Ray or a cluster (--address); the "
+                          help="processes (--workers on this machine) or ray: every gaze, selection and "
+                               "grasp-preference scene, every gaze-margin participant and size, and every stability, "
+                               "e2e and novel-objects trial a Ray task, on a local Ray or a cluster (--address); the "
                                "same records, resumable either way")
     evaluate.add_argument("--address", help="the Ray cluster to join (auto, ray://host:port; default: start a "
                                             "local Ray with --workers CPUs)")

@@ -58,6 +58,7 @@ def run_e2e_episode(spec: dict, monitor_dir: str | None = None) -> dict:
     if monitor_dir is not None:
         from handover_drake.monitor.recording import MonitorRecorder
         recorder = MonitorRecorder(Path(monitor_dir) / f"{spec['scene_seed']}_{spec['request']}")
+
     def prepare():
         view = render_view(scenario)
         return scenario, request_for(spec, view), {}, view

@@ -130,11 +130,12 @@ def run_gaze_protocol(scenario: Scenario, scenes: int = 50, seed: int = 0, noise
     records = run_logged(specs, run, out_dir, "gaze", workers, progress)
     trials: list[dict] = [trial for record in records for trial in record.get("trials", [])]   # none in an error
     example = None
-    if trials:
-        view = render_view(with_overrides(scenario, seed=specs[0]["scene_seed"], count=9))
-        target = _picks(view, specs[0]["scene_seed"])[0]
-        example = {"view": view, "trial": trials[0], "profile": people[0], "target": target,
-                   "part": load_catalog().get(target.class_name).standard_part}
+    if trials:                                   # the first trial's scene, target and participant
+        first = trials[0]
+        view = render_view(with_overrides(scenario, seed=first["scene_seed"], count=9))
+        target = _picks(view, first["scene_seed"])[first["object"] - 1]
+        example = {"view": view, "trial": first, "profile": next(p for p in people if p.name == first["participant"]),
+                   "target": target, "part": load_catalog().get(target.class_name).standard_part}
     report = {"overall": _summary(trials), "participants": {}, "paper": PAPER_TABLE_1,
               "settings": {"scenes": scenes, "seed": seed, "noise_deg": noise_deg, "alpha": scenario.gaze.alpha,
                            "beta": scenario.gaze.beta, "sigma_px": scenario.gaze.sigma_px,

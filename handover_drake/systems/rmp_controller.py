@@ -91,8 +91,9 @@ class RmpController(LeafSystem):
         if last_qdd is None:
             return self.torques(x, X_WD, obstacles, q_goal, integral, last_qdd, observer, opening_m)
         q, v = np.ascontiguousarray(x[:n], dtype=float), np.ascontiguousarray(x[n:], dtype=float)
-        # Copies, writable: the Diagram's discrete state reads are read-only views, and numba compiles (and loads
-        # from its cache, 0.5 s) another `step` for read-only arrays than `controller_step.warm_up`'s.
+        # The observer, integral and last qdd as writable copies: the Diagram's discrete state reads are read-only
+        # views, and numba compiles (and loads from its cache, 0.5 s) another `step` for read-only arrays than
+        # `controller_step.warm_up`'s.
         observer = np.full(n + 3, np.nan) if observer is None else np.array(observer, float)
         M = np.ascontiguousarray(self._arm.mass_matrix(q)) if np.all(np.isfinite(observer)) else _NO_MASS
         policy = self._policy
