@@ -54,6 +54,44 @@ CONTROL_SPHERES = (
 )
 
 
+@dataclass(frozen=True)
+class LinkCapsule:
+    """A link's collision capsule: frame name, the ends of its axis in that frame, radius."""
+
+    frame: str
+    a_F: tuple[float, float, float]
+    b_F: tuple[float, float, float]
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class GripperBox:
+    """A box of the gripper's collision geometry in the grasp frame: centre, half extents along G's axes."""
+
+    name: str
+    centre_G: tuple[float, float, float]
+    half_m: tuple[float, float, float]
+
+
+# The self-collision check's geometry, where the gripper meets the arm: the collision capsules of the
+# upper arm and the forearm as ur5e.urdf has them, and the gripper's boxes as parallel_gripper.sdf has
+# them (its grasp frame sits 0.135 m up gripper_base). The control spheres leave the forearm's wrist end
+# (x -0.39 to -0.44) and gaps between their centres uncovered, and a box's corners stick 2 cm out of them:
+# measured, a drill's route from the observation pose ran the housing 10 mm into the forearm with every
+# sphere 1.5 cm apart, and the arm stopped against itself (Table 6, seed 160).
+LINK_CAPSULES = (
+    LinkCapsule("upper_arm_link", (0.0, 0.0, 0.138), (-0.425, 0.0, 0.138), 0.056),
+    LinkCapsule("forearm_link", (0.0, 0.0, 0.007), (-0.3922, 0.0, 0.007), 0.045),
+)
+GRIPPER_BOXES = (
+    GripperBox("housing", (0.0, 0.0, -0.083), (0.06, 0.025, 0.04)),
+    GripperBox("camera_mount", (0.0, 0.045, -0.105), (0.045, 0.02, 0.0125)),
+    # Both fingers and their pads at any opening: each finger's box spans x 6-21 mm past its joint value
+    # (0-42.5 mm), its pad 0-6 mm; z 84-156 mm up gripper_base.
+    GripperBox("fingers", (0.0, 0.0, -0.015), (0.0635, 0.011, 0.036)),
+)
+
+
 class ArmModel:
     """Kinematics, Jacobians and inverse dynamics of the control plant, as numpy arrays."""
 
@@ -82,22 +120,25 @@ class ArmModel:
         self._long_links = np.array([s.frame in ("upper_arm_link", "forearm_link") for s in spheres])
         self._links = np.array([not s.gripper and s.radius_m > 0 for s in spheres])   # the arm's own spheres
         self._p_G = np.array([s.p_F if s.gripper else (np.nan,) * 3 for s in spheres], float)
-        # Pairs that can meet when the arm folds: the gripper against the upper arm and the whole forearm;
-        # the wrist's own links against the upper arm and the forearm's elbow end.
+        # What can meet when the arm folds: the gripper and the long links (checked on their collision
+        # geometry, `LINK_CAPSULES` and `GRIPPER_BOXES`); the wrist's own links and the upper arm or the
+        # forearm's elbow end, and both and the shoulder (on the spheres).
         gripper = [k for k, s in enumerate(spheres) if s.gripper and s.radius_m > 0]
         wrist = [k for k, s in enumerate(spheres) if s.frame in ("wrist_2_link", "wrist_3_link")]
         upper = [k for k, s in enumerate(spheres) if s.frame == "upper_arm_link"]
-        forearm = [k for k, s in enumerate(spheres) if s.frame == "forearm_link"]
-        elbow_end = [k for k in forearm if spheres[k].p_F[0] > -0.25]
-        pairs = [(a, b) for a in gripper for b in upper + forearm] + [(a, b) for a in wrist for b in upper + elbow_end]
-        self._self_pairs = (np.array([a for a, _ in pairs]), np.array([b for _, b in pairs]))
+        elbow_end = [k for k, s in enumerate(spheres) if s.frame == "forearm_link" and s.p_F[0] > -0.25]
+        pairs = [(a, b) for a in wrist for b in upper + elbow_end]
+        self._self_pairs = (np.array([a for a, _ in pairs], dtype=np.int64),
+                            np.array([b for _, b in pairs], dtype=np.int64))
+        self._near_shoulder = np.array(gripper + wrist, dtype=np.int64)
         actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
         self.effort_limits = np.array([a.effort_limit() for a in actuators])
         self.lower = plant.GetPositionLowerLimits()
         self.upper = plant.GetPositionUpperLimits()
         self.velocity_limits = plant.GetVelocityUpperLimits()
-        self._chain = _dh_chain(self, [*(s.frame for s in spheres), "shoulder_link"],
-                                np.array([*(s.p_F for s in spheres), (0.0, 0.0, 0.0)], float))
+        frames, points = _geometry_points(spheres)
+        self._chain = _dh_chain(self, frames, points)
+        self._geometry = _geometry_layout(len(spheres) + 1)
         self._X_6G = _grasp_frame_in_tool0(self, self._chain[0])
         P = len(spheres)
         self._open_chain = (self._chain[0], self._X_6G, np.ascontiguousarray(self._chain[1][:P]),
@@ -188,23 +229,30 @@ class ArmModel:
         return self.plant.CalcInverseDynamics(self.context, vdot, forces)
 
     def self_collision_free(self, q: np.ndarray, margin_m: float = 0.015) -> bool:
-        """No sphere of the gripper or the wrist comes within `margin_m` of the upper arm, the shoulder
-        or the far end of the forearm (the UR5e folds its gripper into itself at large elbow angles).
-        Through the plant; the planner checks many configurations at once (`self_collision_free_many`)."""
+        """The gripper's boxes `margin_m` or more from the upper arm's and the forearm's capsules, and no
+        sphere of the gripper or the wrist within `margin_m` of the shoulder, the upper arm or the forearm's
+        elbow end (the UR5e folds its gripper into itself at large elbow angles). Through the plant; the
+        planner checks many configurations at once (`self_collision_free_many`)."""
         return bool(self._free_of_itself(self._plant_points(q), margin_m)[0])
 
     def self_collision_free_many(self, Q: np.ndarray, margin_m: float = 0.015) -> np.ndarray:
         """`self_collision_free` for k rows of joint angles at once, (k,) bool (the planner's route checks)."""
-        return self._free_of_itself(self.sphere_positions_many(Q), margin_m)
+        return self._free_of_itself(self._points_many(Q), margin_m)
 
     def links_above_many(self, Q: np.ndarray, z_m: float) -> np.ndarray:
         """`links_above` for k rows of joint angles at once, (k,) bool."""
         return self._above(self.sphere_positions_many(Q), z_m)
 
     def free_and_above_many(self, Q: np.ndarray, z_m: float, margin_m: float = 0.015) -> np.ndarray:
-        """`self_collision_free_many` and `links_above_many` from one evaluation of the spheres."""
-        p = self.sphere_positions_many(Q)
+        """`self_collision_free_many` and `links_above_many` from one evaluation of the points."""
+        p = self._points_many(Q)
         return self._free_of_itself(p, margin_m) & self._above(p, z_m)
+
+    def gripper_gaps_many(self, Q: np.ndarray) -> np.ndarray:
+        """(k, boxes, capsules): each of the gripper's boxes' distance from each long link's capsule (m; 0 where
+        they overlap), for k rows of joint angles."""
+        rows, half, ends, radii = self._geometry
+        return _box_capsule_gaps(np.ascontiguousarray(self._points_many(Q)), rows, half, ends, radii)
 
     def obstacle_gaps_many(self, Q: np.ndarray, centres_W: np.ndarray, radii_m: np.ndarray) -> np.ndarray:
         """(k,): for k rows of joint angles, the smallest gap between the arm's own spheres (the links', not
@@ -219,9 +267,11 @@ class ArmModel:
         return gaps.reshape(len(Q), -1).min(axis=1)
 
     def _free_of_itself(self, p: np.ndarray, margin_m: float) -> np.ndarray:
-        """(k,) on (k, P + 1, 3) sphere centres (the shoulder last): `self_collision_free`'s rule."""
+        """(k,) on (k, points, 3) (`_points_many`'s layout): `self_collision_free`'s rule."""
         a, b = self._self_pairs
-        return _free_of_itself(np.ascontiguousarray(p), self._radii, a, b, float(margin_m))
+        rows, half, ends, radii = self._geometry
+        return _free_of_itself(np.ascontiguousarray(p), self._radii, a, b, self._near_shoulder, len(self.spheres),
+                               rows, half, ends, radii, float(margin_m))
 
     def _above(self, p: np.ndarray, z_m: float) -> np.ndarray:
         """(k,) on (k, P + 1, 3) sphere centres: `links_above`'s rule."""
@@ -231,6 +281,11 @@ class ArmModel:
     def sphere_positions_many(self, Q: np.ndarray) -> np.ndarray:
         """(k, P + 1, 3): the control spheres' centres for k rows of joint angles, the shoulder's origin
         last; by the UR5e's closed-form kinematics (`_dh_chain`), 1e-15 m from the plant's."""
+        return self._points_many(Q)[:, :len(self.spheres) + 1]
+
+    def _points_many(self, Q: np.ndarray) -> np.ndarray:
+        """(k, points, 3): `sphere_positions_many`'s, then the self-collision geometry's points
+        (`_geometry_points`)."""
         X_W0, joint, p_J = self._chain
         return points_many(Q, joint, p_J) @ X_W0[:3, :3].T + X_W0[:3, 3]
 
@@ -240,12 +295,12 @@ class ArmModel:
         return bool(self._above(self._plant_points(q), z_m)[0])
 
     def _plant_points(self, q: np.ndarray) -> np.ndarray:
-        """(1, P + 1, 3): `sphere_positions` through the plant and the shoulder's origin, as
-        `sphere_positions_many` lays them out."""
-        p = self.sphere_positions(q)
-        shoulder = self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName("shoulder_link"),
-                                                  np.zeros((3, 1)), self.world).T
-        return np.vstack([p, shoulder])[None]
+        """(1, points, 3): `_points_many`'s points through the plant."""
+        self.plant.SetPositions(self.context, q)
+        frames, points = _geometry_points(self.spheres)
+        return np.array([self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName(name),
+                                                        p.reshape(3, 1), self.world)[:, 0]
+                         for name, p in zip(frames, points)])[None]
 
     def sphere_positions(self, q: np.ndarray) -> np.ndarray:
         """(P, 3) centres of the control spheres at joint angles q."""
@@ -261,21 +316,113 @@ class ArmModel:
         return self.plant.CalcRelativeTransform(self.context, self.world, self.grasp_frame).GetAsMatrix4()
 
 
+def _geometry_points(spheres: tuple[SphereOnLink, ...]) -> tuple[list[str], np.ndarray]:
+    """The points the self-collision check follows, (frame names, points in them): the spheres' centres, the
+    shoulder's origin, each capsule's two ends, and each gripper box's centre and the tips of its unit axes
+    (`_geometry_layout` says which is where)."""
+    frames = [*(s.frame for s in spheres), "shoulder_link"]
+    points = [*(s.p_F for s in spheres), (0.0, 0.0, 0.0)]
+    for capsule in LINK_CAPSULES:
+        frames += [capsule.frame] * 2
+        points += [capsule.a_F, capsule.b_F]
+    for box in GRIPPER_BOXES:
+        frames += ["grasp_frame"] * 4
+        points += [box.centre_G, *(tuple(np.add(box.centre_G, axis)) for axis in np.eye(3))]
+    return frames, np.array(points, float)
+
+
+def _geometry_layout(first: int) -> tuple[np.ndarray, ...]:
+    """Where `_geometry_points` puts the geometry, its points from row `first` on: (each box's first row,
+    (boxes, 3) half extents, (capsules, 2) rows of the capsules' ends, their radii)."""
+    ends = first + np.arange(2 * len(LINK_CAPSULES), dtype=np.int64).reshape(-1, 2)
+    rows = first + 2 * len(LINK_CAPSULES) + 4 * np.arange(len(GRIPPER_BOXES), dtype=np.int64)
+    return (rows, np.array([box.half_m for box in GRIPPER_BOXES], float), ends,
+            np.array([capsule.radius_m for capsule in LINK_CAPSULES], float))
+
+
 @numba.njit(cache=True)
-def _free_of_itself(p, radii, a, b, margin_m):   # pragma: no cover (compiled)
-    """(k,): every pair (a, b) `margin_m` apart, and every sphere `a` 8 cm plus that from the shoulder (last)."""
+def _point_box(x, c, U, h):   # pragma: no cover (compiled)
+    """The distance from point x to the box at c with unit axes U (rows) and half extents h; 0 inside."""
+    total = 0.0
+    for i in range(3):
+        d = abs((x[0] - c[0]) * U[i, 0] + (x[1] - c[1]) * U[i, 1] + (x[2] - c[2]) * U[i, 2]) - h[i]
+        if d > 0.0:
+            total += d * d
+    return np.sqrt(total)
+
+
+@numba.njit(cache=True)
+def _box_segment(c, U, h, a, b, enough):   # pragma: no cover (compiled)
+    """The distance from the box (c, U, h) to the segment a-b; any value over `enough` once it is clearly more.
+    A point's distance to a convex set is convex along a line: golden-section search over the segment."""
+    ab = b - a
+    t = min(1.0, max(0.0, np.dot(c - a, ab) / max(np.dot(ab, ab), 1e-18)))
+    reach = np.sqrt(h[0] ** 2 + h[1] ** 2 + h[2] ** 2)
+    if np.linalg.norm(a + t * ab - c) - reach > enough:     # the box's bounding sphere clear of the segment
+        return np.linalg.norm(a + t * ab - c) - reach
+    lo, hi, g = 0.0, 1.0, 0.6180339887498949
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = _point_box(a + x1 * ab, c, U, h), _point_box(a + x2 * ab, c, U, h)
+    for _ in range(36):                                    # 0.618^36: 3e-8 of a 0.43 m link
+        if f1 <= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = _point_box(a + x1 * ab, c, U, h)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = _point_box(a + x2 * ab, c, U, h)
+    return min(f1, f2, _point_box(a, c, U, h), _point_box(b, c, U, h))
+
+
+@numba.njit(cache=True)
+def _box_capsule_gaps(p, rows, half, ends, radii):   # pragma: no cover (compiled)
+    """(k, boxes, capsules): each box's distance from each capsule, on `_points_many`'s points."""
+    out = np.empty((p.shape[0], rows.shape[0], ends.shape[0]))
+    U = np.empty((3, 3))
+    for k in range(p.shape[0]):
+        for m in range(rows.shape[0]):
+            c = p[k, rows[m]]
+            for i in range(3):
+                U[i] = p[k, rows[m] + 1 + i] - c
+            for n in range(ends.shape[0]):
+                out[k, m, n] = _box_segment(c, U, half[m], p[k, ends[n, 0]], p[k, ends[n, 1]], np.inf) - radii[n]
+    return out
+
+
+@numba.njit(cache=True)
+def _free_of_itself(p, radii, a, b, near_shoulder, shoulder, rows, half, ends, capsule_radii,
+                    margin_m):   # pragma: no cover (compiled)
+    """(k,): every sphere pair (a, b) `margin_m` apart, every sphere of `near_shoulder` 8 cm plus that from the
+    shoulder's origin (row `shoulder`), and every gripper box `margin_m` from every capsule."""
     free = np.ones(p.shape[0], np.bool_)
-    shoulder = p.shape[1] - 1
+    U = np.empty((3, 3))
     for k in range(p.shape[0]):
         for n in range(a.shape[0]):
             i, j = a[n], b[n]
             gap = np.sqrt((p[k, i, 0] - p[k, j, 0]) ** 2 + (p[k, i, 1] - p[k, j, 1]) ** 2
                           + (p[k, i, 2] - p[k, j, 2]) ** 2) - radii[i] - radii[j]
-            away = np.sqrt((p[k, i, 0] - p[k, shoulder, 0]) ** 2 + (p[k, i, 1] - p[k, shoulder, 1]) ** 2
-                           + (p[k, i, 2] - p[k, shoulder, 2]) ** 2) - radii[i]
-            if not (gap >= margin_m and away > 0.08 + margin_m):
+            if not gap >= margin_m:
                 free[k] = False
                 break
+        for i in near_shoulder:
+            if not free[k]:
+                break
+            away = np.sqrt((p[k, i, 0] - p[k, shoulder, 0]) ** 2 + (p[k, i, 1] - p[k, shoulder, 1]) ** 2
+                           + (p[k, i, 2] - p[k, shoulder, 2]) ** 2) - radii[i]
+            if not away > 0.08 + margin_m:
+                free[k] = False
+        for m in range(rows.shape[0]):
+            if not free[k]:
+                break
+            c = p[k, rows[m]]
+            for i in range(3):
+                U[i] = p[k, rows[m] + 1 + i] - c
+            for n in range(ends.shape[0]):
+                enough = margin_m + capsule_radii[n]
+                if not _box_segment(c, U, half[m], p[k, ends[n, 0]], p[k, ends[n, 1]], enough) >= enough:
+                    free[k] = False
+                    break
     return free
 
 

@@ -217,3 +217,74 @@ def test_the_compiled_limits_turn_gives_the_numpy_choices_bit_for_bit():
         assert all(np.array_equal(a, b) for a, b in zip(compiled, reference_answer))
         kept.append(len(compiled) / max(len(solutions), 1))
     assert 0.0 < np.mean(kept) < 1.0                               # some solutions turned out of the limits
+
+
+def _gripper_gaps_in_the_station(scenario, Q):
+    """For each configuration, the station's own signed distance (its scene graph) between each gripper
+    geometry (housing, camera_mount; finger and pad as `fingers`) and the upper arm's and forearm's capsules:
+    {(name, link index): distance} per row of Q."""
+    from handover_drake.arm_model import LINK_CAPSULES
+    from handover_drake.station import build_holding_diagram
+
+    root, station = build_holding_diagram(scenario)
+    plant, scene_graph = station.plant, station.scene_graph
+    context = root.CreateDefaultContext()
+    plant_context, sg_context = plant.GetMyMutableContextFromRoot(context), scene_graph.GetMyContextFromRoot(context)
+    inspector = scene_graph.model_inspector()
+    link_of = {plant.GetBodyFrameIdOrThrow(plant.GetBodyByName(c.frame, station.ur5e).index()): n
+               for n, c in enumerate(LINK_CAPSULES)}
+    gripper = {plant.GetBodyFrameIdOrThrow(b) for b in plant.GetBodyIndices(station.gripper)}
+    seen = []
+    for q in Q:
+        plant.SetPositions(plant_context, station.ur5e, q)
+        gaps = {}
+        for pair in scene_graph.get_query_output_port().Eval(sg_context).ComputeSignedDistancePairwiseClosestPoints(0.3):
+            ids = (pair.id_A, pair.id_B) if inspector.GetFrameId(pair.id_A) in gripper else (pair.id_B, pair.id_A)
+            link = link_of.get(inspector.GetFrameId(ids[1]))
+            if inspector.GetFrameId(ids[0]) not in gripper or link is None:
+                continue
+            name = inspector.GetName(ids[0]).split("::")[-1]
+            key = ("fingers" if name in ("finger", "pad") else name, link)
+            gaps[key] = min(gaps.get(key, np.inf), pair.distance)
+        seen.append(gaps)
+    return seen
+
+
+def test_the_self_collision_check_sees_the_grippers_boxes_and_the_links_capsules_as_the_station_has_them(
+        default_scenario):
+    # On 300 random configurations: the housing's and the camera mount's distances from the upper arm and the
+    # forearm are the station's own to 0.5 mm; the fingers' box (any opening) is never farther than the
+    # fingers and pads are.
+    from handover_drake.arm_model import GRIPPER_BOXES, ArmModel
+    arm = ArmModel.for_scenario(default_scenario)
+    Q = np.random.default_rng(5).uniform(-np.pi, np.pi, (300, 6))
+    model = arm.gripper_gaps_many(Q)
+    names = [box.name for box in GRIPPER_BOXES]
+    compared = {"housing": 0, "camera_mount": 0, "fingers": 0}
+    for k, exact in enumerate(_gripper_gaps_in_the_station(default_scenario, Q)):
+        for (name, link), distance in exact.items():
+            if not 0.0 < distance < 0.25:
+                continue
+            mine = model[k, names.index(name), link]
+            compared[name] += 1
+            if name == "fingers":
+                assert mine <= distance + 1e-4, (k, name, link, mine, distance)
+            else:
+                assert abs(mine - distance) < 5e-4, (k, name, link, mine, distance)
+    assert min(compared.values()) > 100, compared
+
+
+def test_a_route_that_runs_the_housing_into_the_forearms_wrist_end_is_not_clear(default_scenario):
+    # Table 6 exploration, power drill 65521's first grasp (seed 160): on the straight route from the
+    # observation pose to its pre-grasp the housing runs 10 mm into the forearm's capsule near its wrist end,
+    # where no control sphere is (every sphere was 1.5 cm clear); the arm stopped against itself.
+    from handover_drake.arm_model import ArmModel
+    arm = ArmModel.for_scenario(default_scenario)
+    q_observe = np.asarray(default_scenario.robot.observation_q, float)
+    q_pre = np.array([0.57, -1.34, 2.63, -1.94, -3.43, -2.37])
+    q = q_observe + 0.83 * (q_pre - q_observe)
+    exact = _gripper_gaps_in_the_station(default_scenario, q[None])[0]
+    assert exact[("housing", 1)] < -0.005                 # the station's geometry: 5 mm or more inside
+    assert arm.gripper_gaps_many(q[None])[0, 0, 1] < 0.0
+    assert not arm.self_collision_free(q) and not arm.self_collision_free_many(q[None])[0]
+    assert arm.self_collision_free(q_observe) and arm.self_collision_free(q_pre)

@@ -78,6 +78,16 @@ def test_a_pear_whose_first_pre_grasp_is_not_reached_is_taken_by_the_next_grasp_
     assert result["grasp"]["index"] == 1 and result["slip_m"] < 0.01
 
 
+def test_a_drill_whose_route_ran_the_gripper_into_the_forearm_is_taken_on_a_route_clear_of_it(default_scenario):
+    # Table 6 exploration, power drill 65521 (seed 160): the planned route from the observation pose to the
+    # first grasp's pre-grasp ran the housing 10 mm into the forearm's wrist end, which the control spheres
+    # left uncovered; the arm pressed itself with 8-9 N, stuck 0.6 rad short in wrist 2, and every grasp
+    # "stopped in approach". Checked on the gripper's boxes and the links' capsules, that route is refused.
+    result = run_stability_trial({"class": "power_drill", "setting": "no_part", "seed": 65521}, default_scenario)
+    assert result["success"], result
+    assert result["slip_m"] < 0.01 and result["pick_s"] < 12.0
+
+
 @pytest.fixture(scope="module")
 def handover(default_scenario):
     """Seed 3: perception and Algorithm 2 on the rendered frame, then the motion until done."""

@@ -34,7 +34,9 @@ def compile_kernels() -> float:
     farthest_partners(grid, points, np.array([0]), points[None, :2], 0.003, 0.6, 0.004, 0.08)
     inverse(forward(np.full(6, 0.5)))
     points_many(np.zeros((1, 6)), np.array([6]), np.zeros((1, 3)))
-    _free_of_itself(np.zeros((1, 3, 3)), np.ones(3), np.array([0]), np.array([1]), 0.01)
+    index = np.array([0], np.int64)
+    _free_of_itself(np.zeros((1, 8, 3)), np.ones(3), index, index + 1, index, 2, index + 2, np.ones((1, 3)),
+                    np.array([[6, 7]], np.int64), np.ones(1), 0.01)
     _pressure(points, 0.03, 10.0, 1.0, None)
     warm_up()
     controller_step.warm_up()
