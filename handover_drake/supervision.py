@@ -248,7 +248,8 @@ class Presented(NamedTuple):
 
 def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part, ik,
                    config: SupervisorConfig, route=None) -> Presented:
-    """G_U for a grasp, and whether the arm reaches it from the lift pose without turning over.
+    """G_U for a grasp, and whether the arm reaches it from the lift pose without turning over (and the lift
+    pose from the grasp).
 
     The turn of `handover_pose` nearest the ideal that the arm reaches from the lift (on the grasp's
     IK branch, `same_branch`) and, given `route(q_from, q_to) -> q or None` (the turn of q_to whose
@@ -262,6 +263,11 @@ def presented_pose(X_WG: np.ndarray, q_grasp: np.ndarray | None, p_W_person_part
                                        base_xyz=config.base_xyz), True)
     lift = _translated(X_WG, np.array([0.0, 0.0, config.lift_m]))
     q_lift = ik(lift, q_grasp) if q_grasp is not None else None
+    if q_lift is not None and not same_branch(q_lift, q_grasp):
+        # The lift itself turns the arm over (its own branch's solution not clear of the arm, the nearest clear
+        # one on another): the controller swings the held object across the workspace to get there (Table 6
+        # exploration, a power drill 69400: shoulder 2.6 rad round, the housing pressed on the forearm for 10 s).
+        q_lift = None
     if q_lift is not None:
         found = []                          # the route of the turn that passed (handover_pose falls back to the ideal)
 

@@ -334,11 +334,31 @@ def test_the_handover_turn_keeps_the_arm_on_its_branch():
     assert not same_branch(flips[0], q_grasp) and same_branch(q_grasp + 0.2, q_grasp)
 
 
+def test_a_grasp_whose_lift_turns_the_arm_over_is_not_presented_from_the_lift():
+    # Table 6 exploration, power drill 69400: the lift's solution on the grasp's branch had the camera mount
+    # 12 mm off the forearm (under the 15 mm margin), the nearest clear one was on another branch, and the
+    # controller swung the held drill 2.6 rad round at the shoulder into the forearm. Such a grasp is not
+    # presentable (the planner takes another); the same grasp with a lift on its branch is.
+    from handover_drake.supervision import presented_pose
+    config = SupervisorConfig()
+    X_WG = X_OBSERVE.copy()
+    X_WG[:3, 3] = [0.45, 0.05, 0.03]
+    q_grasp = np.array([0.0, -0.9, 1.7, -0.5, -2.4, -1.5])
+    other_branch = np.array([-2.7, -2.1, -1.7, -2.8, -5.0, -1.6])
+
+    def ik_turning_over(X, q_reference):
+        lifted = X[2, 3] > X_WG[2, 3] + 0.5 * config.lift_m
+        return other_branch if lifted and np.allclose(q_reference, q_grasp) else np.asarray(q_reference) + 0.05
+    assert not presented_pose(X_WG, q_grasp, None, ik_turning_over, config).from_lift
+    assert presented_pose(X_WG, q_grasp, None, lambda X, q: np.asarray(q) + 0.05, config).from_lift
+
+
 def test_the_transport_turns_the_wrist_the_way_that_keeps_it_off_the_forearm():
     """e2e 70014/0: a power drill held from the side; the straight joint route from the lift to the hand-over
     pose's nearest IK solution turns wrist 2 from -2.5 to -3.7 rad and presses the gripper into the forearm
-    (108 N for 10 s in the simulation). The route hint the supervisor leads the transport by turns it the
-    other way (+2.6 rad), clear along its whole way; the hand-over pose is the same."""
+    (108 N for 10 s in the simulation). The route hint the supervisor leads the transport by is clear along
+    its whole way. (With the gripper's boxes checked, that solution's housing is 12 mm off the forearm at
+    its end already, and the hand-over pose is another turn, reached without the wrist passing the forearm.)"""
     from handover_drake.arm_model import ArmModel
     from handover_drake.scenario import load_scenario
     from handover_drake.settings import make_ik, make_route, planner_config, supervisor_config
@@ -359,10 +379,9 @@ def test_the_transport_turns_the_wrist_the_way_that_keeps_it_off_the_forearm():
     def clear(q_to):
         along = np.linspace(0.0, 1.0, 20)[:, None]
         return bool(np.all(arm.self_collision_free_many(q_lift + along * (q_to - q_lift))))
-    old = presented_pose(X_WG, q_grasp, part, ik, config)
     new = presented_pose(X_WG, q_grasp, part, ik, config, route)
-    assert new.from_lift and np.allclose(new.X_WG, old.X_WG)
-    assert not clear(ik(old.X_WG, q_lift))          # the nearest solution's route runs into the arm
+    assert new.from_lift
+    assert not clear(np.array([1.02, -1.25, 1.72, -0.08, -3.73, 1.83]))     # the transport 70014/0 took
     assert clear(new.q) and np.allclose(arm.grasp_pose(new.q), new.X_WG, atol=1e-6)
     core = HandoverSequence(arm.grasp_pose(q_grasp), q_grasp, config, ik, route)
     s = dataclasses.replace(core.initial_state(), phase="lift", X_WD=lift, X_WG_lift=lift, X_WG_handover=new.X_WG,
