@@ -205,18 +205,6 @@ def test_a_box_tight_between_walls_has_grasps_only_without_the_fingers_outer_mar
     assert kept(0.004) == [] and len(kept(0.0)) > 0
 
 
-def test_the_housing_keeps_the_outer_margin_off_the_scene_cloud():
-    # Table 6 exploration, a mug 71341 held for the person by its rim: the housing's corner, 3.6 mm from the
-    # nearest point of the scene cloud at the grasp, met the far rim 1 cm short of it. Three points 3 mm off the
-    # housing's front corner (off the fingers and the camera mount) block a pose with the margin, not without.
-    from handover_drake.grasping.antipodal import PALM_BOX, collides_many
-    from handover_drake.grasping.point_grid import PointGrid
-    corner = np.array([PALM_BOX[0][1], PALM_BOX[1][1], PALM_BOX[2][1]])
-    points = PointGrid(corner + 0.003 / np.sqrt(3) + np.array([[0.0, 0.0, 0.0], [0.001, 0.0, 0.0], [0.0, 0.001, 0.0]]))
-    assert collides_many(np.eye(4)[None], 0.085, points, None, 0.0, outside_m=0.004)[0]
-    assert not collides_many(np.eye(4)[None], 0.085, points, None, 0.0, outside_m=0.0)[0]
-
-
 def test_when_no_grasp_keeps_the_fingers_outer_margin_the_plan_is_made_without_it(scene, monkeypatch):
     from handover_drake.grasping import planner
 
@@ -232,7 +220,7 @@ def test_when_no_grasp_keeps_the_fingers_outer_margin_the_plan_is_made_without_i
     monkeypatch.setattr(planner, "_sampled_plan", tight)
     result = plan_for(scene, "mug", scene["config"])
     assert margins == [pytest.approx(0.004), 0.0] and result.ok
-    assert result.reason.endswith("; the gripper's 4 mm outer margin relaxed (with it: no collision-free antipodal "
+    assert result.reason.endswith("; the fingers' 4 mm outer margin relaxed (with it: no collision-free antipodal "
                                   "grasp on the object)")
     margins.clear()
     nothing = plan_grasp(Selection(False, "nothing in view"), scene["segmentation"], scene["config"])

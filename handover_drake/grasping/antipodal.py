@@ -90,20 +90,13 @@ def grasp_poses(centres: np.ndarray, baseline: np.ndarray, approaches: np.ndarra
 
 def gripper_boxes(width_m: float, outside_m: float = 0.0) -> list[tuple[tuple[float, float], ...]]:
     """Axis-aligned boxes of the fingers and palm in the grasp frame, for an opening width; the fingers'
-    outer faces and the housing and camera mount all round `outside_m` further out.
-
-    The housing by the same margin as the fingers' outer faces, for the same reason: the one-view scene cloud
-    (5 mm voxels, the object's own part completed from its template) can leave a surface up to a voxel from its
-    nearest point. Table 6 exploration, a mug 71341 held for the person by its rim at 45 degrees: the housing's
-    corner 3.6 mm from the nearest cloud point at the grasp met the far rim 1 cm short of it, and the
-    approach stalled there."""
+    outer faces `outside_m` further out."""
     half = width_m / 2
     finger_z = (-FINGER_BACK_M, PAD_HALF_DEPTH_M)
     finger_y = (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M)
     thickness = FINGER_THICKNESS_M + outside_m
-    palm, camera = (tuple((lo - outside_m, hi + outside_m) for lo, hi in box) for box in (PALM_BOX, CAMERA_BOX))
     return [((half, half + thickness), finger_y, finger_z),
-            ((-half - thickness, -half), finger_y, finger_z), palm, camera, WRIST_BOX]
+            ((-half - thickness, -half), finger_y, finger_z), PALM_BOX, CAMERA_BOX, WRIST_BOX]
 
 
 def box_corners(box) -> np.ndarray:

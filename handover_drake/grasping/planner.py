@@ -104,9 +104,9 @@ class PlannerConfig:
     presentable: object = None            # (X_WG, q, p_W_person_part) -> bool: the hand-over pose is reached
                                           # from the grasp without the arm turning over (supervision)
     approach_margin_m: float = 0.0        # the gripper's boxes may grow by this along the approach
-    finger_outside_margin_m: float = FINGER_OUTSIDE_MARGIN_M  # the fingers' outer faces and the housing this much
-                                          # further out against the scene (the side of a neighbour the camera
-                                          # does not see); when no grasp keeps it, planned again without
+    finger_outside_margin_m: float = FINGER_OUTSIDE_MARGIN_M  # the fingers' outer faces this much further out
+                                          # against the scene (the side of a neighbour the camera does not
+                                          # see); when no grasp keeps it, planned again without
     opening_margins_m: tuple[float, ...] = (0.03, 0.02)  # the fingers approach fully open or, where that
                                           # meets a neighbour, opened to the grasp's width plus one of these
     open_fingers_at_grasp: bool = True    # the open fingers must clear the scene down to the grasp, too
@@ -864,7 +864,7 @@ def plan_grasp(selection: Selection, segmentation: Segmentation, config: Planner
                grasp_scorer=None, hand_predictor=None) -> GraspResult:
     """Algorithm 2 for one selection on the frame it was made in, stage by stage: `segmentation` gives
     that frame's points, its table plane and the camera's pose. `standard_part_mask`: where people
-    usually hold this class. When no grasp keeps the gripper's outer margin against the scene
+    usually hold this class. When no grasp keeps the fingers' outer margin against the scene
     (`finger_outside_margin_m`: an object tight between neighbours), planned again without it, said in
     the reason.
 
@@ -898,7 +898,7 @@ def plan_grasp(selection: Selection, segmentation: Segmentation, config: Planner
     if not relaxed.ok:
         return result
     margin_mm = config.finger_outside_margin_m * 1000
-    return replace(relaxed, reason=f"{relaxed.reason}; the gripper's {margin_mm:g} mm outer margin relaxed "
+    return replace(relaxed, reason=f"{relaxed.reason}; the fingers' {margin_mm:g} mm outer margin relaxed "
                                    f"(with it: {result.reason})")
 
 
