@@ -67,15 +67,16 @@ def test_a_fish_can_wider_than_the_stroke_is_held_across_a_chord_at_the_pads_sid
     assert min(result["contacts"]["at_end"]["squeeze_n"].values()) > 30.0
 
 
-def test_a_pear_whose_first_pre_grasp_is_not_reached_is_taken_by_the_next_grasp_not_swept_off_the_table(
-        default_scenario):
-    # Table 6 exploration, pear 53882: the first grasp, from the side 7 cm above the table, stalls short of its
-    # pre-grasp; the next grasp's pre-grasp is on the pear's other side. Straight there the fingers swept the
-    # pear off the table (the object is no obstacle to the controller) and nine grasps closed on nothing;
-    # by way of the observation pose the next grasp holds it.
+def test_a_pear_whose_first_pre_grasp_was_not_reached_is_held_not_swept_off_the_table(default_scenario):
+    # Table 6 exploration, pear 53882: the first grasp, from the side 7 cm above the table, stalled short of its
+    # pre-grasp, and straight on to the next grasp's the fingers swept the pear off the table (the object is no
+    # obstacle to the controller): nine grasps closed on nothing. By way of the observation pose (570b12a) the
+    # second grasp held it. The stall was the route running the camera mount 13 mm into the forearm (the
+    # station's signed distance), which the self-collision check on the gripper's boxes refuses (cbb57d1):
+    # the first grasp planned now is clear and holds. (The way home is `test_supervision`'s.)
     result = run_stability_trial({"class": "pear", "setting": "no_part", "seed": 53882}, default_scenario)
     assert result["success"], result
-    assert result["grasp"]["index"] == 1 and result["slip_m"] < 0.01
+    assert result["grasp"]["index"] == 0 and result["slip_m"] < 0.01
 
 
 def test_a_drill_whose_route_ran_the_gripper_into_the_forearm_is_taken_on_a_route_clear_of_it(default_scenario):
