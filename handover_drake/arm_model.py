@@ -17,7 +17,16 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 
 from handover_drake.grasping.ur5e_ik import _dh_one, forward, frames_many, points_many
-from handover_drake.gripper import STROKE_M
+from handover_drake.gripper import (
+    CAMERA_BOX,
+    FINGER_BACK_M,
+    FINGER_HALF_WIDTH_M,
+    FINGER_THICKNESS_M,
+    PAD_FIELD_PAST_TIP_M,
+    PAD_HALF_DEPTH_M,
+    PALM_BOX,
+    STROKE_M,
+)
 from handover_drake.rmp.policy import ArmSnapshot, ControlPoints
 from handover_drake.scenario import Scenario
 
@@ -72,6 +81,11 @@ class GripperBox:
     centre_G: tuple[float, float, float]
     half_m: tuple[float, float, float]
 
+    @classmethod
+    def of(cls, name: str, bounds) -> GripperBox:
+        """From (x, y, z) (low, high) bounds in the grasp frame (`gripper.PALM_BOX`'s form)."""
+        return cls(name, tuple((lo + hi) / 2 for lo, hi in bounds), tuple((hi - lo) / 2 for lo, hi in bounds))
+
 
 # The self-collision check's geometry, where the gripper meets the arm: the collision capsules of the
 # upper arm and the forearm as ur5e.urdf has them, and the gripper's boxes as parallel_gripper.sdf has
@@ -83,12 +97,14 @@ LINK_CAPSULES = (
     LinkCapsule("upper_arm_link", (0.0, 0.0, 0.138), (-0.425, 0.0, 0.138), 0.056),
     LinkCapsule("forearm_link", (0.0, 0.0, 0.007), (-0.3922, 0.0, 0.007), 0.045),
 )
+_FINGERS_OPEN_X_M = STROKE_M / 2 + FINGER_THICKNESS_M
 GRIPPER_BOXES = (
-    GripperBox("housing", (0.0, 0.0, -0.083), (0.06, 0.025, 0.04)),
-    GripperBox("camera_mount", (0.0, 0.045, -0.105), (0.045, 0.02, 0.0125)),
-    # Both fingers and their pads at any opening: each finger's box spans x 6-21 mm past its joint value
-    # (0-42.5 mm), its pad 0-6 mm; z 84-156 mm up gripper_base.
-    GripperBox("fingers", (0.0, 0.0, -0.015), (0.0635, 0.011, 0.036)),
+    GripperBox.of("housing", PALM_BOX),
+    GripperBox.of("camera_mount", CAMERA_BOX),
+    # Both fingers and their pads at any opening, out to the fully open fingers' outer faces; the pads'
+    # collision boxes reach past their tips.
+    GripperBox.of("fingers", ((-_FINGERS_OPEN_X_M, _FINGERS_OPEN_X_M), (-FINGER_HALF_WIDTH_M, FINGER_HALF_WIDTH_M),
+                              (-FINGER_BACK_M, PAD_HALF_DEPTH_M + PAD_FIELD_PAST_TIP_M))),
 )
 
 
@@ -136,8 +152,8 @@ class ArmModel:
         self.lower = plant.GetPositionLowerLimits()
         self.upper = plant.GetPositionUpperLimits()
         self.velocity_limits = plant.GetVelocityUpperLimits()
-        frames, points = _geometry_points(spheres)
-        self._chain = _dh_chain(self, frames, points)
+        self._geometry_points = _geometry_points(spheres)
+        self._chain = _dh_chain(self, *self._geometry_points)
         self._geometry = _geometry_layout(len(spheres) + 1)
         self._X_6G = _grasp_frame_in_tool0(self, self._chain[0])
         P = len(spheres)
@@ -297,10 +313,9 @@ class ArmModel:
     def _plant_points(self, q: np.ndarray) -> np.ndarray:
         """(1, points, 3): `_points_many`'s points through the plant."""
         self.plant.SetPositions(self.context, q)
-        frames, points = _geometry_points(self.spheres)
         return np.array([self.plant.CalcPointsPositions(self.context, self.plant.GetFrameByName(name),
                                                         p.reshape(3, 1), self.world)[:, 0]
-                         for name, p in zip(frames, points)])[None]
+                         for name, p in zip(*self._geometry_points)])[None]
 
     def sphere_positions(self, q: np.ndarray) -> np.ndarray:
         """(P, 3) centres of the control spheres at joint angles q."""
@@ -376,15 +391,23 @@ def _box_segment(c, U, h, a, b, enough):   # pragma: no cover (compiled)
 
 
 @numba.njit(cache=True)
+def _box_axes(p_k, row, U):   # pragma: no cover (compiled)
+    """The box whose centre is point `row` of one configuration's points `p_k`: its centre, and its unit axes
+    (the next three points, the axes' tips) into the rows of U."""
+    c = p_k[row]
+    for i in range(3):
+        U[i] = p_k[row + 1 + i] - c
+    return c
+
+
+@numba.njit(cache=True)
 def _box_capsule_gaps(p, rows, half, ends, radii):   # pragma: no cover (compiled)
     """(k, boxes, capsules): each box's distance from each capsule, on `_points_many`'s points."""
     out = np.empty((p.shape[0], rows.shape[0], ends.shape[0]))
     U = np.empty((3, 3))
     for k in range(p.shape[0]):
         for m in range(rows.shape[0]):
-            c = p[k, rows[m]]
-            for i in range(3):
-                U[i] = p[k, rows[m] + 1 + i] - c
+            c = _box_axes(p[k], rows[m], U)
             for n in range(ends.shape[0]):
                 out[k, m, n] = _box_segment(c, U, half[m], p[k, ends[n, 0]], p[k, ends[n, 1]], np.inf) - radii[n]
     return out
@@ -415,9 +438,7 @@ def _free_of_itself(p, radii, a, b, near_shoulder, shoulder, rows, half, ends, c
         for m in range(rows.shape[0]):
             if not free[k]:
                 break
-            c = p[k, rows[m]]
-            for i in range(3):
-                U[i] = p[k, rows[m] + 1 + i] - c
+            c = _box_axes(p[k], rows[m], U)
             for n in range(ends.shape[0]):
                 enough = margin_m + capsule_radii[n]
                 if not _box_segment(c, U, half[m], p[k, ends[n, 0]], p[k, ends[n, 1]], enough) >= enough:

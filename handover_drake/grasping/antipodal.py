@@ -19,12 +19,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from handover_drake.grasping.point_grid import PointGrid, boxes_hit, farthest_partners
-from handover_drake.gripper import FINGER_HALF_WIDTH_M, FINGER_THICKNESS_M, PAD_HALF_DEPTH_M
+from handover_drake.gripper import (
+    CAMERA_BOX,
+    FINGER_BACK_M,
+    FINGER_HALF_WIDTH_M,
+    FINGER_THICKNESS_M,
+    PAD_HALF_DEPTH_M,
+    PALM_BOX,
+)
 from handover_drake.gripper import STROKE_M as MAX_WIDTH_M
 
-FINGER_BACK_M = 0.051           # the fingers reach back this far toward the palm
-PALM_BOX = ((-0.06, 0.06), (-0.025, 0.025), (-0.123, -0.043))   # housing, in the grasp frame
-CAMERA_BOX = ((-0.045, 0.045), (0.025, 0.065), (-0.1175, -0.0925))   # the wrist camera's mount
 WRIST_BOX = ((-0.045, 0.045), (-0.045, 0.045), (-0.235, -0.135))       # the arm's wrist behind tool0
 WIDTH_MARGIN_M = 0.004
 APPROACH_ROOM_M = 0.008         # a grasp whose open fingers pass closer than this to the object ranks lower
