@@ -22,12 +22,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import (
     ClippingRange,
     CollisionFilterDeclaration,
     ColorRenderCamera,
     DepthRange,
     DepthRenderCamera,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
     GeometrySet,
     LightParameter,
     MakeRenderEngineVtk,
@@ -40,13 +44,14 @@ from pydrake.geometry import (
     RenderLabel,
     Role,
     RoleAssign,
+    SceneGraph,
 )
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
-from pydrake.multibody.tree import FixedOffsetFrame, ModelInstanceIndex, PdControllerGains, SpatialInertia
+from pydrake.multibody.tree import BodyIndex, FixedOffsetFrame, ModelInstanceIndex, PdControllerGains, SpatialInertia
 from pydrake.systems.controllers import InverseDynamics, PidController
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain, Saturation
 from pydrake.systems.sensors import CameraInfo, RgbdSensor
 
@@ -310,8 +315,12 @@ def _add_objects(plant, scene_graph, parser, catalog, placements, X_WT):
 
 
 def _add_wrist_camera(builder, plant, scene_graph, gripper, scenario: Scenario) -> RgbdSensor:
-    """The wrist camera on the gripper's camera frame, rendered by VTK."""
-    scene_graph.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(
+    """The wrist camera on the gripper's camera frame, rendered by VTK from a scene graph of its own
+    (`_add_render_scene`): the plant's scene graph keeps no renderer, so a step of the physics doesn't move
+    the renderer's 3 actors a geometry (a quarter of the station's time at 500 Hz); the camera's scene takes
+    the bodies' poses only when a picture is asked for."""
+    render_scene, frame_of_body = _add_render_scene(builder, plant, scene_graph)
+    render_scene.AddRenderer("vtk", MakeRenderEngineVtk(RenderEngineVtkParams(
         backend=scenario.camera.renderer_backend,
         # Room light from above plus a dimmer lamp on the camera: shapes read as 3D.
         lights=[LightParameter(type="directional", frame="world", direction=[0.3, -0.4, -1.0], intensity=0.9),
@@ -320,10 +329,56 @@ def _add_wrist_camera(builder, plant, scene_graph, gripper, scenario: Scenario) 
     camera_frame = plant.GetFrameByName("camera_frame", gripper)
     color, depth = camera_cores(scenario)
     camera = builder.AddNamedSystem("wrist_camera", RgbdSensor(
-        parent_id=plant.GetBodyFrameIdOrThrow(camera_frame.body().index()),
+        parent_id=frame_of_body[int(camera_frame.body().index())],
         X_PB=camera_frame.GetFixedPoseInBodyFrame(), color_camera=color, depth_camera=depth))
-    builder.Connect(scene_graph.get_query_output_port(), camera.query_object_input_port())
+    builder.Connect(render_scene.get_query_output_port(), camera.query_object_input_port())
     return camera
+
+
+class BodyFramePoses(LeafSystem):
+    """``body_poses`` (the plant's, by body index) -> ``frame_poses`` (the render scene's frames): evaluated
+    only when the camera renders."""
+
+    def __init__(self, frames: list[tuple[object, int]]):
+        super().__init__()
+        self._frames = frames             # (the render scene's FrameId, the plant's body index)
+        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self.DeclareAbstractOutputPort("frame_poses", lambda: AbstractValue.Make(FramePoseVector()), self._calc)
+
+    def _calc(self, context, output) -> None:
+        X_WB = self._poses.Eval(context)
+        poses = output.get_mutable_value()
+        poses.clear()
+        for frame_id, body in self._frames:
+            poses.set_value(frame_id, X_WB[body])
+
+
+def _add_render_scene(builder, plant, scene_graph):
+    """A second SceneGraph holding a copy of every perception geometry of the plant's (its shape, pose in its
+    body's frame and perception properties, labels included, body by body), one frame a body, posed
+    from the plant's ``body_poses``: (the render scene, the plant's body index -> the render scene's FrameId)."""
+    render_scene = builder.AddNamedSystem("render_scene", SceneGraph())
+    source = render_scene.RegisterSource("station_bodies")
+    inspector = scene_graph.model_inspector()
+    frame_of_body = {}
+    for body_index in range(plant.num_bodies()):
+        body = plant.get_body(BodyIndex(body_index))
+        if body_index > 0:                   # the world's geometry is anchored
+            frame_of_body[body_index] = render_scene.RegisterFrame(source,
+                                                                   GeometryFrame(body.scoped_name().get_full()))
+        for geometry_id in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(body.index()), Role.kPerception):
+            copy = GeometryInstance(inspector.GetPoseInFrame(geometry_id), inspector.GetShape(geometry_id),
+                                    inspector.GetName(geometry_id))
+            copy.set_perception_properties(PerceptionProperties(inspector.GetPerceptionProperties(geometry_id)))
+            if body_index > 0:
+                render_scene.RegisterGeometry(source, frame_of_body[body_index], copy)
+            else:
+                render_scene.RegisterAnchoredGeometry(source, copy)
+    poses = builder.AddNamedSystem("render_scene_poses", BodyFramePoses(
+        [(frame_id, body_index) for body_index, frame_id in frame_of_body.items()]))
+    builder.Connect(plant.get_body_poses_output_port(), poses.get_input_port())
+    builder.Connect(poses.get_output_port(), render_scene.get_source_pose_port(source))
+    return render_scene, frame_of_body
 
 
 def _export_ports(builder, plant, ur5e, command, width, camera, placed_models) -> None:

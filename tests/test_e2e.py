@@ -2,13 +2,14 @@
 trial runner of the evaluations (resume without repeats or losses; workers give the same results)."""
 
 import json
+import os
 
 import numpy as np
 import pytest
 
 from handover_drake.diagram import HandoverRequest
 from handover_drake.evaluation.episode import run_episode
-from handover_drake.evaluation.trials import run_trials
+from handover_drake.evaluation.trials import WORKER_THREADS, ProcessEngine, engine, run_trials
 from handover_drake.scenario import with_overrides
 
 
@@ -70,3 +71,28 @@ def test_two_workers_give_the_same_results_as_one(tmp_path):
     one = run_trials(specs, square, tmp_path / "one.jsonl", workers=1, progress=False)
     two = run_trials(specs, square, tmp_path / "two.jsonl", workers=2, progress=False, start_method="fork")
     assert one == two
+
+
+def threads_and_worker(spec: dict) -> dict:
+    import numpy  # noqa: F401 - its OpenBLAS reads the limit at import
+
+    return {"pid": os.getpid(), "threads": {name: os.environ.get(name) for name in WORKER_THREADS},
+            "value": spec["k"] ** 2}
+
+
+def test_one_pool_of_single_threaded_workers_runs_every_protocol_of_a_block(tmp_path, monkeypatch):
+    # `evaluate --protocol all --workers 2`: the same two processes run the first protocol's trials and the
+    # next's (their imports and models loaded once), each with one thread a library; a limit the user set stays.
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    specs = [{"k": k} for k in range(6)]
+    with engine(ProcessEngine(2)):
+        first = run_trials(specs, threads_and_worker, tmp_path / "a.jsonl", workers=2, progress=False)
+        second = run_trials(specs, threads_and_worker, tmp_path / "b.jsonl", workers=2, progress=False)
+    assert [r["value"] for r in first] == [r["value"] for r in second] == [k * k for k in range(6)]
+    pids = {r["pid"] for r in first + second}
+    assert len(pids) <= 2 and os.getpid() not in pids
+    assert all(r["threads"] == {**WORKER_THREADS, "OMP_NUM_THREADS": "3"} for r in first + second)
+    assert "OPENBLAS_NUM_THREADS" not in os.environ            # this process's own environment is put back
+    assert sorted(json.loads(line)["spec"]["k"] for line in (tmp_path / "b.jsonl").read_text().splitlines()) == \
+        list(range(6))

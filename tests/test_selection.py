@@ -451,3 +451,19 @@ def test_the_word_model_is_loaded_only_for_a_noun_that_names_no_class(monkeypatc
     assert loaded == [1] and max(similar, key=similar.get) == "mug"
     matcher.similarities("yellow fruit")
     assert loaded == [1]                                  # loaded once
+
+
+def test_the_detectors_classifier_is_read_once_a_process_and_read_again_when_its_file_changes(tmp_path):
+    # Every episode builds its own detector; the examples and their novelty limit (0.1-0.3 s) are made once.
+    from handover_drake.perception.detector import InstanceClassifier
+
+    shipped = InstanceClassifier.load()
+    assert InstanceClassifier.load() is shipped and CatalogDetector()._classifier is shipped
+    path = tmp_path / "detector.npz"
+    shipped.save(path)
+    copy = InstanceClassifier.load(path)
+    assert copy is not shipped and np.array_equal(copy.features, shipped.features)
+    assert copy.novelty_limit == shipped.novelty_limit > 0.5
+    half = InstanceClassifier.fit(shipped.features[::2], shipped.labels[::2])
+    half.save(path)                                      # retrained: another size, read again
+    assert len(InstanceClassifier.load(path).features) == len(shipped.features[::2]) < len(shipped.features)

@@ -131,3 +131,28 @@ def test_the_wrist_camera_renders_the_same_pictures_on_a_built_station_as_on_one
     assert alone[0].std() > 10 and np.count_nonzero(alone[2] >= LABEL_OBJECT_BASE) > 100   # a real picture
     view = render_view(small_scenario, build_station(small_scenario))
     assert [o.name for o in view.objects] == [o.name for o in render_view(small_scenario).objects]
+
+
+def test_the_camera_renders_from_a_scene_of_its_own_that_follows_the_bodies(small_scenario):
+    # The physics' scene graph keeps no renderer (a step would move the renderer's actors of every geometry);
+    # the camera's scene holds a copy of each perception geometry and takes the bodies' poses as it renders.
+    from pydrake.geometry import Role
+
+    station = build_station(small_scenario)
+    render_scene = station.diagram.GetSubsystemByName("render_scene")
+    assert station.scene_graph.RendererCount() == 0 and render_scene.RendererCount() == 1
+    physics, camera = station.scene_graph.model_inspector(), render_scene.model_inspector()
+    assert camera.NumGeometriesWithRole(Role.kPerception) == physics.NumGeometriesWithRole(Role.kPerception) > 20
+    assert camera.NumGeometriesWithRole(Role.kProximity) == 0
+    context = station.diagram.CreateDefaultContext()
+    plant, plant_context = station.plant, station.plant.GetMyMutableContextFromRoot(context)
+    camera_frame = plant.GetFrameByName("camera_frame", station.gripper)
+    before = station.diagram.GetOutputPort("camera.depth_image").Eval(context).data.copy()
+    q = plant.GetPositions(plant_context, station.ur5e)
+    plant.SetPositions(plant_context, station.ur5e, q + [0.2, 0.0, 0.0, 0.0, 0.3, 0.0])
+    X_WC = station.diagram.GetOutputPort("camera.X_WC").Eval(context)
+    X_WC_plant = plant.CalcRelativeTransform(plant_context, plant.world_frame(), camera_frame)
+    assert np.allclose(X_WC.GetAsMatrix4(), X_WC_plant.GetAsMatrix4(), atol=1e-12)
+    after = station.diagram.GetOutputPort("camera.depth_image").Eval(context).data
+    moved = np.isfinite(before) & np.isfinite(after) & (np.abs(before - after) > 0.01)
+    assert moved.mean() > 0.05                      # the picture turned with the arm

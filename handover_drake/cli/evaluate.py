@@ -156,9 +156,9 @@ def run(args) -> int:
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
     names = [n for n, p in PROTOCOLS.items() if p.in_all] if args.protocol == "all" else [args.protocol]
-    from handover_drake.evaluation.trials import RayEngine, engine
+    from handover_drake.evaluation.trials import ProcessEngine, RayEngine, engine
 
-    runner = None
+    runner = ProcessEngine(args.workers) if args.workers > 1 else None
     if args.engine == "ray":
         try:
             runner = RayEngine(args.address, num_cpus=max(args.workers, 1))

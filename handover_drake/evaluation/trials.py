@@ -6,7 +6,8 @@ appends each result as soon as it is done, and with `workers > 1` runs trials in
 separate processes (each trial is seeded by its spec, so the results do not depend on
 how many workers ran them). Results come back in the order of `specs`.
 
-`with engine(RayEngine(address)):` runs every trial inside as a Ray task instead (`evaluate --engine ray`):
+`with engine(ProcessEngine(workers)):` runs every trial inside on one pool of worker processes kept for the
+block (`evaluate` does), `with engine(RayEngine(address)):` every trial as a Ray task instead (`evaluate --engine ray`):
 the same records, written as each task finishes; a task that raises or whose worker dies is tried once
 more, then recorded as an error with its traceback.
 """
@@ -24,6 +25,32 @@ from pathlib import Path
 from typing import Self
 
 RAY_EXTRA = "Ray is not installed: pip install '.[cluster]' (ray==2.60.0), or run with --workers N"
+# A worker process runs one trial at a time on one core: left to themselves OpenBLAS, torch (OpenMP), Open3D,
+# numba and Mesa's llvmpipe each start a thread a core in every worker, and N workers on N cores then fight
+# over them. A variable the user set is kept.
+WORKER_THREADS = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+                                         "NUMBA_NUM_THREADS", "LP_NUM_THREADS")}
+
+
+def worker_environment() -> dict[str, str]:
+    """The thread limits a worker starts with (`WORKER_THREADS`), but for what the user set."""
+    return {name: os.environ.get(name, value) for name, value in WORKER_THREADS.items()}
+
+
+@contextlib.contextmanager
+def _workers_single_threaded():
+    """Within the block, processes started here inherit `worker_environment()`; this process's own is put back
+    after (its libraries read theirs at import, long before)."""
+    saved = {name: os.environ.get(name) for name in WORKER_THREADS}
+    os.environ.update(worker_environment())
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 class RayEngine:
@@ -42,7 +69,8 @@ class RayEngine:
     def __enter__(self) -> Self:
         ray = self._ray
         if not ray.is_initialized():
-            env = {"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}} if self.address is None else None
+            env = {"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p), **worker_environment()}} \
+                if self.address is None else {"env_vars": worker_environment()}
             ray.init(address=self.address, num_cpus=self.num_cpus if self.address is None else None,
                      include_dashboard=False, log_to_driver=False, runtime_env=env)
             self._started = True
@@ -71,6 +99,35 @@ class RayEngine:
             yield spec, result
 
 
+class ProcessEngine:
+    """Trials in `workers` processes of this machine, kept for the whole block: `evaluate --protocol all` runs
+    every protocol on the one pool, so a worker imports and loads its models once, not once a protocol. Each
+    worker single-threaded (`WORKER_THREADS`); results as each trial finishes."""
+
+    def __init__(self, workers: int, start_method: str = "spawn"):
+        self.workers, self.start_method = workers, start_method
+
+    def __enter__(self) -> Self:
+        with _workers_single_threaded():
+            self._pool = multiprocessing.get_context(self.start_method).Pool(self.workers)
+        return self
+
+    def __exit__(self, error_type, *exc) -> None:
+        if error_type is None:
+            self._pool.close()
+        else:                                   # an interruption: the workers stop with it
+            self._pool.terminate()
+        self._pool.join()
+
+    def map(self, run_one: Callable[[dict], dict], todo: list[dict]) -> Iterator[tuple[dict, dict]]:
+        yield from self._pool.imap_unordered(_paired, [(run_one, spec) for spec in todo])
+
+
+def _paired(job: tuple[Callable[[dict], dict], dict]) -> tuple[dict, dict]:
+    run_one, spec = job
+    return spec, run_one(spec)
+
+
 def _plain(text: str) -> str:
     """Ray's messages without their terminal colours."""
     import re
@@ -93,7 +150,8 @@ _ENGINE: list = []
 
 @contextlib.contextmanager
 def engine(runner):
-    """Within the block, `run_trials` runs on `runner` (a `RayEngine`); None: processes as before."""
+    """Within the block, `run_trials` runs on `runner` (a `RayEngine` or a `ProcessEngine`); None: each
+    `run_trials` on its own `workers`."""
     if runner is None:
         yield None
         return
@@ -159,7 +217,7 @@ def run_trials(specs: list[dict], run_one: Callable[[dict], dict], log_path: Pat
                 record(spec, run_one(spec))
         else:
             context = multiprocessing.get_context(start_method)
-            with context.Pool(workers) as pool:
+            with _workers_single_threaded(), context.Pool(workers) as pool:
                 for spec, result in zip(todo, pool.imap(run_one, todo)):
                     record(spec, result)
     bar.close()

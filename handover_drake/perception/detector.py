@@ -108,13 +108,14 @@ class InstanceClassifier:
 
     @staticmethod
     def load(path: str | Path = MODEL_PATH) -> "InstanceClassifier":
+        """The classifier saved at `path`, read once a process while the file stays as it is (`_load`): every
+        episode's detector shares it, and its novelty limit (0.1-0.3 s) is made once."""
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"detector model {path} missing: run "
                                     "python -m handover_drake.evaluation.train_detector")
-        data = np.load(path, allow_pickle=False)
-        return InstanceClassifier(data["features"], data["labels"].astype(str), data["mean"], data["std"],
-                                  sorted(set(data["labels"].astype(str))))
+        stat = path.stat()
+        return _load(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
 
     def with_classes(self, learned: dict[str, np.ndarray]) -> "InstanceClassifier":
         """This classifier and the descriptors of more classes ({class: (K, F)}), on the same standardisation
@@ -164,6 +165,14 @@ class InstanceClassifier:
             votes[self.labels[i]] += 1.0 / (distance[i] + 0.5)
         total = sum(votes.values())
         return {c: v / total for c, v in votes.items()}
+
+
+@functools.lru_cache(maxsize=4)
+def _load(path: str, mtime_ns: int, size: int) -> InstanceClassifier:
+    """`InstanceClassifier.load`'s read, by the file's path, time and size (a retrained file is read again)."""
+    data = np.load(path, allow_pickle=False)
+    return InstanceClassifier(data["features"], data["labels"].astype(str), data["mean"], data["std"],
+                              sorted(set(data["labels"].astype(str))))
 
 
 # ---------------------------------------------------------------- words
