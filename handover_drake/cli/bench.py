@@ -20,7 +20,8 @@ def add(verbs) -> None:
                                          "the RMP controller's step time. `startup`: the demo's start-up in a fresh "
                                          "process. `episode`: the demo's whole handover Diagram, its realtime "
                                          "factor cold and warm, beside the station alone. `live`: the face camera, gaze "
-                                         "estimator and monitor page in the handover Diagram. `all`: every one of these and a "
+                                         "estimator and monitor page in the handover Diagram. `engines`: the time the "
+                                         "worker processes and a local Ray add to every trial. `all`: every one of these and a "
                                          "whole handover, as the paper's Table 7.")
     bench.add_argument("target", choices=[*TARGETS, "all"],
                        help="what to measure")
@@ -105,6 +106,17 @@ def _episode(result: dict) -> list[str]:
             f"{result['station_realtime_factor']:.2f}; the systems' own time {result['systems_s']:.1f} s"]
 
 
+def _engines(result: dict) -> list[str]:
+    lines = [(f"engines bench ({result['trials']} trials that do nothing, {result['workers']} workers: what an "
+              "engine adds to every trial)")]
+    for name in ("processes", "ray"):
+        r = result.get(name, {})
+        lines.append(f"  {name:<10} {r['error']}" if "error" in r else
+                     (f"  {name:<10} {r['ms_per_trial']:.2f} ms a trial ({r['trials_per_s']:.0f} trials/s); "
+                      f"start {r['start_s']:.1f} s"))
+    return lines
+
+
 def _station(result: dict) -> list[str]:
     return [f"station bench ({result['objects']} objects, {result['sim_time_s']} s simulated, "
             f"camera at {result['camera_hz']} Hz: colour + depth)",
@@ -129,11 +141,13 @@ def _measure(target: str, scenario: Scenario, args) -> dict:
         return b.bench_startup()
     if target == "episode":
         return b.bench_episode(scenario, args.camera_hz)
+    if target == "engines":
+        return b.bench_engines()
     return getattr(b, f"bench_{target}")(scenario)
 
 
 TARGETS = {"startup": _startup, "episode": _episode, "station": _station, "live": _live, "gaze": _gaze, "language": _language, "selection": _selection, "grasp": _grasp,
-           "control": _control}      # what each measures is `evaluation/benchmarks.bench_<target>`
+           "control": _control, "engines": _engines}      # what each measures is `evaluation/benchmarks.bench_<target>`
 
 
 def run(args) -> int:

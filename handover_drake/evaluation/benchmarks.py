@@ -355,3 +355,44 @@ def bench_startup(repeats: int = 3) -> dict:
         runs.append({**json.loads(done.stdout.strip().splitlines()[-1]), "total_s": total})
     return {"repeats": repeats, **{key: round(statistics.median(r[key] for r in runs), 2) for key in runs[0]},
             "first_total_s": round(runs[0]["total_s"], 2)}
+
+
+def _no_op_trial(spec: dict) -> dict:
+    return {"success": True, "k": spec["k"]}
+
+
+def bench_engines(trials: int = 200, workers: int = 2) -> dict:
+    """What an engine adds to each trial: `trials` trials that do nothing, on a `ProcessEngine` and (where the
+    `cluster` extra is installed) a local Ray, `workers` CPUs each, logged as `run_trials` logs them: the
+    engine's start (the pool's processes spawned, Ray started) and the wall time a trial, from the first
+    submitted to the last logged (a real trial's own work adds to it, divided among the workers)."""
+    import importlib.util
+    import tempfile
+    from pathlib import Path
+
+    from handover_drake.evaluation.trials import (
+        RAY_EXTRA,
+        ProcessEngine,
+        RayEngine,
+        engine,
+        run_trials,
+    )
+
+    specs = [{"k": k} for k in range(trials)]
+    out = {"trials": trials, "workers": workers}
+    makers = {"processes": lambda: ProcessEngine(workers), "ray": lambda: RayEngine(num_cpus=workers)}
+    if importlib.util.find_spec("ray") is None:       # not installed: say so, measure the rest
+        makers.pop("ray")
+        out["ray"] = {"error": RAY_EXTRA}
+    for name, make in makers.items():
+        with tempfile.TemporaryDirectory() as scratch:
+            start = time.perf_counter()
+            with engine(make()):
+                run_trials(specs[:workers], _no_op_trial, Path(scratch) / "warm.jsonl", progress=False)
+                started = time.perf_counter()
+                run_trials(specs, _no_op_trial, Path(scratch) / "trials.jsonl", progress=False)
+                done = time.perf_counter()
+            out[name] = {"start_s": round(started - start, 2),
+                         "ms_per_trial": round(1000 * (done - started) / trials, 2),
+                         "trials_per_s": round(trials / (done - started), 1)}
+    return out
