@@ -154,5 +154,6 @@ def test_the_camera_renders_from_a_scene_of_its_own_that_follows_the_bodies(smal
     X_WC_plant = plant.CalcRelativeTransform(plant_context, plant.world_frame(), camera_frame)
     assert np.allclose(X_WC.GetAsMatrix4(), X_WC_plant.GetAsMatrix4(), atol=1e-12)
     after = station.diagram.GetOutputPort("camera.depth_image").Eval(context).data
-    moved = np.isfinite(before) & np.isfinite(after) & (np.abs(before - after) > 0.01)
-    assert moved.mean() > 0.05                      # the picture turned with the arm
+    seen = np.isfinite(before) & np.isfinite(after)
+    moved = np.count_nonzero(np.abs(before[seen] - after[seen]) > 0.01) / before.size
+    assert moved > 0.05                             # the picture turned with the arm
