@@ -375,6 +375,7 @@ def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenar
     publisher = builder.AddNamedSystem("monitor_publisher", MonitorPublisher(sink, intrinsics(scenario), period_s))
     d = station.diagram
     for source, output, name in ((d, "camera.rgb_image", "rgb_image"), (d, "camera.X_WC", "X_WC"),
+                                 (d, "body_poses", "body_poses"),
                                  (robot.heatmap, "heatmap", "heatmap"),
                                  (robot.heatmap, "pixel_of_interest", "pixel_of_interest"),
                                  (robot.selector, "selection", "selection"), (robot.planner, "grasp", "grasp"),

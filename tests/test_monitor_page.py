@@ -168,3 +168,38 @@ def test_in_the_diagram_the_page_shows_the_wrist_camera_a_typed_command_reaches_
     finally:
         person.gaze.close()
         server.close()
+
+
+class PictureSink:
+    def __init__(self):
+        self.pictures = []
+
+    def publish_frame(self, jpeg_bytes, frame, info):
+        self.pictures.append(cv2.imdecode(np.frombuffer(jpeg_bytes, np.uint8), cv2.IMREAD_COLOR))
+
+    def publish_status(self, status):
+        pass
+
+
+def test_the_monitor_renders_the_wrist_camera_again_only_once_a_body_has_moved(default_scenario):
+    # While the robot waits at the observation pose for the person's words, the camera's picture is the one it
+    # had; once the arm moves, every picture is rendered anew.
+    from pydrake.systems.analysis import Simulator
+
+    from handover_drake.diagram import build_handover_diagram
+
+    sink = PictureSink()
+    handover = build_handover_diagram(default_scenario, monitor=sink)
+    publisher = handover.diagram.GetSubsystemByName("monitor_publisher")
+    simulator = Simulator(handover.diagram)
+    context = simulator.get_context()
+    simulator.AdvanceTo(1.0)                                          # the person looks, then speaks
+    assert handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context)).phase == "observe"
+    assert len(sink.pictures) == 11 and publisher.renders <= 2
+    waiting = publisher.renders
+    while handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context)).phase == "observe":
+        simulator.AdvanceTo(context.get_time() + 0.1)
+    simulator.AdvanceTo(context.get_time() + 1.0)                     # the arm on its way to the object
+    assert publisher.renders - waiting >= 9
+    moved = np.abs(sink.pictures[-1].astype(int) - sink.pictures[len(sink.pictures) - 11].astype(int)).mean()
+    assert moved > 5.0                                                # the picture turned with the arm

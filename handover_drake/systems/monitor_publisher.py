@@ -4,7 +4,10 @@ A publish-only LeafSystem (no state): every `period_s` it reads the wrist camera
 heatmap and its point, the selector's candidates and choice, the planner's grasp and predicted hands,
 the phase and what was said, draws the monitor picture (`images.summary_image`) and hands it, JPEG, with
 a status dict to `sink` (a `monitor.server.MonitorServer`, or anything with `publish_frame(jpeg, frame,
-info)` and `publish_status(status)`). It never feeds back into the Diagram.
+info)` and `publish_status(status)`). It never feeds back into the Diagram. Given the station's
+``body_poses``, it renders the camera's picture again only once a body has moved since the last one
+(`STILL_M`, `STILL_RAD`): while the robot waits for the person, the picture under the gaze is the same,
+and rendering it took 30 ms of every 100 (`bench live`).
 """
 
 from __future__ import annotations
@@ -24,6 +27,9 @@ from handover_drake.supervision import PHASES
 from handover_drake.systems.ports import OptionalInputs
 
 JPEG_QUALITY = 80
+# No body moved farther than this since the last picture: the same picture (the camera's own pose included:
+# at 615 px focal length and 0.1-0.6 m, under 0.15 px).
+STILL_M, STILL_RAD = 1e-4, 2e-4
 
 
 class MonitorPublisher(LeafSystem):
@@ -41,11 +47,30 @@ class MonitorPublisher(LeafSystem):
         self._grasp = self.DeclareAbstractInputPort("grasp", AbstractValue.Make(GraspResult(False, "", pending=True)))
         self._phase = self.DeclareVectorInputPort("phase", 1)
         self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(ParsedCommand("", None)))
+        self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._last_picture: tuple = (None, None)         # (the bodies' poses (N, 4, 4) it was rendered at, rgb)
+        self.renders = 0
         self.DeclarePeriodicPublishEvent(period_s, 0.0, self._publish)
+
+    def _camera_picture(self, context) -> np.ndarray:
+        """The wrist camera's picture: rendered, or the last one while no body has moved since it."""
+        poses = self._optional.eval(self._poses, context, None)
+        if poses is None:
+            self.renders += 1
+            return self._rgb.Eval(context).data[:, :, :3]
+        X = np.array([pose.GetAsMatrix4() for pose in poses])
+        last, rgb = self._last_picture
+        if last is not None and len(last) == len(X) and np.abs(X[:, :3, 3] - last[:, :3, 3]).max() < STILL_M \
+                and np.abs(X[:, :3, :3] - last[:, :3, :3]).max() < STILL_RAD:
+            return rgb
+        rgb = np.array(self._rgb.Eval(context).data[:, :, :3])
+        self._last_picture = (X, rgb)
+        self.renders += 1
+        return rgb
 
     def _publish(self, context) -> EventStatus:
         start = time.perf_counter()
-        rgb = self._rgb.Eval(context).data[:, :, :3]
+        rgb = self._camera_picture(context)
         selection = self._optional.eval(self._selection, context, None)
         grasp = self._optional.eval(self._grasp, context, None)
         command = self._optional.eval(self._command, context, ParsedCommand("", None))
