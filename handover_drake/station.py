@@ -363,17 +363,15 @@ def _add_render_scene(builder, plant, scene_graph):
     frame_of_body = {}
     for body_index in range(plant.num_bodies()):
         body = plant.get_body(BodyIndex(body_index))
-        if body_index > 0:                   # the world's geometry is anchored
+        if body_index > 0:                   # the world's own geometry is anchored
             frame_of_body[body_index] = render_scene.RegisterFrame(source,
                                                                    GeometryFrame(body.scoped_name().get_full()))
+        frame_id = frame_of_body.get(body_index, render_scene.world_frame_id())
         for geometry_id in inspector.GetGeometries(plant.GetBodyFrameIdOrThrow(body.index()), Role.kPerception):
             copy = GeometryInstance(inspector.GetPoseInFrame(geometry_id), inspector.GetShape(geometry_id),
                                     inspector.GetName(geometry_id))
             copy.set_perception_properties(PerceptionProperties(inspector.GetPerceptionProperties(geometry_id)))
-            if body_index > 0:
-                render_scene.RegisterGeometry(source, frame_of_body[body_index], copy)
-            else:
-                render_scene.RegisterAnchoredGeometry(source, copy)
+            render_scene.RegisterGeometry(source, frame_id, copy)
     poses = builder.AddNamedSystem("render_scene_poses", BodyFramePoses(
         [(frame_id, body_index) for body_index, frame_id in frame_of_body.items()]))
     builder.Connect(plant.get_body_poses_output_port(), poses.get_input_port())

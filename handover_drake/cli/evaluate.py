@@ -158,13 +158,15 @@ def run(args) -> int:
     names = [n for n, p in PROTOCOLS.items() if p.in_all] if args.protocol == "all" else [args.protocol]
     from handover_drake.evaluation.trials import ProcessEngine, RayEngine, engine
 
-    runner = ProcessEngine(args.workers) if args.workers > 1 else None
+    runner = None
     if args.engine == "ray":
         try:
             runner = RayEngine(args.address, num_cpus=max(args.workers, 1))
         except RuntimeError as error:
             print(f"error: {error}", file=sys.stderr)
             return 2
+    elif args.workers > 1:                    # one pool for every protocol of the run
+        runner = ProcessEngine(args.workers)
     sections = []
     with engine(runner):
         for name in names:

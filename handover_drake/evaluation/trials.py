@@ -216,9 +216,8 @@ def run_trials(specs: list[dict], run_one: Callable[[dict], dict], log_path: Pat
             for spec in todo:
                 record(spec, run_one(spec))
         else:
-            context = multiprocessing.get_context(start_method)
-            with _workers_single_threaded(), context.Pool(workers) as pool:
-                for spec, result in zip(todo, pool.imap(run_one, todo)):
+            with ProcessEngine(workers, start_method) as pool:
+                for spec, result in pool.map(run_one, todo):
                     record(spec, result)
     bar.close()
     return [done[trial_key(s)] for s in specs]
