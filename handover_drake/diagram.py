@@ -386,18 +386,20 @@ def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenar
 
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
                            meshcat: Meshcat | None = None, person: LivePerson | None = None,
-                           monitor=None, view=None, warm_up: bool | None = None) -> HandoverDiagram:
+                           monitor=None, view=None, warm_up: bool | None = None,
+                           station: Station | None = None) -> HandoverDiagram:
     """Station + the robot's side (`add_robot_side`) + a person front end: the simulated person
     (`add_simulated_person`, asking for `request`) or, given `person`, the real one (`add_live_person`;
     then `request` and `target` are None) (+ Meshcat; + the monitor page's publisher to `monitor`, a
     `monitor.server.MonitorServer`), wired as docs/ARCHITECTURE.md's table lists. `view`: the scenario's
-    `render_view`, where the caller has it already (it chose the request from it). `warm_up`
-    (`add_robot_side`; default: for a live person only)."""
+    `render_view`, where the caller has it already (it chose the request from it), and `station` the scenario's
+    station it was rendered on (`build_station`; built here if not given). `warm_up` (`add_robot_side`; default:
+    for a live person only)."""
     from handover_drake.person.scene_truth import render_view
 
     if person is not None and request is not None:
         raise ValueError("a live person asks for themselves: give `person` or `request`, not both")
-    station = build_station(scenario, meshcat)
+    station = build_station(scenario, meshcat) if station is None else station
     view = render_view(scenario, station) if view is None else view    # what the monitor shows (the person's truth)
     request = None if person is not None else request or default_request(scenario, view)
     builder = DiagramBuilder()

@@ -96,3 +96,31 @@ def test_one_pool_of_single_threaded_workers_runs_every_protocol_of_a_block(tmp_
     assert "OPENBLAS_NUM_THREADS" not in os.environ            # this process's own environment is put back
     assert sorted(json.loads(line)["spec"]["k"] for line in (tmp_path / "b.jsonl").read_text().splitlines()) == \
         list(range(6))
+
+
+def test_an_e2e_episode_builds_one_station_and_renders_the_persons_view_on_it(monkeypatch):
+    # The request is chosen from the person's view of the scene; that view is rendered on the station the
+    # episode's Diagram then runs, not on a second one built for it (0.2 s an episode).
+    import handover_drake.diagram as diagram
+    import handover_drake.evaluation.episode as episode
+    import handover_drake.station as station_module
+    from handover_drake.evaluation.e2e_protocol import episode_specs, run_e2e_episode
+
+    built, handed = [], {}
+    real_build = station_module.build_station
+
+    def counting_build(*args, **kwargs):
+        built.append(real_build(*args, **kwargs))
+        return built[-1]
+
+    def diagram_only(scenario, request, monitor=None, view=None, station=None):
+        handed.update(view=view, station=station)
+        diagram.build_handover_diagram(scenario, request, view=view, station=station)
+        raise RuntimeError("stopped before the simulation")
+    monkeypatch.setattr(station_module, "build_station", counting_build)
+    monkeypatch.setattr(diagram, "build_station", counting_build)
+    monkeypatch.setattr(episode, "run_episode", diagram_only)
+    record = run_e2e_episode(episode_specs(1, 1, seed=0)[0])
+    assert record["outcome"] == "error: RuntimeError: stopped before the simulation"
+    assert len(built) == 1 and handed["station"] is built[0]
+    assert {o.name for o in handed["view"].objects} <= {o.name for o in built[0].objects}

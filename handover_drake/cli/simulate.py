@@ -91,9 +91,11 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
     from handover_drake.episode import MAX_EPISODE_S, simulate_episode
     from handover_drake.evaluation.episode import EpisodeRecorder, judge
     from handover_drake.person.scene_truth import render_view
+    from handover_drake.station import build_station
 
     start = time.perf_counter()
-    view = render_view(scenario)
+    station = build_station(scenario, meshcat)
+    view = render_view(scenario, station)
     request = default_request(scenario, view)
     if args.target:
         try:
@@ -109,7 +111,7 @@ def _simulate_handover(args, scenario: Scenario, meshcat) -> int:
         request = HandoverRequest(request.command, request.target, request.hold_part, willing=False)
     print(f'the person looks at {request.target} and says: "{request.command}"')
     sinks = monitor_sinks(args)
-    handover = build_handover_diagram(scenario, request, meshcat, monitor=sinks.sink, view=view)
+    handover = build_handover_diagram(scenario, request, meshcat, monitor=sinks.sink, view=view, station=station)
     if meshcat is not None:
         print(f"Meshcat: {meshcat.web_url()}")
     record = Path(args.record) if args.record else None

@@ -52,6 +52,7 @@ def run_e2e_episode(spec: dict, monitor_dir: str | None = None) -> dict:
     from handover_drake.evaluation.episode import run_recorded
     from handover_drake.person.scene_truth import render_view
     from handover_drake.scenario import load_scenario, with_overrides
+    from handover_drake.station import build_station
 
     scenario = with_overrides(load_scenario(spec.get("scenario")), seed=spec["scene_seed"])
     recorder = None
@@ -60,8 +61,9 @@ def run_e2e_episode(spec: dict, monitor_dir: str | None = None) -> dict:
         recorder = MonitorRecorder(Path(monitor_dir) / f"{spec['scene_seed']}_{spec['request']}")
 
     def prepare():
-        view = render_view(scenario)
-        return scenario, request_for(spec, view), {}, view
+        station = build_station(scenario)
+        view = render_view(scenario, station)
+        return scenario, request_for(spec, view), {}, view, station
     try:
         return run_recorded(spec, prepare, recorder)
     finally:

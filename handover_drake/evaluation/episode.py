@@ -167,10 +167,11 @@ def tried_grasp(state) -> dict:
 
 def run_episode(scenario: Scenario, request: HandoverRequest | None = None, meshcat=None,
                 realtime_rate: float = 0.0, progress=None, monitor=None,
-                view=None) -> tuple[EpisodeResult, HandoverDiagram, object]:
-    """`view`: the scenario's `render_view` where the caller has it (not rendered again)."""
+                view=None, station=None) -> tuple[EpisodeResult, HandoverDiagram, object]:
+    """`view`, `station`: the scenario's `render_view` and the station it was rendered on, where the caller has
+    them (not rendered or built again)."""
     start = time.perf_counter()
-    handover = build_handover_diagram(scenario, request, meshcat, monitor=monitor, view=view)
+    handover = build_handover_diagram(scenario, request, meshcat, monitor=monitor, view=view, station=station)
     recorder = EpisodeRecorder(handover)
     simulator = simulate_episode(handover, realtime_rate, progress, observers=(recorder,))
     result = judge(handover, simulator.get_context(), time.perf_counter() - start, recorder)
@@ -179,11 +180,11 @@ def run_episode(scenario: Scenario, request: HandoverRequest | None = None, mesh
 
 def run_recorded(spec: dict, prepare, monitor=None) -> dict:
     """One protocol trial's record: `prepare()` -> (scenario, request, extra fields, the view the request was
-    chosen from), the episode run and judged (`run_episode`; its monitor page to `monitor`, a sink, if given);
+    chosen from, the station it was rendered on), the episode run and judged (`run_episode`; its monitor page to `monitor`, a sink, if given);
     an episode that crashes is a failure on record, not a lost run."""
     try:
-        scenario, request, extra, view = prepare()
-        result, _, _ = run_episode(scenario, request, monitor=monitor, view=view)
+        scenario, request, extra, view, station = prepare()
+        result, _, _ = run_episode(scenario, request, monitor=monitor, view=view, station=station)
         out = {**result.as_dict(), **extra}
     except Exception as error:
         out = {"success": False, "outcome": f"error: {type(error).__name__}: {error}", "stages_s": {},

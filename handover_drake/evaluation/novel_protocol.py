@@ -97,12 +97,15 @@ def run_novel_episode(spec: dict) -> dict:
     from handover_drake.evaluation.episode import run_recorded
     from handover_drake.person.scene_truth import render_view
     from handover_drake.scenario import catalog_of
+    from handover_drake.station import build_station
 
     def prepare():
         scenario = scenario_for(spec)
         cls = catalog_of(scenario).get(spec["class"])
-        view = render_view(scenario)
-        return scenario, request_for(spec, view, cls, cls.robot_knows), {"robot_knows": cls.robot_knows}, view
+        station = build_station(scenario)
+        view = render_view(scenario, station)
+        return (scenario, request_for(spec, view, cls, cls.robot_knows), {"robot_knows": cls.robot_knows}, view,
+                station)
     return run_recorded(spec, prepare)
 
 
