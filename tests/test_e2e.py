@@ -102,8 +102,8 @@ def test_an_e2e_episode_builds_one_station_and_renders_the_persons_view_on_it(mo
     # The request is chosen from the person's view of the scene; that view is rendered on the station the
     # episode's Diagram then runs, not on a second one built for it (0.2 s an episode).
     from handover_drake import diagram
+    from handover_drake import station as station_module
     from handover_drake.evaluation import episode
-    import handover_drake.station as station_module
     from handover_drake.evaluation.e2e_protocol import episode_specs, run_e2e_episode
 
     built, handed = [], {}
