@@ -18,6 +18,18 @@ if ! ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0"; then
   fi
 fi
 
+# The simulations run on jemalloc where the machine has it (handover_drake/allocator.py: about a fifth less
+# CPU an episode than glibc's allocator, the same records); without it they run on glibc's.
+if ! ldconfig -p 2>/dev/null | grep -q "libjemalloc.so.2"; then
+  if [ "$(id -u)" = "0" ]; then
+    echo "[setup] installing libjemalloc2 (the simulations' allocator)"
+    { apt-get install -y -qq libjemalloc2 || { apt-get update -qq && apt-get install -y -qq libjemalloc2; }; } >/dev/null 2>&1 \
+      || echo "[setup] libjemalloc2 could not be installed: the simulations run on glibc's allocator" >&2
+  else
+    echo "[setup] for a faster simulation: sudo apt-get install -y libjemalloc2" >&2
+  fi
+fi
+
 # The monitor page's tests run in a real browser: Debian's chromium and its driver (Selenium drives the
 # system browser; Selenium's and Playwright's own browser downloads fail offline).
 if [ ! -x /usr/bin/chromium ] || [ ! -x /usr/bin/chromedriver ]; then

@@ -88,7 +88,8 @@ def _live(results: dict) -> list[str]:
 
 
 def _startup(result: dict) -> list[str]:
-    head = f"start-up bench (the demo in a fresh process, median of {result['repeats']})"
+    head = (f"start-up bench (the demo in a fresh process, median of {result['repeats']}; on {result['allocator']}'s "
+            "allocator)")
     total = f"  to the first step   {result['total_s']:.2f} s   (goal < 3 s; the first run {result['first_total_s']:.2f} s)"
     parts = (f"  imports {result['imports_s']:.2f} s, the Diagram's build {result['build_s']:.2f} s, its first step "
              f"{result['first_step_s']:.2f} s (the rest: the interpreter)")
@@ -97,7 +98,8 @@ def _startup(result: dict) -> list[str]:
 
 def _episode(result: dict) -> list[str]:
     cold, warm = result["cold"], result["warm"]
-    return [f"episode bench (the demo's handover Diagram to its end: {result['request']}; the camera at 10 Hz)",
+    return [(f"episode bench (the demo's handover Diagram to its end: {result['request']}; the camera at 10 Hz; "
+             f"on {result['allocator']}'s allocator)"),
             f"  warm   realtime factor {warm['realtime_factor']:.2f}   ({warm['sim_s']:.1f} s simulated in "
             f"{warm['wall_s']:.1f} s; ended {warm['phase']})   (goal >= 1)",
             f"  cold   realtime factor {cold['realtime_factor']:.2f}   ({cold['wall_s']:.1f} s: the first request "

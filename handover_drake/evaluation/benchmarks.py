@@ -52,6 +52,7 @@ def bench_episode(scenario: Scenario, camera_hz: float = 10.0) -> dict:
     (the parser's spaCy, the detector's, the templates) inside the run; `warm`, the second, finds them loaded,
     as every episode after an evaluation worker's first does. Beside them the station alone (the physics and
     the camera, `bench_station`) over the same simulated time: what is left is the systems' own time."""
+    from handover_drake.allocator import in_use
     from handover_drake.diagram import build_handover_diagram, default_request
     from handover_drake.episode import simulate_episode
     from handover_drake.person.scene_truth import render_view
@@ -70,7 +71,7 @@ def bench_episode(scenario: Scenario, camera_hz: float = 10.0) -> dict:
         runs[name] = {"sim_s": round(sim_s, 2), "wall_s": round(wall, 2), "realtime_factor": round(sim_s / wall, 3),
                       "build_s": round(start - build, 2), "phase": phase}
     station = bench_station(scenario, runs["warm"]["sim_s"], camera_hz)
-    return {"request": f"{request.command} ({request.target})", **runs,
+    return {"request": f"{request.command} ({request.target})", "allocator": in_use(), **runs,
             "station_wall_s": station["wall_time_s"], "station_realtime_factor": station["realtime_factor"],
             "systems_s": round(runs["warm"]["wall_s"] - station["wall_time_s"], 2)}
 
@@ -335,7 +336,8 @@ simulator = Simulator(handover.diagram)
 simulator.Initialize()
 simulator.AdvanceTo(0.002)
 t3 = time.perf_counter()
-print(json.dumps({"imports_s": t1 - t0, "build_s": t2 - t1, "first_step_s": t3 - t2}))
+from handover_drake.allocator import in_use
+print(json.dumps({"imports_s": t1 - t0, "build_s": t2 - t1, "first_step_s": t3 - t2, "allocator": in_use()}))
 """
 
 
@@ -353,8 +355,9 @@ def bench_startup(repeats: int = 3) -> dict:
         done = subprocess.run([sys.executable, "-c", STARTUP_PROBE], capture_output=True, text=True, check=True)
         total = time.perf_counter() - start
         runs.append({**json.loads(done.stdout.strip().splitlines()[-1]), "total_s": total})
-    return {"repeats": repeats, **{key: round(statistics.median(r[key] for r in runs), 2) for key in runs[0]},
-            "first_total_s": round(runs[0]["total_s"], 2)}
+    return {"repeats": repeats, **{key: round(statistics.median(r[key] for r in runs), 2) for key in runs[0]
+                                   if key != "allocator"},
+            "first_total_s": round(runs[0]["total_s"], 2), "allocator": runs[0]["allocator"]}
 
 
 def _no_op_trial(spec: dict) -> dict:

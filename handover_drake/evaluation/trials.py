@@ -33,15 +33,20 @@ WORKER_THREADS = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREAD
 
 
 def worker_environment() -> dict[str, str]:
-    """The thread limits a worker starts with (`WORKER_THREADS`), but for what the user set."""
-    return {name: os.environ.get(name, value) for name, value in WORKER_THREADS.items()}
+    """The thread limits a worker starts with (`WORKER_THREADS`), but for what the user set, and its allocator
+    (jemalloc where the machine has it, `allocator.environment`: ``LD_PRELOAD``)."""
+    from handover_drake import allocator
+
+    preload = allocator.environment().get("LD_PRELOAD")
+    return {**{name: os.environ.get(name, value) for name, value in WORKER_THREADS.items()},
+            **({"LD_PRELOAD": preload} if preload else {})}
 
 
 @contextlib.contextmanager
 def _workers_single_threaded():
     """Within the block, processes started here inherit `worker_environment()`; this process's own is put back
     after (its libraries read theirs at import, long before)."""
-    saved = {name: os.environ.get(name) for name in WORKER_THREADS}
+    saved = {name: os.environ.get(name) for name in (*WORKER_THREADS, "LD_PRELOAD")}
     os.environ.update(worker_environment())
     try:
         yield
@@ -70,7 +75,8 @@ class RayEngine:
         ray = self._ray
         if not ray.is_initialized():
             env = {"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p), **worker_environment()}} \
-                if self.address is None else {"env_vars": worker_environment()}
+                if self.address is None else {"env_vars": {name: value for name, value in worker_environment().items()
+                                                           if name != "LD_PRELOAD"}}   # a path of this machine's
             ray.init(address=self.address, num_cpus=self.num_cpus if self.address is None else None,
                      include_dashboard=False, log_to_driver=False, runtime_env=env)
             self._started = True
@@ -102,7 +108,8 @@ class RayEngine:
 class ProcessEngine:
     """Trials in `workers` processes of this machine, kept for the whole block: `evaluate --protocol all` runs
     every protocol on the one pool, so a worker imports and loads its models once, not once a protocol. Each
-    worker single-threaded (`WORKER_THREADS`); results as each trial finishes."""
+    worker single-threaded (`WORKER_THREADS`) and on jemalloc where the machine has it; results as each trial
+    finishes."""
 
     def __init__(self, workers: int, start_method: str = "spawn"):
         self.workers, self.start_method = workers, start_method
