@@ -207,3 +207,59 @@ def test_whisper_base_hears_a_spoken_command_and_the_parser_finds_its_object(cap
     assert main(["parse", "--wav", str(recording)]) == 0
     out = capsys.readouterr()
     assert '"object": "banana"' in out.out and "heard:" in out.err
+
+
+STORE_PROBE = """
+import json, sys
+if sys.argv[1] == "without-spacy":
+    sys.modules["spacy"] = None                  # importing spaCy fails
+from handover_drake.perception.language import parse_cached
+print(json.dumps([vars(parse_cached(text)) for text in sys.argv[2:]]), "spacy" in sys.modules and sys.modules["spacy"] is not None)
+"""
+
+
+def run_store_probe(cache, mode: str, *texts: str) -> tuple[list[dict], bool]:
+    import json
+    import os
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", STORE_PROBE, mode, *texts], capture_output=True, text=True,
+                          env={**os.environ, "HANDOVER_DRAKE_CACHE": str(cache)}, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    parses, loaded = done.stdout.rsplit(" ", 1)
+    return json.loads(parses), loaded.strip() == "True"
+
+
+def test_a_command_parsed_once_on_a_machine_is_read_back_the_same_without_loading_spacy(tmp_path):
+    texts = ("Deliver me the frying pan so I can hold the handle.", "Give me the knife by its handle.", "")
+    first, loaded = run_store_probe(tmp_path, "with-spacy", *texts)
+    assert loaded and [(p["object"], p["part"], p["holder"]) for p in first] == \
+        [("frying pan", "handle", "human"), ("knife", "handle", "human"), (None, None, None)]
+    again, loaded = run_store_probe(tmp_path, "without-spacy", *texts)
+    assert again == first and not loaded
+    assert len(list((tmp_path / "parses").glob("*.json"))) == 1
+
+
+def test_the_parse_store_follows_the_parsers_code_models_and_catalog_and_survives_a_broken_file(tmp_path, monkeypatch):
+    from handover_drake.perception import language
+
+    key = language.store_key(b"code", ("spacy==3.8",), {"mug"})
+    assert key == language.store_key(b"code", ("spacy==3.8",), {"mug"})
+    assert len({key, language.store_key(b"code 2", ("spacy==3.8",), {"mug"}),
+                language.store_key(b"code", ("spacy==3.9",), {"mug"}),
+                language.store_key(b"code", ("spacy==3.8",), {"mug", "cup"})}) == 4
+    monkeypatch.setenv("HANDOVER_DRAKE_CACHE", str(tmp_path))
+    language.parse_store.cache_clear()
+    try:
+        store = language.parse_store()
+        store.path.parent.mkdir(parents=True)
+        store.path.write_text("{not json")
+        language.parse_store.cache_clear()
+        broken = language.parse_store()
+        assert broken.entries == {} and broken.get("Give me the mug.") is None
+        broken.put("Give me the mug.", parse("Give me the mug."))
+        language.parse_store.cache_clear()
+        assert language.parse_store().get("Give me the mug.") == parse("Give me the mug.")
+    finally:
+        language.parse_store.cache_clear()
