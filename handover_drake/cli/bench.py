@@ -98,12 +98,14 @@ def _startup(result: dict) -> list[str]:
 
 def _episode(result: dict) -> list[str]:
     cold, warm = result["cold"], result["warm"]
+    loads = ("the detector's model and the parser's spaCy" if cold["spacy_loaded"]
+             else "the detector's model; its command was parsed before on this machine")
     return [(f"episode bench (the demo's handover Diagram to its end: {result['request']}; the camera at 10 Hz; "
              f"on {result['allocator']}'s allocator)"),
             f"  warm   realtime factor {warm['realtime_factor']:.2f}   ({warm['sim_s']:.1f} s simulated in "
             f"{warm['wall_s']:.1f} s; ended {warm['phase']})   (goal >= 1)",
             f"  cold   realtime factor {cold['realtime_factor']:.2f}   ({cold['wall_s']:.1f} s: the first request "
-            "also loads the parser's and the detector's models)",
+            f"also loads {loads})",
             f"  the station alone (physics, camera) {result['station_wall_s']:.1f} s, realtime factor "
             f"{result['station_realtime_factor']:.2f}; the systems' own time {result['systems_s']:.1f} s"]
 

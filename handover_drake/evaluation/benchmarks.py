@@ -7,6 +7,7 @@ and returns plain numbers.
 from __future__ import annotations
 
 import statistics
+import sys
 import time
 
 import numpy as np
@@ -49,7 +50,8 @@ def bench_station(scenario: Scenario, duration_s: float = 5.0, camera_hz: float 
 def bench_episode(scenario: Scenario, camera_hz: float = 10.0) -> dict:
     """The demo's whole handover Diagram (the simulated person, the robot's side, the station with its camera)
     run to its end twice in this process: `cold`, the first, pays for the models a request loads on first use
-    (the parser's spaCy, the detector's, the templates) inside the run; `warm`, the second, finds them loaded,
+    (the detector's, the templates, and the parser's spaCy for a command not parsed before on this machine,
+    `language.ParseStore`; `spacy_loaded` says whether it was) inside the run; `warm`, the second, finds them loaded,
     as every episode after an evaluation worker's first does. Beside them the station alone (the physics and
     the camera, `bench_station`) over the same simulated time: what is left is the systems' own time."""
     from handover_drake.allocator import in_use
@@ -69,7 +71,8 @@ def bench_episode(scenario: Scenario, camera_hz: float = 10.0) -> dict:
         sim_s = simulator.get_context().get_time()
         phase = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(simulator.get_context())).phase
         runs[name] = {"sim_s": round(sim_s, 2), "wall_s": round(wall, 2), "realtime_factor": round(sim_s / wall, 3),
-                      "build_s": round(start - build, 2), "phase": phase}
+                      "build_s": round(start - build, 2), "phase": phase,
+                      "spacy_loaded": sys.modules.get("spacy") is not None}
     station = bench_station(scenario, runs["warm"]["sim_s"], camera_hz)
     return {"request": f"{request.command} ({request.target})", "allocator": in_use(), **runs,
             "station_wall_s": station["wall_time_s"], "station_realtime_factor": station["realtime_factor"],
@@ -347,7 +350,6 @@ def bench_startup(repeats: int = 3) -> dict:
     on a machine also fills the caches: the kernels, the class templates)."""
     import json
     import subprocess
-    import sys
 
     runs = []
     for _ in range(repeats):
