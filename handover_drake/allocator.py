@@ -2,7 +2,7 @@
 
 A simulated step allocates and frees thousands of small blocks (Drake's contact pairs, Jacobians and
 solver data, numpy's temporaries): under glibc's allocator `malloc`, `free` and their helpers were
-12% of a warm episode's samples (`perf`), and the same episode ran in about a fifth less CPU time with
+12% of a warm episode's samples (`perf`), and the same episode ran in about 15% less CPU time with
 jemalloc preloaded, every trial record the same field by field (`docs/EXPERIMENTS.md`). The allocator
 must be in place before the process starts, so `handover-drake` starts itself again once with
 ``LD_PRELOAD`` naming it (`reexec_with_jemalloc`), and the processes it starts (evaluation workers, a
@@ -21,7 +21,7 @@ from pathlib import Path
 CHOICE_VARIABLE = "HANDOVER_DRAKE_MALLOC"        # "jemalloc" (the default) or "system"
 TRIED_VARIABLE = "HANDOVER_DRAKE_MALLOC_TRIED"   # set on the one restart: never a second
 KNOWN_PATHS = ("/usr/lib/x86_64-linux-gnu/libjemalloc.so.2", "/usr/lib/aarch64-linux-gnu/libjemalloc.so.2",
-               "/usr/lib64/libjemalloc.so.2", "/usr/local/lib/libjemalloc.so.2", "/opt/homebrew/lib/libjemalloc.2.dylib")
+               "/usr/lib64/libjemalloc.so.2", "/usr/local/lib/libjemalloc.so.2")
 
 
 @functools.cache
@@ -54,12 +54,11 @@ def environment(env: dict[str, str] | None = None) -> dict[str, str]:
     """`env` (default this process's) with jemalloc first in ``LD_PRELOAD`` where it is wanted: what a
     process started from it runs on."""
     env = dict(os.environ if env is None else env)
-    library = jemalloc_library()
-    if not wanted() or library is None:
+    if not wanted():
         return env
     preload = [p for p in env.get("LD_PRELOAD", "").replace(":", " ").split() if p]
     if not any("jemalloc" in p for p in preload):
-        env["LD_PRELOAD"] = " ".join([library, *preload])
+        env["LD_PRELOAD"] = " ".join([jemalloc_library(), *preload])
     return env
 
 

@@ -22,7 +22,7 @@ def small_scenario(default_scenario) -> Scenario:
 
 
 def optional_missing(reason: str) -> None:
-    """An optional install (speech, gaze net, browser, Ray) is missing: skip, saying why; but fail where
+    """An optional install (speech, gaze net, browser, Ray, jemalloc) is missing: skip, saying why; but fail where
     scripts/test.sh runs (CI sets HANDOVER_REQUIRE_OPTIONAL=1 after installing them all)."""
     import os
 

@@ -180,8 +180,8 @@ def run_episode(scenario: Scenario, request: HandoverRequest | None = None, mesh
 
 def run_recorded(spec: dict, prepare, monitor=None) -> dict:
     """One protocol trial's record: `prepare()` -> (scenario, request, extra fields, the view the request was
-    chosen from, the station it was rendered on), the episode run and judged (`run_episode`; its monitor page to `monitor`, a sink, if given);
-    an episode that crashes is a failure on record, not a lost run."""
+    chosen from, the station it was rendered on), the episode run and judged (`run_episode`; its monitor page
+    to `monitor`, a sink, if given); an episode that crashes is a failure on record, not a lost run."""
     try:
         scenario, request, extra, view, station = prepare()
         result, _, _ = run_episode(scenario, request, monitor=monitor, view=view, station=station)

@@ -32,12 +32,13 @@ WORKER_THREADS = {name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREAD
                                          "NUMBA_NUM_THREADS", "LP_NUM_THREADS")}
 
 
-def worker_environment() -> dict[str, str]:
-    """The thread limits a worker starts with (`WORKER_THREADS`), but for what the user set, and its allocator
-    (jemalloc where the machine has it, `allocator.environment`: ``LD_PRELOAD``)."""
+def worker_environment(allocator_path: bool = True) -> dict[str, str]:
+    """The thread limits a worker starts with (`WORKER_THREADS`), but for what the user set, and (with
+    `allocator_path`: a worker of this machine) its allocator, jemalloc where the machine has it
+    (`allocator.environment`: ``LD_PRELOAD``)."""
     from handover_drake import allocator
 
-    preload = allocator.environment().get("LD_PRELOAD")
+    preload = allocator.environment().get("LD_PRELOAD") if allocator_path else None
     return {**{name: os.environ.get(name, value) for name, value in WORKER_THREADS.items()},
             **({"LD_PRELOAD": preload} if preload else {})}
 
@@ -75,8 +76,7 @@ class RayEngine:
         ray = self._ray
         if not ray.is_initialized():
             env = {"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p), **worker_environment()}} \
-                if self.address is None else {"env_vars": {name: value for name, value in worker_environment().items()
-                                                           if name != "LD_PRELOAD"}}   # a path of this machine's
+                if self.address is None else {"env_vars": worker_environment(allocator_path=False)}
             ray.init(address=self.address, num_cpus=self.num_cpus if self.address is None else None,
                      include_dashboard=False, log_to_driver=False, runtime_env=env)
             self._started = True

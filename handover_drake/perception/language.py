@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import json
+import os
 import re
 import sys
 from dataclasses import dataclass
@@ -441,9 +443,6 @@ class ParseStore:
         return ParsedCommand(**fields) if isinstance(fields, dict) else None
 
     def put(self, text: str, parsed: ParsedCommand) -> None:
-        import json
-        import os
-
         self.entries[text] = {"text": parsed.text, "object": parsed.object, "part": parsed.part,
                               "holder": parsed.holder, "reason": parsed.reason}
         try:
@@ -458,7 +457,6 @@ class ParseStore:
 @functools.lru_cache(maxsize=1)
 def parse_store() -> ParseStore | None:
     """This machine's `ParseStore` for the installed code, models and catalog (None without spaCy's model)."""
-    import json
     from importlib import metadata
 
     from handover_drake.models.catalog import load_catalog
