@@ -92,7 +92,7 @@ def _startup(result: dict) -> list[str]:
             "allocator)")
     total = f"  to the first step   {result['total_s']:.2f} s   (goal < 3 s; the first run {result['first_total_s']:.2f} s)"
     parts = (f"  imports {result['imports_s']:.2f} s, the Diagram's build {result['build_s']:.2f} s, its first step "
-             f"{result['first_step_s']:.2f} s (the rest: the interpreter)")
+             f"{result['first_step_s']:.2f} s (the rest: the interpreter); the exit after it {result['exit_s']:.2f} s")
     return [head, total, parts]
 
 

@@ -327,7 +327,7 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
 
 
 STARTUP_PROBE = """
-import json, time
+import json, sys, time
 t0 = time.perf_counter()
 from handover_drake.diagram import build_handover_diagram
 from handover_drake.scenario import load_scenario
@@ -339,24 +339,31 @@ simulator = Simulator(handover.diagram)
 simulator.Initialize()
 simulator.AdvanceTo(0.002)
 t3 = time.perf_counter()
+stepped = time.time()
 from handover_drake.allocator import in_use
-print(json.dumps({"imports_s": t1 - t0, "build_s": t2 - t1, "first_step_s": t3 - t2, "allocator": in_use()}))
+print(json.dumps({"stepped_at": stepped, "imports_s": t1 - t0, "build_s": t2 - t1, "first_step_s": t3 - t2,
+                  "allocator": in_use()}))
+sys.stdout.flush()
 """
 
 
 def bench_startup(repeats: int = 3) -> dict:
-    """Start-up of the demo in a fresh process: the interpreter, the imports, the handover Diagram's build
-    (models, templates, compiled kernels) and its first step; the median of `repeats` runs (the first run
-    on a machine also fills the caches: the kernels, the class templates)."""
+    """Start-up of the demo in a fresh process: from its launch (the interpreter, the imports, the handover
+    Diagram's build: models, templates, compiled kernels) to the end of its first step, read on the wall
+    clock the two processes share; the process's exit after it (freeing Drake's and numba's objects, 0.5 s)
+    is reported on its own, not as start-up. The median of `repeats` runs (the first run on a machine also
+    fills the caches: the kernels, the class templates)."""
     import json
     import subprocess
 
     runs = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        launched = time.time()
         done = subprocess.run([sys.executable, "-c", STARTUP_PROBE], capture_output=True, text=True, check=True)
-        total = time.perf_counter() - start
-        runs.append({**json.loads(done.stdout.strip().splitlines()[-1]), "total_s": total})
+        ended = time.time()
+        probe = json.loads(done.stdout.strip().splitlines()[-1])
+        stepped = probe.pop("stepped_at")
+        runs.append({**probe, "total_s": stepped - launched, "exit_s": ended - stepped})
     return {"repeats": repeats, **{key: round(statistics.median(r[key] for r in runs), 2) for key in runs[0]
                                    if key != "allocator"},
             "first_total_s": round(runs[0]["total_s"], 2), "allocator": runs[0]["allocator"]}

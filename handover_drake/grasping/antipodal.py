@@ -16,7 +16,6 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from handover_drake.grasping.point_grid import PointGrid, boxes_hit, farthest_partners
 from handover_drake.gripper import (
@@ -310,6 +309,7 @@ def narrowest_antipodal_width(points: np.ndarray, normals: np.ndarray, up: np.nd
     chosen by a fixed seed; inf if no pair. A can 86 mm across: 86 mm everywhere. `quantile`: the
     width that share of the sampled points' pairs is narrower than, not the narrowest of them (a scan's
     stray inner faces pair a few points of a 10 cm ball 4.5 cm apart)."""
+    from scipy.spatial import cKDTree
     if not len(points):
         return float("inf")
     tree = cKDTree(points)

@@ -19,7 +19,6 @@ width.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from handover_drake.grasping.antipodal import FINGER_HALF_WIDTH_M, PAD_HALF_DEPTH_M, cross3
 from handover_drake.perception.segmentation import TablePlane
@@ -93,6 +92,7 @@ def grip_force(X_WG: np.ndarray, width_m: float, points_W: np.ndarray, table: Ta
 def hull_weight_n(points_W: np.ndarray, density_kg_m3: float, gravity_m_s2: float = 9.81) -> float:
     """An object's weight guessed from its (completed) cloud: the convex hull's volume x `density_kg_m3`
     (0 for a flat or degenerate cloud)."""
+    from scipy.spatial import ConvexHull, QhullError
     try:
         volume = ConvexHull(np.asarray(points_W, float).reshape(-1, 3)).volume
     except QhullError:

@@ -30,9 +30,9 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from handover_drake.grasping.antipodal import (
     FINGER_OUTSIDE_MARGIN_M,
@@ -57,6 +57,9 @@ from handover_drake.gripper import FORCE_LIMIT_N, PREGRASP_M
 from handover_drake.messages import Grasp, GraspResult, Obstacle, Selection
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Segmentation, TablePlane
+
+if TYPE_CHECKING:      # scipy is imported where it is used: not at start-up, before the first request
+    from scipy.spatial import cKDTree
 
 FLAT_M = 0.03                       # objects lower than this are completed by extrusion
 SWEEP_DEPTH_M = 0.006               # a pad's sweep holds none of the object deeper than this (`closes_onto_contacts`, opt-in)
@@ -446,6 +449,7 @@ def preference_region(selection: Selection, points_W: np.ndarray, table: TablePl
                       standard_part_mask: np.ndarray | None = None) -> Preference:
     """Stage 2: the setting, the stated part's points (labelled on the fitted template when it knows the
     part, else from the part's mask), and with no part stated where people usually hold the class."""
+    from scipy.spatial import cKDTree
     setting, part_points = "none", None
     if selection.part_mask is not None and selection.part_mask.any() and selection.holder is not None:
         setting = "robot part" if selection.holder == "robot" else "human part"
@@ -472,6 +476,7 @@ def preference_region(selection: Selection, points_W: np.ndarray, table: TablePl
 def allowed_region(problem: _Problem) -> np.ndarray | None:
     """The cloud points the preference leaves to the robot (Algorithm 2 feeds them to the grasp network);
     None: no preference."""
+    from scipy.spatial import cKDTree
     pref, cloud, config = problem.preference, problem.cloud, problem.config
     if pref.setting == "robot part" and len(pref.part_points):
         if pref.by_prior:
@@ -485,6 +490,7 @@ def allowed_region(problem: _Problem) -> np.ndarray | None:
 
 def far_from_part(problem: _Problem) -> np.ndarray | None:
     """The cloud points at least `human_clearance_m` from the person's part (or the standard area)."""
+    from scipy.spatial import cKDTree
     pref, cloud = problem.preference, problem.cloud
     part = pref.part_points if pref.setting == "human part" else cloud.points[pref.region] if pref.enforced else None
     if part is None or not len(part):
@@ -519,6 +525,7 @@ def first_sample(problem: _Problem) -> list[GraspCandidate]:
 
 def _rank_robot_part(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray) -> Ranking:
     """Both contacts on the robot's part, deep inside it beating its edge (the part's outline is an estimate)."""
+    from scipy.spatial import cKDTree
     pref, prior, selection = problem.preference, problem.prior, problem.selection
     held = hold_points(candidates)
     near_side, far_side = held[:, 0], held[:, 1]
@@ -542,6 +549,7 @@ def _rank_robot_part(problem: _Problem, candidates: list[GraspCandidate], scores
 def _rank_human_part(problem: _Problem, candidates: list[GraspCandidate], scores: np.ndarray) -> Ranking:
     """The pads and the rest of the gripper kept off the person's part (smaller margins when no grasp
     keeps the full ones, said in the result), farther from it scoring higher."""
+    from scipy.spatial import cKDTree
     c, part_points = problem.config, problem.preference.part_points
     tree = cKDTree(part_points)
     clearance = _clearances(tree, candidates, pads_only=True)
@@ -905,6 +913,7 @@ def plan_grasp(selection: Selection, segmentation: Segmentation, config: Planner
 def _sampled_plan(problem: _Problem, hand_predictor, timing: dict, start: float, since: float) -> GraspResult:
     """Stages 3-5 on one problem: sampling, the person's hands, the tiered search; stage times from `since`,
     the total from `start`."""
+    from scipy.spatial import cKDTree
     selection, config, cloud, table = problem.selection, problem.config, problem.cloud, problem.table
     setting = problem.preference.setting
     preference, points_W = problem.preference, problem.points_W

@@ -12,14 +12,17 @@ Otherwise the planner falls back to extrusion and the image masks.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from handover_drake.grasping.cloud import ObjectCloud
 from handover_drake.models.catalog import load_catalog
 from handover_drake.perception.segmentation import Instance, TablePlane, mask_box
 from handover_drake.perception.template_fit import MAX_FIT_ERROR_M, dense_surface
+
+if TYPE_CHECKING:      # scipy is imported where it is used: not at start-up, before the first request
+    from scipy.spatial import cKDTree
 
 UNSEEN_M = 0.004            # template points farther than this from every observed point complete the cloud
 LABEL_WITHIN_M = 0.012      # a cloud point takes the part of the nearest template point within this
@@ -63,6 +66,7 @@ class ShapePrior:
         object rests on (no finger reaches under it: they would only pair with the top as grasps from below)."""
         # Seen: an observed point close by that faces the same way (a thin blade's sides lie within
         # millimetres of its top, but the camera saw only the top).
+        from scipy.spatial import cKDTree
         distances, index = cKDTree(points).query(self.points_W, k=8, distance_upper_bound=UNSEEN_M)
         close = np.isfinite(distances)
         facing = np.einsum("nkj,nj->nk", normals[np.minimum(index, len(points) - 1)], self.normals_W) > 0.5
@@ -93,6 +97,8 @@ def fit_shape_prior(class_name: str | None, points_W: np.ndarray, mask: np.ndarr
     `catalog`: the classes the robot knows (default: the shipped ones); `shape_only`: the class is only the
     shape of an object of no known class (the selection's `shape_class`), so its surface is one part, `body`.
     """
+    from scipy.spatial import cKDTree
+
     from handover_drake.perception.parts import fit_object_frame
 
     cls = (catalog or load_catalog()).classes.get(class_name or "")

@@ -17,9 +17,6 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from handover_drake.messages import shared_when_copied
 
@@ -157,6 +154,8 @@ def least_squares_plane(points: np.ndarray) -> tuple[np.ndarray, float]:
 
 def _grid_components(valid: np.ndarray, points: np.ndarray, join_m: float) -> np.ndarray:
     """Label image of pixel-grid components whose neighbouring 3D points are within join_m."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
     height, width = valid.shape
     index = np.arange(height * width).reshape(height, width)
     rows, cols = [], []
@@ -220,6 +219,7 @@ def _merge_end_to_end(labels: np.ndarray, heights: np.ndarray, max_step_m: float
     them; they meet end to end, across the full width of the narrower one. Objects
     set beside each other meet along part of a side and, in these scenes, with a gap.
     """
+    from scipy import ndimage
     slices = ndimage.find_objects(labels + 1)        # labels start at -1 (background)
     ids = [k for k in range(len(slices) - 1) if slices[k + 1] is not None]
     boxes = {k: (slices[k + 1][1].start, slices[k + 1][0].start, slices[k + 1][1].stop, slices[k + 1][0].stop)
@@ -274,6 +274,7 @@ def colour_edges(rgb: np.ndarray, threshold: float = 22.0) -> np.ndarray:
 
 def _width_px(mask: np.ndarray) -> float:
     """Twice the largest inscribed radius: the piece's width."""
+    from scipy import ndimage
     return 2.0 * float(ndimage.distance_transform_edt(np.pad(mask, 1))[1:-1, 1:-1].max())
 
 
@@ -291,6 +292,7 @@ def _extent_px(mask: np.ndarray) -> float:
 def _split_by_colour(component: np.ndarray, edges: np.ndarray, min_piece_px: int,
                      boundary_ratio: float) -> list[np.ndarray]:
     """Cut a cluster along colour edges; keep pieces apart only across short boundaries."""
+    from scipy import ndimage
     pieces_labels, count = ndimage.label(component & ~edges)
     if count < 2:
         return [component]

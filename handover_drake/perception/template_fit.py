@@ -19,11 +19,14 @@ import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from handover_drake.models.catalog import OBJECTS_DIR, ObjectClass, load_catalog
+
+if TYPE_CHECKING:      # scipy is imported where it is used: not at start-up, before the first request
+    from scipy.spatial import cKDTree
 
 MAX_FIT_ERROR_M = 0.005     # mean distance of the points to the fitted surface for the prior to be trusted
 
@@ -116,6 +119,8 @@ def _surface_template(folder: str, between_pieces: bool, parts: tuple[str, ...],
                       spacing_m: float | None = None) -> SurfaceTemplate:
     """A class's surface template, sampled once per machine: kept in the cache (``templates/<key>.npz``
     under `user_catalog.cache_dir`), keyed by the meshes, the numbers and the sampling code."""
+    from scipy.spatial import cKDTree
+
     from handover_drake.models.user_catalog import cache_dir
 
     path = cache_dir() / "templates" / f"{_template_key(folder, between_pieces, parts, spacing_m)}.npz"
