@@ -8,6 +8,8 @@ person=...)` wires it to the robot's side. Running and reporting it is `evaluati
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from handover_drake.diagram import LivePerson
 from handover_drake.scenario import Scenario
 
@@ -26,29 +28,48 @@ def eye_backend_named(gaze_model: str | None):
     return TorchGazeNetBackend(gaze_model)
 
 
+@dataclass(frozen=True)
+class GazeRecipe:
+    """What the live gaze estimator is built from, picklable (a gaze worker process builds it from this):
+    the scenario, the gaze net `gaze_model` names (`eye_backend_named`) and the person's calibration."""
+
+    scenario: Scenario
+    gaze_model: str | None = None
+    calibration: object = None                   # perception.calibration.GazeCalibration
+
+    def __call__(self):
+        from handover_drake.gaze_tracking import make_estimator
+        return make_estimator(self.scenario, eye_backend_named(self.gaze_model), calibration=self.calibration)
+
+
 def make_live_person(scenario: Scenario, source: int | str | None = None, frames=None, command: str | None = None,
                      gaze_model: str | None = None, frame_rate_hz: float | None = None,
                      speak_after_s: float = SPEAK_AFTER_S, calibration=None,
-                     asynchronous_gaze: bool = False, confirm: bool = False) -> LivePerson:
+                     asynchronous_gaze: bool = False, confirm: bool = False, gaze_process: bool = False) -> LivePerson:
     """The live front end: frames from a camera index or a video file (or `frames`, RGB arrays), the
     scenario's gaze estimator (MediaPipe head + iris, or the net `gaze_model` names, `eye_backend_named`; the person's
     `calibration.GazeCalibration` if given), and `command` said at `speak_after_s` (None: only what
     `person.command.say()` is given). `asynchronous_gaze`: the estimator on a worker thread (a camera
-    at realtime; not repeatable). `confirm`: the robot waits for the person's confirmation (`ConfirmGate`)."""
-    from handover_drake.gaze_tracking import make_estimator
+    at realtime; not repeatable). `gaze_process`: the estimator in a process of its own
+    (`gaze_worker.ProcessGazeCore`; with `asynchronous_gaze` it runs beside the simulation, without it the
+    same estimates as in-process). `confirm`: the robot waits for the person's confirmation (`ConfirmGate`)."""
     from handover_drake.systems.command_source import CommandSource
     from handover_drake.systems.face_camera import FrameSource
     from handover_drake.systems.stop_switch import StopSwitch
 
-    eye_backend = eye_backend_named(gaze_model)
+    recipe = GazeRecipe(scenario, gaze_model, calibration)
+    if gaze_process:
+        from handover_drake.perception.gaze_worker import ProcessGazeCore
+        gaze = ProcessGazeCore(recipe)
+    else:
+        gaze = recipe()
     frame_source = FrameSource(source, frames, frame_rate_hz or (None if frames is None else scenario.gaze.rate_hz))
     words = CommandSource(command, speak_after_s)
     gate = None
     if confirm:
         from handover_drake.systems.confirm_gate import ConfirmGate
         gate = ConfirmGate(words)
-    return LivePerson(frame_source, make_estimator(scenario, eye_backend, calibration=calibration), words,
-                      StopSwitch(), asynchronous_gaze, gate)
+    return LivePerson(frame_source, gaze, words, StopSwitch(), asynchronous_gaze, gate)
 
 
 def record_microphone(seconds: float, sample_rate: int = 16_000):

@@ -173,10 +173,12 @@ def test_a_calibration_file_round_trips_and_a_bad_one_names_its_field(tmp_path):
 # --- the Diagram: the live person and the simulated one, one builder -------------------------------------
 
 
+@pytest.mark.parametrize("gaze_process", [False, True], ids=["in-process", "its-own-process"])
 def test_with_the_gaze_estimator_in_the_loop_the_robot_selects_the_banana_the_face_turned_toward(
-        two_bananas, face_photo, calibration):
+        two_bananas, face_photo, calibration, gaze_process):
     frames = [turned_face(face_photo, -TURN_DEG * min(1.0, k / 30.0)) for k in range(150)]   # to the right
-    person = make_live_person(two_bananas, frames=frames, command="hand me the banana", calibration=calibration)
+    person = make_live_person(two_bananas, frames=frames, command="hand me the banana", calibration=calibration,
+                              gaze_process=gaze_process)
     handover = build_handover_diagram(two_bananas, person=person)
     try:
         selection, context = run_until_selected(handover)

@@ -138,7 +138,9 @@ def _measure(target: str, scenario: Scenario, args) -> dict:
         return b.bench_station(scenario, args.duration, args.camera_hz)
     if target == "live":
         return {"synchronous": b.bench_live(scenario, args.duration),
-                "asynchronous": b.bench_live(scenario, args.duration, asynchronous=True)}
+                "asynchronous": b.bench_live(scenario, args.duration, asynchronous=True),
+                "asynchronous, in its own process": b.bench_live(scenario, args.duration, asynchronous=True,
+                                                                 gaze_process=True)}
     if target == "language":
         return b.bench_language()
     if target == "startup":

@@ -265,13 +265,15 @@ def _headless_browser():
     return webdriver.Chrome(service=Service(shutil.which("chromedriver")), options=options), ""
 
 
-def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool = False) -> dict:
+def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool = False,
+               gaze_process: bool = False) -> dict:
     """The live front end in the handover Diagram: a face video (the astronaut photo turning) through the
     FaceCamera, the GazeEstimator and the heatmap, the monitor page published at 10 Hz and, where Debian's
     chromium is installed, shown in a headless browser. Estimator ms per frame (median, p95), the frame to
     heatmap delay in simulated time, the Diagram's realtime factor (no command: the robot waits), the
     page's pictures a second and the delay from a picture made to it shown. `asynchronous`: the
-    estimator on its worker thread (as `live --camera` runs it)."""
+    estimator on its worker thread (as `live --camera` runs it); `gaze_process`: the estimator's work in a
+    process of its own (`gaze_worker`), the thread waiting on it (its time a frame includes the pipe's)."""
     import dataclasses
 
     from pydrake.systems.analysis import Simulator
@@ -284,7 +286,7 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
 
     face = data.astronaut()
     frames = [turned_face(face, 15.0 * np.sin(2 * np.pi * k / 90.0)) for k in range(round(duration_s * 30.0) + 30)]
-    person = make_live_person(scenario, frames=frames, asynchronous_gaze=asynchronous)
+    person = make_live_person(scenario, frames=frames, asynchronous_gaze=asynchronous, gaze_process=gaze_process)
     timed = _TimedCore(person.gaze)
     person = dataclasses.replace(person, gaze=timed)
     server = MonitorServer()
@@ -312,7 +314,7 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
     times = sorted(timed.times_s)
     delays = sorted(server.delays_s)
     period = 1.0 / scenario.gaze.rate_hz
-    return {"asynchronous": asynchronous, "sim_s": duration_s, "wall_s": round(wall, 2),
+    return {"asynchronous": asynchronous, "gaze_process": gaze_process, "sim_s": duration_s, "wall_s": round(wall, 2),
             "realtime_factor": round(duration_s / wall, 3), "ticks": round(duration_s * scenario.gaze.rate_hz),
             "build_s": round(build_s, 2), "frames": len(times), "rate_hz": scenario.gaze.rate_hz,
             "estimator_ms_median": round(1000 * statistics.median(times), 1),

@@ -1,0 +1,98 @@
+"""The gaze estimator in a process of its own: the same estimates as in-process, a child that cannot start
+says why, one that dies leaves the last ray held and the reason."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+from face_video import turned_face
+from skimage import data
+
+from handover_drake.perception.face_gaze import GazeEstimate
+from handover_drake.perception.gaze_worker import GazeWorkerError, ProcessGazeCore
+
+HEAD = np.array([0.0, -0.6, 0.15])
+
+
+class ColourCore:
+    """A stand-in core: a frame's mean colour as its gaze direction (no frame: straight ahead)."""
+
+    def estimate(self, rgb):
+        if rgb is None:
+            return GazeEstimate(False, np.array([0.0, 1.0, 0.0]), HEAD.copy(), reason="no face in the frame")
+        colour = np.asarray(rgb, float).reshape(-1, 3).mean(axis=0)
+        return GazeEstimate(True, colour / np.linalg.norm(colour), HEAD.copy())
+
+    def close(self):
+        pass
+
+
+def colour_core():
+    return ColourCore()
+
+
+def no_estimator():
+    raise ImportError("No module named 'mediapipe'")
+
+
+def frame(r, g, b):
+    return np.tile(np.array([r, g, b], np.uint8), (48, 64, 1))
+
+
+def test_a_frame_goes_to_the_worker_process_and_its_estimate_comes_back():
+    core = ProcessGazeCore(colour_core)
+    try:
+        assert core.estimate(None).face_found is False
+        estimate = core.estimate(frame(30, 40, 0))
+        assert estimate.face_found and core.alive
+        np.testing.assert_allclose(estimate.gaze_direction, [0.6, 0.8, 0.0])
+        np.testing.assert_allclose(estimate.head_position, HEAD)
+        assert core._process.pid != os.getpid()
+    finally:
+        core.close()
+    assert core._process.poll() is not None
+
+
+def test_a_worker_that_cannot_build_its_estimator_says_why():
+    core = ProcessGazeCore(no_estimator)
+    with pytest.raises(GazeWorkerError, match="could not start its estimator: ImportError: No module named 'mediapipe'"):
+        core.estimate(None)
+    core.close()
+
+
+def test_a_worker_that_dies_leaves_the_last_ray_held_and_says_why(capsys):
+    core = ProcessGazeCore(colour_core)
+    try:
+        last = core.estimate(frame(0, 30, 40))
+        os.kill(core._process.pid, signal.SIGKILL)
+        core._process.wait(timeout=10.0)
+        held = [core.estimate(frame(50, 0, 0)) for _ in range(3)]
+    finally:
+        core.close()
+    assert not core.alive
+    for estimate in held:
+        assert estimate.face_found is False
+        np.testing.assert_allclose(estimate.gaze_direction, last.gaze_direction)
+        assert "gaze worker process" in estimate.reason
+    assert capsys.readouterr().err.count("the gaze holds its last ray") == 1     # said once, not every frame
+
+
+def test_the_worker_process_gives_the_in_process_estimates_frame_by_frame(default_scenario):
+    from handover_drake.live import GazeRecipe
+
+    face = data.astronaut()
+    frames = [turned_face(face, angle) for angle in (-15.0, -5.0, 0.0, 8.0, 15.0)] + [None]
+    recipe = GazeRecipe(default_scenario)
+    here, there = recipe(), ProcessGazeCore(recipe)
+    try:
+        pairs = [(here.estimate(f), there.estimate(f)) for f in frames]
+    finally:
+        here.close()
+        there.close()
+    assert sum(a.face_found for a, _ in pairs) == 5
+    for a, b in pairs:
+        assert a.face_found == b.face_found
+        np.testing.assert_allclose(b.gaze_direction, a.gaze_direction, atol=1e-9)
+    yaws = [np.degrees(np.arctan2(b.gaze_direction[0], b.gaze_direction[1])) for _, b in pairs[:5]]
+    assert yaws[0] * yaws[-1] < 0                    # the face turned one way, then the other
