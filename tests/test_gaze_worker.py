@@ -96,3 +96,30 @@ def test_the_worker_process_gives_the_in_process_estimates_frame_by_frame(defaul
         np.testing.assert_allclose(b.gaze_direction, a.gaze_direction, atol=1e-9)
     yaws = [np.degrees(np.arctan2(b.gaze_direction[0], b.gaze_direction[1])) for _, b in pairs[:5]]
     assert yaws[0] * yaws[-1] < 0                    # the face turned one way, then the other
+
+
+def test_the_asynchronous_estimator_on_a_worker_process_outputs_its_estimate_through_its_port():
+    import time
+
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.sensors import ImageRgba8U
+
+    from handover_drake.systems.gaze_estimator import GazeEstimator
+
+    core = ProcessGazeCore(colour_core)
+    system = GazeEstimator(core, period_s=0.1, asynchronous=True)
+    context = system.CreateDefaultContext()
+    image = ImageRgba8U(8, 8)
+    image.mutable_data[:, :, :3] = (30, 40, 0)
+    system.get_input_port(0).FixValue(context, image)
+    simulator = Simulator(system, context)
+    try:
+        for _ in range(1000):                       # the worker's answer is picked up at a later tick
+            simulator.AdvanceTo(context.get_time() + 0.1)
+            if system.GetOutputPort("face_found").Eval(context)[0] == 1.0:
+                break
+            time.sleep(0.01)
+        np.testing.assert_allclose(system.GetOutputPort("gaze_direction").Eval(context), [0.6, 0.8, 0.0])
+    finally:
+        system.close()
+        core.close()

@@ -117,16 +117,21 @@ def _person(args, scenario):
     from handover_drake.live import make_live_person
     from handover_drake.perception.calibration import GazeCalibration
     from handover_drake.perception.face_gaze import FaceModelError
+    from handover_drake.perception.gaze_worker import GazeWorkerError
 
     source = args.camera if args.camera is not None else args.face_video
     try:
         calibration = None if not args.calibration else GazeCalibration.load(args.calibration)
-        # A camera runs at realtime: its estimator on a worker thread keeps the camera's rate (a video is
-        # estimated frame by frame, repeatably).
-        return make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
-                                calibration=calibration, asynchronous_gaze=args.camera is not None,
-                                confirm=args.confirm)
-    except (FileNotFoundError, FaceModelError, ValueError) as error:
+        # A camera runs at realtime: its estimator in a process of its own, waited on by a worker thread,
+        # keeps the camera's rate beside the simulation (a video is estimated frame by frame, repeatably).
+        camera = args.camera is not None
+        person = make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
+                                  calibration=calibration, asynchronous_gaze=camera, confirm=args.confirm,
+                                  gaze_process=camera)
+        if camera:
+            person.gaze.start()
+        return person
+    except (FileNotFoundError, FaceModelError, ValueError, GazeWorkerError) as error:
         raise InputError(str(error)) from None
 
 

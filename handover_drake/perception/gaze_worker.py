@@ -94,6 +94,12 @@ class ProcessGazeCore:
         except (EOFError, OSError):
             return None
 
+    def start(self) -> None:
+        """Wait until the child has built its estimator (the first estimate does, if this is not called);
+        GazeWorkerError with the child's reason if it could not."""
+        if not self._ready:
+            self._start()
+
     def _start(self) -> None:
         reply = self._reply(self._start_timeout_s)
         if reply is None or reply[0] != "ready":
@@ -111,8 +117,7 @@ class ProcessGazeCore:
         print(f"handover-drake: {why}; the gaze holds its last ray", file=sys.stderr)
 
     def estimate(self, rgb: np.ndarray | None) -> GazeEstimate:
-        if not self._ready:
-            self._start()
+        self.start()
         if self._stopped is None:
             try:
                 self._conn.send(None if rgb is None else np.ascontiguousarray(rgb))
