@@ -68,6 +68,7 @@ def _gaze(result: dict) -> list[str]:
 
 def _live(results: dict) -> list[str]:
     lines = []
+    whole = results.pop("handover", None)
     for name, r in results.items():
         if r["page_pictures_per_s"] is not None:
             page = (f"    monitor page        {r['page_pictures_per_s']} pictures/s shown, delay "
@@ -84,6 +85,10 @@ def _live(results: dict) -> list[str]:
     first = next(iter(results.values()))
     head = (f"live bench (a face video through FaceCamera -> GazeEstimator -> heatmap in the handover Diagram, "
             f"{first['sim_s']} s simulated at {first['rate_hz']:g} Hz)")
+    if whole is not None:
+        lines.append(f"  a whole live handover (the estimator in its own process, the page served): "
+                     f"{whole['outcome']} ({whole['selected']}), {whole['sim_s']} s simulated in {whole['wall_s']} s, "
+                     f"realtime factor {whole['realtime_factor']:.2f} (goal >= 1)")
     return [head, *lines]
 
 
@@ -140,7 +145,8 @@ def _measure(target: str, scenario: Scenario, args) -> dict:
         return {"synchronous": b.bench_live(scenario, args.duration),
                 "asynchronous": b.bench_live(scenario, args.duration, asynchronous=True),
                 "asynchronous, in its own process": b.bench_live(scenario, args.duration, asynchronous=True,
-                                                                 gaze_process=True)}
+                                                                 gaze_process=True),
+                "handover": b.bench_live_handover(scenario)}
     if target == "language":
         return b.bench_language()
     if target == "startup":

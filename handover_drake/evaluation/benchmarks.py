@@ -328,6 +328,32 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
             "browser": "chromium (headless)" if browser is not None else f"none: {why}"}
 
 
+def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: float = 40.0) -> dict:
+    """A whole live handover as a webcam runs it, with the face video of `bench_live` turned toward the
+    scenario's right and "hand me the banana" said 3 s in: the estimator asynchronous (in its own process
+    with `gaze_process`), the monitor page served; simulated time over wall time from the build to the end."""
+    from skimage import data
+
+    from handover_drake.evaluation.live import run_live
+    from handover_drake.gaze_tracking import turned_face
+    from handover_drake.live import make_live_person
+    from handover_drake.monitor.server import MonitorServer
+
+    face = data.astronaut()
+    frames = [turned_face(face, -12.0 * min(1.0, k / 30.0)) for k in range(round(30 * max_s))]
+    person = make_live_person(scenario, frames=frames, command="hand me the banana", asynchronous_gaze=True,
+                              gaze_process=gaze_process)
+    server = MonitorServer()
+    try:
+        result, _, simulator = run_live(scenario, person, monitor=server, max_s=max_s)
+    finally:
+        server.close()
+    sim_s = simulator.get_context().get_time()
+    return {"gaze_process": gaze_process, "sim_s": round(sim_s, 2), "wall_s": result.wall_s,
+            "realtime_factor": round(sim_s / result.wall_s, 3), "outcome": result.outcome,
+            "selected": result.selected_instance}
+
+
 STARTUP_PROBE = """
 import json, sys, time
 t0 = time.perf_counter()
