@@ -123,3 +123,32 @@ def test_the_asynchronous_estimator_on_a_worker_process_outputs_its_estimate_thr
     finally:
         system.close()
         core.close()
+
+
+class FailingOnRedCore(ColourCore):
+    """Raises on a frame that is mostly red."""
+
+    def estimate(self, rgb):
+        if rgb is not None and np.asarray(rgb)[..., 0].mean() > 100:
+            raise ValueError("a red frame")
+        return super().estimate(rgb)
+
+
+def failing_on_red():
+    return FailingOnRedCore()
+
+
+def test_a_frame_whose_estimate_fails_is_no_face_and_the_next_is_estimated(capsys):
+    core = ProcessGazeCore(failing_on_red)
+    try:
+        first = core.estimate(frame(30, 40, 0))
+        failed = [core.estimate(frame(200, 0, 0)) for _ in range(2)]
+        after = core.estimate(frame(0, 30, 40))
+    finally:
+        core.close()
+    for estimate in failed:
+        assert estimate.face_found is False and "failed" in estimate.reason
+        np.testing.assert_allclose(estimate.gaze_direction, first.gaze_direction)
+    assert after.face_found
+    np.testing.assert_allclose(after.gaze_direction, [0.0, 0.6, 0.8])
+    assert capsys.readouterr().err.count("ValueError: a red frame") == 1

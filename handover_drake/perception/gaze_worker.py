@@ -9,9 +9,9 @@ the simulation's interpreter only copies the frame (a 640 x 480 picture: under a
 frames give the same estimates as the core in-process (the synchronous mode stays repeatable).
 
 A child that cannot build its core (MediaPipe or the net missing) raises `GazeWorkerError` with its reason
-at the first estimate; one that dies or hangs later makes every later estimate "no face" with the reason
-(the estimator holds its last ray, as with a face out of view): the robot is never left with a crashed
-Diagram.
+at the first estimate (or `start()`); one that dies or hangs later makes every later estimate "no face"
+with the reason, and a frame whose estimate raises is that frame's "no face" (the estimator holds its last
+ray, as with a face out of view): the robot is never left with a crashed Diagram.
 """
 
 from __future__ import annotations
@@ -80,6 +80,7 @@ class ProcessGazeCore:
         self._ready = False
         self._stopped: str | None = None              # why the child no longer answers
         self._last: GazeEstimate | None = None
+        self._failed = False                           # a frame's estimate has failed (said once)
 
     @property
     def alive(self) -> bool:
@@ -130,12 +131,19 @@ class ProcessGazeCore:
             elif reply[0] == "estimate":
                 self._last = reply[1]
                 return reply[1]
-            else:
-                self._stop(f"the gaze worker's estimate failed:\n{reply[1]}")
-        last = self._last
-        if last is None:
-            raise GazeWorkerError(f"the gaze worker process gave no estimate: {self._stopped}")
-        return GazeEstimate(False, last.gaze_direction.copy(), last.head_position.copy(), reason=self._stopped)
+            else:                                     # this frame failed; the child goes on with the next
+                if not self._failed:
+                    print(f"handover-drake: a gaze estimate failed, the frame taken as no face:\n{reply[1]}",
+                          file=sys.stderr)
+                self._failed = True
+                return self._held("the gaze estimate of this frame failed")
+        return self._held(self._stopped)
+
+    def _held(self, why: str) -> GazeEstimate:
+        """No face this frame: the last ray held, with why."""
+        if self._last is None:
+            raise GazeWorkerError(f"the gaze worker process gave no estimate: {why}")
+        return GazeEstimate(False, self._last.gaze_direction.copy(), self._last.head_position.copy(), reason=why)
 
     def close(self) -> None:
         """Stop the child after its frame (it releases MediaPipe's resources)."""
