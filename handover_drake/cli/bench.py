@@ -68,7 +68,8 @@ def _gaze(result: dict) -> list[str]:
 
 def _live(results: dict) -> list[str]:
     lines = []
-    whole = results.pop("handover", None)
+    whole = results.get("handover")
+    results = {name: r for name, r in results.items() if name != "handover"}
     for name, r in results.items():
         if r["page_pictures_per_s"] is not None:
             page = (f"    monitor page        {r['page_pictures_per_s']} pictures/s shown, delay "
