@@ -119,25 +119,28 @@ class ProcessGazeCore:
 
     def estimate(self, rgb: np.ndarray | None) -> GazeEstimate:
         self.start()
-        if self._stopped is None:
-            try:
-                self._conn.send(None if rgb is None else np.ascontiguousarray(rgb))
-            except (BrokenPipeError, OSError):
-                self._stop(f"the gaze worker process exited (code {self._process.poll()})")
-        if self._stopped is None:
-            reply = self._reply(self._frame_timeout_s)
-            if reply is None:
-                self._stop(f"the gaze worker process stopped answering (exit code {self._process.poll()})")
-            elif reply[0] == "estimate":
-                self._last = reply[1]
-                return reply[1]
-            else:                                     # this frame failed; the child goes on with the next
-                if not self._failed:
-                    print(f"handover-drake: a gaze estimate failed, the frame taken as no face:\n{reply[1]}",
-                          file=sys.stderr)
-                self._failed = True
-                return self._held("the gaze estimate of this frame failed")
-        return self._held(self._stopped)
+        reply = self._exchange(rgb) if self._stopped is None else None
+        if reply is None:
+            return self._held(self._stopped)
+        if reply[0] == "estimate":
+            self._last = reply[1]
+            return reply[1]
+        if not self._failed:                          # this frame failed; the child goes on with the next
+            print(f"handover-drake: a gaze estimate failed, the frame taken as no face:\n{reply[1]}", file=sys.stderr)
+        self._failed = True
+        return self._held("the gaze estimate of this frame failed")
+
+    def _exchange(self, rgb: np.ndarray | None):
+        """The child's reply to one frame; None, the worker stopped with why, when it has gone or hangs."""
+        try:
+            self._conn.send(None if rgb is None else np.ascontiguousarray(rgb))
+        except (BrokenPipeError, OSError):
+            self._stop(f"the gaze worker process exited (code {self._process.poll()})")
+            return None
+        reply = self._reply(self._frame_timeout_s)
+        if reply is None:
+            self._stop(f"the gaze worker process stopped answering (exit code {self._process.poll()})")
+        return reply
 
     def _held(self, why: str) -> GazeEstimate:
         """No face this frame: the last ray held, with why."""
