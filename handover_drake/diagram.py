@@ -197,6 +197,7 @@ class HandoverDiagram(MotionDiagram):
     selector: object = None
     planner: object = None
     view: object = None                 # the ground-truth camera view the person looked at (evaluation)
+    publisher: object = None            # the monitor page's `MonitorPublisher`, if it has one
 
 
 DEMO_PREFERENCE = ("mug", "flashlight", "mustard_bottle", "spray_bottle", "power_drill", "hammer")
@@ -367,13 +368,21 @@ def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenari
 
 
 def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenario, robot: RobotSide, sink,
-                     period_s: float = 0.1):
+                     period_s: float = 0.1, picture_process: bool = False):
     """The monitor page's publisher (`MonitorPublisher`), reading the wrist camera and the robot's side; it
-    publishes to `sink` (a `monitor.server.MonitorServer`) and feeds nothing back."""
+    publishes to `sink` (a `monitor.server.MonitorServer`) and feeds nothing back. `picture_process`: its
+    pictures made in a process of its own (`monitor.picture_worker`), from the station's ``plant.state``."""
     from handover_drake.systems.monitor_publisher import MonitorPublisher
 
-    publisher = builder.AddNamedSystem("monitor_publisher", MonitorPublisher(sink, intrinsics(scenario), period_s))
+    pictures, plant = None, station.plant
+    if picture_process:
+        from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
+        pictures = ProcessPictures(PictureRecipe(scenario))
+    publisher = builder.AddNamedSystem("monitor_publisher", MonitorPublisher(
+        sink, intrinsics(scenario), period_s, pictures, (plant.num_positions(), plant.num_velocities())))
     d = station.diagram
+    if pictures is not None:
+        builder.Connect(d.GetOutputPort("plant.state"), publisher.GetInputPort("plant.state"))
     for source, output, name in ((d, "camera.rgb_image", "rgb_image"), (d, "camera.X_WC", "X_WC"),
                                  (d, "body_poses", "body_poses"),
                                  (robot.heatmap, "heatmap", "heatmap"),
@@ -387,11 +396,12 @@ def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenar
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
                            meshcat: Meshcat | None = None, person: LivePerson | None = None,
                            monitor=None, view=None, warm_up: bool | None = None,
-                           station: Station | None = None) -> HandoverDiagram:
+                           station: Station | None = None, picture_process: bool = False) -> HandoverDiagram:
     """Station + the robot's side (`add_robot_side`) + a person front end: the simulated person
     (`add_simulated_person`, asking for `request`) or, given `person`, the real one (`add_live_person`;
     then `request` and `target` are None) (+ Meshcat; + the monitor page's publisher to `monitor`, a
-    `monitor.server.MonitorServer`), wired as docs/ARCHITECTURE.md's table lists. `view`: the scenario's
+    `monitor.server.MonitorServer`; its pictures made in a process of its own with `picture_process`: close
+    the `publisher` after the run), wired as docs/ARCHITECTURE.md's table lists. `view`: the scenario's
     `render_view`, where the caller has it already (it chose the request from it), and `station` the scenario's
     station it was rendered on (`build_station`; built here if not given). `warm_up` (`add_robot_side`; default:
     for a live person only)."""
@@ -414,12 +424,12 @@ def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None =
         from handover_drake.systems.person_visualizer import PersonVisualizer
         visualizer = builder.AddNamedSystem("person_visualizer", PersonVisualizer(meshcat))
         builder.Connect(hand.GetOutputPort("person"), visualizer.GetInputPort("person"))
-    if monitor is not None:
-        add_monitor_page(builder, station, scenario, robot, monitor)
+    publisher = None if monitor is None else add_monitor_page(builder, station, scenario, robot, monitor,
+                                                              picture_process=picture_process)
     for name in ("body_poses", "gripper.state", "ur5e.state", "camera.rgb_image"):
         builder.ExportOutput(station.diagram.GetOutputPort(name), name)
     diagram = builder.Build()
     diagram.set_name("handover")
     return HandoverDiagram(diagram, station, robot.arm, robot.supervisor, robot.controller, hand, loggers,
                            None if request is None else request.target, request, user, robot.heatmap, robot.parser, robot.selector, robot.planner,
-                           view)
+                           view, publisher)

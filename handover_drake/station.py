@@ -392,6 +392,7 @@ def _export_ports(builder, plant, ur5e, command, width, camera, placed_models) -
     builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
     builder.ExportOutput(plant.get_contact_results_output_port(), "contact_results")
     builder.ExportOutput(plant.get_body_spatial_velocities_output_port(), "body_spatial_velocities")
+    builder.ExportOutput(plant.get_state_output_port(), "plant.state")     # every position, then every velocity
     for placed, model in placed_models:        # one object's free body: [quaternion, position, w, v] (13)
         builder.ExportOutput(plant.get_state_output_port(model), f"{placed.name}.state")
     builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")

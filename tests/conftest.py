@@ -1,6 +1,7 @@
 """Shared fixtures: small scenarios that build fast."""
 
 import dataclasses
+import time
 
 import pytest
 
@@ -29,3 +30,17 @@ def optional_missing(reason: str) -> None:
     if os.environ.get("HANDOVER_REQUIRE_OPTIONAL") == "1":
         pytest.fail(f"an optional install that scripts/setup.sh makes is missing: {reason}")
     pytest.skip(reason, allow_module_level=True)
+
+
+def wait_for(condition, timeout_s=10.0, step=None):
+    """`condition()` once it is true (`step()` between tries, or 20 ms), AssertionError after `timeout_s`."""
+    end = time.perf_counter() + timeout_s
+    while time.perf_counter() < end:
+        if step is not None:
+            step()
+        value = condition()
+        if value:
+            return value
+        if step is None:
+            time.sleep(0.02)
+    raise AssertionError(f"not within {timeout_s} s")

@@ -6,6 +6,7 @@ import signal
 
 import numpy as np
 import pytest
+from conftest import wait_for
 from face_video import turned_face
 from skimage import data
 
@@ -48,10 +49,10 @@ def test_a_frame_goes_to_the_worker_process_and_its_estimate_comes_back():
         assert estimate.face_found and core.alive
         np.testing.assert_allclose(estimate.gaze_direction, [0.6, 0.8, 0.0])
         np.testing.assert_allclose(estimate.head_position, HEAD)
-        assert core._process.pid != os.getpid()
+        assert core.worker.pid != os.getpid()
     finally:
         core.close()
-    assert core._process.poll() is not None
+    assert core.worker.exited
 
 
 def test_a_worker_that_cannot_build_its_estimator_says_why():
@@ -65,8 +66,8 @@ def test_a_worker_that_dies_leaves_the_last_ray_held_and_says_why(capsys):
     core = ProcessGazeCore(colour_core)
     try:
         last = core.estimate(frame(0, 30, 40))
-        os.kill(core._process.pid, signal.SIGKILL)
-        core._process.wait(timeout=10.0)
+        os.kill(core.worker.pid, signal.SIGKILL)
+        wait_for(lambda: core.worker.exited)
         held = [core.estimate(frame(50, 0, 0)) for _ in range(3)]
     finally:
         core.close()

@@ -75,7 +75,8 @@ def run_until_selected(handover, max_s: float = 8.0):
 
 
 def test_the_face_camera_puts_each_frame_on_its_port_and_goes_empty_when_a_video_ends_without_being_lost():
-    frames = [np.full((4, 6, 3), k * 40, np.uint8) for k in range(3)]
+    frames = [np.tile(np.array([k * 40, 1, 2], np.uint8), (4, 6, 1)) for k in range(3)]
+    frames[1] = np.tile(np.array([2, 1, 40], np.uint8), (4, 6, 1))[:, :, ::-1]      # a view (BGR read as RGB)
     camera = FaceCamera(FrameSource(frames=frames, rate_hz=10.0))
     simulator = Simulator(camera)
     context = simulator.get_mutable_context()
@@ -83,9 +84,9 @@ def test_the_face_camera_puts_each_frame_on_its_port_and_goes_empty_when_a_video
     for k in range(5):
         simulator.AdvanceTo(k * 0.1 + 0.01)
         image = camera.GetOutputPort("face_image").Eval(context)
-        seen.append(None if image.width() == 0 else int(image.data[0, 0, 0]))
+        seen.append(None if image.width() == 0 else tuple(int(c) for c in image.data[-1, -1]))
         assert camera.GetOutputPort("camera_lost").Eval(context)[0] == 0.0
-    assert seen == [0, 40, 80, None, None]
+    assert seen == [(0, 1, 2, 255), (40, 1, 2, 255), (80, 1, 2, 255), None, None]     # RGB, opaque
     assert camera.GetOutputPort("frame_index").Eval(context)[0] == 3.0
 
 

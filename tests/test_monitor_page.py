@@ -11,7 +11,7 @@ import urllib.request
 import cv2
 import numpy as np
 import pytest
-from conftest import optional_missing
+from conftest import optional_missing, wait_for
 
 from handover_drake.monitor.server import MonitorServer
 
@@ -42,19 +42,6 @@ def browser():
     yield driver
     driver.quit()
     shutil.rmtree(profile, ignore_errors=True)
-
-
-def wait_for(condition, timeout_s=10.0, step=None):
-    end = time.perf_counter() + timeout_s
-    while time.perf_counter() < end:
-        if step is not None:
-            step()
-        value = condition()
-        if value:
-            return value
-        if step is None:
-            time.sleep(0.02)
-    raise AssertionError(f"not within {timeout_s} s")
 
 
 def shown_frame(driver) -> int:
@@ -203,3 +190,29 @@ def test_the_monitor_renders_the_wrist_camera_again_only_once_a_body_has_moved(d
     assert publisher.renders - waiting >= 9
     moved = np.abs(sink.pictures[-1].astype(int) - sink.pictures[len(sink.pictures) - 11].astype(int)).mean()
     assert moved > 5.0                                                # the picture turned with the arm
+
+
+def test_many_dots_mark_each_point_inside_the_picture_and_nothing_far_from_them():
+    # A hand's cloud is thousands of points, stamped at once: each inside point's pixel and its disc take the
+    # colour, the picture elsewhere is untouched, points outside it or not finite are skipped.
+    from handover_drake.images import FEW_POINTS, _draw_points
+
+    rng = np.random.default_rng(3)
+    pixels = np.vstack([rng.uniform([-50, -50], [690, 530], (4000, 2)), [[np.nan, 10.0], [np.inf, 5.0]]])
+    image = np.zeros((480, 640, 3), np.uint8)
+    _draw_points(image, pixels, (255, 150, 40), 1)
+    uv = np.round(pixels[:4000]).astype(int)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 480)
+    assert inside.sum() > 2500
+    for du, dv in ((0, 0), (1, 0), (0, -1), (1, 1)):           # radius 1: the point and its 8 neighbours
+        u, v = uv[inside, 0] + du, uv[inside, 1] + dv
+        keep = (u >= 0) & (u < 640) & (v >= 0) & (v < 480)
+        assert (image[v[keep], u[keep]] == (255, 150, 40)).all()
+    painted = image.any(axis=2)
+    near = np.zeros((480, 640), bool)
+    near[uv[inside, 1], uv[inside, 0]] = True
+    near = cv2.dilate(near.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    assert not (painted & ~near).any() and painted.sum() == near.sum()
+    few = np.zeros((40, 40, 3), np.uint8)                      # a few: anti-aliased circles, 4 px
+    _draw_points(few, np.array([[20.0, 20.0], [100.0, 5.0]]), (255, 255, 0), 4)
+    assert FEW_POINTS >= 2 and (few[20, 20] == (255, 255, 0)).all() and few[20, 26].max() == 0 and few[20, 23].any()

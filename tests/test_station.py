@@ -11,7 +11,7 @@ from handover_drake.station import LABEL_OBJECT_BASE, build_holding_diagram, bui
 
 INPUTS = ["ur5e.actuation", "gripper.command", "applied_spatial_force"]
 OUTPUTS = ["ur5e.state", "gripper.state", "camera.rgb_image", "camera.depth_image", "camera.label_image",
-           "camera.X_WC", "body_poses", "contact_results", "body_spatial_velocities"]
+           "camera.X_WC", "body_poses", "contact_results", "body_spatial_velocities", "plant.state"]
 
 
 def test_station_exposes_the_architecture_ports(small_scenario):

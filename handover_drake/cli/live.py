@@ -167,7 +167,9 @@ def _run_person(args, scenario, person) -> int:
     progress = PhaseProgress(duration, args.quiet, desc="live handover")
     try:
         with meshcat_recording(meshcat, record):
-            result, handover, simulator = run_live(scenario, person, meshcat, rate, progress, duration, sinks.sink)
+            # A camera runs at realtime: the page's pictures made beside the simulation, as its gaze is
+            result, handover, simulator = run_live(scenario, person, meshcat, rate, progress, duration, sinks.sink,
+                                                   picture_process=args.camera is not None)
     finally:
         progress.close()
         sinks.close()

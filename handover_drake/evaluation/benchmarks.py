@@ -331,7 +331,8 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
 def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: float = 40.0) -> dict:
     """A whole live handover as a webcam runs it, with the face video of `bench_live` turned toward the
     scenario's right and "hand me the banana" said 3 s in: the estimator asynchronous (in its own process
-    with `gaze_process`), the monitor page served; simulated time over wall time from the build to the end."""
+    with `gaze_process`, and the page's pictures too), the monitor page served; simulated time over wall time
+    from the build to the end."""
     from skimage import data
 
     from handover_drake.evaluation.live import run_live
@@ -345,7 +346,7 @@ def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: fl
                               gaze_process=gaze_process)
     server = MonitorServer()
     try:
-        result, _, simulator = run_live(scenario, person, monitor=server, max_s=max_s)
+        result, _, simulator = run_live(scenario, person, monitor=server, max_s=max_s, picture_process=gaze_process)
     finally:
         server.close()
     sim_s = simulator.get_context().get_time()

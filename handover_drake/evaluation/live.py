@@ -99,18 +99,23 @@ def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult
 
 
 def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate: float = 0.0, progress=None,
-             max_s: float = MAX_EPISODE_S, monitor=None) -> tuple[LiveResult, HandoverDiagram, object]:
-    """Build the handover Diagram with the live person (and the monitor page's publisher to `monitor`),
-    run it to its end, report it. A first Ctrl+C stops the handover (the arm held) and the run is reported."""
+             max_s: float = MAX_EPISODE_S, monitor=None,
+             picture_process: bool = False) -> tuple[LiveResult, HandoverDiagram, object]:
+    """Build the handover Diagram with the live person (and the monitor page's publisher to `monitor`, its
+    pictures made in a process of their own with `picture_process`), run it to its end, report it. A first
+    Ctrl+C stops the handover (the arm held) and the run is reported."""
     from handover_drake.systems.stop_switch import INTERRUPTED
 
     start = time.perf_counter()
-    handover = build_handover_diagram(scenario, meshcat=meshcat, person=person, monitor=monitor)
+    handover = build_handover_diagram(scenario, meshcat=meshcat, person=person, monitor=monitor,
+                                      picture_process=picture_process)
     try:
         simulator = simulate_episode(handover, realtime_rate, progress, max_s,
                                      on_interrupt=lambda: handover.user.stop.request(INTERRUPTED))
     finally:
         handover.user.estimator.close()
+        if handover.publisher is not None:
+            handover.publisher.close()
         person.frames.close()
         person.gaze.close()
     return live_result(handover, simulator.get_context(), time.perf_counter() - start), handover, simulator

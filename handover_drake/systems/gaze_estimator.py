@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
@@ -56,7 +57,8 @@ class GazeEstimator(LeafSystem):
             if self._job is not None and self._job.done():
                 self._latest, self._job = self._job.result(), None
             if self._job is None and rgb is not None:
-                self._job = self._worker.submit(self._core.estimate, np.array(rgb))
+                # the frame's own copy, by OpenCV (0.4 ms; numpy's copy of the RGBA view took 2.6)
+                self._job = self._worker.submit(self._core.estimate, cv2.cvtColor(image.data, cv2.COLOR_RGBA2RGB))
             if self._latest is None:
                 return
             estimate = self._latest

@@ -7,35 +7,39 @@ a status dict to `sink` (a `monitor.server.MonitorServer`, or anything with `pub
 info)` and `publish_status(status)`). It never feeds back into the Diagram. Given the station's
 ``body_poses``, it renders the camera's picture again only once a body has moved since the last one
 (`STILL_M`, `STILL_RAD`): while the robot waits for the person, the picture under the gaze is the same,
-and rendering it took 30 ms of every 100 (`bench live`).
+and rendering it took 30 ms of every 100 (`bench live`). Given `pictures` (`monitor.picture_worker.ProcessPictures`)
+and the station's ``plant.state``, the pictures are rendered and drawn in that worker's process from the
+plant's positions once it has started (one on its way at a time: a period that finds it busy publishes
+the status only), in the step until then and after the worker has failed; `close()` stops it.
 """
 
 from __future__ import annotations
 
 import time
 
-import cv2
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.math import RigidTransform
 from pydrake.systems.framework import EventStatus, LeafSystem
 from pydrake.systems.sensors import ImageRgba8U
 
-from handover_drake.images import summary_image
+from handover_drake.images import heat_level, jpeg, summary_image
 from handover_drake.messages import GraspResult, ParsedCommand, Selection
+from handover_drake.monitor.picture_worker import PictureRequest
 from handover_drake.supervision import PHASES
 from handover_drake.systems.ports import OptionalInputs
 
-JPEG_QUALITY = 80
 # No body moved farther than this since the last picture: the same picture (the camera's own pose included:
 # at 615 px focal length and 0.1-0.6 m, under 0.15 px).
 STILL_M, STILL_RAD = 1e-4, 2e-4
 
 
 class MonitorPublisher(LeafSystem):
-    def __init__(self, sink, intrinsics, period_s: float = 0.1):
+    def __init__(self, sink, intrinsics, period_s: float = 0.1, pictures=None, plant_size: tuple[int, int] = (0, 0)):
+        """`pictures`: a `ProcessPictures`, with `plant_size` the plant's (positions, velocities)."""
         super().__init__()
-        self._sink, self._K = sink, intrinsics
+        self._sink, self._K, self._pictures = sink, intrinsics, pictures
+        self._positions = plant_size[0]
         self._optional = OptionalInputs()
         self._frames = 0
         self.publish_s: list[float] = []                 # wall time of each publish (draw + encode + hand over)
@@ -48,6 +52,7 @@ class MonitorPublisher(LeafSystem):
         self._phase = self.DeclareVectorInputPort("phase", 1)
         self._command = self.DeclareAbstractInputPort("command", AbstractValue.Make(ParsedCommand("", None)))
         self._poses = self.DeclareAbstractInputPort("body_poses", AbstractValue.Make([RigidTransform()]))
+        self._plant_state = None if pictures is None else self.DeclareVectorInputPort("plant.state", sum(plant_size))
         self._last_picture: tuple = (None, None)         # (the bodies' poses (N, 4, 4) it was rendered at, rgb)
         self.renders = 0
         self.DeclarePeriodicPublishEvent(period_s, 0.0, self._publish)
@@ -68,26 +73,23 @@ class MonitorPublisher(LeafSystem):
         self.renders += 1
         return rgb
 
+    def close(self) -> None:
+        """Stop the picture worker (after the picture on its way), if there is one."""
+        if self._pictures is not None:
+            self._pictures.close()
+
     def _publish(self, context) -> EventStatus:
         start = time.perf_counter()
-        rgb = self._camera_picture(context)
         selection = self._optional.eval(self._selection, context, None)
         grasp = self._optional.eval(self._grasp, context, None)
         command = self._optional.eval(self._command, context, ParsedCommand("", None))
-        heatmap = self._optional.eval(self._heatmap, context, None)
-        pixel = self._optional.eval(self._pixel, context, None)
         phase_index = self._optional.eval(self._phase, context, None)
         phase = None if phase_index is None else str(PHASES[int(phase_index[0])])
         caption = [f'"{command.text}"' if command.text else "say what you want",
                    f"t = {context.get_time():.1f} s   {phase or ''}"]
-        picture = summary_image(rgb, heatmap, selection if selection is not None and selection.ok else None,
-                                grasp if grasp is not None and not grasp.pending else None,
-                                self._X_WC.Eval(context).GetAsMatrix4(), self._K, caption, pixel)
-        ok, jpeg = cv2.imencode(".jpg", cv2.cvtColor(picture, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_JPEG_QUALITY,
-                                                                                  JPEG_QUALITY])
-        self._frames += 1
-        if ok:
-            self._sink.publish_frame(jpeg.tobytes(), self._frames, {"t_sim": round(context.get_time(), 3)})
+        shown = (selection if selection is not None and selection.ok else None,
+                 grasp if grasp is not None and not grasp.pending else None)
+        self._picture(context, *shown, caption)
         stages = {}
         if selection is not None and selection.compute_s:
             stages["selection_s"] = round(selection.compute_s, 3)
@@ -101,3 +103,24 @@ class MonitorPublisher(LeafSystem):
             "reason": None if selection is None else selection.reason, "stages_s": stages})
         self.publish_s.append(time.perf_counter() - start)
         return EventStatus.Succeeded()
+
+    def _picture(self, context, selection, grasp, caption: list[str]) -> None:
+        """The picture to the sink: from the picture worker (none this period while one is on its way), or
+        rendered and drawn here."""
+        heatmap = self._optional.eval(self._heatmap, context, None)
+        pixel = self._optional.eval(self._pixel, context, None)
+        info = {"t_sim": round(context.get_time(), 3)}
+        pictures = self._pictures
+        if pictures is not None and pictures.usable and pictures.started():
+            if not pictures.busy:
+                self._frames += 1
+                frame, sink = self._frames, self._sink
+                positions = np.array(self._plant_state.Eval(context)[:self._positions])
+                pictures.submit(PictureRequest(positions, heat_level(heatmap), selection, grasp, caption, pixel),
+                                lambda data: sink.publish_frame(data, frame, info))
+            return
+        data = jpeg(summary_image(self._camera_picture(context), heatmap, selection, grasp,
+                                  self._X_WC.Eval(context).GetAsMatrix4(), self._K, caption, pixel))
+        self._frames += 1
+        if data is not None:
+            self._sink.publish_frame(data, self._frames, info)
