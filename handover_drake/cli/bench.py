@@ -87,9 +87,12 @@ def _live(results: dict) -> list[str]:
     head = (f"live bench (a face video through FaceCamera -> GazeEstimator -> heatmap in the handover Diagram, "
             f"{first['sim_s']} s simulated at {first['rate_hz']:g} Hz)")
     if whole is not None:
-        lines.append(f"  a whole live handover (the estimator in its own process, the page served): "
-                     f"{whole['outcome']} ({whole['selected']}), {whole['sim_s']} s simulated in {whole['wall_s']} s, "
-                     f"realtime factor {whole['realtime_factor']:.2f} (goal >= 1)")
+        lines.append(f"  a whole live handover (the estimator and the page's pictures in processes of their own, "
+                     f"the page served): {whole['outcome']} ({whole['selected']}), {whole['sim_s']} s simulated in "
+                     f"{whole['wall_s']} s, realtime factor {whole['realtime_factor']:.2f} (goal >= 1)")
+        if whole.get("worker_pictures"):
+            lines.append(f"    picture worker      {whole['worker_pictures']} pictures, {whole['picture_ms_median']} ms "
+                         f"median, {whole['picture_ms_p95']} ms p95 from a request to its JPEG (render, draw, encode)")
     return [head, *lines]
 
 

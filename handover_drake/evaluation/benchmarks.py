@@ -346,13 +346,18 @@ def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: fl
                               gaze_process=gaze_process)
     server = MonitorServer()
     try:
-        result, _, simulator = run_live(scenario, person, monitor=server, max_s=max_s, picture_process=gaze_process)
+        result, handover, simulator = run_live(scenario, person, monitor=server, max_s=max_s,
+                                               picture_process=gaze_process)
     finally:
         server.close()
     sim_s = simulator.get_context().get_time()
+    pictures = handover.publisher.pictures
+    made = sorted(pictures.made_s) if pictures is not None else []
     return {"gaze_process": gaze_process, "sim_s": round(sim_s, 2), "wall_s": result.wall_s,
             "realtime_factor": round(sim_s / result.wall_s, 3), "outcome": result.outcome,
-            "selected": result.selected_instance}
+            "selected": result.selected_instance, "worker_pictures": len(made),
+            "picture_ms_median": round(1000 * statistics.median(made), 1) if made else None,
+            "picture_ms_p95": round(1000 * made[int(0.95 * (len(made) - 1))], 1) if made else None}
 
 
 STARTUP_PROBE = """

@@ -9,6 +9,7 @@ leaves out what needs the person's wish (the right object, the part left free).
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -114,8 +115,8 @@ def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate
                                      on_interrupt=lambda: handover.user.stop.request(INTERRUPTED))
     finally:
         handover.user.estimator.close()
-        if handover.publisher is not None:
-            handover.publisher.close()
         person.frames.close()
-        person.gaze.close()
+        closing = [person.gaze] + ([handover.publisher] if handover.publisher is not None else [])
+        with ThreadPoolExecutor(len(closing)) as pool:     # the worker processes exit side by side (0.4-0.7 s each)
+            list(pool.map(lambda part: part.close(), closing))
     return live_result(handover, simulator.get_context(), time.perf_counter() - start), handover, simulator

@@ -17,6 +17,7 @@ stderr): the page keeps its pictures, the robot is never left with a crashed Dia
 from __future__ import annotations
 
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
@@ -98,6 +99,7 @@ class ProcessPictures:
         self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="monitor-pictures")
         self._job = None
         self._failed = False                            # the worker's failure said (once)
+        self.made_s: list[float] = []                   # each picture's wall time from its request to its JPEG
 
     @property
     def worker(self) -> WorkerProcess:
@@ -125,12 +127,14 @@ class ProcessPictures:
         self._job = self._thread.submit(self._make, request, publish)
 
     def _make(self, request: PictureRequest, publish) -> None:
+        start = time.perf_counter()
         reply = self._worker.call(request)
         if reply is None:
             self._fail(self._worker.stopped)
         elif reply[0] == "failed":
             self._fail(f"failed on a picture:\n{reply[1]}")
         elif reply[1] is not None:
+            self.made_s.append(time.perf_counter() - start)
             publish(reply[1])
 
     def _fail(self, why: str) -> None:

@@ -73,6 +73,11 @@ class MonitorPublisher(LeafSystem):
         self.renders += 1
         return rgb
 
+    @property
+    def pictures(self):
+        """The picture worker (`ProcessPictures`), if it has one."""
+        return self._pictures
+
     def close(self) -> None:
         """Stop the picture worker (after the picture on its way), if there is one."""
         if self._pictures is not None:
