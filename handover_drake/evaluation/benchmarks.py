@@ -332,13 +332,17 @@ def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: fl
     """A whole live handover as a webcam runs it, with the face video of `bench_live` turned toward the
     scenario's right and "hand me the banana" said 3 s in: the estimator asynchronous (in its own process
     with `gaze_process`, and the page's pictures too), the monitor page served; simulated time over wall time
-    from the build to the end."""
+    from the build to the end, beside the simulated person's episode asking for the object chosen, right after
+    (`run_episode`: also from the build to the end)."""
     from skimage import data
 
+    from handover_drake.diagram import request_for_target
+    from handover_drake.evaluation.episode import run_episode
     from handover_drake.evaluation.live import run_live
     from handover_drake.gaze_tracking import turned_face
     from handover_drake.live import make_live_person
     from handover_drake.monitor.server import MonitorServer
+    from handover_drake.person.scene_truth import render_view
 
     face = data.astronaut()
     frames = [turned_face(face, -12.0 * min(1.0, k / 30.0)) for k in range(round(30 * max_s))]
@@ -353,8 +357,15 @@ def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: fl
     sim_s = simulator.get_context().get_time()
     pictures = handover.publisher.pictures
     made = sorted(pictures.made_s) if pictures is not None else []
+    # The simulated person's episode asking for what the live one chose, right after (the machine's speed moves by
+    # half within minutes here: the two side by side say what the live front end costs).
+    request = request_for_target(render_view(scenario), result.selected_instance, scenario)
+    simulated, _, _ = run_episode(scenario, request)
+    live_factor, simulated_factor = sim_s / result.wall_s, simulated.sim_s / simulated.wall_s
     return {"gaze_process": gaze_process, "sim_s": round(sim_s, 2), "wall_s": result.wall_s,
-            "realtime_factor": round(sim_s / result.wall_s, 3), "outcome": result.outcome,
+            "realtime_factor": round(live_factor, 3), "outcome": result.outcome,
+            "simulated_person_realtime_factor": round(simulated_factor, 3),
+            "of_the_simulated_person": round(live_factor / simulated_factor, 3),
             "selected": result.selected_instance, "worker_pictures": len(made),
             "picture_ms_median": round(1000 * statistics.median(made), 1) if made else None,
             "picture_ms_p95": round(1000 * made[int(0.95 * (len(made) - 1))], 1) if made else None}
