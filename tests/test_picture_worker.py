@@ -2,6 +2,8 @@
 the simulation's own, through the Diagram, and the simulation's own again when the worker cannot make them."""
 
 import dataclasses
+import os
+import signal
 
 import cv2
 import numpy as np
@@ -78,11 +80,11 @@ def test_in_the_diagram_the_pictures_come_from_the_worker_once_it_has_started(de
     simulator = Simulator(handover.diagram)
     try:
         simulator.AdvanceTo(0.05)
-        wait_for(publisher._pictures.started, timeout_s=120.0)
+        wait_for(publisher.pictures.started, timeout_s=120.0)
         before = publisher.renders
         for k in range(1, 6):
             simulator.AdvanceTo(0.05 + 0.1 * k)
-            wait_for(lambda: not publisher._pictures.busy, timeout_s=30.0)
+            wait_for(lambda: not publisher.pictures.busy, timeout_s=30.0)
     finally:
         publisher.close()
     assert publisher.renders == before                            # none drawn in the simulation's step
@@ -99,10 +101,32 @@ def test_a_worker_that_cannot_start_leaves_the_pictures_to_the_simulation_and_sa
     publisher._pictures = ProcessPictures(NoStation())
     simulator = Simulator(handover.diagram)
     try:
-        wait_for(lambda: publisher._pictures.worker.exited, timeout_s=60.0)
+        wait_for(lambda: publisher.pictures.worker.exited, timeout_s=60.0)
         simulator.AdvanceTo(0.55)
     finally:
         publisher.close()
-    assert len(sink.pictures) == 6 and publisher.renders >= 1 and not publisher._pictures.usable
+    assert len(sink.pictures) == 6 and publisher.renders >= 1 and not publisher.pictures.usable
     err = capsys.readouterr().err
     assert err.count("picture worker process could not start: FileNotFoundError: no such catalog") == 1
+
+
+def test_a_worker_killed_mid_run_leaves_the_pictures_to_the_simulation_and_says_so_once(default_scenario, capsys):
+    sink = PictureSink()
+    handover = build_handover_diagram(default_scenario, monitor=sink, picture_process=True)
+    publisher, simulator = handover.publisher, Simulator(handover.diagram)
+    try:
+        simulator.AdvanceTo(0.05)
+        wait_for(publisher.pictures.started, timeout_s=120.0)
+        simulator.AdvanceTo(0.25)
+        wait_for(lambda: not publisher.pictures.busy, timeout_s=30.0)
+        os.kill(publisher.pictures.worker.pid, signal.SIGKILL)
+        wait_for(lambda: publisher.pictures.worker.exited)
+        simulator.AdvanceTo(0.35)                                 # this picture finds the worker gone
+        wait_for(lambda: not publisher.pictures.busy, timeout_s=30.0)
+        before, renders = len(sink.pictures), publisher.renders
+        simulator.AdvanceTo(0.85)
+    finally:
+        publisher.close()
+    assert not publisher.pictures.usable
+    assert len(sink.pictures) - before == 5 and publisher.renders > renders   # every period's, from the step
+    assert capsys.readouterr().err.count("the pictures are drawn in the simulation's step") == 1

@@ -33,7 +33,9 @@ def add(verbs) -> None:
                     "the simulation goes unless --realtime-rate is given.")
     add_scenario_flags(live)
     source = live.add_mutually_exclusive_group(required=True)
-    source.add_argument("--camera", type=int, metavar="N", help="a webcam, by its OpenCV index (0: the first)")
+    source.add_argument("--camera", type=int, metavar="N",
+                        help="a webcam, by its OpenCV index (0: the first); paced to realtime, its gaze estimator "
+                             "and the page's pictures in processes of their own beside the simulation")
     source.add_argument("--face-video", metavar="FILE", help="a video of the person's face, in place of a webcam")
     source.add_argument("--replay", metavar="DIR", help="replay a finished run's monitor page (written by "
                                                         "--monitor-record DIR, here or in `simulate`) and exit")
