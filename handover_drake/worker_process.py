@@ -89,6 +89,11 @@ class WorkerProcess:
         """Whether the child still answers."""
         return self.stopped is None and self._process.poll() is None
 
+    @property
+    def exited(self) -> bool:
+        """Whether the child process has ended (closed, killed or crashed)."""
+        return self._process.poll() is not None
+
     def _reply(self, timeout_s: float):
         if not self._conn.poll(timeout_s):
             return None
@@ -124,11 +129,15 @@ class WorkerProcess:
         try:
             self._conn.send(request)
         except (BrokenPipeError, OSError):
-            return self._stop(f"exited (code {self._process.poll()})")
+            self._stop(f"exited (code {self._process.poll()})")
+            return None
         reply = self._reply(self._reply_timeout_s)
-        return self._stop(f"stopped answering (exit code {self._process.poll()})") if reply is None else reply
+        if reply is None:
+            self._stop(f"stopped answering (exit code {self._process.poll()})")
+        return reply
 
     def _stop(self, why: str) -> None:
+        """The child no longer answers: why, and it is killed if it still runs."""
         self.stopped = why
         if self._process.poll() is None:
             self._process.kill()
@@ -146,10 +155,6 @@ class WorkerProcess:
                 self._process.kill()
                 self._process.wait()
         self._conn.close()
-
-    @property
-    def exited(self) -> bool:
-        return self._process.poll() is not None
 
 
 if __name__ == "__main__":

@@ -90,11 +90,13 @@ def _live(results: dict) -> list[str]:
         lines.append(f"  a whole live handover (the estimator and the page's pictures in processes of their own, "
                      f"the page served): {whole['outcome']} ({whole['selected']}), {whole['sim_s']} s simulated in "
                      f"{whole['wall_s']} s, realtime factor {whole['realtime_factor']:.2f} (goal >= 1)")
-        lines.append(f"    simulated person    {whole['simulated_person_realtime_factor']:.2f} x realtime right after, asking "
-                     f"for the same object: the live handover at {whole['of_the_simulated_person']:.2f} of its speed")
+        lines.append(f"    simulated person    {whole['simulated_person_realtime_factor']:.2f} x realtime right "
+                     f"after, asking for the same object: the live handover at "
+                     f"{whole['of_the_simulated_person']:.2f} of its speed")
         if whole.get("worker_pictures"):
-            lines.append(f"    picture worker      {whole['worker_pictures']} pictures, {whole['picture_ms_median']} ms "
-                         f"median, {whole['picture_ms_p95']} ms p95 from a request to its JPEG (render, draw, encode)")
+            lines.append(f"    picture worker      {whole['worker_pictures']} pictures, {whole['picture_ms_median']} "
+                         f"ms median, {whole['picture_ms_p95']} ms p95 from a request to its JPEG (render, draw, "
+                         f"encode)")
     return [head, *lines]
 
 
