@@ -12,6 +12,7 @@ gripper width, phase and clearances for the motion report (`evaluation/motion.py
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.geometry import Meshcat
@@ -37,6 +38,9 @@ from handover_drake.systems.ports import constant_source
 from handover_drake.systems.rmp_controller import RmpController
 from handover_drake.systems.simulated_hand import SimulatedHand
 from handover_drake.systems.simulated_user import SimulatedUser
+
+if TYPE_CHECKING:
+    from handover_drake.monitor.picture_worker import ProcessPictures
 
 LOG_PERIOD_S = 0.01
 
@@ -368,16 +372,20 @@ def add_live_person(builder: DiagramBuilder, station: Station, scenario: Scenari
 
 
 def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenario, robot: RobotSide, sink,
-                     period_s: float = 0.1, picture_process: bool = False):
+                     period_s: float = 0.1, picture_process: bool | ProcessPictures = False):
     """The monitor page's publisher (`MonitorPublisher`), reading the wrist camera and the robot's side; it
     publishes to `sink` (a `monitor.server.MonitorServer`) and feeds nothing back. `picture_process`: its
-    pictures made in a process of its own (`monitor.picture_worker`), from the station's ``plant.state``."""
+    pictures made in a process of its own (`monitor.picture_worker`), from the station's ``plant.state``: True
+    starts one now; a `ProcessPictures` is one started ahead (`live --camera` starts it beside the gaze
+    worker, so its station is built while MediaPipe loads, not in the simulation's first seconds)."""
     from handover_drake.systems.monitor_publisher import MonitorPublisher
 
     pictures, plant = None, station.plant
-    if picture_process:
+    if picture_process is True:
         from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
         pictures = ProcessPictures(PictureRecipe(scenario))
+    elif picture_process:
+        pictures = picture_process
     publisher = builder.AddNamedSystem("monitor_publisher", MonitorPublisher(
         sink, intrinsics(scenario), period_s, pictures, (plant.num_positions(), plant.num_velocities())))
     d = station.diagram
@@ -396,7 +404,8 @@ def add_monitor_page(builder: DiagramBuilder, station: Station, scenario: Scenar
 def build_handover_diagram(scenario: Scenario, request: HandoverRequest | None = None,
                            meshcat: Meshcat | None = None, person: LivePerson | None = None,
                            monitor=None, view=None, warm_up: bool | None = None,
-                           station: Station | None = None, picture_process: bool = False) -> HandoverDiagram:
+                           station: Station | None = None,
+                           picture_process: bool | ProcessPictures = False) -> HandoverDiagram:
     """Station + the robot's side (`add_robot_side`) + a person front end: the simulated person
     (`add_simulated_person`, asking for `request`) or, given `person`, the real one (`add_live_person`;
     then `request` and `target` are None) (+ Meshcat; + the monitor page's publisher to `monitor`, a

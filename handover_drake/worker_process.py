@@ -159,3 +159,8 @@ class WorkerProcess:
 
 if __name__ == "__main__":
     _serve(Connection(int(sys.argv[1])))
+    # What it built is released (`_serve`): the interpreter's own teardown (freeing Drake's, numba's and
+    # MediaPipe's modules, 0.4-0.7 s) would only keep the parent's `close` waiting.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)

@@ -1,6 +1,7 @@
 """The gaze estimator in a process of its own: the same estimates as in-process, a child that cannot start
 says why, one that dies leaves the last ray held and the reason."""
 
+import dataclasses
 import os
 import signal
 
@@ -33,6 +34,25 @@ def colour_core():
     return ColourCore()
 
 
+class MarkingCore(ColourCore):
+    """A stand-in core that leaves a file behind when it is released."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def close(self):
+        with open(self.path, "w") as marker:
+            marker.write("released")
+
+
+@dataclasses.dataclass(frozen=True)
+class MarkingRecipe:
+    path: str
+
+    def __call__(self):
+        return MarkingCore(self.path)
+
+
 def no_estimator():
     raise ImportError("No module named 'mediapipe'")
 
@@ -53,6 +73,15 @@ def test_a_frame_goes_to_the_worker_process_and_its_estimate_comes_back():
     finally:
         core.close()
     assert core.worker.exited
+
+
+def test_a_closed_worker_releases_what_it_built_and_exits_cleanly(tmp_path):
+    marker = tmp_path / "released"
+    core = ProcessGazeCore(MarkingRecipe(str(marker)))
+    assert core.estimate(frame(0, 0, 9)).face_found
+    core.close()
+    assert core.worker.exited and core.worker._process.returncode == 0
+    assert marker.read_text() == "released"          # the child's own exit skips only the interpreter's teardown
 
 
 def test_a_worker_that_cannot_build_its_estimator_says_why():

@@ -14,9 +14,10 @@ from skimage import data
 
 from handover_drake.cli import main
 from handover_drake.diagram import build_handover_diagram, request_for_target
-from handover_drake.evaluation.live import selected_instance
+from handover_drake.evaluation.live import run_live, selected_instance
 from handover_drake.gaze_tracking import make_estimator
 from handover_drake.live import make_live_person
+from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
 from handover_drake.perception.calibration import (
     GazeCalibration,
     fit_calibration,
@@ -292,6 +293,20 @@ def test_a_face_camera_lost_before_the_command_stops_the_handover_with_the_arm_w
     assert parsed.object is None                     # stopped before the command was said (3 s)
 
 
+def test_a_picture_worker_given_to_a_live_run_without_a_page_is_closed_with_it(two_bananas, face_photo):
+    class CameraUnplugged(FrameSource):            # ten frames, then nothing: the run stops at once
+        def __init__(self):
+            super().__init__(frames=[face_photo] * 10, rate_hz=30.0)
+            self.is_camera = True
+
+    person = make_live_person(two_bananas, frames=[face_photo], command="hand me the banana")
+    person = dataclasses.replace(person, frames=CameraUnplugged())
+    pictures = ProcessPictures(PictureRecipe(two_bananas))
+    result, handover, _ = run_live(two_bananas, person, max_s=2.0, picture_process=pictures)
+    assert handover.publisher is None and result.outcome == "stopped: the face camera was lost"
+    assert pictures.worker.exited and pictures.worker._process.returncode == 0
+
+
 def test_a_cancel_on_the_way_to_the_banana_holds_the_arm_where_it_is(two_bananas, face_photo, calibration):
     person = make_live_person(two_bananas, frames=[face_photo] * 300, command="hand me the banana",
                               calibration=calibration, speak_after_s=0.5)
@@ -450,8 +465,6 @@ def test_an_evaluated_episode_keeps_its_monitor_page_when_asked_and_its_record_i
 
 
 def test_ctrl_c_during_a_live_run_stops_the_handover_with_the_arm_held_and_the_run_reported(two_bananas, face_photo):
-    from handover_drake.evaluation.live import run_live
-
     class InterruptedPage:                       # the person presses Ctrl+C 2 s in (the 20th picture)
         def __init__(self):
             self.frames = 0

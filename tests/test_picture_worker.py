@@ -93,6 +93,21 @@ def test_in_the_diagram_the_pictures_come_from_the_worker_once_it_has_started(de
     assert sink.pictures[-1][1] >= 0.5 and sink.pictures[-1][2].shape == (480 + 52, 640, 3)
 
 
+def test_a_worker_started_ahead_is_the_one_the_diagram_makes_its_pictures_with(default_scenario):
+    pictures, sink = ProcessPictures(PictureRecipe(default_scenario)), PictureSink()
+    try:
+        wait_for(pictures.started, timeout_s=120.0)               # as `live --camera` starts it, before the build
+        handover = build_handover_diagram(default_scenario, monitor=sink, picture_process=pictures)
+        publisher, simulator = handover.publisher, Simulator(handover.diagram)
+        for k in range(3):
+            simulator.AdvanceTo(0.05 + 0.1 * k)
+            wait_for(lambda: not pictures.busy, timeout_s=30.0)
+    finally:
+        pictures.close()
+    assert publisher.pictures is pictures and publisher.renders == 0
+    assert len(pictures.made_s) == len(sink.pictures) == 3 and pictures.worker.exited
+
+
 def test_a_worker_that_cannot_start_leaves_the_pictures_to_the_simulation_and_says_so_once(default_scenario,
                                                                                             capsys):
     sink = PictureSink()

@@ -93,6 +93,13 @@ def _live(results: dict) -> list[str]:
         lines.append(f"    simulated person    {whole['simulated_person_realtime_factor']:.2f} x realtime right "
                      f"after, asking for the same object: the live handover at "
                      f"{whole['of_the_simulated_person']:.2f} of its speed")
+        if whole.get("loop_realtime_factor") and whole.get("simulated_person_loop_realtime_factor"):
+            lines.append(f"    simulation loop     {whole['loop_realtime_factor']:.2f} x realtime live, "
+                         f"{whole['simulated_person_loop_realtime_factor']:.2f} the simulated person's (the build "
+                         f"and the workers' close left out)")
+        if whole.get("workers_start_s") is not None:
+            lines.append(f"    workers' start      {whole['workers_start_s']:.2f} s before the build (the gaze "
+                         f"worker's MediaPipe waited for, the pictures' station built beside it)")
         if whole.get("worker_pictures"):
             lines.append(f"    picture worker      {whole['worker_pictures']} pictures, {whole['picture_ms_median']} "
                          f"ms median, {whole['picture_ms_p95']} ms p95 from a request to its JPEG (render, draw, "

@@ -88,11 +88,11 @@ def run(args) -> int:
     try:
         scenario = scenario_of(args)
         _heard_command(args)
-        person = _person(args, scenario)
+        person, pictures = _person(args, scenario)
     except InputError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    return _run_person(args, scenario, person)
+    return _run_person(args, scenario, person, pictures)
 
 
 def _heard_command(args) -> None:
@@ -115,13 +115,17 @@ def _heard_command(args) -> None:
 
 
 def _person(args, scenario):
-    """The live front end the flags describe (`live.make_live_person`)."""
+    """The live front end the flags describe (`live.make_live_person`) and, with a camera and a monitor, the
+    page's picture worker (`monitor.picture_worker.ProcessPictures`; else None): the gaze worker started, the
+    pictures' one on its way."""
     from handover_drake.live import make_live_person
+    from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
     from handover_drake.perception.calibration import GazeCalibration
     from handover_drake.perception.face_gaze import FaceModelError
     from handover_drake.perception.gaze_worker import GazeWorkerError
 
     source = args.camera if args.camera is not None else args.face_video
+    pictures = None
     try:
         calibration = None if not args.calibration else GazeCalibration.load(args.calibration)
         # A camera runs at realtime: its estimator in a process of its own, waited on by a worker thread,
@@ -130,15 +134,22 @@ def _person(args, scenario):
         person = make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
                                   calibration=calibration, asynchronous_gaze=camera, confirm=args.confirm,
                                   gaze_process=camera)
+        if camera and (args.page or args.monitor_record):
+            # The pictures' process builds its station while the gaze worker loads MediaPipe, both before the
+            # build: not on the simulation's cores in its first seconds.
+            pictures = ProcessPictures(PictureRecipe(scenario))
         if camera:
             person.gaze.start()
-        return person
+        return person, pictures
     except (FileNotFoundError, FaceModelError, ValueError, GazeWorkerError) as error:
+        if pictures is not None:
+            pictures.close()
         raise InputError(str(error)) from None
 
 
-def _run_person(args, scenario, person) -> int:
-    """The page and Meshcat up, the handover run with the person, its report printed and written."""
+def _run_person(args, scenario, person, pictures=None) -> int:
+    """The page and Meshcat up, the handover run with the person (the page's pictures from `pictures`, a
+    started picture worker, where given), its report printed and written."""
     from pydrake.geometry import StartMeshcat
 
     from handover_drake.episode import MAX_EPISODE_S
@@ -171,7 +182,7 @@ def _run_person(args, scenario, person) -> int:
         with meshcat_recording(meshcat, record):
             # A camera runs at realtime: the page's pictures made beside the simulation, as its gaze is
             result, handover, simulator = run_live(scenario, person, meshcat, rate, progress, duration, sinks.sink,
-                                                   picture_process=args.camera is not None)
+                                                   picture_process=pictures or False)
     finally:
         progress.close()
         sinks.close()

@@ -328,12 +328,33 @@ def bench_live(scenario: Scenario, duration_s: float = 5.0, asynchronous: bool =
             "browser": "chromium (headless)" if browser is not None else f"none: {why}"}
 
 
+class _LoopClock:
+    """A `simulate_episode` progress callback keeping the simulation loop's first and last (wall, simulated)
+    times: its realtime factor without the build and the workers' close."""
+
+    def __init__(self):
+        self.first: tuple[float, float] | None = None
+        self.last: tuple[float, float] | None = None
+
+    def __call__(self, t: float, phase: str) -> None:
+        now = (time.perf_counter(), t)
+        self.first = self.first or now
+        self.last = now
+
+    @property
+    def factor(self) -> float | None:
+        if self.first is None or self.last[0] <= self.first[0]:
+            return None
+        return (self.last[1] - self.first[1]) / (self.last[0] - self.first[0])
+
+
 def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: float = 40.0) -> dict:
-    """A whole live handover as a webcam runs it, with the face video of `bench_live` turned toward the
-    scenario's right and "hand me the banana" said 3 s in: the estimator asynchronous (in its own process
-    with `gaze_process`, and the page's pictures too), the monitor page served; simulated time over wall time
-    from the build to the end, beside the simulated person's episode asking for the object chosen, right after
-    (`run_episode`: also from the build to the end)."""
+    """A whole live handover as `live --camera` runs it, with the face video of `bench_live` turned toward the
+    scenario's right and "hand me the banana" said 3 s in: the estimator asynchronous (with `gaze_process`, in
+    its own process and the page's pictures in another, both started before the build and the gaze one waited
+    for, as `live --camera` does), the monitor page served; simulated time over wall time from the build to the
+    end and over the simulation loop alone, beside the simulated person's episode asking for the object chosen,
+    right after (`run_episode`: also from the build to the end)."""
     from skimage import data
 
     from handover_drake.diagram import request_for_target
@@ -341,34 +362,47 @@ def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: fl
     from handover_drake.evaluation.live import run_live
     from handover_drake.gaze_tracking import turned_face
     from handover_drake.live import make_live_person
+    from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
     from handover_drake.monitor.server import MonitorServer
     from handover_drake.person.scene_truth import render_view
 
     face = data.astronaut()
     frames = [turned_face(face, -12.0 * min(1.0, k / 30.0)) for k in range(round(30 * max_s))]
+    launched = time.perf_counter()
     person = make_live_person(scenario, frames=frames, command="hand me the banana", asynchronous_gaze=True,
                               gaze_process=gaze_process)
-    server = MonitorServer()
+    pictures = ProcessPictures(PictureRecipe(scenario)) if gaze_process else False
+    if gaze_process:
+        person.gaze.start()
+    workers_s = time.perf_counter() - launched
+    server, live_loop = MonitorServer(), _LoopClock()
     try:
-        result, handover, simulator = run_live(scenario, person, monitor=server, max_s=max_s,
-                                               picture_process=gaze_process)
+        result, _, simulator = run_live(scenario, person, monitor=server, max_s=max_s, progress=live_loop,
+                                        picture_process=pictures)
     finally:
         server.close()
     sim_s = simulator.get_context().get_time()
-    pictures = handover.publisher.pictures
-    made = sorted(pictures.made_s) if pictures is not None else []
+    made = sorted(pictures.made_s) if pictures else []
     # The simulated person's episode asking for what the live one chose, right after (the machine's speed moves by
     # half within minutes here: the two side by side say what the live front end costs).
     request = request_for_target(render_view(scenario), result.selected_instance, scenario)
-    simulated, _, _ = run_episode(scenario, request)
+    simulated_loop = _LoopClock()
+    simulated, _, _ = run_episode(scenario, request, progress=simulated_loop)
     live_factor, simulated_factor = sim_s / result.wall_s, simulated.sim_s / simulated.wall_s
     return {"gaze_process": gaze_process, "sim_s": round(sim_s, 2), "wall_s": result.wall_s,
+            "workers_start_s": round(workers_s, 2) if gaze_process else None,
             "realtime_factor": round(live_factor, 3), "outcome": result.outcome,
+            "loop_realtime_factor": _rounded(live_loop.factor),
             "simulated_person_realtime_factor": round(simulated_factor, 3),
+            "simulated_person_loop_realtime_factor": _rounded(simulated_loop.factor),
             "of_the_simulated_person": round(live_factor / simulated_factor, 3),
             "selected": result.selected_instance, "worker_pictures": len(made),
             "picture_ms_median": round(1000 * statistics.median(made), 1) if made else None,
             "picture_ms_p95": round(1000 * made[int(0.95 * (len(made) - 1))], 1) if made else None}
+
+
+def _rounded(value: float | None, digits: int = 3) -> float | None:
+    return None if value is None else round(value, digits)
 
 
 STARTUP_PROBE = """

@@ -11,12 +11,16 @@ from __future__ import annotations
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from handover_drake.diagram import HandoverDiagram, LivePerson, build_handover_diagram
 from handover_drake.episode import MAX_EPISODE_S, simulate_episode
 from handover_drake.scenario import Scenario
+
+if TYPE_CHECKING:
+    from handover_drake.monitor.picture_worker import ProcessPictures
 
 
 @dataclass
@@ -101,10 +105,11 @@ def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult
 
 def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate: float = 0.0, progress=None,
              max_s: float = MAX_EPISODE_S, monitor=None,
-             picture_process: bool = False) -> tuple[LiveResult, HandoverDiagram, object]:
+             picture_process: bool | ProcessPictures = False) -> tuple[LiveResult, HandoverDiagram, object]:
     """Build the handover Diagram with the live person (and the monitor page's publisher to `monitor`, its
-    pictures made in a process of their own with `picture_process`), run it to its end, report it. A first
-    Ctrl+C stops the handover (the arm held) and the run is reported."""
+    pictures made in a process of their own with `picture_process`: True, or one started ahead,
+    `add_monitor_page`; closed here either way), run it to its end, report it. A first Ctrl+C stops the
+    handover (the arm held) and the run is reported."""
     from handover_drake.systems.stop_switch import INTERRUPTED
 
     start = time.perf_counter()
@@ -116,7 +121,8 @@ def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate
     finally:
         handover.user.estimator.close()
         person.frames.close()
-        closing = [person.gaze] + ([handover.publisher] if handover.publisher is not None else [])
-        with ThreadPoolExecutor(len(closing)) as pool:     # the worker processes exit side by side (0.4-0.7 s each)
+        unused = [] if isinstance(picture_process, bool) or handover.publisher is not None else [picture_process]
+        closing = [person.gaze] + ([handover.publisher] if handover.publisher is not None else unused)
+        with ThreadPoolExecutor(len(closing)) as pool:     # the worker processes exit side by side
             list(pool.map(lambda part: part.close(), closing))
     return live_result(handover, simulator.get_context(), time.perf_counter() - start), handover, simulator
