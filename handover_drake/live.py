@@ -57,13 +57,18 @@ def make_live_person(scenario: Scenario, source: int | str | None = None, frames
     from handover_drake.systems.face_camera import FrameSource
     from handover_drake.systems.stop_switch import StopSwitch
 
-    recipe = GazeRecipe(scenario, gaze_model, calibration)
-    if gaze_process:
-        from handover_drake.perception.gaze_worker import ProcessGazeCore
-        gaze = ProcessGazeCore(recipe)
-    else:
-        gaze = recipe()
+    # The frames first: a face video that cannot be opened is the error before MediaPipe is loaded (and left open).
     frame_source = FrameSource(source, frames, frame_rate_hz or (None if frames is None else scenario.gaze.rate_hz))
+    recipe = GazeRecipe(scenario, gaze_model, calibration)
+    try:
+        if gaze_process:
+            from handover_drake.perception.gaze_worker import ProcessGazeCore
+            gaze = ProcessGazeCore(recipe)
+        else:
+            gaze = recipe()
+    except BaseException:
+        frame_source.close()
+        raise
     words = CommandSource(command, speak_after_s)
     gate = None
     if confirm:

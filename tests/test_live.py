@@ -110,6 +110,14 @@ def test_a_missing_face_video_is_a_clear_error():
         FrameSource("/no/such/face.mp4")
 
 
+def test_a_missing_face_video_is_named_before_the_gaze_estimator_is_built(default_scenario, monkeypatch):
+    built = []
+    monkeypatch.setattr("handover_drake.live.GazeRecipe.__call__", lambda recipe: built.append(recipe))
+    with pytest.raises(FileNotFoundError, match="cannot open the face video file"):
+        make_live_person(default_scenario, "/no/such/face.mp4", command="hand me the mug")
+    assert built == []                                  # nothing loaded, nothing left open
+
+
 def test_the_command_source_says_a_scheduled_text_on_time_and_a_typed_one_when_it_arrives():
     source = CommandSource("hand me the mug", at_s=1.0, period_s=0.05)
     simulator = Simulator(source)
