@@ -77,6 +77,23 @@ def make_live_person(scenario: Scenario, source: int | str | None = None, frames
     return LivePerson(frame_source, gaze, words, StopSwitch(), asynchronous_gaze, gate)
 
 
+def start_workers(person: LivePerson, scenario: Scenario, pictures: bool = True):
+    """The live front end's worker processes started before the build, as `live --camera` runs them: the
+    page's picture worker (with `pictures`; `monitor.picture_worker.ProcessPictures`, its station built while
+    MediaPipe loads), then the gaze worker (`person.gaze`, a `ProcessGazeCore`) waited for. The picture
+    worker, or None; if the gaze worker cannot start (GazeWorkerError) the picture worker is closed again."""
+    from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
+
+    started = ProcessPictures(PictureRecipe(scenario)) if pictures else None
+    try:
+        person.gaze.start()
+    except BaseException:
+        if started is not None:
+            started.close()
+        raise
+    return started
+
+
 def record_microphone(seconds: float, sample_rate: int = 16_000):
     """`seconds` of the default microphone, 16 kHz mono float32 (`sounddevice`, which MediaPipe's set-up
     installs). Raises SpeechError when there is no microphone."""

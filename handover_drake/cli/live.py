@@ -118,14 +118,12 @@ def _person(args, scenario):
     """The live front end the flags describe (`live.make_live_person`) and, with a camera and a monitor, the
     page's picture worker (`monitor.picture_worker.ProcessPictures`; else None): the gaze worker started, the
     pictures' one on its way."""
-    from handover_drake.live import make_live_person
-    from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
+    from handover_drake.live import make_live_person, start_workers
     from handover_drake.perception.calibration import GazeCalibration
     from handover_drake.perception.face_gaze import FaceModelError
     from handover_drake.perception.gaze_worker import GazeWorkerError
 
     source = args.camera if args.camera is not None else args.face_video
-    pictures = None
     try:
         calibration = None if not args.calibration else GazeCalibration.load(args.calibration)
         # A camera runs at realtime: its estimator in a process of its own, waited on by a worker thread,
@@ -134,16 +132,11 @@ def _person(args, scenario):
         person = make_live_person(scenario, source, command=args.command, gaze_model=args.gaze_model,
                                   calibration=calibration, asynchronous_gaze=camera, confirm=args.confirm,
                                   gaze_process=camera)
-        if camera and (args.page or args.monitor_record):
-            # The pictures' process builds its station while the gaze worker loads MediaPipe, both before the
-            # build: not on the simulation's cores in its first seconds.
-            pictures = ProcessPictures(PictureRecipe(scenario))
-        if camera:
-            person.gaze.start()
+        # With a camera both workers start before the build, not on the simulation's cores in its first seconds.
+        pictures = start_workers(person, scenario, pictures=bool(args.page or args.monitor_record)) \
+            if camera else None
         return person, pictures
     except (FileNotFoundError, FaceModelError, ValueError, GazeWorkerError) as error:
-        if pictures is not None:
-            pictures.close()
         raise InputError(str(error)) from None
 
 

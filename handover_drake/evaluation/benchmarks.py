@@ -361,8 +361,7 @@ def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: fl
     from handover_drake.evaluation.episode import run_episode
     from handover_drake.evaluation.live import run_live
     from handover_drake.gaze_tracking import turned_face
-    from handover_drake.live import make_live_person
-    from handover_drake.monitor.picture_worker import PictureRecipe, ProcessPictures
+    from handover_drake.live import make_live_person, start_workers
     from handover_drake.monitor.server import MonitorServer
     from handover_drake.person.scene_truth import render_view
 
@@ -371,14 +370,12 @@ def bench_live_handover(scenario: Scenario, gaze_process: bool = True, max_s: fl
     launched = time.perf_counter()
     person = make_live_person(scenario, frames=frames, command="hand me the banana", asynchronous_gaze=True,
                               gaze_process=gaze_process)
-    pictures = ProcessPictures(PictureRecipe(scenario)) if gaze_process else False
-    if gaze_process:
-        person.gaze.start()
+    pictures = start_workers(person, scenario) if gaze_process else None
     workers_s = time.perf_counter() - launched
     server, live_loop = MonitorServer(), _LoopClock()
     try:
         result, _, simulator = run_live(scenario, person, monitor=server, max_s=max_s, progress=live_loop,
-                                        picture_process=pictures)
+                                        picture_process=pictures or False)
     finally:
         server.close()
     sim_s = simulator.get_context().get_time()

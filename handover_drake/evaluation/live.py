@@ -121,8 +121,10 @@ def run_live(scenario: Scenario, person: LivePerson, meshcat=None, realtime_rate
     finally:
         handover.user.estimator.close()
         person.frames.close()
-        unused = [] if isinstance(picture_process, bool) or handover.publisher is not None else [picture_process]
-        closing = [person.gaze] + ([handover.publisher] if handover.publisher is not None else unused)
+        # The publisher closes its picture worker; one started ahead that no page took is closed here.
+        pictures = handover.publisher if handover.publisher is not None else \
+            None if isinstance(picture_process, bool) else picture_process
+        closing = [person.gaze] + ([] if pictures is None else [pictures])
         with ThreadPoolExecutor(len(closing)) as pool:     # the worker processes exit side by side
             list(pool.map(lambda part: part.close(), closing))
     return live_result(handover, simulator.get_context(), time.perf_counter() - start), handover, simulator

@@ -4,9 +4,10 @@ Python objects run beside the simulation, not in its interpreter.
 `ProcessGazeCore(recipe)` is a `GazeEstimatorCore` to its caller (`estimate(rgb)`, `close()`): each frame
 goes down a pipe to a child process (`worker_process.WorkerProcess`) that built the real core from `recipe`
 (a picklable callable, e.g. `live.GazeRecipe`: the scenario, the gaze net's name, the person's calibration)
-and comes back as its `GazeEstimate`. The `GazeEstimator` system's asynchronous mode waits on the pipe from its worker thread, so
-the simulation's interpreter only copies the frame (a 640 x 480 picture: under a millisecond); the same
-frames give the same estimates as the core in-process (the synchronous mode stays repeatable).
+and comes back as its `GazeEstimate`. The `GazeEstimator` system's asynchronous mode waits on the pipe from
+its worker thread, so the simulation's interpreter only copies the frame (a 640 x 480 picture: under a
+millisecond); the same frames give the same estimates as the core in-process (the synchronous mode stays
+repeatable).
 
 A child that cannot build its core (MediaPipe or the net missing) raises `GazeWorkerError` with its reason
 at the first estimate (or `start()`); one that dies or hangs later makes every later estimate "no face"
