@@ -53,17 +53,17 @@ def test_a_fit_started_two_centimetres_along_a_drills_axis_does_not_stay_there()
     """ICP alone descends to the minimum nearest its start: the drill's top view slid 2-3 cm along its axis
     still lies near some surface of the template (14-20 mm off, surface error 3.2-3.9 mm). The fit restarts
     from the best pose moved along the template's axes (`hop`) and finds the drill where it lies."""
-    from handover_drake.perception import template_fit as tf
+    from handover_drake.perception.template_fit import PlanarPose, fit_template, icp_in_plane, surface_template
 
-    template = tf.surface_template(load_catalog().get("power_drill"))
+    template = surface_template(load_catalog().get("power_drill"))
     for yaw, slide in ((0.7, 0.02), (0.7, -0.02), (2.0, 0.025), (-1.0, 0.03)):
         points = top_view_points("power_drill", yaw, (0.5, 0.1), 0.95)
         xy, heights = points[:, :2], points[:, 2]
         R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-        start = tf.PlanarPose(R, np.array([0.5, 0.1]) + slide * R[:, 0], 0.95, 0.0)
-        stuck = tf.icp_in_plane(template, xy, heights, start)
+        start = PlanarPose(R, np.array([0.5, 0.1]) + slide * R[:, 0], 0.95, 0.0)
+        stuck = icp_in_plane(template, xy, heights, start)
         assert np.linalg.norm(stuck.origin - [0.5, 0.1]) > 0.010
-        fit = tf.fit_template(template, xy, heights, [start], (0.95, 0.95))
+        fit = fit_template(template, xy, heights, [start], (0.95, 0.95))
         assert np.linalg.norm(fit.origin - [0.5, 0.1]) < 0.002
         assert fit.error_m < 0.5 * stuck.error_m
 
