@@ -49,42 +49,6 @@ def test_the_template_fit_recovers_a_mugs_yaw_position_and_scale_from_its_top_vi
     assert fit.error_m < 0.002
 
 
-def test_a_fit_started_two_centimetres_along_a_drills_axis_does_not_stay_there():
-    """ICP alone descends to the minimum nearest its start: the drill's top view slid 2-3 cm along its axis
-    still lies near some surface of the template (14-20 mm off, surface error 3.2-3.9 mm). The fit restarts
-    from the best pose moved along the template's axes (`hop`) and finds the drill where it lies."""
-    from handover_drake.perception.template_fit import PlanarPose, fit_template, icp_in_plane, surface_template
-
-    template = surface_template(load_catalog().get("power_drill"))
-    for yaw, slide in ((0.7, 0.02), (0.7, -0.02), (2.0, 0.025), (-1.0, 0.03)):
-        points = top_view_points("power_drill", yaw, (0.5, 0.1), 0.95)
-        xy, heights = points[:, :2], points[:, 2]
-        R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
-        start = PlanarPose(R, np.array([0.5, 0.1]) + slide * R[:, 0], 0.95, 0.0)
-        stuck = icp_in_plane(template, xy, heights, start)
-        assert np.linalg.norm(stuck.origin - [0.5, 0.1]) > 0.010
-        fit = fit_template(template, xy, heights, [start], (0.95, 0.95))
-        assert np.linalg.norm(fit.origin - [0.5, 0.1]) < 0.002
-        assert fit.error_m < 0.5 * stuck.error_m
-
-
-def test_table_6s_drill_is_fitted_where_it_lies(default_scenario):
-    """Table 6 tuning trial 50002's power drill, seen by the wrist camera: its template was fitted 21 mm along
-    its axis from where it lies, and the pads met the real drill off their faces' middle."""
-    from handover_drake.evaluation.stability_protocol import _scene
-
-    scenario = _scene(default_scenario, "power_drill", 50002)
-    rgb, depth, labels, X_WC, station = camera_frame(scenario)
-    segmentation = segment(rgb, depth, intrinsics(scenario), X_WC)
-    truth = objects_in_view(station, labels)[0]
-    instance = max(segmentation.instances, key=lambda i: (i.mask & truth.mask).sum())
-    fit = fit_object_frame(instance, segmentation.table, load_catalog().get("power_drill"))
-    X_WO = station.objects[0].X_WO.GetAsMatrix4()
-    assert np.linalg.norm(fit.origin_W[:2] - X_WO[:2, 3]) < 0.006
-    assert abs(np.angle(np.exp(1j * (np.arctan2(fit.x_W[1], fit.x_W[0]) - np.arctan2(X_WO[1, 0], X_WO[0, 0]))))) \
-        < np.radians(2)
-
-
 @pytest.fixture(scope="module")
 def drill_scene(default_scenario):
     objects = [ObjectPlacement("power_drill", "black", 1.0, [-0.1, -0.05], 150.0),

@@ -36,8 +36,6 @@ FINE_POINTS = 800                     # points used to refine the best few
 INLIER_M = (0.05, 0.03, 0.015, 0.01)  # correspondences farther than this are dropped, per round
 SCORE_CAP_M = 0.01                    # an observed point farther than this from the surface counts as 1 cm
 SCALE_STEPS = 5
-HOPS_M = (0.01, 0.02)                 # the best fit restarted this far along each of the template's axes, both ways
-HOP_ROUNDS = 3                        # ... again from a better one, at most this many times
 DENSE_SPACING_M = 0.003
 DENSE_MAX_PER_PART = 12000
 INSIDE_M = 0.001                      # a template point deeper than this inside a collision piece is inside
@@ -250,31 +248,6 @@ def fit_template(template: SurfaceTemplate, xy: np.ndarray, heights: np.ndarray,
                                      rounds=INLIER_M[2:])
             if best is None or candidate.error_m < best.error_m:
                 best = candidate
-    return hop(template, fine_xy, fine_h, best)
-
-
-def hop(template: SurfaceTemplate, xy: np.ndarray, heights: np.ndarray, best: PlanarPose,
-        hops_m: tuple[float, ...] = HOPS_M, rounds: int = HOP_ROUNDS) -> PlanarPose:
-    """`best` or a closer fit found by ICP from it moved `hops_m` along each of the template's axes, both ways.
-
-    ICP only ever descends to the nearest minimum, and one an elongated shape slid along its own axis is deep:
-    the top surfaces it sees still lie near some surface of the template. Table 6 power drills on the tuning and
-    exploration seeds were fitted 18-23 mm off along their axis (yaw within 2.5 degrees) at a surface error of
-    3.0-3.9 mm where the true pose's was 2.3-2.4; the pads then met the real drill at a corner of their faces
-    (or not at all) and it slipped out on the lift. Restarted 1 and 2 cm away, the fit comes within 1-4 mm.
-    """
-    for _ in range(rounds):
-        found = best
-        for step in hops_m:
-            for axis in (best.R[:, 0], best.R[:, 1]):
-                for sign in (1.0, -1.0):
-                    start = PlanarPose(best.R, best.origin + sign * step * axis, best.scale, 0.0)
-                    candidate = icp_in_plane(template, xy, heights, start)
-                    if candidate.error_m < found.error_m - 1e-5:
-                        found = candidate
-        if found is best:
-            break
-        best = found
     return best
 
 
