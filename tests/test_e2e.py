@@ -124,3 +124,41 @@ def test_an_e2e_episode_builds_one_station_and_renders_the_persons_view_on_it(mo
     assert record["outcome"] == "error: RuntimeError: stopped before the simulation"
     assert len(built) == 1 and handed["station"] is built[0]
     assert {o.name for o in handed["view"].objects} <= {o.name for o in built[0].objects}
+
+
+def test_an_object_the_hand_holds_out_past_the_tables_edge_is_in_its_hand_and_one_standing_on_the_table_is_not(
+        default_scenario):
+    """The judge's "in the person's hand": held where the hand took hold and touching nothing else. A spray
+    bottle held by its trigger past the table's edge hangs with its base below the table top (e2e 70017/0
+    with a better template fit, judged not handed over by the old 3 cm height rule); the same bottle
+    where the hand holds it but standing on the table (settled 1 mm into it) is not handed over."""
+    import dataclasses
+
+    from pydrake.math import RigidTransform
+
+    from handover_drake.diagram import hand_model_for
+    from handover_drake.evaluation.episode import in_persons_hand
+    from handover_drake.person.hand import HandState
+    from handover_drake.scenario import ObjectPlacement
+    from handover_drake.station import build_station
+
+    scenario = dataclasses.replace(default_scenario, objects=[
+        ObjectPlacement("spray_bottle", "blue", 1.0, [0.0, 0.0], 0.0)]).validate()
+    station = build_station(scenario)
+    plant, target = station.plant, station.objects[0].name
+    model, body_index = hand_model_for(station, scenario, target, "trigger")
+    body = plant.get_body(body_index)
+    context = plant.GetMyMutableContextFromRoot(station.diagram.CreateDefaultContext())
+
+    def held_at(p_WO, hand_offset=(0.0, 0.0, 0.0)):
+        """The bottle upright at `p_WO`, the hand holding it `hand_offset` from where it took hold."""
+        plant.SetFreeBodyPose(context, body, RigidTransform(np.asarray(p_WO, float)))
+        X_WO = plant.EvalBodyPoseInWorld(context, body).GetAsMatrix4()
+        grip = X_WO[:3, :3] @ model.p_O_hold + X_WO[:3, 3]
+        hand = HandState("hold", 0.0, grip + hand_offset, None, grip.copy())
+        hand = dataclasses.replace(hand, X_HO=np.linalg.inv(model.X_WH(dataclasses.replace(hand, p_WH=grip))) @ X_WO)
+        return in_persons_hand(plant, context, body, model, hand)
+
+    assert held_at([0.35, 0.61, -0.006])                     # past the edge (the table ends at y 0.25)
+    assert not held_at([0.45, 0.0, -0.001])                  # on the table
+    assert not held_at([0.35, 0.61, 0.05], (0.05, 0.0, 0.0))  # the hand 5 cm from where it took hold

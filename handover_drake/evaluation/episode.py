@@ -16,14 +16,13 @@ import numpy as np
 
 from handover_drake.diagram import HandoverDiagram, HandoverRequest, build_handover_diagram
 from handover_drake.episode import simulate_episode
-from handover_drake.evaluation.grasp_contacts import GripRecorder
+from handover_drake.evaluation.grasp_contacts import GripRecorder, what_touches
 from handover_drake.evaluation.grasp_protocol import grasp_contacts
 from handover_drake.evaluation.motion import report_from_loggers
 from handover_drake.evaluation.part_truth import PartSurfaces
 from handover_drake.gripper import GRASP_FRAME_IN_TOOL0_M
 from handover_drake.scenario import Scenario
 
-OFF_TABLE_M = 0.03        # the object's resting plane this far above the table top: not standing on it
 IN_HAND_M = 0.03          # the object this close to where the hand holds it
 
 
@@ -91,6 +90,19 @@ def target_pose(handover: HandoverDiagram, context):
 
 
 
+def in_persons_hand(plant, plant_context, body, model, hand) -> bool:
+    """The person's hand (`model`, in state `hand`) holds `body` where it took hold of it and nothing else
+    touches it: not standing on the table, leaning on a neighbour or still in the fingers. Its height is
+    not the test: held out past the table's edge, a spray bottle held by its trigger hangs with its base
+    below the table top (the 3 cm off the table once asked here failed two handed-over bottles)."""
+    if hand.mode != "hold" or hand.X_HO is None:
+        return False
+    X_WO = plant.EvalBodyPoseInWorld(plant_context, body).GetAsMatrix4()
+    if np.linalg.norm((model.X_WH(hand) @ hand.X_HO)[:3, 3] - X_WO[:3, 3]) >= IN_HAND_M:
+        return False
+    return not what_touches(plant, plant_context, body)
+
+
 def judge(handover: HandoverDiagram, context, wall_s: float, recorder: EpisodeRecorder) -> EpisodeResult:
     request = handover.request
     state = handover.supervisor.state(handover.supervisor.GetMyContextFromRoot(context))
@@ -112,13 +124,11 @@ def judge(handover: HandoverDiagram, context, wall_s: float, recorder: EpisodeRe
             placed = dataclasses.replace(placed, X_WO=recorder.X_WO_per_try[state.attempt])
         part_free = PartSurfaces.of(placed, handover.station.catalog).part_left_free(grasp_contacts(tried),
                                                                              request.hold_part)
-    X_WO = target_pose(handover, context)
+    plant = handover.station.plant
     hand = handover.hand.hand_state(handover.hand.GetMyContextFromRoot(context))
-    # Held: the hand holds it where it took hold of it, and its resting plane is off the table (a tall
-    # bottle held at its middle has its base a few centimetres up, not 8).
-    in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and X_WO.translation()[2] > OFF_TABLE_M
-                   and np.linalg.norm((handover.hand.model.X_WH(hand) @ hand.X_HO)[:3, 3]
-                                      - X_WO.translation()) < IN_HAND_M)
+    in_hand = in_persons_hand(plant, plant.GetMyContextFromRoot(context),
+                              plant.GetBodyByName("body", plant.GetModelInstanceByName(request.target)),
+                              handover.hand.model, hand)
     motion = report_from_loggers(handover, context)
     clearance_ok = motion.min_clearance_m["table"] > -0.002 and motion.min_clearance_m["person"] > 0.0
     limits = motion.joint_limits_held and motion.speed_cap_held

@@ -9,6 +9,7 @@ poses of the object in the gripper. Both read ground truth and are for the judge
 from __future__ import annotations
 
 import numpy as np
+from pydrake.geometry import HydroelasticContactRepresentation
 
 FINGERS = {"left_finger": "left", "right_finger": "right", "gripper_base": "palm"}
 
@@ -99,6 +100,22 @@ def robot_touches(plant, plant_context, contact_results, robot_instances, ignore
         info = contact_results.point_pair_contact_info(i)
         found.append(pair(plant.get_body(info.bodyA_index()), plant.get_body(info.bodyB_index())))
     return sorted({f for f in found if f is not None})
+
+
+def what_touches(plant, plant_context, body) -> list[str]:
+    """Every body whose geometry overlaps `body`'s now, as "instance/body", sorted: the scene's own query
+    on the present state (the plant's contact results of a discrete plant are sampled at its last step)."""
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    inspector = query.inspector()
+    surfaces, points = query.ComputeContactSurfacesWithFallback(HydroelasticContactRepresentation.kPolygon)
+    pairs = [(s.id_M(), s.id_N()) for s in surfaces] + [(p.id_A, p.id_B) for p in points]
+    touching = set()
+    for a, b in pairs:
+        body_a, body_b = (plant.GetBodyFromFrameId(inspector.GetFrameId(g)) for g in (a, b))
+        if body.index() in (body_a.index(), body_b.index()):
+            other = body_b if body_a.index() == body.index() else body_a
+            touching.add(f"{plant.GetModelInstanceName(other.model_instance())}/{other.name()}")
+    return sorted(touching)
 
 
 def pose_change(X_GO_before, X_GO_after) -> dict:

@@ -13,7 +13,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING
 
-import numpy as np
 
 from handover_drake.diagram import HandoverDiagram, LivePerson, build_handover_diagram
 from handover_drake.episode import MAX_EPISODE_S, simulate_episode
@@ -59,7 +58,7 @@ def selected_instance(handover: HandoverDiagram, selection) -> str | None:
 
 
 def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult:
-    from handover_drake.evaluation.episode import episode_stages
+    from handover_drake.evaluation.episode import episode_stages, in_persons_hand
     from handover_drake.evaluation.motion import report_from_loggers
 
     def output(system, port):
@@ -71,9 +70,10 @@ def live_result(handover: HandoverDiagram, context, wall_s: float) -> LiveResult
     grasp = output(handover.planner, "grasp")
     hand_context = handover.hand.GetMyContextFromRoot(context)
     hand = handover.hand.hand_state(hand_context)
-    X_WO = handover.diagram.GetOutputPort("body_poses").Eval(context)[int(handover.hand.body_index_in(hand_context))]
-    in_hand = bool(hand.mode == "hold" and hand.X_HO is not None and np.linalg.norm(
-        (handover.hand.model_in(hand_context).X_WH(hand) @ hand.X_HO)[:3, 3] - X_WO.translation()) < 0.03)
+    plant = handover.station.plant
+    in_hand = in_persons_hand(plant, plant.GetMyContextFromRoot(context),
+                              plant.get_body(handover.hand.body_index_in(hand_context)),
+                              handover.hand.model_in(hand_context), hand)
     motion = report_from_loggers(handover, context)
     clearance_ok = motion.min_clearance_m["table"] > -0.002 and motion.min_clearance_m["person"] > 0.0
     limits = motion.joint_limits_held and motion.speed_cap_held
