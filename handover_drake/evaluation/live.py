@@ -13,7 +13,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from typing import TYPE_CHECKING
 
-
 from handover_drake.diagram import HandoverDiagram, LivePerson, build_handover_diagram
 from handover_drake.episode import MAX_EPISODE_S, simulate_episode
 from handover_drake.scenario import Scenario
