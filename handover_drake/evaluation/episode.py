@@ -94,7 +94,7 @@ def in_persons_hand(plant, plant_context, body, model, hand) -> bool:
     """The person's hand (`model`, in state `hand`) holds `body` where it took hold of it and nothing else
     touches it: not standing on the table, leaning on a neighbour or still in the fingers. Its height is
     not the test: held out past the table's edge, a spray bottle held by its trigger hangs with its base
-    below the table top (the 3 cm off the table once asked here failed two handed-over bottles)."""
+    below the table top (the base 3 cm above the table top, once asked here, failed such bottles handed over)."""
     if hand.mode != "hold" or hand.X_HO is None:
         return False
     X_WO = plant.EvalBodyPoseInWorld(plant_context, body).GetAsMatrix4()
